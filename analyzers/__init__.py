@@ -1,0 +1,1 @@
+"""Statistics and plots over episode tables and counterfactual tables."""

@@ -1,0 +1,5 @@
+import sys
+
+from objcomp_replay.cli import main
+
+sys.exit(main())

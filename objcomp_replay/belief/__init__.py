@@ -1,0 +1,1 @@
+"""belief stage of the pipeline (see ARCHITECTURE.md)."""

@@ -1,0 +1,1 @@
+"""perception stage of the pipeline (see ARCHITECTURE.md)."""

@@ -1,0 +1,1 @@
+"""planning stage of the pipeline (see ARCHITECTURE.md)."""

@@ -1,0 +1,218 @@
+"""Plain dataclasses for the data that flows between the pipeline stages.
+
+Every stage reads and writes only these types, so a recorded episode can re-enter the pipeline at
+any stage (the replay engine's whole job). Ownership, to keep parallel work from colliding: the sim
+owns ``Frame``/``GraspExecution``, perception ``Patch``/``Percept``, belief ``Belief``, planning
+``Grasp``/``Action``/``Decision``/``GraspRecord``, the episode runner ``Outcome``/``EpisodeConfig``.
+Fields may be added (with defaults) but never renamed: recordings and outside tools depend on them.
+
+Conventions: arrays are numpy; lengths in metres; the world frame has z up with the table top at
+z = 0; ``T_world_camera`` maps camera-frame points (OpenCV convention: x right, y down, z forward)
+to the world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+TASKS = ("clearing", "search")
+METHODS = ("best-segmentation", "max-utility", "pomdp", "pomdp-hallucination")
+DESTINATIONS = ("off_table", "red_box", "green_box")
+
+
+@dataclass
+class Frame:
+    """One RGB-D capture; ground truth is present only for simulated frames."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 metres, 0 = invalid
+    K: np.ndarray  # (3, 3) float64 pinhole intrinsics
+    T_world_camera: np.ndarray | None = None  # (4, 4) float64, None when unknown (real frames)
+    stamp: float = 0.0  # seconds (sim time or sensor time stamp)
+    gt_body: np.ndarray | None = None  # (H, W) int32 body id per pixel, -1 = background
+    gt_part: np.ndarray | None = None  # (H, W) int32 part (link) id per pixel, -1 = none
+
+    def __post_init__(self) -> None:
+        if self.rgb.shape[:2] != self.depth.shape[:2]:
+            raise ValueError(
+                f"rgb shape {self.rgb.shape[:2]} and depth shape {self.depth.shape[:2]} differ"
+            )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return int(self.depth.shape[0]), int(self.depth.shape[1])
+
+
+@dataclass
+class Patch:
+    """One surface patch of the oversegmentation, with what grasping and observing need."""
+
+    index: int  # position in Percept.patches and label value in Percept.patch_labels
+    n_pixels: int
+    points: np.ndarray  # (k, 3) float64 world-frame points (subsampled at most to a fixed count)
+    centroid: np.ndarray  # (3,)
+    normal: np.ndarray  # (3,) unit, pointing towards the camera
+    mean_rgb: np.ndarray  # (3,) float in [0, 1]
+    p_red: float  # probability that this patch's colour is red
+    area_m2: float  # visible surface area
+    occlusion: float  # fraction of the patch's image boundary bordering a nearer surface, [0, 1]
+    bbox: tuple[int, int, int, int] = (0, 0, 0, 0)  # (u0, v0, u1, v1) pixel bounds, exclusive end
+    group: int = 0  # connected component of the candidate-connection graph
+
+
+@dataclass
+class Percept:
+    """What perception made of one frame (the input of belief and planning)."""
+
+    patch_labels: np.ndarray  # (H, W) int32, -1 where no patch
+    patches: list[Patch]
+    pair_prob: np.ndarray  # (n, n) float64 symmetric P(c_ij = 1), clipped to [eps, 1 - eps]
+    edges: np.ndarray  # (m, 2) int64 candidate direct connections, i < j
+    T_world_camera: np.ndarray  # (4, 4) the pose used: given, or estimated from the table plane
+    occluded_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    # subset of edges that are candidates only because an occluder lies between them
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def n_patches(self) -> int:
+        return len(self.patches)
+
+    @property
+    def groups(self) -> np.ndarray:
+        return np.array([p.group for p in self.patches], dtype=np.int64)
+
+
+@dataclass
+class Belief:
+    """A weighted set of object compositions over the patches of one percept.
+
+    ``labels`` holds *distinct* compositions as canonical labellings (labels numbered in order of
+    first appearance), ``weights`` their probabilities after conditioning on the grasp history.
+    Hypotheses are the distinct patch sets that occur as objects in any composition.
+    """
+
+    labels: np.ndarray  # (C, n) int32 canonical labellings
+    weights: np.ndarray  # (C,) float64, sums to 1 unless degenerate
+    hypotheses: list[tuple[int, ...]]  # distinct object hypotheses, each a sorted patch tuple
+    composition_hypotheses: list[np.ndarray]  # per composition, indices into hypotheses
+    hypothesis_prob: np.ndarray  # (H,) marginal probability that each hypothesis is an object
+    same_object: np.ndarray  # (n, n) pairwise same-object marginals
+    stats: dict[str, Any] = field(default_factory=dict)
+    seed: int = 0
+    degenerate: bool = False  # True when the history gave every composition zero weight
+    hidden_prob: np.ndarray | None = None  # (H,) P(a hidden object lies behind hypothesis h)
+    hidden_p_red: float | None = None  # P(a hidden object is fully red)
+
+    @property
+    def n_patches(self) -> int:
+        return int(self.labels.shape[1])
+
+    def most_likely(self) -> int:
+        """Index of the most probable composition (lowest index among ties)."""
+        return int(np.argmax(self.weights))
+
+    def entropy(self) -> float:
+        w = self.weights[self.weights > 0]
+        return float(-(w * np.log(w)).sum())
+
+
+@dataclass
+class Grasp:
+    """A top-down parallel-jaw grasp in world coordinates."""
+
+    position: np.ndarray  # (3,) grasp centroid; z is the closing height
+    yaw: float  # rotation of the closing direction about world z, radians
+    opening: float  # finger distance needed, metres
+    contacts: np.ndarray  # (2, 3) contact points on the hypothesis
+    hypothesis: tuple[int, ...] = ()  # the patch set the grasp was computed for
+    top_z: float = 0.0  # highest point of the hypothesis, where the approach starts from
+
+
+@dataclass(frozen=True)
+class Action:
+    """A planner action: grasp hypothesis ``target`` and put it at ``destination``, or stop."""
+
+    kind: str  # "grasp" | "stop"
+    target: int = -1  # index into Belief.hypotheses
+    destination: str = ""  # one of DESTINATIONS for grasps
+
+    @property
+    def label(self) -> str:
+        if self.kind == "stop":
+            return "stop"
+        return f"grasp h{self.target} -> {self.destination}"
+
+    @staticmethod
+    def stop() -> "Action":
+        return Action("stop")
+
+
+@dataclass
+class Decision:
+    """A method's choice at one step with everything the replay needs to show why."""
+
+    method: str
+    action: Action
+    value: float  # estimated value of the chosen action
+    candidates: list[Action]  # every action the method valued
+    values: np.ndarray  # (len(candidates),) value of each candidate
+    stop: bool
+    grasp: Grasp | None = None  # the grasp to execute (None when stopping)
+    timings: dict[str, float] = field(default_factory=dict)
+    seed: int = 0
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class GraspRecord:
+    """One executed grasp in the history, in world coordinates so it survives re-segmentation."""
+
+    step: int
+    grasp: Grasp
+    success: bool
+    target_points: np.ndarray  # (k, 3) world points of the hypothesis the grasp was made for
+    occlusion: float  # occlusion of that hypothesis when the grasp was made
+    moved_points: np.ndarray | None = None  # (k, 3) world points of what moved, on success
+
+
+@dataclass
+class GraspExecution:
+    """What the simulated (or real) gripper did."""
+
+    success: bool  # something was lifted and placed
+    lifted_bodies: list[int]
+    destination: str
+    n_lifted: int = 0
+
+
+@dataclass
+class Outcome:
+    """The result of executing a decision, with the task's reward."""
+
+    success: bool
+    lifted_bodies: list[int]
+    destination: str
+    reward: float
+    stopped: bool = False
+    sim_time: float = 0.0
+
+
+@dataclass
+class EpisodeConfig:
+    """Everything that determines an episode, recorded first in every MCAP."""
+
+    task: str
+    method: str
+    suite: str
+    scene_index: int
+    seed: int
+    max_steps: int = 6
+    width: int = 640
+    height: int = 480
+    camera_noise: bool = False
+    mcmc: dict[str, Any] = field(default_factory=dict)
+    planner: dict[str, Any] = field(default_factory=dict)
+    software_version: str = ""
