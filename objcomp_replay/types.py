@@ -216,3 +216,43 @@ class EpisodeConfig:
     mcmc: dict[str, Any] = field(default_factory=dict)
     planner: dict[str, Any] = field(default_factory=dict)
     software_version: str = ""
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The box the robot works in: its floor is the table top (z = 0), centred on the world origin.
+
+    Hallucination needs it (hidden volume ends at its boundary) and so do scene generation and
+    the "nothing left on the table" test of the episode loop.
+    """
+
+    x_min: float = -0.2
+    x_max: float = 0.2
+    y_min: float = -0.2
+    y_max: float = 0.2
+    z_max: float = 0.3
+
+    @property
+    def floor_area(self) -> float:
+        return (self.x_max - self.x_min) * (self.y_max - self.y_min)
+
+    def contains_xy(self, xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=np.float64)
+        return ((xy[..., 0] >= self.x_min) & (xy[..., 0] <= self.x_max)
+                & (xy[..., 1] >= self.y_min) & (xy[..., 1] <= self.y_max))
+
+
+@dataclass
+class StepRecord:
+    """Everything one decision step produced: the unit the recorders write and the replay reads."""
+
+    step: int
+    frame: Frame
+    percept: Percept
+    belief: Belief
+    decision: Decision
+    outcome: Outcome | None  # None for recorded sessions without an executed action
+    history: list[GraspRecord]  # the grasp history the belief was conditioned on (before this step)
+    seeds: dict[str, int] = field(default_factory=dict)  # stage name -> seed used at this step
+    timings: dict[str, float] = field(default_factory=dict)  # stage name -> seconds
+    sim_state: np.ndarray | None = None  # physical state before the step (sim only), for branching
