@@ -74,6 +74,9 @@ class Percept:
     T_world_camera: np.ndarray  # (4, 4) the pose used: given, or estimated from the table plane
     occluded_edges: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
     # subset of edges that are candidates only because an occluder lies between them
+    boundary_pixels: np.ndarray | None = None  # (n, n + 1) int: boundary pixels of patch i that
+    # touch patch j (last column: touching no patch); lets planning compute a hypothesis's occlusion
+    occluding_pixels: np.ndarray | None = None  # (n, n + 1) int: the subset where the neighbour is nearer
     timings: dict[str, float] = field(default_factory=dict)
 
     @property
