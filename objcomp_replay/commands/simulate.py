@@ -1,0 +1,72 @@
+"""`objcomp-replay simulate`: run episodes in the pybullet world and record every one of them."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.types import METHODS, TASKS
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("simulate", help="run and record simulated episodes",
+                       description="Run episodes of a task with one or all methods; writes one "
+                       ".mcap and one .rrd per episode and DIR/episodes.parquet.")
+    p.add_argument("--task", required=True, choices=TASKS)
+    p.add_argument("--method", required=True, choices=(*METHODS, "all"),
+                   help="'all' runs every method on the same scenes")
+    p.add_argument("--scenes", type=int, default=1, help="number of scenes (indices from --first)")
+    p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
+    p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, type=Path)
+    p.add_argument("--max-steps", type=int, default=None)
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--resolution", choices=("640x480", "320x240"), default="640x480")
+    p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
+    p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def build_configs(args: argparse.Namespace) -> list:
+    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.sim import load_suite
+
+    if args.scenes < 1:
+        raise InputError(f"--scenes must be at least 1, got {args.scenes}")
+    if args.workers < 1:
+        raise InputError(f"--workers must be at least 1, got {args.workers}")
+    methods = METHODS if args.method == "all" else (args.method,)
+    width, height = (int(v) for v in args.resolution.split("x"))
+    probe = make_config(args.task, methods[0], 0, args.seed, suite=args.suite,
+                        max_steps=args.max_steps)
+    n_suite = len(load_suite(probe.suite))
+    last = args.first + args.scenes
+    if args.first < 0 or last > n_suite:
+        raise InputError(f"scenes {args.first}..{last - 1} are outside suite {probe.suite} "
+                         f"(indices 0..{n_suite - 1})")
+    return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
+                        max_steps=args.max_steps, width=width, height=height,
+                        camera_noise=args.noise)
+            for i in range(args.first, last) for m in methods]
+
+
+def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.episode.batch import run_batch, summarise
+
+    configs = build_configs(args)
+    result = run_batch(configs, args.out, workers=args.workers, rrd=not args.no_rrd,
+                       progress=not args.quiet)
+    summary = summarise(result.table)
+    if not summary.empty:
+        with_cols = summary.copy()
+        print(with_cols.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(f"\n{len(result.table)} episode(s) in {args.out}/ (episodes table: "
+              f"{args.out}/episodes.parquet); open one with: rerun {args.out}/"
+              f"{result.table['rrd'].iloc[0] or result.table['mcap'].iloc[0]}")
+    for name, err in result.errors:
+        print(f"objcomp-replay simulate: error: episode {name} failed: {err}", file=sys.stderr)
+    return 1 if result.errors else 0
