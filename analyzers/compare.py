@@ -1,0 +1,92 @@
+"""Everything `objcomp-replay compare DIR` reports, as one object of data frames for notebooks.
+
+The report is computed once and then either printed (CLI), plotted, or explored in a notebook;
+keeping the computation free of printing is what lets all three share it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from analyzers.decisions import agreement_matrix, agreement_with_executed, finished_early
+from analyzers.loading import load_counterfactual_tables, load_episode_tables, load_step_timings
+from analyzers.plots import comparison_figure
+from analyzers.rewards import reward_summary
+from analyzers.significance import SignificanceReport, significance_tests
+from analyzers.timing import COMPUTE_STAGES, mean_step_timings
+
+
+@dataclass
+class CompareReport:
+    episodes: pd.DataFrame  # the episodes tables found
+    summary: pd.DataFrame  # per task and method: mean reward and 95% CI
+    significance: SignificanceReport
+    step_timings: pd.DataFrame | None  # long form; None when not read
+    mean_timings: pd.DataFrame | None  # (method, step) x stage mean seconds
+    counterfactual: pd.DataFrame  # all counterfactual tables (possibly empty)
+    agreement: pd.DataFrame  # methods x methods share of identical choices
+    agreement_executed: pd.DataFrame
+    early: pd.DataFrame  # "would have finished early" counts
+
+    def figure(self):
+        return comparison_figure(self.summary, self.mean_timings,
+                                 self.agreement if not self.agreement.empty else None)
+
+
+def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
+                 step_timings: pd.DataFrame | None = None, *, p_adjust: str = "holm",
+                 stages: tuple[str, ...] = COMPUTE_STAGES) -> CompareReport:
+    """The report from tables already in memory (the notebook's entry point)."""
+    has_cf = not counterfactual.empty
+    return CompareReport(
+        episodes=episodes, summary=reward_summary(episodes),
+        significance=significance_tests(episodes, p_adjust=p_adjust),
+        step_timings=step_timings,
+        mean_timings=(mean_step_timings(step_timings, stages)
+                      if step_timings is not None and not step_timings.empty else None),
+        counterfactual=counterfactual,
+        agreement=agreement_matrix(counterfactual) if has_cf else pd.DataFrame(),
+        agreement_executed=agreement_with_executed(counterfactual) if has_cf else pd.DataFrame(),
+        early=finished_early(counterfactual) if has_cf else pd.DataFrame())
+
+
+def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm"
+                      ) -> CompareReport:
+    """Load every table under ``folder`` and build the report (timings read from the MCAPs)."""
+    folder = Path(folder)
+    episodes = load_episode_tables(folder)
+    cf = load_counterfactual_tables(folder)
+    step_times = load_step_timings(folder, episodes) if timings else None
+    return build_report(episodes, cf, step_times, p_adjust=p_adjust)
+
+
+def _fmt(df: pd.DataFrame) -> str:
+    return df.to_string(index=False, float_format=lambda v: f"{v:.4g}")
+
+
+def format_report(report: CompareReport) -> str:
+    """The plain-text form the CLI prints."""
+    parts = ["== reward per method (mean, 95% CI)", _fmt(report.summary)]
+    kw = report.significance.kruskal_table()
+    if not kw.empty:
+        parts += ["", "== Kruskal-Wallis across methods", _fmt(kw)]
+    for k in report.significance.kruskal:
+        if not k.conover.empty:
+            parts += ["", f"== Conover post-hoc p-values ({k.task}, {k.p_adjust} adjusted)",
+                      k.conover.to_string(float_format=lambda v: f"{v:.4g}")]
+    mw = report.significance.mann_whitney_table()
+    if not mw.empty:
+        parts += ["", "== one-sided Mann-Whitney U (H1: greater earns more)", _fmt(mw)]
+    if report.mean_timings is not None:
+        parts += ["", "== mean seconds per step and stage",
+                  report.mean_timings.to_string(float_format=lambda v: f"{v:.3f}")]
+    if not report.agreement.empty:
+        parts += ["", "== decision agreement between methods (share of steps)",
+                  report.agreement.to_string(float_format=lambda v: f"{v:.2f}"),
+                  "", "== agreement with the executed action", _fmt(report.agreement_executed),
+                  "", "== would have finished early (stop while the executed method went on)",
+                  _fmt(report.early)]
+    return "\n".join(parts)

@@ -1,0 +1,104 @@
+"""Comparisons of methods' decisions from counterfactual tables: agreement and "would have finished early".
+
+The paper ran one method on the robot and printed what the other would have done on the same
+belief, then counted how often a method would have stopped while grasps were still available.
+A counterfactual table (one row per episode, step and method, see ``objcomp_replay.replay
+.counterfactual``) holds exactly that, for any number of methods and recordings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+from analyzers.rewards import method_order
+
+REQUIRED_CF_COLUMNS = ("step", "method", "action", "value", "stop", "agrees")
+
+
+def check_counterfactual_table(cf: pd.DataFrame) -> None:
+    missing = [c for c in REQUIRED_CF_COLUMNS if c not in cf.columns]
+    if missing:
+        raise ValueError(f"counterfactual table lacks column(s) {', '.join(missing)}")
+
+
+def _with_episode(cf: pd.DataFrame) -> pd.DataFrame:
+    """Tables of a single recording may lack the episode column; treat them as one episode."""
+    if "episode" in cf.columns:
+        return cf
+    return cf.assign(episode="")
+
+
+def agreement_matrix(cf: pd.DataFrame) -> pd.DataFrame:
+    """Share of steps at which two methods choose the same action (methods x methods, diagonal 1).
+
+    Only steps where both methods have a row count; NaN when two methods never share a step.
+    """
+    check_counterfactual_table(cf)
+    cf = _with_episode(cf)
+    wide = cf.pivot_table(index=["episode", "step"], columns="method", values="action",
+                          aggfunc="first")
+    methods = method_order(wide.columns)
+    out = pd.DataFrame(np.nan, index=pd.Index(methods, name="method"),
+                       columns=pd.Index(methods, name="other"))
+    for a in methods:
+        for b in methods:
+            both = wide[a].notna() & wide[b].notna()
+            if both.any():
+                out.loc[a, b] = float((wide.loc[both, a] == wide.loc[both, b]).mean())
+    return out
+
+
+def agreement_with_executed(cf: pd.DataFrame) -> pd.DataFrame:
+    """Per method: steps, steps agreeing with the executed action, and the share."""
+    check_counterfactual_table(cf)
+    rows = []
+    for method in method_order(cf["method"].unique()):
+        sub = cf[cf["method"] == method]
+        rows.append({"method": method, "steps": len(sub), "agrees": int(sub["agrees"].sum()),
+                     "agreement": float(sub["agrees"].mean()) if len(sub) else float("nan")})
+    return pd.DataFrame(rows)
+
+
+def finished_early(cf: pd.DataFrame) -> pd.DataFrame:
+    """Per method: how often it would have stopped while the executed method went on grasping.
+
+    ``early_steps`` counts steps, ``early_episodes`` recordings with at least one such step (the
+    paper's count: "would have finished early 10 times, that is, in every scene"). The executed
+    method going on is the evidence that graspable objects were still available.
+    """
+    check_counterfactual_table(cf)
+    cf = _with_episode(cf)
+    executed_stop = _executed_stop(cf)
+    early = cf["stop"].astype(bool) & ~executed_stop
+    rows = []
+    for method in method_order(cf["method"].unique()):
+        mask = cf["method"] == method
+        rows.append({"method": method, "episodes": int(cf.loc[mask, "episode"].nunique()),
+                     "steps": int(mask.sum()), "early_steps": int((early & mask).sum()),
+                     "early_episodes": int(cf.loc[early & mask, "episode"].nunique())})
+    return pd.DataFrame(rows)
+
+
+def _executed_stop(cf: pd.DataFrame) -> pd.Series:
+    """Whether the executed action at each row's step was a stop."""
+    if "executed_action" in cf.columns:
+        return cf["executed_action"].astype(str) == "stop"
+    if "executed_method" in cf.columns:
+        own = cf[cf["method"] == cf["executed_method"]].set_index(["episode", "step"])["stop"]
+        keys = pd.MultiIndex.from_frame(cf[["episode", "step"]])
+        return pd.Series(own.reindex(keys).fillna(False).astype(bool).to_numpy(), index=cf.index)
+    raise ValueError("counterfactual table needs column executed_action or executed_method")
+
+
+def disagreements(cf: pd.DataFrame) -> pd.DataFrame:
+    """Rows whose action differs from the executed one, with the executed action's value alongside.
+
+    ``value_gap`` is the method's own value for its choice minus its value for the executed action
+    (when the executed action was among its candidates): how strongly it preferred to differ.
+    """
+    check_counterfactual_table(cf)
+    out = cf.loc[~cf["agrees"].astype(bool)].copy()
+    if "value_of_executed" in out.columns:
+        out["value_gap"] = out["value"] - out["value_of_executed"]
+    return out.reset_index(drop=True)

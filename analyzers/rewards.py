@@ -1,0 +1,65 @@
+"""Per-method reward summaries with Student-t confidence intervals, the error bars of the paper's figures.
+
+Kept apart from the tests of significance: a summary is descriptive and always defined, a test needs
+enough episodes and varied rewards and may legitimately have no answer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+from objcomp_replay.types import METHODS
+
+REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
+
+
+def method_order(methods: list[str] | pd.Index | np.ndarray) -> list[str]:
+    """Methods in the paper's order (simplest first), unknown names after them alphabetically.
+
+    The order is also the one-sided hypothesis of the paper: each method should beat those before it.
+    """
+    present = list(dict.fromkeys(str(m) for m in methods))
+    known = [m for m in METHODS if m in present]
+    return known + sorted(m for m in present if m not in METHODS)
+
+
+def check_episode_table(table: pd.DataFrame) -> None:
+    """Fail with one clear message when a table is not an episodes table."""
+    missing = [c for c in REQUIRED_EPISODE_COLUMNS if c not in table.columns]
+    if missing:
+        raise ValueError(f"episodes table lacks column(s) {', '.join(missing)}")
+
+
+def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and two-sided Student-t interval; NaN bounds with fewer than two values (no spread known)."""
+    values = np.asarray(values, dtype=np.float64)
+    if values.size == 0:
+        return float("nan"), float("nan"), float("nan")
+    mean = float(values.mean())
+    if values.size < 2:
+        return mean, float("nan"), float("nan")
+    sem = float(stats.sem(values))
+    if sem == 0.0:
+        return mean, mean, mean
+    low, high = stats.t.interval(level, values.size - 1, loc=mean, scale=sem)
+    return mean, float(low), float(high)
+
+
+def reward_summary(table: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
+    """One row per (task, method): episodes, mean reward, its CI, standard deviation, mean steps."""
+    check_episode_table(table)
+    rows = []
+    for task in sorted(table["task"].unique()):
+        sub = table[table["task"] == task]
+        for method in method_order(sub["method"].unique()):
+            rewards = sub.loc[sub["method"] == method, "reward"].to_numpy(dtype=np.float64)
+            mean, low, high = mean_ci(rewards, level)
+            row = {"task": task, "method": method, "episodes": int(rewards.size),
+                   "reward_mean": mean, "reward_ci_low": low, "reward_ci_high": high,
+                   "reward_std": float(rewards.std(ddof=1)) if rewards.size > 1 else float("nan")}
+            if "steps" in sub.columns:
+                row["steps_mean"] = float(sub.loc[sub["method"] == method, "steps"].mean())
+            rows.append(row)
+    return pd.DataFrame(rows)

@@ -1,0 +1,38 @@
+"""`objcomp-replay compare DIR`: rewards with CIs, the paper's significance tests, timings, agreement."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("compare", help="compare methods over a folder of episodes",
+                       description="Per task and method mean reward with 95%% CI, Kruskal-Wallis "
+                       "and Conover post-hoc tests, one-sided Mann-Whitney U tests, running time "
+                       "per step and stage, and decision agreement from counterfactual tables "
+                       "found under DIR.")
+    p.add_argument("dir", type=Path, metavar="DIR", help="folder with episodes.parquet (any depth)")
+    p.add_argument("--plot", type=Path, metavar="FIG.png", help="write the comparison figure")
+    p.add_argument("--no-timings", action="store_true",
+                   help="do not read the MCAPs for per-step running times")
+    p.add_argument("--p-adjust", default="holm",
+                   help="multiple-test correction of the Conover tests (scikit-posthocs names)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from analyzers.compare import compare_directory, format_report
+    from analyzers.plots import save_figure
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        report = compare_directory(args.dir, timings=not args.no_timings, p_adjust=args.p_adjust)
+    print(format_report(report))
+    for w in caught:
+        if issubclass(w.category, UserWarning):
+            print(f"objcomp-replay compare: warning: {w.message}")
+    if args.plot:
+        print(f"\nfigure: {save_figure(report.figure(), args.plot)}")
+    return 0
