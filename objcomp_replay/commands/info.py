@@ -1,0 +1,60 @@
+"""``objcomp-replay info FILE.mcap``: what an episode recording holds, and whether it is whole.
+
+Prints the config, every step's action, outcome and reward, and the channels. A damaged file
+prints everything readable first and then fails with one line (exit 2), so scripts notice.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from objcomp_replay.replay.reader import EpisodeReader
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser("info", help="summarise an episode recording (.mcap)",
+                              description="Print an episode recording's config, steps, channels "
+                              "and whether it was cut off.")
+    p.add_argument("file", metavar="FILE.mcap", help="episode recording written by simulate")
+    p.set_defaults(func=run)
+
+
+def _outcome_text(summary) -> str:
+    o = summary.outcome
+    if o is None:
+        return "not executed"
+    if o.stopped:
+        return "stopped"
+    lifted = ",".join(str(b) for b in o.lifted_bodies) or "-"
+    return f"{'success' if o.success else 'failure'} lifted={lifted} to={o.destination or '-'}"
+
+
+def run(args: argparse.Namespace) -> int:
+    reader = EpisodeReader(args.file)
+    c = reader.config
+    print(f"episode  {reader.path}")
+    print(f"schema   objcomp_msgs v{reader.schema_version}, software {c.software_version or '?'}")
+    print(f"config   task={c.task} method={c.method} suite={c.suite} scene={c.scene_index} "
+          f"seed={c.seed} max_steps={c.max_steps} {c.width}x{c.height} "
+          f"camera_noise={c.camera_noise}")
+    if c.mcmc:
+        print(f"mcmc     {c.mcmc}")
+    if c.planner:
+        print(f"planner  {c.planner}")
+    summaries = reader.step_summaries()
+    print(f"steps    {reader.n_steps}")
+    total = 0.0
+    for s in summaries:
+        total += s.reward
+        print(f"  step {s.step:>3}  {s.action:<28} value={s.value:+.3f}  "
+              f"{_outcome_text(s):<36} reward={s.reward:+.3f}  total={total:+.3f}")
+    if reader.summary is not None:
+        print(f"summary  {reader.summary}")
+    else:
+        print("summary  none (episode not closed)")
+    print("channels")
+    for ch in reader.channels:
+        print(f"  {ch.topic:<30} {ch.schema:<36} {ch.message_count:>5} messages")
+    print(f"truncated {'yes: ' + reader.cut_reason if reader.truncated else 'no'}")
+    reader.raise_if_truncated()
+    return 0
