@@ -55,8 +55,9 @@ def make_frame(rng: np.random.Generator, step: int, height: int, width: int) -> 
     depth = 0.9 + 0.0004 * (v - height / 2) + rng.normal(0, 0.002, size=(height, width))
     gt_body = np.full((height, width), -1, np.int32)
     for b in range(5):
-        u0, v0 = int(rng.integers(0, width - 80)), int(rng.integers(0, height - 80))
-        w, h = int(rng.integers(30, 80)), int(rng.integers(30, 80))
+        size = max(min(height, width) // 6, 4)
+        u0, v0 = int(rng.integers(0, width - size)), int(rng.integers(0, height - size))
+        w, h = int(rng.integers(size // 2, size)), int(rng.integers(size // 2, size))
         gt_body[v0:v0 + h, u0:u0 + w] = b
         depth[v0:v0 + h, u0:u0 + w] -= rng.uniform(0.03, 0.12)
         rgb[v0:v0 + h, u0:u0 + w] = rng.integers(0, 256, size=3)

@@ -113,7 +113,11 @@ class EpisodeReader:
                     # CRCValidationError is a ValueError; zstd, struct and McapError: corrupt bytes
                     if n == 0 and f.tell() <= 8:
                         raise RecordingError(f"{self.path} is not an MCAP file ({exc})") from exc
-                    on_cut(f"corrupt data near byte {f.tell()}: {type(exc).__name__}: {exc}")
+                    if f.tell() >= self.path.stat().st_size:
+                        on_cut(f"the file ends mid-record at byte {f.tell()} (writing was "
+                               "interrupted)")
+                    else:
+                        on_cut(f"corrupt data near byte {f.tell()}: {type(exc).__name__}: {exc}")
                     return
                 n += 1
                 yield item

@@ -1,0 +1,183 @@
+"""The episode reader on damaged and foreign files, and the ``info`` command's exit codes."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+from mcap_ros2.writer import Writer as Ros2Writer
+from recording_fixtures import assert_same, make_config, make_step
+
+from objcomp_replay.cli import main
+from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
+from objcomp_replay.replay import EpisodeReader
+from recorders import McapEpisodeWriter
+from recorders import episode_messages as em
+from recorders.msgs import msgdef
+
+SMALL = dict(height=120, width=160, n_patches=12, n_compositions=20, n_candidates=6)
+TESTS = Path(__file__).resolve().parent
+
+
+def _small_steps(n: int, seed: int = 4) -> list:
+    return [make_step(s, seed=seed, **SMALL) for s in range(n)]
+
+
+@pytest.fixture(scope="module")
+def small_episode(tmp_path_factory) -> tuple[Path, list]:
+    steps = _small_steps(4)
+    path = tmp_path_factory.mktemp("damaged") / "small.mcap"
+    with McapEpisodeWriter(path, make_config(seed=4)) as w:
+        for s in steps:
+            w.write_step(s)
+        w.write_summary({"total_reward": 0.0})
+    return path, steps
+
+
+def test_missing_file_names_the_path(tmp_path):
+    missing = tmp_path / "nope.mcap"
+    with pytest.raises(FileNotFoundError, match="nope.mcap"):
+        EpisodeReader(missing)
+
+
+@pytest.mark.parametrize("content", [b"", b"hello, not an mcap\n", b"\x89MCAP0\r\n"])
+def test_not_an_mcap_is_a_recording_error(tmp_path, content):
+    path = tmp_path / "x.mcap"
+    path.write_bytes(content)
+    with pytest.raises(RecordingError):
+        EpisodeReader(path)
+
+
+def test_mcap_that_is_not_an_episode(tmp_path):
+    path = tmp_path / "images.mcap"
+    step = make_step(0, **SMALL)
+    with Ros2Writer(str(path)) as w:
+        schema = w.register_msgdef("sensor_msgs/msg/Image", msgdef("sensor_msgs/msg/Image"))
+        topic, msg = em.frame_messages(step.frame)[0]
+        w.write_message(topic, schema, msg, log_time=1)
+    with pytest.raises(RecordingError, match="not an objcomp episode"):
+        EpisodeReader(path)
+
+
+def test_unknown_schema_version(tmp_path):
+    path = tmp_path / "future.mcap"
+    with Ros2Writer(str(path)) as w:
+        name = em.TOPIC_TYPES[em.TOPIC_CONFIG]
+        schema = w.register_msgdef(name, msgdef(name))
+        msg = em.config_msg(make_config())
+        msg["schema_version"] = 99
+        w.write_message(em.TOPIC_CONFIG, schema, msg, log_time=0)
+    with pytest.raises(SchemaVersionError, match="99"):
+        EpisodeReader(path)
+
+
+def _step_end_offsets(path: Path) -> list[int]:
+    """File offset just past the chunk holding each step's end marker (chunk per step)."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    return sorted(ci.chunk_start_offset + ci.chunk_length for ci in summary.chunk_indexes)
+
+
+def test_truncated_file_yields_every_complete_step(small_episode, tmp_path):
+    path, steps = small_episode
+    data = path.read_bytes()
+    ends = _step_end_offsets(path)  # [config chunk, step 0, step 1, ...]
+    for n_complete, cut in [(0, ends[1] - 10), (1, ends[1] + 40), (2, ends[3] - 200),
+                            (3, ends[4] - 1), (4, len(data) - 30)]:
+        cut_path = tmp_path / f"cut{cut}.mcap"
+        cut_path.write_bytes(data[:cut])
+        reader = EpisodeReader(cut_path)
+        assert reader.truncated, cut
+        assert reader.n_steps == n_complete, (cut, reader.cut_reason)
+        assert "ends mid-record" in reader.cut_reason
+        got = list(reader.steps())
+        assert len(got) == n_complete
+        for orig, back in zip(steps, got):
+            assert_same(orig, back)
+        with pytest.raises(TruncatedRecordingError) as err:
+            reader.raise_if_truncated()
+        assert err.value.complete_steps == n_complete
+
+
+def test_corrupt_chunk_fails_its_crc_and_earlier_steps_survive(small_episode, tmp_path):
+    path, steps = small_episode
+    with open(path, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    target = chunks[2]  # step 1 (chunk 0 holds the config)
+    data = bytearray(path.read_bytes())
+    middle = target.chunk_start_offset + target.chunk_length // 2
+    data[middle] ^= 0xFF
+    bad = tmp_path / "corrupt.mcap"
+    bad.write_bytes(bytes(data))
+    reader = EpisodeReader(bad)
+    assert reader.truncated and "corrupt" in reader.cut_reason
+    assert reader.n_steps == 1
+    (only,) = list(reader.steps())
+    assert_same(steps[0], only)
+
+
+_CHILD = textwrap.dedent("""
+    import sys
+    sys.path.insert(0, {tests!r})
+    from recording_fixtures import make_config, make_step
+    from recorders import McapEpisodeWriter
+    w = McapEpisodeWriter({path!r}, make_config(seed=9))
+    for s in range(1000):
+        w.write_step(make_step(s % 4, seed=9))
+        print(w.n_steps, flush=True)
+""")
+
+
+def test_process_killed_mid_episode_leaves_complete_steps(tmp_path):
+    path = tmp_path / "killed.mcap"
+    child = subprocess.Popen([sys.executable, "-c", _CHILD.format(tests=str(TESTS), path=str(path))],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        for line in child.stdout:
+            if int(line) >= 2:
+                break
+        child.send_signal(signal.SIGKILL)  # mid-way through building / writing step 3
+    finally:
+        child.wait(timeout=60)
+    assert child.returncode == -signal.SIGKILL
+    reader = EpisodeReader(path)
+    assert reader.truncated and reader.summary is None
+    assert reader.n_steps >= 2
+    for i, back in enumerate(reader.steps()):
+        if i < 2:
+            assert_same(make_step(i, seed=9), back)
+    assert i + 1 == reader.n_steps
+
+
+def test_info_command_prints_steps_and_fails_on_truncation(small_episode, tmp_path, capsys):
+    path, steps = small_episode
+    assert main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "steps    4" in out and "truncated no" in out and em.TOPIC_DECISION in out
+    assert steps[0].decision.action.label in out
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:_step_end_offsets(path)[3] - 5])
+    assert main(["info", str(cut)]) == 2
+    captured = capsys.readouterr()
+    assert "steps    2" in captured.out
+    err = captured.err.strip().splitlines()
+    assert len(err) == 1 and "2 complete steps" in err[0] and "Traceback" not in captured.err
+    assert main(["info", str(tmp_path / "absent.mcap")]) == 2
+    assert "absent.mcap" in capsys.readouterr().err
+
+
+def test_step_summaries_match_the_records(small_episode):
+    path, steps = small_episode
+    summaries = EpisodeReader(path).step_summaries()
+    assert [s.step for s in summaries] == [s.step for s in steps]
+    for s, rec in zip(summaries, steps):
+        assert s.action == rec.decision.action.label
+        assert s.value == rec.decision.value and s.stop == rec.decision.stop
+        assert s.reward == (rec.outcome.reward if rec.outcome else 0.0)
+    assert np.isfinite([s.value for s in summaries]).all()
