@@ -1,0 +1,82 @@
+"""PlannerConfig: every planning parameter in one flat, recordable dataclass.
+
+Flat (numbers and strings only) because the episode runner records it with ``asdict`` in the
+EpisodeConfig and rebuilds it with ``PlannerConfig(**recorded)``; the parameter objects the
+modules take (GripperSpec, SuccessParams, AttributeParams) are built from it on demand.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.attributes import AttributeParams
+from objcomp_replay.planning.gripper import GripperSpec
+from objcomp_replay.planning.success import SuccessParams
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """Parameters of grasps, the POMDP model, the PPGI solver and the action set."""
+
+    # PPGI (paper-like sizes; time_budget_s stays None by default: a wall-clock budget would
+    # make decisions depend on machine load and break replay determinism)
+    horizon: int = 4
+    width: int = 4
+    n_particles: int = 300
+    iterations: int = 12
+    discount: float = 1.0
+    time_budget_s: float | None = None
+    # restricted action set: at most this many hypothesis grasps (each with its destinations)
+    max_grasps: int = 10
+    # grasp geometry
+    cell: float = 0.004
+    line_tolerance: float = 0.004
+    max_opening: float = 0.09
+    finger_width: float = 0.02
+    finger_thickness: float = 0.012
+    block_z_tolerance: float = 0.004
+    # grasp success
+    p_max: float = 0.95
+    occlusion_decay: float = 1.5
+    same_position_tol: float = 0.01
+    same_yaw_tol: float = 0.2
+    same_opening_tol: float = 0.015
+    same_occlusion_tol: float = 0.05
+    # colour attribute and its observation
+    obs_a: float = -0.5
+    obs_b: float = -0.02
+    hidden_part_red: float = 0.7
+    observed_red_threshold: float = 0.5
+    max_readings: int = 3
+    revealed_occlusion: float = 0.5
+    # an action that cannot apply in a state (nothing revealed to grasp) costs this much, so the
+    # solver never prefers it to an equivalent real action
+    invalid_action_penalty: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("horizon", "width", "n_particles", "iterations", "max_grasps"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"PlannerConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 < self.discount <= 1.0:
+            raise InputError(f"PlannerConfig.discount must be in (0, 1], got {self.discount}")
+        self.gripper(), self.success(), self.attributes()  # validate the grouped parameters
+
+    def gripper(self) -> GripperSpec:
+        return GripperSpec(max_opening=self.max_opening, finger_width=self.finger_width,
+                           finger_thickness=self.finger_thickness,
+                           block_z_tolerance=self.block_z_tolerance)
+
+    def success(self) -> SuccessParams:
+        return SuccessParams(p_max=self.p_max, occlusion_decay=self.occlusion_decay,
+                             same_position_tol=self.same_position_tol,
+                             same_yaw_tol=self.same_yaw_tol,
+                             same_opening_tol=self.same_opening_tol,
+                             same_occlusion_tol=self.same_occlusion_tol)
+
+    def attributes(self) -> AttributeParams:
+        return AttributeParams(obs_a=self.obs_a, obs_b=self.obs_b,
+                               hidden_part_red=self.hidden_part_red,
+                               observed_red_threshold=self.observed_red_threshold,
+                               max_readings=self.max_readings,
+                               revealed_occlusion=self.revealed_occlusion)

@@ -1,0 +1,106 @@
+"""Grasp success probability: grasp quality times an occlusion factor, with the history rule.
+
+The paper takes its occlusion model from the authors' AIJ 2017 paper, whose formulas are not in
+our sources; the project's reading (method-notes "Planning") is a smooth decreasing function of the
+hypothesis's occlusion, here ``p_max * exp(-occlusion_decay * occlusion)``: 0.95 for a fully visible
+hypothesis, 0.21 for a fully occluded one with the defaults. Grasps on a well-seen object rarely
+fail for reasons the model knows about; occlusion hides both shape and supports, so it discounts.
+
+History rule (§5.1.2): a grasp that failed cannot succeed again on the same hypothesis while that
+hypothesis's occlusion is unchanged. Grasps are compared in world coordinates because patches are
+recomputed every frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.grasps import DEFAULT_CELL, top_down_grasp
+from objcomp_replay.planning.quality import DEFAULT_LINE_TOLERANCE, grasp_quality
+from objcomp_replay.types import Grasp, GraspRecord
+
+
+@dataclass(frozen=True)
+class SuccessParams:
+    """Named parameters of the success model and of "the same grasp again"."""
+
+    p_max: float = 0.95  # success of a quality-1 grasp on an unoccluded hypothesis
+    occlusion_decay: float = 1.5  # rate of the exponential decrease with occlusion
+    same_position_tol: float = 0.01  # metres, grasp centroids (xy) closer than this are "the same"
+    same_yaw_tol: float = 0.2  # radians, modulo pi (a parallel grasp is symmetric)
+    same_opening_tol: float = 0.015  # metres
+    same_occlusion_tol: float = 0.05  # occlusion change below this counts as "unchanged"
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.p_max <= 1.0:
+            raise InputError(f"SuccessParams.p_max must be in (0, 1], got {self.p_max}")
+        if self.occlusion_decay < 0:
+            raise InputError("SuccessParams.occlusion_decay must be non-negative")
+
+
+def occlusion_factor(occlusion: float | np.ndarray, params: SuccessParams = SuccessParams()
+                     ) -> float | np.ndarray:
+    """Success of a perfect-quality grasp on a hypothesis with this occlusion (in [0, 1])."""
+    occ = np.clip(np.asarray(occlusion, dtype=np.float64), 0.0, 1.0)
+    out = params.p_max * np.exp(-params.occlusion_decay * occ)
+    return float(out) if out.ndim == 0 else out
+
+
+def success_probability(quality: float | np.ndarray, occlusion: float | np.ndarray,
+                        params: SuccessParams = SuccessParams()) -> float | np.ndarray:
+    """P(success) = grasp quality x occlusion factor."""
+    q = np.clip(np.asarray(quality, dtype=np.float64), 0.0, 1.0)
+    out = q * occlusion_factor(occlusion, params)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+def same_grasp(a: Grasp, b: Grasp, params: SuccessParams = SuccessParams()) -> bool:
+    """True when two grasps would put the fingers in the same place (world frame)."""
+    if np.linalg.norm(np.asarray(a.position[:2]) - np.asarray(b.position[:2])) > params.same_position_tol:
+        return False
+    dyaw = abs((a.yaw - b.yaw + np.pi / 2) % np.pi - np.pi / 2)
+    return dyaw <= params.same_yaw_tol and abs(a.opening - b.opening) <= params.same_opening_tol
+
+
+def repeats_failed_grasp(grasp: Grasp, occlusion: float, history: Sequence[GraspRecord],
+                         params: SuccessParams = SuccessParams()) -> bool:
+    """True when ``grasp`` already failed on a hypothesis whose occlusion has not changed since."""
+    for rec in history:
+        if rec.success:
+            continue
+        if same_grasp(grasp, rec.grasp, params) and abs(occlusion - rec.occlusion) <= params.same_occlusion_tol:
+            return True
+    return False
+
+
+class HistorySuccessModel:
+    """The belief's GraspSuccessModel: P(a recorded grasp, re-applied, succeeds on a hypothesis).
+
+    Called as ``model(record, hypothesis_points, hypothesis_occlusion)``. The hypothesis is a patch
+    set of the *current* frame given by its world points; the recorded grasp is judged against it by
+    grasp quality, times the occlusion factor of the hypothesis now. Blocking is not applied: it is
+    a property of the scene at the time of the grasp, which the record does not keep.
+    """
+
+    def __init__(self, params: SuccessParams = SuccessParams(), *, cell: float = DEFAULT_CELL,
+                 line_tolerance: float = DEFAULT_LINE_TOLERANCE) -> None:
+        self.params = params
+        self.cell = cell
+        self.line_tolerance = line_tolerance
+
+    def __call__(self, record: GraspRecord, hypothesis_points: np.ndarray,
+                 hypothesis_occlusion: float) -> float:
+        geometry = top_down_grasp(hypothesis_points, cell=self.cell)
+        grasp = record.grasp
+        # the record's own patch tuple refers to another frame's patches: compare geometrically
+        probe = Grasp(position=grasp.position, yaw=grasp.yaw, opening=grasp.opening,
+                      contacts=np.asarray(grasp.contacts), hypothesis=(), top_z=grasp.top_z)
+        if same_grasp(probe, geometry.grasp, self.params):
+            quality = 1.0
+        else:
+            quality = grasp_quality(probe, geometry, line_tolerance=self.line_tolerance)
+        return float(success_probability(quality, hypothesis_occlusion, self.params))
