@@ -1,0 +1,130 @@
+"""Scoring a belief against ground-truth object labels of a real frame.
+
+The paper's thesis is that a *distribution* over compositions is better than acting on one best
+segmentation. On labelled real frames this can be measured directly: give every patch the
+ground-truth object covering most of its pixels, then ask how much probability the belief puts
+on exactly that composition, and how well its pairwise same-object marginals predict which patch
+pairs truly belong together (Brier score) -- and the same for the single most likely composition
+treated as a certain answer.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.types import Belief
+
+UNLABELLED = 0  # label value of pixels with no ground truth (OSD label_obj, the bags' label topic)
+
+
+@dataclass(frozen=True)
+class PatchTruth:
+    """Majority ground-truth object of every patch (-1: most of its pixels are unlabelled)."""
+
+    object_of: np.ndarray  # (n,) int64 ground-truth label per patch, -1 when excluded
+    purity: np.ndarray  # (n,) share of the patch's pixels carrying that majority label
+
+    @property
+    def evaluated(self) -> np.ndarray:
+        return np.flatnonzero(self.object_of >= 0)
+
+
+@dataclass(frozen=True)
+class BeliefScore:
+    """How one belief fares against the truth of one frame (on the evaluated patches)."""
+
+    n_patches: int  # patches of the percept
+    n_evaluated: int  # patches with a labelled majority object
+    n_objects: int  # distinct ground-truth objects among the evaluated patches
+    n_pairs: int  # evaluated patch pairs (Brier denominator)
+    n_compositions: int  # distinct compositions in the belief
+    true_mass: float  # belief probability of the true composition of the evaluated patches
+    brier: float  # mean (same_object marginal - truth)^2 over evaluated pairs
+    ml_correct: bool  # the most likely composition is the true one (its "mass": 1 or 0)
+    ml_weight: float  # the belief's own probability of its most likely composition
+    ml_brier: float  # Brier score of the most likely composition's 0/1 same-object matrix
+    mean_purity: float  # pixel-weighted agreement of patches with their majority object
+
+    def as_dict(self) -> dict[str, float | int | bool]:
+        return asdict(self)
+
+
+def patch_truth(patch_labels: np.ndarray, gt_labels: np.ndarray, n_patches: int) -> PatchTruth:
+    """Majority ground-truth label per patch; patches whose majority is unlabelled are excluded."""
+    patch_labels = np.asarray(patch_labels)
+    gt = np.asarray(gt_labels)
+    if patch_labels.shape != gt.shape:
+        raise InputError(f"patch labels {patch_labels.shape} and ground truth {gt.shape} differ")
+    if gt.size and gt.min() < 0:
+        raise InputError("ground-truth labels must be >= 0 (0 = unlabelled)")
+    inside = patch_labels >= 0
+    p = patch_labels[inside].astype(np.int64)
+    g = gt[inside].astype(np.int64)
+    n_gt = int(gt.max()) + 1 if gt.size else 1
+    counts = np.bincount(p * n_gt + g, minlength=n_patches * n_gt).reshape(n_patches, n_gt)
+    total = counts.sum(axis=1)
+    best = counts.argmax(axis=1)
+    share = counts[np.arange(n_patches), best] / np.maximum(total, 1)
+    object_of = np.where((total > 0) & (best != UNLABELLED), best, -1).astype(np.int64)
+    return PatchTruth(object_of=object_of, purity=share.astype(np.float64))
+
+
+def canonical(labels: np.ndarray) -> np.ndarray:
+    """Relabel each row in order of first appearance, so equal partitions compare equal."""
+    labels = np.atleast_2d(np.asarray(labels))
+    out = np.empty(labels.shape, dtype=np.int64)
+    for r, row in enumerate(labels):
+        _, first, inverse = np.unique(row, return_index=True, return_inverse=True)
+        rank = np.argsort(np.argsort(first))
+        out[r] = rank[inverse]
+    return out
+
+
+def same_object_matrix(labels: np.ndarray) -> np.ndarray:
+    """(n, n) 0/1 matrix of one labelling: 1 where two patches share a label."""
+    labels = np.asarray(labels)
+    return (labels[:, None] == labels[None, :]).astype(np.float64)
+
+
+def score_belief(belief: Belief, truth: PatchTruth, patch_pixels: np.ndarray | None = None,
+                 ) -> BeliefScore:
+    """Score one belief on the evaluated patches of ``truth``.
+
+    ``patch_pixels`` (n,) weights the purity summary by patch size; it does not enter the scores,
+    which treat every evaluated patch pair alike.
+    """
+    n = belief.n_patches
+    if truth.object_of.shape != (n,):
+        raise InputError(f"truth covers {truth.object_of.shape[0]} patches, belief {n}")
+    idx = truth.evaluated
+    t = truth.object_of[idx]
+    m = idx.size
+    iu = np.triu_indices(m, k=1)
+    true_pairs = same_object_matrix(t)[iu]
+    weights = np.asarray(belief.weights, dtype=np.float64)
+    if belief.labels.shape[0] == 0 or m == 0:
+        true_mass, ml_correct, ml_weight = (1.0 if m == 0 else 0.0), m == 0, 0.0
+        marg = np.zeros(true_pairs.shape)
+        ml_pairs = np.zeros(true_pairs.shape)
+    else:
+        restricted = canonical(belief.labels[:, idx])
+        target = canonical(t)[0]
+        match = np.all(restricted == target[None, :], axis=1)
+        true_mass = float(weights[match].sum())
+        ml = belief.most_likely()
+        ml_correct = bool(match[ml])
+        ml_weight = float(weights[ml])
+        marg = np.asarray(belief.same_object, dtype=np.float64)[np.ix_(idx, idx)][iu]
+        ml_pairs = same_object_matrix(belief.labels[ml, idx])[iu]
+    n_pairs = int(true_pairs.size)
+    brier = float(np.mean((marg - true_pairs) ** 2)) if n_pairs else float("nan")
+    ml_brier = float(np.mean((ml_pairs - true_pairs) ** 2)) if n_pairs else float("nan")
+    sizes = (np.ones(n) if patch_pixels is None else np.asarray(patch_pixels, np.float64))[idx]
+    purity = float(np.sum(truth.purity[idx] * sizes) / sizes.sum()) if m else float("nan")
+    return BeliefScore(n_patches=n, n_evaluated=int(m), n_objects=int(np.unique(t).size),
+                       n_pairs=n_pairs, n_compositions=int(belief.labels.shape[0]),
+                       true_mass=true_mass, brier=brier, ml_correct=ml_correct,
+                       ml_weight=ml_weight, ml_brier=ml_brier, mean_purity=purity)

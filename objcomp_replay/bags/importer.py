@@ -1,0 +1,280 @@
+"""A real RGB-D session (ROS bag) -> an episode MCAP like a simulated one.
+
+Every paired frame becomes one decision step: perception, belief and the configured method's
+decision run exactly as in a simulated episode (same seeds per step and stage, through
+``episode.runner.believe_and_decide``), so ``verify``, ``counterfactual``, ``compare`` and the
+Rerun recorder work on the result. What the robot actually did comes from the optional outcomes
+sidecar: a step with a sidecar row gets its Outcome, and the grasp joins the history that later
+beliefs are conditioned on; a step without one has ``outcome=None`` (a decision point only).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from objcomp_replay import __version__
+from objcomp_replay.bags.frames import (DEFAULT_TOLERANCE_S, BagFrame, FrameTopics, iter_frames,
+                                        plan_frames)
+from objcomp_replay.bags.reader import BagSource
+from objcomp_replay.bags.sidecar import MOVED_AUTO, SidecarGrasp, assign_steps
+from objcomp_replay.depth_codec import quantise_depth
+from objcomp_replay.errors import InputError
+from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
+                                  Percept, StepRecord, Workspace)
+
+WORKSPACE_MARGIN = 0.05  # m grown around the objects (and the table extent) for the workspace
+WORKSPACE_MIN_Z = 0.3  # m: the workspace is at least this high above the table
+GRASP_PATCH_RADIUS = 0.02  # m beyond half the opening within which a grasp "is on" a patch
+
+
+@dataclass(frozen=True)
+class ImportOptions:
+    """Everything that shapes an import besides the bag and the output path."""
+
+    topics: FrameTopics
+    tolerance_s: float = DEFAULT_TOLERANCE_S
+    camera_pose: np.ndarray | None = None  # fixed T_world_camera for every frame
+    outcomes: tuple[SidecarGrasp, ...] = ()
+    outcomes_name: str = "sidecar"
+    task: str = "clearing"
+    method: str = "max-utility"
+    seed: int = 0
+    max_frames: int | None = None
+    mcmc: dict = field(default_factory=dict)  # MCMCParams fields overriding the paper's values
+    planner: dict = field(default_factory=dict)  # PlannerConfig fields
+
+
+@dataclass
+class ImportResult:
+    """What an import wrote, one row per step for the command's table."""
+
+    out: Path
+    config: EpisodeConfig
+    n_frames: int
+    dropped: dict[str, int]
+    rows: list[dict[str, object]]
+    total_reward: float = 0.0
+    seconds: float = 0.0
+
+
+def real_workspace(percept: Percept) -> Workspace:
+    """The workspace of a real frame: the box around the table perception found, grown to hold
+    every patch above it with a margin, at least WORKSPACE_MIN_Z high.
+
+    A real bag has no designed workspace; hallucination needs one (hidden volume ends at its
+    boundary), and taking it from the data keeps it reproducible from the recorded frame alone.
+    """
+    base = getattr(percept, "workspace", None)
+    pts = [p.points for p in percept.patches if len(p.points)]
+    if not pts:
+        return base or Workspace()
+    allp = np.concatenate(pts, axis=0)
+    lo = allp[:, :2].min(axis=0) - WORKSPACE_MARGIN
+    hi = allp[:, :2].max(axis=0) + WORKSPACE_MARGIN
+    z_max = max(WORKSPACE_MIN_Z, float(allp[:, 2].max()) + WORKSPACE_MARGIN)
+    if base is not None:
+        lo = np.minimum(lo, [base.x_min, base.y_min])
+        hi = np.maximum(hi, [base.x_max, base.y_max])
+        z_max = max(z_max, base.z_max)
+    return Workspace(x_min=float(lo[0]), x_max=float(hi[0]), y_min=float(lo[1]),
+                     y_max=float(hi[1]), z_max=float(z_max))
+
+
+def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
+                     height: int) -> EpisodeConfig:
+    """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
+    from objcomp_replay.belief import MCMCParams
+    from objcomp_replay.planning.policies import PlannerConfig
+
+    if options.task not in TASKS:
+        raise InputError(f"unknown task {options.task!r}; choose one of {', '.join(TASKS)}")
+    if options.method not in METHODS:
+        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
+    try:
+        mcmc = asdict(MCMCParams(**options.mcmc))
+        planner = asdict(PlannerConfig(**options.planner))
+    except TypeError as exc:
+        raise InputError(f"bad MCMC or planner setting: {exc}") from None
+    return EpisodeConfig(task=options.task, method=options.method, suite=f"bag:{bag.name}",
+                         scene_index=0, seed=int(options.seed), max_steps=int(n_frames),
+                         width=int(width), height=int(height), camera_noise=False, mcmc=mcmc,
+                         planner=planner, software_version=__version__)
+
+
+def grasped_patches(percept: Percept, belief: Belief, row: SidecarGrasp, step: int) -> tuple[int, ...]:
+    """The patch set a recorded grasp was made for: the most likely composition's object that
+    contains the patch nearest (in xy) to the grasp centre.
+
+    The robot's own target hypothesis is not in the bag; the grasp pose is, and the object under
+    the fingers by the belief's best reading is what the history model needs to re-apply it.
+    """
+    centre = np.asarray(row.position[:2], dtype=np.float64)
+    best, best_d = -1, np.inf
+    for p in percept.patches:
+        if len(p.points):
+            d = float(np.min(np.linalg.norm(p.points[:, :2] - centre, axis=1)))
+            if d < best_d:
+                best, best_d = p.index, d
+    limit = 0.5 * row.opening + GRASP_PATCH_RADIUS
+    if best < 0 or best_d > limit:
+        raise InputError(f"sidecar row {row.row}: the grasp at {np.round(row.position, 3).tolist()} "
+                         f"is not on any patch seen at step {step} (nearest "
+                         f"{best_d * 100:.1f} cm away; is the grasp in the world frame?)")
+    comp = belief.labels[belief.most_likely()]
+    return tuple(int(i) for i in np.flatnonzero(comp == comp[best]))
+
+
+def pixel_patches(percept: Percept, pixels: np.ndarray, row: SidecarGrasp) -> list[int]:
+    """Patches under the given (u, v) pixels (what the user marked as moved)."""
+    h, w = percept.patch_labels.shape
+    out = []
+    for u, v in pixels:
+        if not (0 <= u < w and 0 <= v < h):
+            raise InputError(f"sidecar row {row.row}: moved pixel ({u}, {v}) is outside the "
+                             f"{w}x{h} image")
+        lab = int(percept.patch_labels[v, u])
+        if lab < 0:
+            raise InputError(f"sidecar row {row.row}: moved pixel ({u}, {v}) is on no patch")
+        out.append(lab)
+    return sorted(set(out))
+
+
+def history_record(step: int, row: SidecarGrasp, percept: Percept, belief: Belief,
+                   frame: BagFrame, next_frame: BagFrame | None) -> GraspRecord:
+    """The GraspRecord of an executed grasp, in world coordinates (survives re-segmentation)."""
+    from objcomp_replay.belief.occlusion import hypothesis_occlusion
+    from objcomp_replay.episode.runner import hypothesis_points, moved_points
+
+    target = grasped_patches(percept, belief, row, step)
+    moved = None
+    if row.success:
+        if isinstance(row.moved, str) and row.moved == MOVED_AUTO:
+            if next_frame is not None:
+                pts = moved_points(percept, frame.frame, next_frame.frame)
+                moved = pts if len(pts) else None
+        elif row.moved is not None:
+            moved = hypothesis_points(percept, tuple(pixel_patches(percept, row.moved, row)))
+    grasp = row.grasp()
+    grasp.hypothesis = target
+    return GraspRecord(step=step, grasp=grasp, success=row.success,
+                       target_points=hypothesis_points(percept, target),
+                       occlusion=float(hypothesis_occlusion(percept, target)), moved_points=moved)
+
+
+def _outcome(row: SidecarGrasp, stamp: float) -> Outcome:
+    return Outcome(success=row.success, lifted_bodies=[], destination=row.destination,
+                   reward=row.outcome_reward(), stopped=False, sim_time=stamp)
+
+
+def _prepare(bf: BagFrame) -> BagFrame:
+    """Depth as whole millimetres, as the MCAP stores it: the recorded frame is what perception saw."""
+    bf.frame.depth = quantise_depth(bf.frame.depth)
+    return bf
+
+
+def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
+               rrd: Path | str | None = None, progress=None) -> ImportResult:
+    """Import one bag into an episode MCAP (and optionally a Rerun .rrd); see the module doc."""
+    from objcomp_replay.episode.runner import believe_and_decide
+    from objcomp_replay.perception import perceive
+    from recorders import McapEpisodeWriter
+
+    bag, out = Path(bag), Path(out)
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out {out} is a folder; give the episode file name (.mcap)")
+    if out.suffix != ".mcap":
+        raise InputError(f"--out must end in .mcap, got {out.name}")
+    t_start = time.perf_counter()
+    with BagSource(bag) as source:
+        plan = plan_frames(source, options.topics, tolerance_s=options.tolerance_s,
+                           max_frames=options.max_frames)
+        stamps = np.array([plan.stamps["rgb"][r[0]] / 1e9 for r in plan.rows])
+        outcomes = assign_steps(list(options.outcomes), stamps, tolerance_s=options.tolerance_s,
+                                path_name=options.outcomes_name)
+        frames = iter_frames(source, plan, camera_pose=options.camera_pose)
+        first = next(frames)
+        h, w = first.frame.shape
+        config = make_real_config(bag, options, plan.n_frames, w, h)
+        result = ImportResult(out=out, config=config, n_frames=plan.n_frames,
+                              dropped=dict(plan.dropped), rows=[])
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(out.name + ".partial")
+        mcap = McapEpisodeWriter(tmp, config)
+        rerun = None
+        if rrd is not None:
+            from recorders import RerunEpisodeWriter
+            rerun = RerunEpisodeWriter(Path(rrd), config)
+        history: list[GraspRecord] = []
+        pending: tuple[int, SidecarGrasp, Percept, Belief, BagFrame] | None = None
+        stage_totals: dict[str, float] = {}
+        try:
+            current: BagFrame | None = _prepare(first)
+            while current is not None:
+                step = current.index
+                nxt = next(frames, None)
+                if pending is not None:
+                    p_step, p_row, p_percept, p_belief, p_frame = pending
+                    history.append(history_record(p_step, p_row, p_percept, p_belief, p_frame,
+                                                  current))
+                    pending = None
+                frame = current.frame
+                times: dict[str, float] = {}
+                t = time.perf_counter()
+                percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+                times["perceive"] = time.perf_counter() - t
+                workspace = real_workspace(percept)
+                belief, decision, seeds, stage_times = believe_and_decide(
+                    config, step, percept, history, workspace)
+                times.update(stage_times)
+                row = outcomes.get(step)
+                outcome = _outcome(row, frame.stamp) if row is not None else None
+                record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,
+                                    decision=decision, outcome=outcome, history=list(history),
+                                    seeds=seeds, timings=times, sim_state=None)
+                t = time.perf_counter()
+                mcap.write_step(record)
+                if rerun is not None:
+                    rerun.write_step(record)
+                times["record"] = time.perf_counter() - t
+                for k, v in times.items():
+                    stage_totals[k] = stage_totals.get(k, 0.0) + v
+                if row is not None:
+                    result.total_reward += outcome.reward
+                    pending = (step, row, percept, belief, current)  # joins the history next step
+                result.rows.append({
+                    "step": step, "stamp": frame.stamp, "patches": percept.n_patches,
+                    "compositions": int(belief.labels.shape[0]),
+                    "p_best": float(belief.weights[belief.most_likely()])
+                    if belief.labels.shape[0] else 0.0,
+                    "decision": decision.action.label, "value": float(decision.value),
+                    "executed": "-" if row is None else
+                    f"{'success' if row.success else 'failure'}", "seconds": sum(times.values())})
+                if progress is not None:
+                    progress(result.rows[-1])
+                current = _prepare(nxt) if nxt is not None else None
+            if pending is not None:  # the last frame's grasp: checked, though no step follows
+                history_record(*pending, None)
+            mcap.write_summary({
+                "episode": out.stem, "source_bag": bag.name, "topics": options.topics.roles(),
+                "frames": plan.n_frames, "dropped": dict(plan.dropped),
+                "total_reward": result.total_reward, "steps": len(result.rows),
+                "successes": sum(1 for r in outcomes.values() if r.success),
+                "failures": sum(1 for r in outcomes.values() if not r.success),
+                "stop_reason": "end of recording",
+                "actions": [r["decision"] for r in result.rows], "timings": stage_totals})
+        except BaseException:
+            mcap.close()
+            if rerun is not None:
+                rerun.close()
+            tmp.unlink(missing_ok=True)
+            raise
+        mcap.close()
+        if rerun is not None:
+            rerun.close()
+        tmp.replace(out)
+    result.seconds = time.perf_counter() - t_start
+    return result
