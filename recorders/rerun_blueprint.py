@@ -1,0 +1,76 @@
+"""The layout ``rerun episode.rrd`` opens with, saved into every recording.
+
+Without a saved blueprint the viewer guesses one view per entity root, which scatters the
+compositions and hides the images behind the 3D view; this layout puts what a reviewer compares
+side by side: the scene in 3D with the grasps, the camera with its patches, the top compositions,
+and the numbers behind the decision.
+"""
+
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+# entity paths shared by the recorder and the layout
+WORLD = "world"
+CAMERA = "world/camera"
+IMAGE = "world/camera/image"
+RGB = f"{IMAGE}/rgb"
+DEPTH = f"{IMAGE}/depth"
+PATCHES = f"{IMAGE}/patches"
+CLOUD = f"{CAMERA}/cloud"
+PATCH_POINTS = "world/patch_points"
+GRASPS = "world/grasps"
+CHOSEN_GRASP = "world/grasps/chosen"
+HYPOTHESIS_GRASPS = "world/grasps/hypotheses"
+COMPOSITIONS = "compositions"
+ACTION_VALUES = "decision/action_values"
+CANDIDATES = "decision/candidates"
+SERIES = "series"
+LOG = "log"
+CONFIG = "episode/config"
+N_TOP_COMPOSITIONS = 4
+
+
+def composition_path(rank: int) -> str:
+    """Entity of the composition ranked ``rank`` (0 = most probable) at the current step."""
+    return f"{COMPOSITIONS}/top{rank + 1}"
+
+
+def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
+    """Scene and decision on the left, camera, compositions and series on the right."""
+    compositions = [rrb.Spatial2DView(origin=composition_path(k), name=f"Composition #{k + 1}")
+                    for k in range(n_top)]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin=WORLD, name="Scene, cloud and grasps",
+                                  contents=["+ $origin/**", f"- {IMAGE}/depth"]),
+                rrb.Horizontal(
+                    rrb.BarChartView(origin=ACTION_VALUES, name="Action values"),
+                    rrb.TextDocumentView(origin=CANDIDATES, name="Candidates"),
+                ),
+                row_shares=[3, 2],
+            ),
+            rrb.Vertical(
+                rrb.Horizontal(
+                    rrb.Spatial2DView(origin=IMAGE, name="RGB + patches",
+                                      contents=["+ $origin/rgb", "+ $origin/patches"]),
+                    rrb.Spatial2DView(origin=IMAGE, name="Depth", contents=["+ $origin/depth"]),
+                ),
+                rrb.Grid(*compositions, name="Top compositions"),
+                rrb.Tabs(
+                    rrb.TimeSeriesView(origin=f"{SERIES}/reward", name="Reward"),
+                    rrb.TimeSeriesView(origin=f"{SERIES}/belief", name="ESS and entropy"),
+                    rrb.TimeSeriesView(origin=f"{SERIES}/timing", name="Stage times (s)"),
+                ),
+                rrb.Tabs(
+                    rrb.TextLogView(origin=LOG, name="Decisions and outcomes"),
+                    rrb.TextDocumentView(origin=CONFIG, name="Episode config"),
+                ),
+                row_shares=[3, 3, 2, 2],
+            ),
+            column_shares=[1, 1],
+        ),
+        rrb.TimePanel(state="expanded"),
+        collapse_panels=False,
+    )

@@ -1,0 +1,263 @@
+"""The Rerun episode recorder: the record for eyes, one ``.rrd`` per episode.
+
+Everything goes through a private ``RecordingStream`` (never the process-global one, so episodes in
+one process cannot mix), with log time and tick disabled and a recording id derived from the
+config, so the same episode gives the same file. Per step, on a ``step`` sequence timeline and a
+``sim_time`` duration timeline: camera images and pose, a subsampled coloured point cloud, the
+patches and the top compositions as segmentation images, the grasps in 3D, action values, series
+and a text log. Replays never read this file; the MCAP is the record of truth.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import rerun as rr
+from matplotlib.colors import hsv_to_rgb
+
+from objcomp_replay import types as T
+from objcomp_replay.errors import InputError
+from recorders import rerun_blueprint as bp
+from recorders.episode_messages import depth_to_mm
+
+APPLICATION_ID = "objcomp-replay"
+CHOSEN_COLOUR = (255, 40, 200)
+HYPOTHESIS_COLOUR = (90, 200, 255)
+
+
+def palette(n: int) -> np.ndarray:
+    """``n`` distinct, stable RGB colours (golden-ratio hues), for patches and objects."""
+    hsv = np.stack([(np.arange(n) * 0.618033988749895) % 1.0, np.full(n, 0.65), np.full(n, 0.95)],
+                   axis=1)
+    return np.rint(hsv_to_rgb(hsv) * 255).astype(np.uint8).reshape(n, 3)
+
+
+def _annotation(n: int, prefix: str) -> rr.AnnotationContext:
+    colours = palette(n)
+    infos = [rr.AnnotationInfo(id=0, label="none", color=(0, 0, 0, 0))]
+    infos += [rr.AnnotationInfo(id=i + 1, label=f"{prefix} {i}", color=tuple(int(c) for c in colours[i]))
+              for i in range(n)]
+    return rr.AnnotationContext(infos)
+
+
+def camera_cloud(depth_m: np.ndarray, rgb: np.ndarray, K: np.ndarray,
+                 stride: int) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-frame points and colours of every ``stride``-th valid pixel (OpenCV axes)."""
+    d = depth_m[::stride, ::stride].astype(np.float64)
+    v, u = np.mgrid[0:depth_m.shape[0]:stride, 0:depth_m.shape[1]:stride]
+    ok = np.isfinite(d) & (d > 0)
+    z = d[ok]
+    x = (u[ok] - K[0, 2]) * z / K[0, 0]
+    y = (v[ok] - K[1, 2]) * z / K[1, 1]
+    return np.stack([x, y, z], axis=1).astype(np.float32), rgb[::stride, ::stride][ok]
+
+
+def _recording_id(config: T.EpisodeConfig) -> str:
+    key = json.dumps([config.task, config.method, config.suite, config.scene_index, config.seed,
+                      config.software_version])
+    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/{key}"))
+
+
+def _grasp_strip(g: T.Grasp) -> np.ndarray:
+    """Closing line between the contacts, plus the approach from the hypothesis top."""
+    c = np.asarray(g.contacts, dtype=np.float64).reshape(2, 3)
+    p = np.asarray(g.position, dtype=np.float64)
+    top = np.array([p[0], p[1], max(float(g.top_z), float(p[2])) + 0.05])
+    return np.stack([c[0], c[1], p, top])
+
+
+def _markdown_config(config: T.EpisodeConfig) -> str:
+    rows = [f"| {k} | {v} |" for k, v in vars(config).items()]
+    return "| field | value |\n|---|---|\n" + "\n".join(rows)
+
+
+class RerunEpisodeWriter:
+    """Write one episode to ``path`` (.rrd) with the saved episode blueprint.
+
+    ``cloud_stride`` subsamples the depth cloud (4: every 4th pixel in both directions);
+    ``jpeg_quality`` compresses the RGB image when given (smaller files, lossy, for eyes only).
+    """
+
+    def __init__(self, path: str | Path, config: T.EpisodeConfig, *, cloud_stride: int = 4,
+                 n_top_compositions: int = bp.N_TOP_COMPOSITIONS,
+                 jpeg_quality: int | None = None) -> None:
+        if not isinstance(config, T.EpisodeConfig):
+            raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
+        if cloud_stride < 1:
+            raise InputError(f"cloud_stride must be >= 1, got {cloud_stride}")
+        self.path = Path(path)
+        self.config = config
+        self.cloud_stride = int(cloud_stride)
+        self.n_top = int(n_top_compositions)
+        self.jpeg_quality = jpeg_quality
+        self.n_steps = 0
+        self.total_reward = 0.0
+        self.write_seconds: list[float] = []
+        self._closed = False
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(config),
+                                       send_properties=False)
+        self._rec.set_log_time_enabled(False)
+        self._rec.set_log_tick_enabled(False)
+        self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
+        self._log_static()
+
+    def _log(self, path: str, *entity: Any, static: bool = False) -> None:
+        self._rec.log(path, *entity, static=static)
+
+    def _log_static(self) -> None:
+        self._log(bp.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
+        self._log(bp.CONFIG, rr.TextDocument(_markdown_config(self.config),
+                                             media_type=rr.MediaType.MARKDOWN), static=True)
+        self._log(f"{bp.SERIES}/reward/step", rr.SeriesLines(names="step reward"), static=True)
+        self._log(f"{bp.SERIES}/reward/total", rr.SeriesLines(names="total reward"), static=True)
+        self._log(f"{bp.SERIES}/belief/ess", rr.SeriesLines(names="ESS"), static=True)
+        self._log(f"{bp.SERIES}/belief/entropy", rr.SeriesLines(names="entropy (nats)"), static=True)
+
+    # -------------------------------------------------------------- per step
+
+    def write_step(self, record: T.StepRecord) -> None:
+        """Log everything of one step at ``step = record.step`` and ``sim_time = frame.stamp``."""
+        if self._closed:
+            raise InputError(f"recording {self.path} is already closed")
+        t0 = time.perf_counter()
+        self._rec.set_time("step", sequence=int(record.step))
+        self._rec.set_time("sim_time", duration=float(record.frame.stamp))
+        self._log_camera(record.frame)
+        self._log_patches(record.percept)
+        self._log_compositions(record.percept, record.belief)
+        self._log_grasps(record.decision)
+        self._log_decision(record)
+        self._log_series(record)
+        self.n_steps += 1
+        self.write_seconds.append(time.perf_counter() - t0)
+
+    def _log_camera(self, frame: T.Frame) -> None:
+        h, w = frame.shape
+        K = np.asarray(frame.K, dtype=np.float64)
+        if frame.T_world_camera is not None:
+            T_wc = np.asarray(frame.T_world_camera, dtype=np.float64)
+            self._log(bp.CAMERA, rr.Transform3D(translation=T_wc[:3, 3], mat3x3=T_wc[:3, :3]))
+        self._log(bp.IMAGE, rr.Pinhole(image_from_camera=K, resolution=[w, h],
+                                       camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.1))
+        image = rr.Image(np.ascontiguousarray(frame.rgb), color_model="RGB")
+        self._log(bp.RGB, image.compress(jpeg_quality=self.jpeg_quality)
+                  if self.jpeg_quality is not None else image)
+        self._log(bp.DEPTH, rr.DepthImage(depth_to_mm(frame.depth), meter=1000.0,
+                                          colormap=rr.components.Colormap.Turbo))
+        pts, colours = camera_cloud(frame.depth, frame.rgb, K, self.cloud_stride)
+        self._log(bp.CLOUD, rr.Points3D(pts, colors=colours, radii=0.0015))
+
+    def _log_patches(self, percept: T.Percept) -> None:
+        n = percept.n_patches
+        self._log(bp.IMAGE, _annotation(n, "patch"))
+        self._log(bp.PATCH_POINTS, _annotation(n, "patch"))
+        labels = np.asarray(percept.patch_labels)
+        self._log(bp.PATCHES, rr.SegmentationImage((labels + 1).astype(np.uint16), opacity=0.5))
+        if n:
+            pts = np.concatenate([np.asarray(p.points, dtype=np.float64).reshape(-1, 3)
+                                  for p in percept.patches])
+            ids = np.concatenate([np.full(len(np.asarray(p.points).reshape(-1, 3)), p.index + 1)
+                                  for p in percept.patches]).astype(np.uint16)
+            self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
+
+    def _log_compositions(self, percept: T.Percept, belief: T.Belief) -> None:
+        labels = np.asarray(percept.patch_labels)
+        C = len(belief.weights)
+        order = np.argsort(-np.asarray(belief.weights), kind="stable")[:self.n_top]
+        n_objects = int(belief.labels.max()) + 1 if belief.labels.size else 0
+        self._log(bp.COMPOSITIONS, _annotation(n_objects, "object"))
+        for rank in range(self.n_top):
+            path = bp.composition_path(rank)
+            if rank >= C:
+                self._log(path, rr.Clear(recursive=False))
+                continue
+            c = int(order[rank])
+            lut = np.concatenate([[0], np.asarray(belief.labels[c], dtype=np.int64) + 1])
+            seg = lut[np.clip(labels + 1, 0, len(lut) - 1)] * (labels >= 0)
+            self._log(path, rr.SegmentationImage(seg.astype(np.uint16)),
+                      rr.AnyValues(weight=float(belief.weights[c]), composition=c, rank=rank + 1,
+                                   n_objects=int(belief.labels[c].max()) + 1))
+
+    def _log_grasps(self, decision: T.Decision) -> None:
+        info = decision.info if isinstance(decision.info, dict) else {}
+        raw = info.get("hypothesis_grasps", {})
+        items = raw.items() if isinstance(raw, dict) else enumerate(raw or [])
+        grasps = [(int(h), g) for h, g in items if isinstance(g, T.Grasp)]
+        if grasps:
+            self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
+                [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
+                labels=[f"h{h}" for h, _ in grasps]))
+        else:
+            self._log(bp.HYPOTHESIS_GRASPS, rr.Clear(recursive=False))
+        if decision.grasp is not None:
+            self._log(bp.CHOSEN_GRASP, rr.LineStrips3D(
+                [_grasp_strip(decision.grasp)], radii=0.004, colors=CHOSEN_COLOUR,
+                labels=[decision.action.label], show_labels=True))
+        else:
+            self._log(bp.CHOSEN_GRASP, rr.Clear(recursive=False))
+
+    def _log_decision(self, record: T.StepRecord) -> None:
+        d = record.decision
+        values = np.asarray(d.values, dtype=np.float64)
+        self._log(bp.ACTION_VALUES, rr.BarChart(values if len(values) else np.zeros(1)))
+        rows = [f"| {i} | {a.label} | {v:+.4f} | {'**chosen**' if a == d.action else ''} |"
+                for i, (a, v) in enumerate(zip(d.candidates, values))]
+        self._log(bp.CANDIDATES, rr.TextDocument(
+            f"**{d.method}**, step {record.step}\n\n| # | action | value | |\n|---|---|---|---|\n"
+            + "\n".join(rows), media_type=rr.MediaType.MARKDOWN))
+        self._log(bp.LOG, rr.TextLog(
+            f"step {record.step}: {d.method} chose {d.action.label} (value {d.value:+.3f}, "
+            f"{len(d.candidates)} candidates)", level=rr.TextLogLevel.INFO))
+        o = record.outcome
+        if o is not None:
+            if o.stopped:
+                text, level = "stopped", rr.TextLogLevel.INFO
+            elif o.success:
+                text, level = f"success: lifted {o.lifted_bodies} to {o.destination}", rr.TextLogLevel.INFO
+            else:
+                text, level = "grasp failed", rr.TextLogLevel.WARN
+            self._log(bp.LOG, rr.TextLog(f"step {record.step}: {text}, reward {o.reward:+.3f}",
+                                         level=level))
+
+    def _log_series(self, record: T.StepRecord) -> None:
+        reward = float(record.outcome.reward) if record.outcome is not None else 0.0
+        self.total_reward += reward
+        self._log(f"{bp.SERIES}/reward/step", rr.Scalars(reward))
+        self._log(f"{bp.SERIES}/reward/total", rr.Scalars(self.total_reward))
+        stats = record.belief.stats if isinstance(record.belief.stats, dict) else {}
+        ess = stats.get("ess_min", stats.get("ess"))
+        if isinstance(ess, (int, float, np.integer, np.floating)):
+            self._log(f"{bp.SERIES}/belief/ess", rr.Scalars(float(ess)))
+        if len(record.belief.weights):
+            self._log(f"{bp.SERIES}/belief/entropy", rr.Scalars(record.belief.entropy()))
+        for stage, seconds in record.timings.items():
+            self._log(f"{bp.SERIES}/timing/{stage}", rr.Scalars(float(seconds)))
+
+    # -------------------------------------------------------------- end
+
+    def write_summary(self, summary: dict[str, Any]) -> None:
+        """Log the episode summary as a static markdown document next to the config."""
+        if self._closed:
+            raise InputError(f"recording {self.path} is already closed")
+        rows = "\n".join(f"| {k} | {v} |" for k, v in summary.items())
+        self._log("episode/summary", rr.TextDocument(
+            f"| summary | value |\n|---|---|\n{rows}", media_type=rr.MediaType.MARKDOWN), static=True)
+
+    def close(self) -> None:
+        """Flush and close the file (idempotent)."""
+        if self._closed:
+            return
+        self._closed = True
+        self._rec.flush()
+        self._rec.disconnect()
+
+    def __enter__(self) -> "RerunEpisodeWriter":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
