@@ -78,6 +78,7 @@ class Percept:
     # touch patch j (last column: touching no patch); lets planning compute a hypothesis's occlusion
     occluding_pixels: np.ndarray | None = None  # (n, n + 1) int: the subset where the neighbour is nearer
     timings: dict[str, float] = field(default_factory=dict)
+    workspace: Workspace | None = None  # the box patches were kept in (estimated for real frames)
 
     @property
     def n_patches(self) -> int:
@@ -189,6 +190,8 @@ class GraspExecution:
     lifted_bodies: list[int]
     destination: str
     n_lifted: int = 0
+    placed_bodies: list[int] = field(default_factory=list)  # lifted bodies that ended at the destination
+    duration_s: float = 0.0  # simulated seconds the grasp took
 
 
 @dataclass

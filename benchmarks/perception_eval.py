@@ -1,0 +1,123 @@
+"""Perception quality and speed on held-out simulated scenes and on the real OSD Kinect frames.
+
+Prints, per data set: mean patches per frame, patch purity (share of patches with >= 95% of their
+pixels from one object), under-segmentation (share spanning two objects), pair-model ROC AUC, Brier
+score and expected calibration error over all in-group pairs, and perceive() wall time at 640x480
+on one thread. The pair model is the shipped one (trained on simulation only); the held-out sim
+scenes are the last 10 of each suite, disjoint from training. JSON goes to
+benchmarks/results/perception_eval.json.
+
+    .venv/bin/python benchmarks/perception_eval.py [--sim-scenes 10] [--noise]
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # "on one core": before numpy/open3d start pools
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+from objcomp_replay.perception import PerceptionConfig, apply_pair_model, segment_frame  # noqa: E402
+from objcomp_replay.perception.metrics import (pair_labels, patch_truth,  # noqa: E402
+                                               probability_quality, segmentation_quality)
+from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names  # noqa: E402
+from objcomp_replay.perception.pipeline import get_pair_model  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+TARGETS = {"sim": {"auc": 0.95, "purity": 0.95}, "osd": {"auc": 0.85, "purity": 0.90}}
+
+
+def evaluate(frames, cfg: PerceptionConfig) -> dict:
+    """frames: iterable of (rgb, depth, K, T or None, gt, ignore_at_or_below)."""
+    model = get_pair_model(cfg.pair_model_path)
+    n_patches, purity, under, ys, ps, times = [], [], [], [], [], []
+    for rgb, depth, K, T, gt, ignore in frames:
+        t = time.perf_counter()
+        seg = segment_frame(rgb, depth, K, T, cfg)
+        pc = apply_pair_model(seg, model, cfg.eps)
+        times.append(time.perf_counter() - t)
+        truth = patch_truth(pc.patch_labels, gt, pc.n_patches, ignore)
+        q = segmentation_quality(truth)
+        n_patches.append(q["n_patches"])
+        purity.append(q["purity"])
+        under.append(q["under_segmentation"])
+        y, ok = pair_labels(seg.pairs, truth)
+        ys.append(y[ok])
+        ps.append(pc.pair_prob[seg.pairs[ok, 0], seg.pairs[ok, 1]])
+    pq = probability_quality(np.concatenate(ys), np.concatenate(ps))
+    pur = np.nanmean(purity)
+    return {"n_frames": len(times), "patches_per_frame": float(np.mean(n_patches)),
+            "purity": float(pur), "under_segmentation": float(np.nanmean(under)), **pq,
+            "perceive_s_median": float(np.median(times)), "perceive_s_max": float(np.max(times))}
+
+
+def sim_frames(n_last: int, noise: bool):
+    from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, load_suite
+
+    for suite in ("clearing-v1", "search-v1"):
+        total = len(load_suite(suite))
+        for idx in range(total - n_last, total):
+            with SimWorld(load_scene(suite, idx), camera=CameraConfig(noise=noise), seed=0) as w:
+                f = w.render()
+            yield f.rgb, f.depth, f.K, f.T_world_camera, f.gt_body, -1
+
+
+def osd_frames(folder: Path):
+    for name in osd_frame_names(folder):
+        f, gt = load_osd_frame(folder, name)
+        yield f.rgb, f.depth, f.K, None, gt, 0  # label 1 (table) counts as an object
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-scenes", type=int, default=10, help="last N scenes of each suite")
+    ap.add_argument("--noise", action="store_true", help="also evaluate noisy sim frames")
+    ap.add_argument("--osd", type=Path, default=REPO.parent / "shared" / "data" / "osd")
+    args = ap.parse_args()
+    cv2.setNumThreads(1)
+    cfg = PerceptionConfig()
+    results: dict = {"model": str(cfg.pair_model_path.relative_to(REPO))}
+    results["sim"] = evaluate(sim_frames(args.sim_scenes, False), cfg)
+    if args.noise:
+        results["sim_noise"] = evaluate(sim_frames(args.sim_scenes, True), cfg)
+    if args.osd.is_dir():
+        results["osd"] = evaluate(osd_frames(args.osd), cfg)
+    else:
+        print(f"OSD frames not found at {args.osd}: skipped")
+    print(f"{'set':10s} {'frames':>6s} {'patches':>7s} {'purity':>7s} {'under':>6s} {'pairs':>6s} "
+          f"{'AUC':>6s} {'Brier':>6s} {'ECE':>6s} {'t_med':>6s} {'t_max':>6s}")
+    for key in ("sim", "sim_noise", "osd"):
+        if key not in results:
+            continue
+        r = results[key]
+        print(f"{key:10s} {r['n_frames']:6d} {r['patches_per_frame']:7.1f} {r['purity']:7.3f} "
+              f"{r['under_segmentation']:6.3f} {r['n_pairs']:6d} {r['auc']:6.3f} {r['brier']:6.3f} "
+              f"{r['ece']:6.3f} {r['perceive_s_median']:6.3f} {r['perceive_s_max']:6.3f}")
+    verdict = {}
+    for key, tgt in TARGETS.items():
+        if key in results:
+            r = results[key]
+            verdict[key] = {m: {"target": v, "measured": r[m], "met": bool(r[m] >= v)}
+                            for m, v in tgt.items()}
+            verdict[key]["time_1s"] = {"target": 1.0, "measured": r["perceive_s_max"],
+                                       "met": bool(r["perceive_s_max"] <= 1.0)}
+            print(f"targets {key}: " + ", ".join(
+                f"{m} {d['measured']:.3f} vs {d['target']} {'met' if d['met'] else 'NOT met'}"
+                for m, d in verdict[key].items()))
+    results["targets"] = verdict
+    out = REPO / "benchmarks" / "results" / "perception_eval.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(results, indent=2))
+    print(f"wrote {out.relative_to(REPO)}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,67 @@
+"""``objcomp-replay perceive``: run perception on an RGB-D pair or a sim scene, write an overlay PNG."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from objcomp_replay.errors import InputError
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("perceive", help="segment one RGB-D frame and draw patches and "
+                              "candidate connections")
+    p.add_argument("--rgb", type=Path, help="8-bit colour image")
+    p.add_argument("--depth", type=Path, help="16-bit depth image in millimetres (0 = invalid)")
+    p.add_argument("--fx", type=float)
+    p.add_argument("--fy", type=float)
+    p.add_argument("--cx", type=float)
+    p.add_argument("--cy", type=float)
+    p.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth unit")
+    p.add_argument("--suite", help="sim scene suite instead of image files, e.g. clearing-v1")
+    p.add_argument("--index", type=int, default=0, help="scene index in --suite")
+    p.add_argument("--noise", action="store_true", help="sim: Kinect-like camera noise")
+    p.add_argument("--png", type=Path, required=True, help="overlay to write")
+    p.set_defaults(func=run)
+
+
+def _read_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    missing = [n for n in ("rgb", "depth", "fx", "fy", "cx", "cy") if getattr(args, n) is None]
+    if missing:
+        raise InputError("without --suite, give " + ", ".join(f"--{m}" for m in missing))
+    for path in (args.rgb, args.depth):
+        if not path.is_file():
+            raise FileNotFoundError(f"no such file: {path}")
+    bgr = cv2.imread(str(args.rgb), cv2.IMREAD_COLOR)
+    if bgr is None:
+        raise InputError(f"cannot decode colour image {args.rgb}")
+    raw = cv2.imread(str(args.depth), cv2.IMREAD_UNCHANGED)
+    if raw is None or raw.ndim != 2:
+        raise InputError(f"cannot read {args.depth} as a single-channel depth image")
+    K = np.array([[args.fx, 0.0, args.cx], [0.0, args.fy, args.cy], [0.0, 0.0, 1.0]])
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), raw.astype(np.float32) * args.depth_scale, K
+
+
+def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.perception import perceive
+    from objcomp_replay.perception.overlay import write_overlay
+
+    if args.suite:
+        from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
+
+        with SimWorld(load_scene(args.suite, args.index), camera=CameraConfig(noise=args.noise),
+                      seed=0) as world:
+            frame = world.render()
+        rgb, depth, K, T = frame.rgb, frame.depth, frame.K, frame.T_world_camera
+    else:
+        rgb, depth, K = _read_pair(args)
+        T = None
+    pc = perceive(rgb, depth, K, T)
+    write_overlay(args.png, rgb, pc)
+    print(f"{pc.n_patches} patches, {len(pc.edges)} candidate connections "
+          f"({len(pc.occluded_edges)} behind occluders), {len(set(pc.groups.tolist()))} groups, "
+          f"{pc.timings['total'] * 1000:.0f} ms; wrote {args.png}")
+    return 0
