@@ -1,9 +1,7 @@
 """Writers of episode recordings: the MCAP record of truth and the Rerun record for eyes."""
 
-from recorders.episode_messages import depth_to_mm, mm_to_depth, quantize_depth
 from recorders.mcap_recorder import McapEpisodeWriter
 from recorders.msgs import SCHEMA_VERSION
 from recorders.rerun_recorder import RerunEpisodeWriter
 
-__all__ = ["SCHEMA_VERSION", "McapEpisodeWriter", "RerunEpisodeWriter", "depth_to_mm",
-           "mm_to_depth", "quantize_depth"]
+__all__ = ["SCHEMA_VERSION", "McapEpisodeWriter", "RerunEpisodeWriter"]

@@ -5,7 +5,8 @@ of every ``types`` dataclass is either mapped to a typed message field or, if th
 no slot for it (a field someone added later), carried in the message's ``extra_json``. Arrays that a
 replay compares bit for bit go as typed float64/int arrays or raw little-endian bytes, never through
 a lossy conversion; the only lossy encodings (16UC1 depth, the quaternion pose) are for other tools
-and have an exact twin next to them.
+and have an exact twin next to them. Depth uses ``objcomp_replay.depth_codec``, the quantisation
+the episode loop applies before perception, so the 16UC1 image alone is exact for simulated frames.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from objcomp_replay import types as T
+from objcomp_replay.depth_codec import depth_from_mm, depth_to_mm
 from objcomp_replay.errors import InputError, RecordingError
 from recorders import tagged_json
 from recorders.msgs import SCHEMA_VERSION
@@ -67,33 +69,6 @@ TOPIC_TYPES: dict[str, str] = {
 
 WORLD_FRAME = "world"
 CAMERA_FRAME = "camera_color_optical_frame"
-MAX_DEPTH_MM = 65535
-
-
-# ---------------------------------------------------------------- depth quantisation
-
-def depth_to_mm(depth_m: np.ndarray) -> np.ndarray:
-    """Depth in metres -> uint16 millimetres (0 = invalid), the 16UC1 encoding of ROS depth images.
-
-    Non-finite and non-positive depths become 0; depths beyond 65.535 m saturate.
-    """
-    d = np.asarray(depth_m, dtype=np.float64)
-    mm = np.rint(np.where(np.isfinite(d) & (d > 0), d, 0.0) * 1000.0)
-    return np.clip(mm, 0, MAX_DEPTH_MM).astype(np.uint16)
-
-
-def mm_to_depth(depth_mm: np.ndarray) -> np.ndarray:
-    """uint16 millimetres -> float32 metres; with :func:`depth_to_mm` the canonical quantisation.
-
-    The episode runner quantises as ``mm_to_depth(depth_to_mm(d))`` before perception, so the
-    16UC1 image alone reproduces what perception saw, bit for bit.
-    """
-    return np.asarray(depth_mm, dtype=np.uint16).astype(np.float32) / np.float32(1000.0)
-
-
-def quantize_depth(depth_m: np.ndarray) -> np.ndarray:
-    """Round depth to whole millimetres exactly as the recording stores it."""
-    return mm_to_depth(depth_to_mm(depth_m))
 
 
 # ---------------------------------------------------------------- small helpers
@@ -254,7 +229,7 @@ def frame_messages(frame: T.Frame) -> list[tuple[str, dict[str, Any]]]:
     cam = _header(frame.stamp, CAMERA_FRAME)
     mm = depth_to_mm(depth)
     out = [(TOPIC_RGB, image_msg(rgb, "rgb8", cam)), (TOPIC_DEPTH, image_msg(mm, "16UC1", cam))]
-    exact = mm_to_depth(mm).astype(depth.dtype)
+    exact = depth_from_mm(mm).astype(depth.dtype)
     if depth.dtype != np.float32 or not np.array_equal(
             exact.view(np.uint8), np.ascontiguousarray(depth).view(np.uint8)):
         # depth not on the millimetre grid: keep the exact values too, so a replay stays exact
@@ -283,7 +258,7 @@ def frame_from_messages(msgs: dict[str, Any]) -> T.Frame:
     if TOPIC_DEPTH_EXACT in msgs:
         depth = image_array(msgs[TOPIC_DEPTH_EXACT])
     else:
-        depth = mm_to_depth(image_array(msgs[TOPIC_DEPTH]))
+        depth = depth_from_mm(image_array(msgs[TOPIC_DEPTH]))
     return T.Frame(
         rgb=image_array(msgs[TOPIC_RGB]), depth=depth,
         K=np.array(msgs[TOPIC_INFO].k, dtype=np.float64).reshape(3, 3),

@@ -23,7 +23,7 @@ from matplotlib.colors import hsv_to_rgb
 from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
-from recorders.episode_messages import depth_to_mm
+from objcomp_replay.depth_codec import depth_to_mm
 
 APPLICATION_ID = "objcomp-replay"
 CHOSEN_COLOUR = (255, 40, 200)

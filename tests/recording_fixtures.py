@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from objcomp_replay import types as T
 from objcomp_replay.seeding import stage_rng, stage_seed
-from recorders.episode_messages import quantize_depth
+from objcomp_replay.depth_codec import quantise_depth
 
 STAGES = ("render", "perceive", "belief", "decide", "execute")
 
@@ -69,7 +69,7 @@ def make_frame(rng: np.random.Generator, step: int, height: int, width: int) -> 
     T_wc[:3, 3] = [0.02, -0.01, 0.9]
     K = np.array([[525.0, 0.0, (width - 1) / 2], [0.0, 525.0, (height - 1) / 2], [0.0, 0.0, 1.0]])
     return T.Frame(rgb=np.clip(rgb, 0, 255).astype(np.uint8),
-                   depth=quantize_depth(depth.astype(np.float32)), K=K, T_world_camera=T_wc,
+                   depth=quantise_depth(depth.astype(np.float32)), K=K, T_world_camera=T_wc,
                    stamp=2.5 * step + 0.125, gt_body=gt_body, gt_part=gt_part)
 
 

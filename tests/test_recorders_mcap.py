@@ -17,7 +17,8 @@ from recording_fixtures import assert_same, make_config, make_step
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.replay import EpisodeReader
-from recorders import McapEpisodeWriter, depth_to_mm
+from objcomp_replay.depth_codec import depth_to_mm
+from recorders import McapEpisodeWriter
 from recorders import episode_messages as em
 
 N_STEPS = 3

@@ -111,7 +111,7 @@ def test_step_timeline_and_top_composition_weights(rrd, steps):
     assert len(sim) == N_STEPS
 
 
-def test_same_episode_gives_the_same_data(rrd, steps, tmp_path):
+def test_same_episode_gives_the_same_data_and_file_verifies(rrd, steps, tmp_path):
     exe = Path(sys.executable).with_name("rerun")
     cli = str(exe) if exe.exists() else shutil.which("rerun")
     if not cli:
@@ -123,6 +123,9 @@ def test_same_episode_gives_the_same_data(rrd, steps, tmp_path):
     proc = subprocess.run([cli, "rrd", "compare", str(path), str(again)], capture_output=True,
                           text=True, env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr  # chunk ids differ, the data must not
+    proc = subprocess.run([cli, "rrd", "verify", str(path)], capture_output=True, text=True,
+                          env=env, timeout=120)
+    assert proc.returncode == 0 and "without error" in proc.stdout + proc.stderr, proc.stderr
 
 
 def test_closed_writer_refuses_and_bad_options(tmp_path, steps):
