@@ -149,8 +149,16 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
         return _decision(method, table, [Action.stop()], np.zeros(1), 0, seed, timings, info)
     model = ManipulationPOMDP(table, task, restricted.grasps, config, hidden_prob=hidden_prob,
                               hidden_p_red=hidden_p_red)
-    particles = model.initial_particles(config.n_particles,
-                                        np.random.default_rng(_sub_seed(seed, _STREAM_PARTICLES)))
+    rng = np.random.default_rng(_sub_seed(seed, _STREAM_PARTICLES))
+    drawn = None
+    if hidden_prob is not None:
+        try:  # one hallucination sampler for belief and planning, when the belief module has it
+            from objcomp_replay.belief.hallucination import sample_hidden
+        except ImportError:
+            sample_hidden = None
+        if sample_hidden is not None and belief.hidden_p_red is not None:
+            drawn = sample_hidden(belief, rng, config.n_particles)
+    particles = model.initial_particles(config.n_particles, rng, drawn=drawn)
     t = time.perf_counter()
     planner = PPGI(model, horizon=config.horizon, width=config.width,
                    n_particles=config.n_particles, iterations=config.iterations,

@@ -137,22 +137,41 @@ class ManipulationPOMDP:
         return self._actions
 
     # --------------------------------------------------------------- particles
-    def initial_particles(self, n: int, rng: np.random.Generator) -> list[bytes]:
-        """``n`` states drawn from the belief: composition by weight, then colours and hidden objects."""
+    def initial_particles(self, n: int, rng: np.random.Generator, *, drawn=None) -> list[bytes]:
+        """``n`` states drawn from the belief: composition by weight, then colours and hidden objects.
+
+        ``drawn`` takes compositions and hidden objects already sampled elsewhere (the belief
+        module's ``sample_hidden``: an object with ``composition`` (n,), ``hidden`` and
+        ``hidden_red`` (n, H) boolean arrays), so both stages share one hallucination sampler.
+        """
         t = self.table
         C = t.membership.shape[0]
         if C == 0:
             raise InputError("belief holds no compositions")
-        comp = rng.choice(C, size=n, p=t.weights)
-        member = t.membership[comp]
+        H = self.H
+        if drawn is not None:
+            comp = np.asarray(drawn.composition, dtype=np.int64)
+            n = comp.size
+            member = t.membership[comp]
+            hidden = np.asarray(drawn.hidden, dtype=bool) & member
+            hidden_red = np.asarray(drawn.hidden_red, dtype=bool) & hidden
+            if hidden.shape != (n, H):
+                raise InputError(f"drawn hidden objects must be ({n}, {H}), got {hidden.shape}")
+            attr_u = rng.random((n, H))
+        else:
+            comp = rng.choice(C, size=n, p=t.weights)
+            member = t.membership[comp]
+            attr_u = rng.random((n, H))
+            hidden = member & (rng.random((n, H)) < self.hidden_prob[None, :])
+            hidden_red = hidden & (rng.random((n, H)) < self.hidden_p_red)
         S = np.empty((n, self.size), dtype=np.int32)
         S[:, 0] = comp
-        H = self.H
         S[:, self.o_loc:self.o_loc + H] = np.where(member, LOC_TABLE, LOC_NONE)
-        S[:, self.o_attr:self.o_attr + H] = member & (rng.random((n, H)) < t.p_red[None, :])
-        hidden = member & (rng.random((n, H)) < self.hidden_prob[None, :])
+        S[:, self.o_attr:self.o_attr + H] = member & (attr_u < t.p_red[None, :])
+        if not self.hallucinate:
+            hidden = np.zeros_like(hidden)
         S[:, self.o_hid:self.o_hid + H] = np.where(hidden, 0, -1)
-        S[:, self.o_hred:self.o_hred + H] = hidden & (rng.random((n, H)) < self.hidden_p_red)
+        S[:, self.o_hred:self.o_hred + H] = hidden & hidden_red
         g = np.asarray(self.grasps, dtype=np.int64)
         S[:, self.o_fx:self.o_fx + self.K] = np.where(t.repeat[g], -2, -1)[None, :]
         S[:, self.o_fo:self.o_fo + self.K] = np.rint(t.occlusion[g] * OCC_SCALE).astype(np.int32)[None, :]

@@ -1,0 +1,113 @@
+"""The four methods on hand-built scenes whose sensible choice is known."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.policies import decide
+from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
+from objcomp_replay.types import METHODS, Action
+
+FAST = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6)
+
+
+def smart_pomdp_scene():
+    """fig:smart_pomdp: a red lego block either separate from or part of a larger blue object."""
+    boxes = [BoxPatch(-0.06, -0.02, 0.0, 0.02, 0.04, p_red=0.05),
+             BoxPatch(0.0, -0.015, 0.03, 0.015, 0.03, p_red=0.95)]
+    belief = make_belief([[0, 1], [0, 0]], [0.55, 0.45], hidden_prob=[0.0, 0.0, 0.0],
+                         hidden_p_red=0.5)
+    return make_percept(boxes), belief
+
+
+def check_decision(d, belief) -> None:
+    assert len(d.candidates) == d.values.size
+    i = d.candidates.index(d.action)
+    assert d.value == pytest.approx(d.values[i])
+    assert d.stop == (d.action.kind == "stop") == (d.grasp is None)
+    if not d.stop:
+        assert d.grasp.hypothesis == belief.hypotheses[d.action.target]
+    assert "total" in d.timings
+
+
+def test_smart_pomdp_moves_the_non_red_part_first() -> None:
+    pc, belief = smart_pomdp_scene()
+    greedy = decide("max-utility", belief, pc, [], "search", config=FAST)
+    best = decide("best-segmentation", belief, pc, [], "search", config=FAST)
+    assert greedy.action == Action("grasp", 1, "red_box") == best.action
+    for seed in (0, 1):
+        d = decide("pomdp", belief, pc, [], "search", config=FAST, seed=seed)
+        check_decision(d, belief)
+        assert d.action == Action("grasp", 0, "green_box"), d.action.label
+        values = dict(zip(d.candidates, d.values))
+        assert values[Action("grasp", 0, "green_box")] > values[Action("grasp", 1, "red_box")]
+        assert d.info["action_set_ratio"] == pytest.approx(1.0)
+    check_decision(greedy, belief)
+    check_decision(best, belief)
+
+
+def test_clearing_best_segmentation_stops_where_max_utility_finds_an_object() -> None:
+    # three patches of which the likeliest composition makes one 12 cm wide (ungraspable) object
+    boxes = [BoxPatch(-0.06, -0.06, 0.0, 0.0, 0.03), BoxPatch(0.0, -0.06, 0.06, 0.0, 0.03),
+             BoxPatch(-0.06, 0.0, 0.06, 0.05, 0.03)]
+    pc = make_percept(boxes)
+    belief = make_belief([[0, 0, 0], [0, 0, 1], [0, 1, 2]], [0.5, 0.3, 0.2])
+    best = decide("best-segmentation", belief, pc, [], "clearing", config=FAST)
+    assert best.stop and best.values.size == 1
+    util = decide("max-utility", belief, pc, [], "clearing", config=FAST)
+    assert not util.stop and util.value > 0.3
+    assert belief.hypotheses[util.action.target] in [(0,), (1,), (2,)]
+    pomdp = decide("pomdp", belief, pc, [], "clearing", config=FAST)
+    assert not pomdp.stop and pomdp.value > util.value  # several moves ahead collect more
+    for d in (best, util, pomdp):
+        check_decision(d, belief)
+
+
+def test_search_best_segmentation_stops_without_red_in_the_likeliest_composition() -> None:
+    boxes = [BoxPatch(-0.05, -0.015, 0.0, 0.015, 0.03, p_red=0.1),
+             BoxPatch(0.0, -0.015, 0.03, 0.015, 0.03, p_red=0.97)]
+    pc = make_percept(boxes)
+    belief = make_belief([[0, 0], [0, 1]], [0.6, 0.4])  # likeliest: one red/blue object
+    best = decide("best-segmentation", belief, pc, [], "search", config=FAST)
+    assert best.stop
+    util = decide("max-utility", belief, pc, [], "search", config=FAST)
+    assert util.action == Action("grasp", belief.hypotheses.index((1,)), "red_box")
+
+
+def test_hallucination_clears_a_big_occluder_to_look_behind_it() -> None:
+    boxes = [BoxPatch(-0.03, -0.02, 0.03, 0.02, 0.08, p_red=0.02)]
+    pc = make_percept(boxes)
+    plain = make_belief([[0]])
+    hidden = make_belief([[0]], hidden_prob=[0.9], hidden_p_red=0.8)
+    d_plain = decide("pomdp", plain, pc, [], "search", config=FAST)
+    d_hall = decide("pomdp-hallucination", hidden, pc, [], "search", config=FAST)
+    assert d_plain.stop  # nothing red anywhere: nothing to gain
+    assert d_hall.action == Action("grasp", 0, "green_box") and d_hall.value > 0.2
+    assert decide("max-utility", hidden, pc, [], "search", config=FAST).stop
+
+
+def test_decisions_are_pure_functions_of_inputs_and_seed() -> None:
+    pc, belief = smart_pomdp_scene()
+    for method in METHODS:
+        a = decide(method, belief, pc, [], "search", config=FAST, seed=42)
+        b = decide(method, belief, pc, [], "search", config=FAST, seed=42)
+        assert a.action == b.action and a.candidates == b.candidates
+        assert np.array_equal(a.values, b.values, equal_nan=True) and a.info == b.info
+        assert a.seed == 42
+
+
+def test_bad_inputs_raise_input_errors() -> None:
+    pc, belief = smart_pomdp_scene()
+    with pytest.raises(InputError):
+        decide("random", belief, pc, [], "search")
+    with pytest.raises(InputError):
+        decide("max-utility", belief, pc, [], "sorting")
+    nohidden = make_belief([[0, 1]])
+    with pytest.raises(InputError):
+        decide("pomdp-hallucination", nohidden, pc, [], "search", config=FAST)
+    other = make_percept([BoxPatch(0, 0, 0.02, 0.02, 0.02)])
+    with pytest.raises(InputError):
+        decide("max-utility", belief, other, [], "search")

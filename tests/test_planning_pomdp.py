@@ -1,0 +1,201 @@
+"""Invariants of the manipulation POMDP: rewards, locations, observations, step vs step_batch."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_NONE, LOC_OFF,
+                                                 LOC_RED, LOC_TABLE, ManipulationPOMDP)
+from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
+from objcomp_replay.types import Action
+
+
+def pile():
+    """Five patches: a tall blue block leaning on a red block, a red/blue pair, a loose box."""
+    boxes = [BoxPatch(-0.10, -0.02, -0.05, 0.02, 0.06, 0.05),
+             BoxPatch(-0.05, -0.015, -0.02, 0.015, 0.03, 0.95),
+             BoxPatch(0.00, -0.02, 0.03, 0.02, 0.04, 0.9),
+             BoxPatch(0.03, -0.02, 0.06, 0.02, 0.04, 0.1),
+             BoxPatch(0.10, 0.05, 0.14, 0.08, 0.03, 0.5)]
+    belief = make_belief([[0, 1, 2, 3, 4], [0, 0, 2, 3, 4], [0, 1, 2, 2, 4], [0, 0, 2, 2, 4]],
+                         [0.4, 0.2, 0.3, 0.1])
+    belief.hidden_prob = np.linspace(0.2, 0.6, len(belief.hypotheses))
+    belief.hidden_p_red = 0.6
+    return make_percept(boxes), belief
+
+
+def model_for(task: str, hallucinate: bool = False) -> ManipulationPOMDP:
+    pc, belief = pile()
+    table = build_hypothesis_table(pc, belief)
+    kw = dict(hidden_prob=belief.hidden_prob, hidden_p_red=belief.hidden_p_red) if hallucinate else {}
+    return ManipulationPOMDP(table, task, range(table.n_hypotheses), PlannerConfig(), **kw)
+
+
+def final_score(model: ManipulationPOMDP, state: bytes) -> float:
+    d = model.describe(state)
+    """Reward due for the visible hypotheses, from where the state says they are."""
+    if model.task == "clearing":
+        return float((d["loc"] == LOC_OFF).sum())
+    red_in = d["loc"] == LOC_RED
+    return float((red_in & (d["attr"] == 1)).sum() - (red_in & (d["attr"] == 0)).sum())
+
+
+def hidden_score(model: ManipulationPOMDP, state: bytes, boxes: np.ndarray) -> float:
+    """Reward due for moved hidden objects (``boxes``: destination code of each, per hypothesis)."""
+    d = model.describe(state)
+    gone = d["hidden"] == 2
+    if model.task == "clearing":
+        return float(gone.sum())
+    red_in = gone & (boxes == LOC_RED)
+    return float((red_in & (d["hidden_red"] == 1)).sum() - (red_in & (d["hidden_red"] == 0)).sum())
+
+
+@pytest.mark.parametrize("task,hallucinate", [("clearing", False), ("search", False),
+                                              ("search", True), ("clearing", True)])
+def test_random_rollouts_keep_the_invariants(task: str, hallucinate: bool) -> None:
+    model = model_for(task, hallucinate)
+    rng = np.random.default_rng(3)
+    states = model.initial_particles(200, rng)
+    acts = [a for a in model.actions() if a.kind != "stop"]
+    start = [model.describe(s) for s in states]
+    totals = np.zeros(len(states))
+    penalties = np.zeros(len(states))
+    hidden_dest = np.full((len(states), model.H), -1)
+    prev = start
+    for step in range(8):
+        a = acts[-1] if step in (0, 4) else acts[int(rng.integers(len(acts)))]
+        ns, obs, rew, term = model.step_batch(states, a, rng)
+        assert len(ns) == len(obs) == rew.size == term.size == len(states) and not term.any()
+        totals += rew
+        for i, (s, o) in enumerate(zip(ns, obs)):
+            d = model.describe(s)
+            p = prev[i]
+            o = model.decode_observation(o)
+            hash(obs[i])
+            assert d["comp"] == start[i]["comp"]
+            # objects outside the composition stay outside; a moved object never reappears
+            assert np.array_equal(d["loc"] == LOC_NONE, start[i]["loc"] == LOC_NONE)
+            assert not np.any((p["loc"] > 0) & (d["loc"] != p["loc"]))
+            changed = np.flatnonzero(d["loc"] != p["loc"])
+            hid_changed = np.flatnonzero((d["hidden"] == 2) & (p["hidden"] != 2))
+            if o[0] >= 0:  # observed move: exactly that hypothesis left the table
+                assert changed.tolist() == [o[0]] and p["loc"][o[0]] == LOC_TABLE
+                assert d["loc"][o[0]] == {"off_table": LOC_OFF, "red_box": LOC_RED,
+                                          "green_box": LOC_GREEN}[a.destination]
+                if p["hidden"][o[0]] == 0:
+                    assert d["hidden"][o[0]] == 1 and o[1] in (0, 1)
+                else:
+                    assert o[1] == -1
+                for h, r in zip(o[2::2], o[3::2]):
+                    if h >= 0:  # readings are of objects of this composition still on the table
+                        assert d["loc"][h] == LOC_TABLE and r in (0, 1)
+            elif o[0] == -1:  # failure: nothing moved, nothing read
+                assert changed.size == 0 and hid_changed.size == 0 and set(o[1:]) == {-1}
+                assert rew[i] in (0.0, -model.config.invalid_action_penalty)
+                penalties[i] += rew[i]
+            else:  # a revealed hidden object was moved
+                assert a.kind == GRASP_REVEALED and hid_changed.tolist() == [-2 - o[0]]
+                assert p["hidden"][-2 - o[0]] == 1 and changed.size == 0
+                hidden_dest[i, -2 - o[0]] = {"off_table": LOC_OFF, "red_box": LOC_RED,
+                                             "green_box": LOC_GREEN}[a.destination]
+            if task == "clearing":
+                assert rew[i] in (0.0, 1.0, -model.config.invalid_action_penalty)
+        states, prev = ns, [model.describe(s) for s in ns]
+    due = np.array([final_score(model, s) + hidden_score(model, s, hidden_dest[i])
+                    for i, s in enumerate(states)])
+    assert np.allclose(totals, due + penalties)
+    assert due.any()
+    assert penalties.any() == hallucinate  # only revealed-object grasps can be inapplicable
+
+
+def test_stop_is_terminal_and_free() -> None:
+    model = model_for("search")
+    states = model.initial_particles(10, np.random.default_rng(0))
+    ns, obs, rew, term = model.step_batch(states, Action.stop(), np.random.default_rng(0))
+    assert ns == states and term.all() and not rew.any() and len(set(obs)) == 1
+
+
+def test_same_seed_same_result_and_inputs_untouched() -> None:
+    model = model_for("search", True)
+    a = [x for x in model.actions() if x.kind == "grasp"][2]
+    s1 = model.initial_particles(50, np.random.default_rng(7))
+    s2 = model.initial_particles(50, np.random.default_rng(7))
+    assert s1 == s2
+    copy = list(s1)
+    r1 = model.step_batch(s1, a, np.random.default_rng(1))
+    r2 = model.step_batch(s2, a, np.random.default_rng(1))
+    assert r1[0] == r2[0] and r1[1] == r2[1] and np.array_equal(r1[2], r2[2])
+    assert s1 == copy
+
+
+def test_step_and_step_batch_have_the_same_distribution() -> None:
+    model = model_for("search")
+    state = model.initial_particles(1, np.random.default_rng(11))[0]
+    d = model.describe(state)
+    k = int(np.flatnonzero(d["loc"] == LOC_TABLE)[0])
+    a = Action("grasp", k, "green_box")
+    n = 3000
+    rng = np.random.default_rng(5)
+    single = [model.step(state, a, rng) for _ in range(n)]
+    batch = model.step_batch([state] * n, a, np.random.default_rng(6))
+    p1 = np.mean([model.decode_observation(o)[0] >= 0 for _, o, _, _ in single])
+    p2 = np.mean([model.decode_observation(o)[0] >= 0 for o in batch[1]])
+    assert 0.05 < p1 < 0.99
+    assert abs(p1 - p2) < 4.0 * np.sqrt(p1 * (1 - p1) * 2 / n)
+    vals1 = sorted({(o, r) for _, o, r, _ in single})
+    vals2 = sorted(set(zip(batch[1], batch[2].tolist())))
+    assert set(vals1) == set(vals2)
+
+
+def test_a_failed_grasp_cannot_succeed_again_until_occlusion_changes() -> None:
+    model = model_for("clearing")
+    rng = np.random.default_rng(2)
+    states = model.initial_particles(400, rng)
+    a = Action("grasp", 1, "off_table")  # the red block, occluded by the tall blue one
+    ns, obs, _, _ = model.step_batch(states, a, rng)
+    failed = [s for s, o in zip(ns, obs) if model.decode_observation(o)[0] == -1]
+    assert failed
+    again = model.step_batch(failed, a, rng)
+    assert all(model.decode_observation(o)[0] == -1 for o in again[1])
+    # move the occluder (hypothesis 0 = patch 0 alone) away, then the grasp may succeed again
+    top = Action("grasp", 0, "off_table")
+    moved, obs2, _, _ = model.step_batch(failed * 5, top, rng)
+    cleared = [s for s, o, f in zip(moved, obs2, failed * 5)
+               if model.decode_observation(o)[0] == 0]
+    assert cleared
+    retry = model.step_batch(cleared, a, rng)
+    assert any(model.decode_observation(o)[0] >= 0 for o in retry[1])
+
+
+def test_revealed_hidden_objects_can_be_collected() -> None:
+    model = model_for("search", True)
+    rng = np.random.default_rng(4)
+    states = model.initial_particles(400, rng)
+    grab = Action(GRASP_REVEALED, -1, "red_box")
+    _, obs, rew, _ = model.step_batch(states, grab, rng)
+    assert np.allclose(rew, -model.config.invalid_action_penalty)  # nothing revealed yet
+    ns, obs, rew, _ = model.step_batch(states, Action("grasp", 0, "green_box"), rng)
+    revealed = [s for s, o in zip(ns, obs) if model.decode_observation(o)[1] >= 0]
+    assert revealed
+    _, obs, rew, _ = model.step_batch(revealed, grab, rng)
+    moved = np.array([model.decode_observation(o)[0] <= -2 for o in obs])
+    assert moved.mean() > 0.2 and set(rew[moved].tolist()) <= {1.0, -1.0}
+
+
+def test_bad_inputs() -> None:
+    pc, belief = pile()
+    table = build_hypothesis_table(pc, belief)
+    with pytest.raises(InputError):
+        ManipulationPOMDP(table, "sorting", [0])
+    with pytest.raises(InputError):
+        ManipulationPOMDP(table, "search", [99])
+    model = ManipulationPOMDP(table, "search", [0])
+    with pytest.raises(InputError):
+        model.step_batch([b"xx"], Action("grasp", 0, "red_box"), np.random.default_rng(0))
+    with pytest.raises(InputError):
+        model.step_batch(model.initial_particles(1, np.random.default_rng(0)),
+                         Action("grasp", 1, "red_box"), np.random.default_rng(0))
