@@ -1,0 +1,53 @@
+"""`objcomp-replay branch EPISODE --at STEP --method M --out DIR`: counterfactual rollouts."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("branch", help="restore a simulated recording at a step, continue with "
+                       "another method", description="Restore the physical state recorded "
+                       "before step STEP and continue with method M; every branch is recorded "
+                       "as a new episode in DIR, and DIR/branches.parquet holds the outcome "
+                       "difference (effect). Run 0 keeps the recorded seed; runs 1.. re-draw.")
+    p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
+    p.add_argument("--at", required=True, type=int, metavar="STEP")
+    p.add_argument("--method", required=True)
+    p.add_argument("--runs", type=int, default=1)
+    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--rrd", action="store_true", help="also write a .rrd per branch")
+    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.set_defaults(func=run)
+
+
+COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_reward",
+           "recorded_reward_after", "effect", "steps", "stop_reason"]
+
+
+def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.errors import InputError, ObjcompError
+    from objcomp_replay.replay.branch import branch_episode
+    from objcomp_replay.replay.parallel import branch_many, episode_paths
+    from objcomp_replay.types import METHODS
+
+    if args.method not in METHODS:
+        raise InputError(f"unknown method {args.method!r}; choose one of {', '.join(METHODS)}")
+    paths = episode_paths(args.episode)
+    if args.episode.is_dir():
+        out = args.out.resolve()
+        paths = [p for p in paths if out not in p.resolve().parents]  # not our own branches
+        table, results = branch_many(paths, args.at, args.method, args.out, runs=args.runs,
+                                     workers=args.workers, rrd=args.rrd)
+        errors = [f"{p.name}: {e}" for p, r, e in results if r is None]
+    else:
+        table = branch_episode(paths[0], args.at, args.method, args.out, runs=args.runs,
+                               rrd=args.rrd)
+        errors = []
+    if not table.empty:
+        print(table[COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(f"\nbranches in {args.out}/ (table: {args.out}/branches.parquet)")
+    if errors:
+        raise ObjcompError(f"{len(errors)} recording(s) could not be branched; first: {errors[0]}")
+    return 0

@@ -1,0 +1,94 @@
+"""`objcomp-replay counterfactual EPISODE --methods m1,m2 --out TABLE`: what each method would do."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("counterfactual", help="decisions every method would make on a recording",
+                       description="For every recorded step and every method: the action the "
+                       "method would take on the recorded belief (or a re-sampled one), its value "
+                       "and the values of all candidates, whether it would stop, and whether it "
+                       "agrees with the executed action. A folder processes every .mcap in it.")
+    p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
+    p.add_argument("--methods", required=True, help="comma-separated methods, or 'all'")
+    p.add_argument("--out", required=True, type=Path, metavar="TABLE",
+                   help="output table, .parquet or .csv")
+    p.add_argument("--rrd", type=Path, metavar="OUT.rrd",
+                   help="also write the choices for the Rerun viewer (single recording only)")
+    p.add_argument("--resample-belief", action="store_true",
+                   help="re-sample the belief with the recorded seed and the MCMC settings below "
+                   "instead of deciding on the recorded belief")
+    g = p.add_argument_group("MCMC settings for --resample-belief (default: as recorded)")
+    g.add_argument("--n-samples", type=int, help="|H|, samples kept after pruning")
+    g.add_argument("--n-ess", type=int, help="N_ESS, target minimum effective sample size")
+    g.add_argument("--n-start", type=int, help="N_start, CFTP start states")
+    g.add_argument("--t-max", type=int, help="T_max, horizon limit")
+    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.errors import InputError, RecordingError
+    from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
+                                                      mcmc_overrides, parse_methods, write_table)
+    from objcomp_replay.replay.parallel import counterfactual_many, episode_paths
+
+    methods = parse_methods(args.methods)
+    check_table_path(args.out)
+    overrides = mcmc_overrides(n_samples=args.n_samples, n_ess=args.n_ess,
+                               n_start=args.n_start, t_max=args.t_max)
+    if overrides and not args.resample_belief:
+        raise InputError("MCMC settings need --resample-belief")
+    resample = overrides if args.resample_belief else None
+    paths = episode_paths(args.episode)
+    single = len(paths) == 1 and not args.episode.is_dir()
+    if args.rrd and not single:
+        raise InputError("--rrd takes a single recording, not a folder")
+    errors: list[str] = []
+    if single:
+        writer = None
+        if args.rrd:
+            from objcomp_replay.replay.counterfactual_rrd import CounterfactualRrdWriter
+
+            writer = CounterfactualRrdWriter(args.rrd, paths[0].stem, methods)
+        try:
+            result = counterfactual_episode(paths[0], methods, resample=resample,
+                                            on_step=writer.log_step if writer else None)
+        finally:
+            if writer is not None:
+                writer.close()
+        table = result.table
+        if result.read_error is not None:
+            errors.append(str(result.read_error))
+    else:
+        table, results = counterfactual_many(paths, methods, workers=args.workers,
+                                             resample=resample)
+        for path, res, err in results:
+            if res is None:
+                errors.append(f"{path.name}: {err}")
+            elif res.read_error is not None:
+                errors.append(str(res.read_error))
+    if not table.empty:
+        write_table(table, args.out)
+        _print_overview(table)
+        print(f"table: {args.out} ({len(table)} rows)" + (f"; viewer: rerun {args.rrd}"
+                                                        if args.rrd else ""))
+    if errors:
+        raise RecordingError(errors[0] if len(errors) == 1 else
+                             f"{len(errors)} recording(s) damaged or unreadable; first: "
+                             f"{errors[0]}")
+    return 0
+
+
+def _print_overview(table) -> None:
+    from analyzers.decisions import agreement_with_executed, finished_early
+
+    agree = agreement_with_executed(table).set_index("method")
+    early = finished_early(table).set_index("method")
+    for method in agree.index:
+        print(f"{method:>20}: agrees with the executed action at {agree.loc[method, 'agrees']}"
+              f"/{agree.loc[method, 'steps']} steps; would have stopped early at "
+              f"{early.loc[method, 'early_steps']}")

@@ -1,0 +1,68 @@
+"""`objcomp-replay verify EPISODE.mcap|DIR`: re-run the recorded method; exit 0 only if identical."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from objcomp_replay.errors import RecordingError
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("verify", help="re-run a recording and check it reproduces bit for bit",
+                       description="Re-run perception on every recorded frame and belief + "
+                       "decision from the recorded percept, history and seeds; exit 0 only if "
+                       "every step is identical (1 if a step differs, 2 for an unreadable or "
+                       "damaged recording). A folder verifies every .mcap in it.")
+    p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
+    p.add_argument("--no-perception", action="store_true",
+                   help="skip re-running perception (check belief and decisions only)")
+    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--quiet", action="store_true", help="only the verdict line(s)")
+    p.set_defaults(func=run)
+
+
+def _print_steps(result, quiet: bool) -> None:
+    if quiet:
+        return
+    for s in result.steps:
+        if s.ok:
+            print(f"  step {s.step}: identical ({s.action}) in {s.replay_s:.2f} s")
+        else:
+            print(f"  step {s.step}: DIFFERS in {s.stage}")
+            for d in s.differences:
+                print(f"    {d}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.replay.parallel import episode_paths, verify_many
+    from objcomp_replay.replay.verify import verify_episode
+
+    paths = episode_paths(args.episode)
+    perception = not args.no_perception
+    if len(paths) == 1 and not args.episode.is_dir():
+        result = verify_episode(paths[0], perception=perception)
+        _print_steps(result, args.quiet)
+        print(result.summary_line())
+        if result.read_error is not None:
+            raise result.read_error
+        return 0 if result.ok else 1
+    worst = 0
+    errors: list[str] = []
+    for path, result, err in verify_many(paths, workers=args.workers, perception=perception):
+        if result is None:
+            errors.append(f"{path.name}: {err}")
+            continue
+        if not result.ok and result.first_failure is not None:
+            _print_steps(result, args.quiet)
+        print(result.summary_line())
+        if result.read_error is not None:
+            errors.append(str(result.read_error))
+        elif not result.ok:
+            worst = max(worst, 1)
+    print(f"{len(paths)} recording(s): {sum(1 for e in errors)} unreadable/damaged, "
+          f"exit {2 if errors else worst}")
+    if errors:
+        raise RecordingError(f"{len(errors)} recording(s) could not be fully verified; first: "
+                             f"{errors[0]}")
+    return worst

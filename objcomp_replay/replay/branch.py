@@ -1,0 +1,135 @@
+"""Counterfactual rollouts: restore the recorded physical state at a step and continue differently.
+
+This is where the toolkit goes beyond the paper's hand-made comparison: not only what another
+method would have *chosen*, but what would have *happened*. The branch restarts the simulator from
+the ``sim_state`` recorded before step STEP, with the grasp history the recorded belief was
+conditioned on, and lets method M run to the end; its recording is a new episode. Because every
+seed derives from (episode seed, step, stage), a branch run 0 with the recorded method continues
+exactly as the recording did, and the outcome difference of another method is its effect.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import pandas as pd
+
+from objcomp_replay.errors import InputError, RecordingError
+from objcomp_replay.seeding import stage_seed
+from objcomp_replay.types import METHODS, EpisodeConfig, StepRecord
+
+BRANCHES_TABLE = "branches.parquet"
+EPISODES_TABLE = "episodes.parquet"
+
+
+@dataclass
+class RecordedEpisode:
+    """What a branch needs from the source recording: the start record and the recorded rewards."""
+
+    path: Path
+    config: EpisodeConfig
+    start: StepRecord
+    rewards: dict[int, float]  # step -> recorded reward
+    actions: dict[int, str]  # step -> recorded action label
+    complete: bool  # False when the recording was cut (the recorded outcome is partial)
+
+
+def branch_seed(config: EpisodeConfig, at_step: int, run: int) -> int:
+    """Run 0 keeps the recorded seed (so the recorded method reproduces the recording); runs 1.. get
+    seeds derived from (seed, step, run), which re-draw every later belief and decision."""
+    if run == 0:
+        return int(config.seed)
+    return stage_seed(config.seed, at_step, f"branch-run-{run}") & 0x7FFFFFFF
+
+
+def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
+    """Read a recording up to its end, keeping the record of ``at_step`` (sim state, history)."""
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    path = Path(path)
+    reader = EpisodeReader(path)
+    start: StepRecord | None = None
+    rewards: dict[int, float] = {}
+    actions: dict[int, str] = {}
+    complete = True
+    try:
+        for rec in reader.steps():
+            rewards[rec.step] = rec.outcome.reward if rec.outcome is not None else 0.0
+            actions[rec.step] = rec.decision.action.label
+            if rec.step == at_step:
+                start = rec
+    except RecordingError:
+        complete = False
+        if start is None:
+            raise
+    if getattr(reader, "truncated", False):
+        complete = False
+    if start is None:
+        have = f"{min(rewards)}..{max(rewards)}" if rewards else "none"
+        raise InputError(f"{path}: no step {at_step} in the recording (steps {have})")
+    if start.sim_state is None:
+        raise InputError(f"{path}: step {at_step} has no recorded simulator state "
+                         "(not a simulated episode); only simulated episodes can be branched")
+    return RecordedEpisode(path=path, config=reader.config, start=start, rewards=rewards,
+                           actions=actions, complete=complete)
+
+
+def branch_name(source: Path, at_step: int, method: str, run: int) -> str:
+    return f"{source.stem}__branch{at_step:02d}_{method}_r{run}"
+
+
+def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | Path, *,
+                   runs: int = 1, rrd: bool = False, write_tables: bool = True) -> pd.DataFrame:
+    """Branch a recording ``runs`` times at ``at_step`` with ``method``; one table row per run.
+
+    Each branch is recorded as ``out_dir/<source>__branchSS_<method>_rR.mcap``; the rows (also
+    merged into ``out_dir/branches.parquet`` and ``episodes.parquet`` unless ``write_tables`` is
+    off, as for parallel workers) hold the branch's reward from
+    the step on, the recording's, and their difference ``effect``.
+    """
+    from objcomp_replay.episode.runner import run_episode
+
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    if runs < 1:
+        raise InputError(f"--runs must be at least 1, got {runs}")
+    if at_step < 0:
+        raise InputError(f"--at must be a step number >= 0, got {at_step}")
+    src = load_branch_point(path, at_step)
+    out_dir = Path(out_dir)
+    prefix = sum(r for s, r in src.rewards.items() if s < at_step)
+    recorded_after = sum(r for s, r in src.rewards.items() if s >= at_step)
+    rows = []
+    for run in range(runs):
+        config = replace(src.config, method=method, seed=branch_seed(src.config, at_step, run),
+                         max_steps=src.config.max_steps)
+        name = branch_name(src.path, at_step, method, run)
+        result = run_episode(config, out_dir, rrd=rrd, start_step=at_step,
+                             start_state=src.start.sim_state,
+                             start_history=list(src.start.history), name=name)
+        row = result.row()
+        row.update({
+            "source": src.path.name, "source_method": src.config.method, "at_step": at_step,
+            "run": run, "branch_reward": result.total_reward,
+            "recorded_reward_after": recorded_after, "prefix_reward": prefix,
+            "effect": result.total_reward - recorded_after,
+            "reward": prefix + result.total_reward, "source_complete": src.complete,
+            "actions": " | ".join(result.actions),
+            "recorded_actions": " | ".join(a for s, a in sorted(src.actions.items())
+                                           if s >= at_step)})
+        rows.append(row)
+    table = pd.DataFrame(rows)
+    if write_tables:
+        merge_table(out_dir / BRANCHES_TABLE, table)
+        merge_table(out_dir / EPISODES_TABLE, table)
+    return table
+
+
+def merge_table(path: Path, new: pd.DataFrame) -> None:
+    """Add rows to a table on disk, replacing rows of the same episode (re-running a branch)."""
+    if path.exists():
+        old = pd.read_parquet(path)
+        old = old[~old["episode"].isin(new["episode"])]
+        new = pd.concat([old, new], ignore_index=True)
+    new.sort_values("episode", kind="stable").reset_index(drop=True).to_parquet(path, index=False)

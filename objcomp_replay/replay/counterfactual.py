@@ -1,0 +1,211 @@
+"""Counterfactual decisions: what every method would have chosen on the belief a recording held.
+
+The paper's comparison "we ran one method and at the same time output the decisions which the
+other method would have made", made routine and offline. Each method decides on the recorded
+belief (or one re-sampled with other MCMC settings) with the decide seed the live loop derives
+for that step, so the executed method's row reproduces the executed action exactly.
+
+Actions are compared by *what they grasp* (the hypothesis's patch set and the destination), not by
+hypothesis index, because a re-sampled belief numbers its hypotheses differently.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from objcomp_replay.errors import InputError, RecordingError
+from objcomp_replay.seeding import stage_seed
+from objcomp_replay.types import (METHODS, Action, Belief, Decision, EpisodeConfig, StepRecord,
+                                  Workspace)
+
+HALLUCINATING = frozenset({"pomdp-hallucination"})
+TABLE_COLUMNS = ("episode", "task", "executed_method", "step", "method", "action", "action_key",
+                 "kind", "target", "target_patches", "destination", "value", "stop", "agrees",
+                 "executed_action", "executed_key", "value_of_executed", "n_candidates",
+                 "candidates", "values", "belief_source", "n_compositions", "decide_s",
+                 "executed_reward")
+
+
+def parse_methods(text: str) -> list[str]:
+    """``m1,m2`` (or ``all``) to a list of known methods, in the order given."""
+    names = [m.strip() for m in text.split(",") if m.strip()]
+    if names == ["all"]:
+        return list(METHODS)
+    unknown = [m for m in names if m not in METHODS]
+    if unknown or not names:
+        raise InputError(f"unknown method(s) {', '.join(unknown) or '(none)'}; choose from "
+                         f"{', '.join(METHODS)} or 'all'")
+    return list(dict.fromkeys(names))
+
+
+def action_key(action: Action, belief: Belief) -> str:
+    """What an action does, independent of hypothesis numbering: ``grasp 1,4 -> red_box``."""
+    if action.kind == "stop":
+        return "stop"
+    patches = ",".join(str(p) for p in belief.hypotheses[action.target])
+    return f"{action.kind} {patches} -> {action.destination}"
+
+
+@dataclass
+class BeliefSource:
+    """Where the belief a method decides on comes from, cached per hallucination need and step."""
+
+    record: StepRecord
+    config: EpisodeConfig
+    workspace: Workspace
+    resample: dict | None = None  # MCMC params to re-sample with; None: the recorded belief
+    _cache: dict | None = None
+
+    def get(self, method: str) -> tuple[Belief, str]:
+        hallucinate = method in HALLUCINATING
+        recorded = self.record.belief
+        if self.resample is None and (not hallucinate or recorded.hidden_prob is not None):
+            return recorded, "recorded"
+        if self._cache is None:
+            self._cache = {}
+        if hallucinate not in self._cache:
+            self._cache[hallucinate] = self._estimate(hallucinate)
+        source = "resampled" if self.resample is not None else "recomputed-hallucination"
+        return self._cache[hallucinate], source
+
+    def _estimate(self, hallucinate: bool) -> Belief:
+        from objcomp_replay.belief import MCMCParams, estimate_belief
+        from objcomp_replay.planning.success import HistorySuccessModel
+
+        params = dict(self.config.mcmc or {})
+        params.update(self.resample or {})
+        seed = self.record.seeds.get("belief", stage_seed(self.config.seed, self.record.step,
+                                                          "belief"))
+        return estimate_belief(self.record.percept, self.record.history,
+                               success_model=HistorySuccessModel(), hallucinate=hallucinate,
+                               workspace=self.workspace, params=MCMCParams(**params), seed=seed)
+
+
+def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig
+                          ) -> tuple[Decision, float]:
+    """One method's decision at a recorded step, with the live loop's decide seed and planner."""
+    from objcomp_replay.planning.policies import PlannerConfig, decide
+
+    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+    seed = stage_seed(config.seed, record.step, "decide")
+    t = time.perf_counter()
+    decision = decide(method, belief, record.percept, record.history, config.task,
+                      config=planner, seed=seed)
+    return decision, time.perf_counter() - t
+
+
+def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str], *,
+              episode: str = "", resample: dict | None = None,
+              workspace: Workspace | None = None) -> list[dict[str, object]]:
+    """The table rows of one recorded step: one per method."""
+    source = BeliefSource(record, config, workspace or Workspace(), resample)
+    executed = record.decision
+    executed_key = action_key(executed.action, record.belief)
+    reward = record.outcome.reward if record.outcome is not None else float("nan")
+    rows = []
+    for method in methods:
+        belief, origin = source.get(method)
+        decision, seconds = decide_counterfactual(method, belief, record, config)
+        keys = [action_key(a, belief) for a in decision.candidates]
+        key = action_key(decision.action, belief)
+        values = np.asarray(decision.values, dtype=np.float64)
+        of_executed = (float(values[keys.index(executed_key)]) if executed_key in keys
+                       else float("nan"))
+        a = decision.action
+        rows.append({
+            "episode": episode, "task": config.task, "executed_method": config.method,
+            "step": int(record.step), "method": method, "action": a.label, "action_key": key,
+            "kind": a.kind, "target": int(a.target),
+            "target_patches": key.split(" ")[1] if a.kind != "stop" else "",
+            "destination": a.destination, "value": float(decision.value),
+            "stop": bool(decision.stop), "agrees": key == executed_key,
+            "executed_action": executed.action.label, "executed_key": executed_key,
+            "value_of_executed": of_executed, "n_candidates": len(keys),
+            "candidates": json.dumps([c.label for c in decision.candidates]),
+            "values": json.dumps(values.tolist()), "belief_source": origin,
+            "n_compositions": int(belief.labels.shape[0]), "decide_s": seconds,
+            "executed_reward": float(reward)})
+    return rows
+
+
+@dataclass
+class CounterfactualResult:
+    table: pd.DataFrame
+    config: EpisodeConfig
+    steps: int
+    read_error: RecordingError | None = None
+
+
+def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
+                           resample: dict | None = None, workspace: Workspace | None = None,
+                           on_step: Callable[[StepRecord, list[dict]], None] | None = None
+                           ) -> CounterfactualResult:
+    """Every complete step of a recording, every method: the counterfactual table.
+
+    A cut or corrupt tail leaves the complete steps in the table and the reader's error in
+    ``read_error`` (the caller decides whether that is fatal).
+    """
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    path = Path(path)
+    reader = EpisodeReader(path)
+    config = reader.config
+    episode = path.stem
+    rows: list[dict[str, object]] = []
+    steps = 0
+    read_error: RecordingError | None = None
+    try:
+        for record in reader.steps():
+            step = step_rows(record, config, methods, episode=episode, resample=resample,
+                             workspace=workspace)
+            rows.extend(step)
+            steps += 1
+            if on_step is not None:
+                on_step(record, step)
+    except RecordingError as exc:
+        read_error = exc
+    if read_error is None and getattr(reader, "truncated", False):
+        from objcomp_replay.errors import TruncatedRecordingError
+
+        read_error = TruncatedRecordingError(
+            f"{path}: recording is cut off ({getattr(reader, 'cut_reason', '') or 'no summary'});"
+            f" {steps} complete step(s) in the table", steps)
+    table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
+    return CounterfactualResult(table=table, config=config, steps=steps, read_error=read_error)
+
+
+def write_table(table: pd.DataFrame, path: str | Path) -> Path:
+    """Parquet or CSV by suffix (anything else is refused before any work is lost)."""
+    path = Path(path)
+    check_table_path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.suffix == ".parquet":
+        table.to_parquet(path, index=False)
+    else:
+        table.to_csv(path, index=False)
+    return path
+
+
+def check_table_path(path: Path) -> None:
+    if Path(path).suffix not in (".parquet", ".csv"):
+        raise InputError(f"--out {path}: the table must end in .parquet or .csv")
+
+
+def mcmc_overrides(**given: object) -> dict | None:
+    """The MCMC fields a user set (None values dropped), validated against MCMCParams."""
+    from objcomp_replay.belief import MCMCParams
+
+    chosen = {k: v for k, v in given.items() if v is not None}
+    known = set(asdict(MCMCParams()))
+    unknown = sorted(set(chosen) - known)
+    if unknown:
+        raise InputError(f"unknown MCMC parameter(s) {', '.join(unknown)}")
+    replace(MCMCParams(), **chosen)  # type check by construction
+    return chosen

@@ -1,0 +1,137 @@
+"""Fidelity replay: re-run perception, belief and decision on recorded inputs and demand identity.
+
+A recording is only evidence if the toolkit can reproduce it. For every step the recorded frame
+goes through perception again, the recorded percept and grasp history through
+``believe_and_decide`` (the live loop's own belief+decision stage, seeds derived the same way),
+and each output is compared bit for bit with what was recorded. Perception is checked separately
+from belief, so a change in segmentation is not mistaken for a change in the sampler.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from objcomp_replay.errors import RecordingError, TruncatedRecordingError
+from objcomp_replay.replay.differences import (belief_differences, decision_differences,
+                                               percept_differences, value_difference)
+from objcomp_replay.seeding import stage_seed
+from objcomp_replay.types import EpisodeConfig, StepRecord, Workspace
+
+COMPUTE_STAGES = ("perceive", "belief", "decide")
+
+
+@dataclass
+class StepVerdict:
+    """One step's replay: empty ``differences`` means identical; ``stage`` is the first that differed."""
+
+    step: int
+    action: str
+    differences: list[str] = field(default_factory=list)
+    stage: str = ""
+    replay_s: float = 0.0
+    recorded_compute_s: float = 0.0  # perceive + belief + decide of the original step
+
+    @property
+    def ok(self) -> bool:
+        return not self.differences
+
+
+@dataclass
+class VerifyResult:
+    path: Path
+    config: EpisodeConfig
+    steps: list[StepVerdict]
+    read_error: RecordingError | None = None  # truncation or corruption after the complete steps
+
+    @property
+    def ok(self) -> bool:
+        return self.read_error is None and bool(self.steps) and all(s.ok for s in self.steps)
+
+    @property
+    def first_failure(self) -> StepVerdict | None:
+        return next((s for s in self.steps if not s.ok), None)
+
+    @property
+    def replay_s(self) -> float:
+        return sum(s.replay_s for s in self.steps)
+
+    @property
+    def recorded_compute_s(self) -> float:
+        return sum(s.recorded_compute_s for s in self.steps)
+
+    def summary_line(self) -> str:
+        """One line: the verdict and, on failure, the first step that differs and how."""
+        n = len(self.steps)
+        bad = self.first_failure
+        if bad is not None:
+            return (f"{self.path.name}: DIFFERS at step {bad.step} ({bad.stage}): "
+                    f"{bad.differences[0]}"
+                    + (f" (+{len(bad.differences) - 1} more)" if len(bad.differences) > 1 else ""))
+        if not n:
+            return f"{self.path.name}: no complete step to verify"
+        return (f"{self.path.name}: {n} step(s) identical ({self.config.method}, "
+                f"{self.config.task}); replay {self.replay_s:.2f} s vs recorded compute "
+                f"{self.recorded_compute_s:.2f} s")
+
+
+def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
+                  perception: bool = True) -> StepVerdict:
+    """Replay one recorded step and list every difference, stage by stage."""
+    from objcomp_replay.episode.runner import believe_and_decide
+    from objcomp_replay.perception import perceive
+
+    workspace = workspace or Workspace()
+    verdict = StepVerdict(step=record.step, action=record.decision.action.label,
+                          recorded_compute_s=sum(record.timings.get(s, 0.0)
+                                                 for s in COMPUTE_STAGES))
+    t = time.perf_counter()
+    by_stage: list[tuple[str, list[str]]] = []
+    expected_seeds = {s: stage_seed(config.seed, record.step, s) for s in ("belief", "decide")}
+    by_stage.append(("seeds", [d for s, v in expected_seeds.items()
+                               if (d := value_difference(f"seeds.{s}", record.seeds.get(s), v))]))
+    if perception:
+        f = record.frame
+        replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
+        by_stage.append(("percept", percept_differences(record.percept, replayed)))
+    belief, decision, _, _ = believe_and_decide(config, record.step, record.percept,
+                                                record.history, workspace)
+    by_stage.append(("belief", belief_differences(record.belief, belief)))
+    by_stage.append(("decision", decision_differences(record.decision, decision)))
+    verdict.replay_s = time.perf_counter() - t
+    for stage, diffs in by_stage:
+        if diffs and not verdict.stage:
+            verdict.stage = stage
+        verdict.differences.extend(diffs)
+    return verdict
+
+
+def verify_episode(path: str | Path, *, perception: bool = True, workspace: Workspace | None = None,
+                   on_step: Callable[[StepVerdict], None] | None = None) -> VerifyResult:
+    """Verify every complete step of a recording.
+
+    Opening errors (missing file, not an episode, unknown schema) raise. A cut or corrupt tail does
+    not: the complete steps are verified and the reader's error is returned in ``read_error``,
+    so a caller can report both.
+    """
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    path = Path(path)
+    reader = EpisodeReader(path)
+    result = VerifyResult(path=path, config=reader.config, steps=[])
+    try:
+        for record in reader.steps():
+            verdict = verify_record(record, reader.config, workspace=workspace,
+                                    perception=perception)
+            result.steps.append(verdict)
+            if on_step is not None:
+                on_step(verdict)
+    except RecordingError as exc:
+        result.read_error = exc
+    if result.read_error is None and getattr(reader, "truncated", False):
+        result.read_error = TruncatedRecordingError(
+            f"{path}: recording is cut off ({getattr(reader, 'cut_reason', '') or 'no summary'}); "
+            f"verified its {len(result.steps)} complete step(s)", len(result.steps))
+    return result

@@ -1,0 +1,99 @@
+"""counterfactual: one row per step and method; the executed method reproduces every executed action."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from objcomp_replay.cli import main
+from objcomp_replay.replay.counterfactual import TABLE_COLUMNS, counterfactual_episode
+from objcomp_replay.replay.reader import EpisodeReader
+from objcomp_replay.types import METHODS
+from tests.test_replay_fixtures import (clearing_episode, episode_dir,  # noqa: F401
+                                        search_episode)
+
+
+@pytest.fixture(scope="module")
+def search_table(search_episode):
+    return counterfactual_episode(search_episode, list(METHODS)).table
+
+
+def test_table_shape_and_columns(search_table, search_episode):
+    n = EpisodeReader(search_episode).n_steps
+    assert len(search_table) == n * len(METHODS)
+    assert set(TABLE_COLUMNS) <= set(search_table.columns)
+    assert not search_table.duplicated(["step", "method"]).any()
+    for _, row in search_table.iterrows():
+        assert len(json.loads(row["candidates"])) == len(json.loads(row["values"])) == \
+            row["n_candidates"]
+        assert row["stop"] == (row["action"] == "stop")
+
+
+@pytest.mark.parametrize("fixture", ["search_episode", "clearing_episode"])
+def test_executed_method_reproduces_executed_actions(fixture, request):
+    path = request.getfixturevalue(fixture)
+    table = counterfactual_episode(path, list(METHODS)).table
+    records = list(EpisodeReader(path).steps())
+    method = records[0].decision.method
+    own = table[table["method"] == method].set_index("step")
+    assert len(own) == len(records)
+    for rec in records:
+        row = own.loc[rec.step]
+        assert row["action"] == rec.decision.action.label
+        assert row["value"] == rec.decision.value
+        assert json.loads(row["values"]) == np.asarray(rec.decision.values).tolist()
+        assert bool(row["agrees"]) and row["stop"] == rec.decision.stop
+
+
+def test_counterfactual_is_deterministic(search_episode, search_table):
+    again = counterfactual_episode(search_episode, list(METHODS)).table
+    cols = [c for c in search_table.columns if c != "decide_s"]
+    pd.testing.assert_frame_equal(search_table[cols], again[cols])
+
+
+def test_agrees_means_same_grasp(search_table):
+    for _, row in search_table.iterrows():
+        assert bool(row["agrees"]) == (row["action_key"] == row["executed_key"])
+
+
+def test_cli_writes_parquet_csv_and_rrd(search_episode, tmp_path, capsys):
+    rr.set_strict_mode(True)
+    try:
+        out = tmp_path / "cf.parquet"
+        rrd = tmp_path / "cf.rrd"
+        assert main(["counterfactual", str(search_episode), "--methods",
+                     "best-segmentation,max-utility", "--out", str(out), "--rrd", str(rrd)]) == 0
+        table = pd.read_parquet(out)
+        assert set(table["method"]) == {"best-segmentation", "max-utility"}
+        assert "agrees with the executed action" in capsys.readouterr().out
+        entities = {c.entity_path for c in RrdReader(rrd).stream()}
+        assert {"/decisions", "/frame/rgb", "/value/max-utility",
+                "/values/best-segmentation"} <= entities
+        csv = tmp_path / "cf.csv"
+        assert main(["counterfactual", str(search_episode), "--methods", "max-utility",
+                     "--out", str(csv)]) == 0
+        assert len(pd.read_csv(csv)) == EpisodeReader(search_episode).n_steps
+    finally:
+        rr.set_strict_mode(False)
+
+
+def test_resampled_belief(search_episode):
+    table = counterfactual_episode(search_episode, ["max-utility"],
+                                   resample={"n_samples": 100, "n_ess": 20}).table
+    assert set(table["belief_source"]) == {"resampled"}
+    assert (table["n_compositions"] <= 100).all()
+
+
+def test_cli_bad_options_are_one_line(search_episode, tmp_path, capsys):
+    cases = [["--methods", "nope", "--out", str(tmp_path / "t.csv")],
+             ["--methods", "pomdp", "--out", str(tmp_path / "t.txt")],
+             ["--methods", "pomdp", "--out", str(tmp_path / "t.csv"), "--n-samples", "10"]]
+    for extra in cases:
+        assert main(["counterfactual", str(search_episode), *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("objcomp-replay counterfactual: error:")

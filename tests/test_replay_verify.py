@@ -1,0 +1,109 @@
+"""verify: recordings reproduce bit for bit; an altered stored decision is caught and named."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from objcomp_replay.cli import main
+from objcomp_replay.replay.reader import EpisodeReader
+from objcomp_replay.replay.verify import verify_episode
+from objcomp_replay.types import METHODS, TASKS
+from recorders import McapEpisodeWriter
+from tests.test_replay_fixtures import (clearing_episode, episode_dir,  # noqa: F401
+                                        record_episode, search_episode)
+
+
+def rewrite_with(src: Path, dst: Path, change) -> Path:
+    """Copy a recording through the writer, passing each StepRecord through ``change``."""
+    reader = EpisodeReader(src)
+    with McapEpisodeWriter(dst, reader.config) as writer:
+        for rec in reader.steps():
+            writer.write_step(change(rec))
+        if reader.summary is not None:
+            writer.write_summary(reader.summary)
+    return dst
+
+
+def test_verify_passes_on_recording(search_episode, capsys):
+    assert main(["verify", str(search_episode)]) == 0
+    out = capsys.readouterr().out
+    assert "identical" in out and "DIFFERS" not in out
+    result = verify_episode(search_episode)
+    n = EpisodeReader(search_episode).n_steps
+    assert result.ok and len(result.steps) == n >= 2
+    assert all(s.ok and s.stage == "" for s in result.steps)
+
+
+def test_verify_passes_on_planning_method(clearing_episode):
+    result = verify_episode(clearing_episode)
+    assert result.ok, result.summary_line()
+
+
+def test_verify_fails_on_altered_decision(search_episode, tmp_path, capsys):
+    def alter(rec):
+        if rec.step != 1:
+            return rec
+        d = rec.decision
+        values = np.asarray(d.values, dtype=np.float64).copy()
+        values[0] += 0.125
+        return replace(rec, decision=replace(d, value=d.value + 0.125, values=values))
+
+    altered = rewrite_with(search_episode, tmp_path / "altered.mcap", alter)
+    assert main(["verify", str(altered)]) == 1
+    out = capsys.readouterr().out
+    assert "DIFFERS at step 1 (decision)" in out
+    assert "decision.value" in out
+    result = verify_episode(altered)
+    assert [s.ok for s in result.steps][:2] == [True, False]
+    assert result.first_failure.step == 1
+
+
+def test_verify_fails_on_altered_action(search_episode, tmp_path, capsys):
+    def alter(rec):
+        if rec.step != 0:
+            return rec
+        d = rec.decision
+        other = next(a for a in d.candidates if a != d.action)
+        return replace(rec, decision=replace(d, action=other))
+
+    altered = rewrite_with(search_episode, tmp_path / "altered_action.mcap", alter)
+    assert main(["verify", "--quiet", str(altered)]) == 1
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert "DIFFERS at step 0 (decision): decision.action" in line
+
+
+def test_verify_catches_a_one_ulp_belief_change(search_episode, tmp_path):
+    def alter(rec):
+        if rec.step != 0:
+            return rec
+        w = rec.belief.weights.copy()
+        w[0] = np.nextafter(w[0], 2.0)  # the smallest possible change
+        return replace(rec, belief=replace(rec.belief, weights=w))
+
+    result = verify_episode(rewrite_with(search_episode, tmp_path / "b.mcap", alter))
+    first = result.first_failure
+    assert first.step == 0 and first.stage == "belief"
+    assert first.differences[0].startswith("belief.weights: 1 of")
+
+
+def test_verify_folder_in_parallel(search_episode, clearing_episode, tmp_path, capsys):
+    folder = tmp_path / "two"
+    folder.mkdir()
+    for p in (search_episode, clearing_episode):
+        (folder / p.name).write_bytes(p.read_bytes())
+    assert main(["verify", "--quiet", "--no-perception", "--workers", "2", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("identical") == 2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("method", METHODS)
+def test_verify_every_method_and_task(task, method, tmp_path):
+    path = record_episode(tmp_path, task, method, max_steps=3, scene=1, seed=7)
+    result = verify_episode(path)
+    assert result.ok, result.summary_line()
