@@ -26,7 +26,7 @@ class GripperConfig:
     finger_thickness: float = 0.01
     finger_depth: float = 0.016  # extent along the gripper x axis
     finger_length: float = 0.05
-    tip_below_grasp_point: float = 0.005
+    tip_below_grasp_point: float = 0.01
     min_tip_height: float = 0.002  # fingertips never go below this over the table
     grip_force: float = 5.0
     open_force: float = 20.0
@@ -38,6 +38,7 @@ class GripperConfig:
     descend_speed: float = 0.25
     lift_speed: float = 0.3
     carry_speed: float = 0.5
+    stop_force: float = 2.0  # upward contact force that ends the descent
 
 
 def yaw_quaternion(yaw: float) -> list[float]:
@@ -131,21 +132,38 @@ class FloatingGripper:
                 return True
         return False
 
+    def vertical_contact_force(self, bodies: Sequence[int]) -> float:
+        """Upward force the given bodies push on the hand with (what a wrist force sensor feels)."""
+        total = 0.0
+        for b in bodies:
+            for c in p.getContactPoints(bodyA=self.body, bodyB=int(b), physicsClientId=self.cid):
+                # c[7] is the contact normal on B pointing towards A; c[9] the normal force
+                total += max(0.0, c[7][2]) * c[9]
+        return total
+
     def move_to(self, goal: Sequence[float], speed: float, *, stop_on: Sequence[int] = (),
                 settle_steps: int = 10) -> bool:
-        """Drive the constraint target in a straight line at ``speed``; True if stopped by contact."""
+        """Drive the constraint target to ``goal`` along a minimum-jerk profile of mean ``speed``.
+
+        With ``stop_on``, stop when those bodies push up on the hand with more than
+        ``stop_force`` (a force-limited descent: brushing past a neighbour does not stop it, landing
+        on top of something does). Returns True if stopped that way. A smooth profile matters: a
+        step change of hand velocity shakes held objects out of a 5 N grip.
+        """
         dt = 1.0 / 240.0
         goal = np.asarray(goal, dtype=np.float64)
         start = self.target_pos.copy()
         dist = float(np.linalg.norm(goal - start))
         n = max(1, int(np.ceil(dist / (speed * dt))))
         for i in range(1, n + 1):
-            self.target_pos = start + (goal - start) * (i / n)
+            tau = i / n
+            s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+            self.target_pos = start + (goal - start) * s
             p.changeConstraint(self.constraint, jointChildPivot=self.target_pos.tolist(),
                                jointChildFrameOrientation=yaw_quaternion(self.target_yaw),
                                maxForce=self.cfg.hold_force, physicsClientId=self.cid)
             self._step(1)
-            if stop_on and self.touching(stop_on):
+            if stop_on and self.vertical_contact_force(stop_on) > self.cfg.stop_force:
                 self.target_pos = self.position()
                 self.reissue_targets()
                 self._step(settle_steps)

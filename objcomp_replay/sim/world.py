@@ -35,7 +35,6 @@ GREEN_BOX_CENTRE = (0.05, -0.33)
 OFF_TABLE_DROP = (0.62, 0.0)  # beyond the far edge of the table: dropped objects land on the floor
 REST_LIN = 0.005  # m/s: below this (and REST_ANG) a body counts as at rest
 REST_ANG = 0.05  # rad/s
-LIFT_DETECT = 0.08  # a body whose lowest point rose this much during the lift was lifted
 
 
 class SimError(ObjcompError):
@@ -84,7 +83,7 @@ class SimWorld:
                 self.objects[info.body_id] = info
             self._object_ids = np.array(sorted(self.objects), dtype=np.int64)
             self._drop_all(stage_rng(self.seed, 0, f"drop:{spec.suite}:{spec.index}:{spec.seed}"))
-            self._base_state = p.saveState(physicsClientId=self.cid)
+            self._flush_contacts()
         except Exception:
             p.disconnect(self.cid)
             raise
@@ -240,12 +239,35 @@ class SimWorld:
     def _all_bodies(self) -> list[int]:
         return [int(b) for b in self._object_ids] + [self.gripper.body]
 
-    def snapshot(self) -> np.ndarray:
+    def _flush_contacts(self) -> None:
+        """Drop every broadphase pair and contact manifold, in a fixed body order.
+
+        pybullet's contact caches (warm-start impulses, manifold order) remember the past and
+        ``restoreState`` does not clear them, so without this two continuations from the same saved
+        state drift apart. Disabling and re-enabling collisions of every collider removes and
+        re-inserts it, which frees its pairs; afterwards the world is a function of poses and
+        velocities alone.
+        """
+        for enable in (0, -1):
+            for b in self._every_body:
+                for link in range(-1, p.getNumJoints(b, physicsClientId=self.cid)):
+                    p.setCollisionFilterGroupMask(b, link, 1, enable, physicsClientId=self.cid)
+
+    @property
+    def _every_body(self) -> list[int]:
+        return list(range(p.getNumBodies(physicsClientId=self.cid)))
+
+    def snapshot(self, align: bool = True) -> np.ndarray:
         """Every body's pose and velocity, the fingers and the hand's targets, as one float64 array.
 
         Layout: [sim_time, n_steps, n_renders, n_bodies, (pos 3, quat 4, lin 3, ang 3) per body in
         body-id order with the gripper last, finger q 2, finger qdot 2, hand target pos 3, yaw,
         finger target, finger force].
+
+        With ``align`` (the default) the world is also reset to exactly this array (contact caches
+        dropped, see ``_flush_contacts``), so the live continuation is the same as the continuation
+        of ``restore_snapshot(state)`` here, later, or in a fresh process: a recorded episode can be
+        re-simulated from any of its steps bit for bit.
         """
         vals: list[float] = [self.sim_time, float(self.n_steps), float(self.n_renders), float(len(self._all_bodies()))]
         for b in self._all_bodies():
@@ -255,20 +277,20 @@ class SimWorld:
         g = self.gripper
         js = [p.getJointState(g.body, j, physicsClientId=self.cid) for j in (0, 1)]
         vals += [js[0][0], js[1][0], js[0][1], js[1][1], *g.target_pos, g.target_yaw, g.finger_target, g.finger_force]
-        return np.array(vals, dtype=np.float64)
+        state = np.array(vals, dtype=np.float64)
+        if align:
+            self.restore_snapshot(state)
+        return state
 
     def restore_snapshot(self, state: np.ndarray) -> None:
-        """Put every body back where ``snapshot`` found it.
-
-        The settled base state is restored first so pybullet's contact caches are a function of the
-        snapshot alone: the same snapshot then continues identically, in this world or a fresh one.
-        """
+        """Put every body back where ``snapshot`` found it; the continuation depends on ``state`` only."""
         state = np.asarray(state, dtype=np.float64)
         bodies = self._all_bodies()
         expected = 4 + 13 * len(bodies) + 10
         if state.ndim != 1 or state.size != expected or int(state[3]) != len(bodies):
             raise InputError(f"snapshot has {state.size} values, this world needs {expected} ({len(bodies)} bodies)")
-        p.restoreState(self._base_state, physicsClientId=self.cid)
+        if not np.all(np.isfinite(state)):
+            raise InputError("snapshot holds non-finite values")
         self.n_steps, self.n_renders = int(state[1]), int(state[2])
         k = 4
         for b in bodies:
@@ -283,9 +305,11 @@ class SimWorld:
         g.target_yaw = float(state[k + 7])
         g.finger_target, g.finger_force = float(state[k + 8]), float(state[k + 9])
         g.reissue_targets()
+        self._flush_contacts()
 
     def save_branch(self) -> BranchPoint:
-        """Save a branch point and restore it at once, so the first continuation takes the same path."""
+        """Save a branch point (pybullet saveState) and restore it at once, so that the first
+        continuation takes the same path as every later one (field notes)."""
         sid = p.saveState(physicsClientId=self.cid)
         g = self.gripper
         bp = BranchPoint(state_id=sid, sim_time=self.sim_time, n_steps=self.n_steps, n_renders=self.n_renders,
@@ -295,7 +319,15 @@ class SimWorld:
         return bp
 
     def restore_branch(self, bp: BranchPoint) -> None:
-        p.restoreState(bp.state_id, physicsClientId=self.cid)
+        """Return to a branch point of this world: restoreState, drop contact caches, re-issue the
+        hand's constraint and finger targets (restoreState does not restore motor targets)."""
+        if not isinstance(bp, BranchPoint):
+            raise InputError(f"restore_branch needs a BranchPoint from save_branch, got {type(bp).__name__}")
+        try:
+            p.restoreState(bp.state_id, physicsClientId=self.cid)
+        except p.error as exc:
+            raise InputError(f"branch point {bp.state_id} does not belong to this world") from exc
+        self._flush_contacts()
         self.n_steps, self.n_renders = bp.n_steps, bp.n_renders
         g = self.gripper
         g.target_pos = np.array(bp.hand_target, dtype=np.float64)

@@ -1,0 +1,94 @@
+"""The top-down grasp-and-place routine of the floating gripper.
+
+Sequence: appear above (x, y) at the approach height with the fingers open a little wider than
+asked, descend until a finger touches something or the closing height is reached (the fingertips reach ``tip_below_grasp_point`` lower, never
+below the table), close with the
+grip force, lift 20 cm, see which bodies rose with the hand, carry them over the destination,
+release and let the scene settle. "Which bodies rose" is measured, not assumed: closing across the
+seam of two touching objects often lifts both, and the planner's observation model needs to know.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from objcomp_replay.types import Frame, GraspExecution
+
+if TYPE_CHECKING:  # pragma: no cover
+    from objcomp_replay.sim.world import SimWorld
+
+OPEN_MARGIN = 0.012  # extra opening per side so the fingers clear the object on the way down
+CARRY_HEIGHT = 0.2  # hand height over the table while carrying
+RELEASE_HEIGHT = 0.12  # hand height over the table (or box floor) when letting go
+LIFT_FRACTION = 0.4  # a body whose lowest point rose this share of the lift went up with the hand
+
+
+def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, opening: float,
+                       destination: str) -> GraspExecution:
+    g = world.gripper
+    c = g.cfg
+    t0 = world.sim_time
+    objects = world.object_ids
+    half_open = min(c.max_opening / 2, max(opening, 0.0) / 2 + OPEN_MARGIN)
+    z_close = max(float(position[2]), c.min_tip_height + c.tip_below_grasp_point)
+    x, y = float(position[0]), float(position[1])
+
+    # approach and descend
+    hand_yaw = yaw - np.pi / 2  # the hand closes along its own y axis; ``yaw`` is the closing direction
+    g.teleport([x, y, c.approach_height], hand_yaw, half_open)
+    world.step(5)
+    g.move_to([x, y, z_close], c.descend_speed, stop_on=objects)
+
+    # close and lift
+    before = {b: world.body_aabb(b)[0][2] for b in objects}
+    g.set_fingers(0.0, c.grip_force)
+    world.step(int(0.35 / (1 / 240)))
+    g.move_to([x, y, z_close + c.lift_height], c.lift_speed, settle_steps=30)
+    lifted = [b for b in objects if world.body_aabb(b)[0][2] - before[b] > LIFT_FRACTION * c.lift_height]
+
+    placed: list[int] = []
+    if lifted:
+        goal = world.destination_point(destination)
+        g.move_to([x, y, CARRY_HEIGHT + z_close], c.lift_speed, settle_steps=0)
+        g.move_to([goal[0], goal[1], CARRY_HEIGHT + z_close], c.carry_speed, settle_steps=10)
+        g.move_to([goal[0], goal[1], RELEASE_HEIGHT], c.lift_speed, settle_steps=10)
+    g.set_fingers(c.max_opening / 2, c.open_force)
+    world.step(60)
+    g.move_to(g.target_pos + np.array([0.0, 0.0, 0.08]), c.lift_speed, settle_steps=0)
+    g.park()
+    world.settle(max_s=3.0)
+    if lifted:
+        placed = [b for b in lifted if world.location(b) == destination]
+    return GraspExecution(success=bool(placed), lifted_bodies=sorted(lifted), destination=destination,
+                          n_lifted=len(lifted), placed_bodies=sorted(placed),
+                          duration_s=world.sim_time - t0)
+
+
+def ground_truth_grasp(frame: Frame, body: int) -> tuple[np.ndarray, float, float]:
+    """The planner's top-down PCA grasp computed on one body's true visible points.
+
+    Returns (position, yaw, opening): centroid of the visible footprint at the mean visible height,
+    closing along the footprint's narrow axis (yaw of the closing direction), opening the extent
+    along it. Used to test the gripper on isolated objects and in demos; not by the planner.
+    """
+    if frame.gt_body is None or frame.T_world_camera is None:
+        raise ValueError("ground_truth_grasp needs a simulated frame with ground truth and a camera pose")
+    sel = (frame.gt_body == body) & (frame.depth > 0)
+    if sel.sum() < 3:
+        raise ValueError(f"body {body} is not visible in the frame")
+    v, u = np.nonzero(sel)
+    z = frame.depth[sel].astype(np.float64)
+    K = frame.K
+    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+    T = frame.T_world_camera
+    pts = cam @ T[:3, :3].T + T[:3, 3]
+    xy = pts[:, :2]
+    centre = xy.mean(axis=0)
+    _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
+    axis = vecs[:, 0]
+    extent = (xy - centre) @ axis
+    opening = float(extent.max() - extent.min())
+    position = np.array([centre[0], centre[1], float(pts[:, 2].mean())])
+    return position, float(np.arctan2(axis[1], axis[0])), opening

@@ -1,0 +1,103 @@
+"""The floating gripper: isolated objects are grasped, composites lift whole, clutter reports lifts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.sim import CameraConfig, ObjectSpec, PartSpec, SceneSpec, SimWorld, load_scene, load_suite
+from objcomp_replay.sim.grasping import ground_truth_grasp
+from tests.test_sim_scene import backproject
+
+
+def isolated_objects(n: int, seed: int = 0) -> list[ObjectSpec]:
+    """A fixed draw of ``n`` objects from the search suite, kinds taken in turn."""
+    by_kind: dict[str, list[ObjectSpec]] = {}
+    for scene in load_suite("search-v1"):
+        for o in scene.objects:
+            by_kind.setdefault(o.kind, []).append(o)
+    rng = np.random.default_rng(seed)
+    kinds = sorted(by_kind)
+    return [by_kind[kinds[k % len(kinds)]][int(rng.integers(len(by_kind[kinds[k % len(kinds)]])))]
+            for k in range(n)]
+
+
+def grasp_isolated(obj: ObjectSpec, k: int) -> bool:
+    spec = SceneSpec("isolated", k, "search", 100 + k, [obj], drop_radius=0.1)
+    with SimWorld(spec, camera=CameraConfig(320, 240), seed=k) as world:
+        (body,) = world.objects
+        pos, yaw, opening = ground_truth_grasp(world.render(), body)
+        ex = world.execute_grasp(pos, yaw, opening, "green_box")
+        return ex.success and ex.lifted_bodies == [body] and world.location(body) == "green_box"
+
+
+def test_isolated_objects_are_grasped_90_percent_of_20():
+    objs = isolated_objects(20)
+    assert {o.kind for o in objs} == {"brick", "composite", "cylinder", "mesh"}
+    assert sum(grasp_isolated(o, k) for k, o in enumerate(objs)) >= 18
+
+
+@pytest.mark.slow
+def test_isolated_objects_are_grasped_90_percent_of_100():
+    objs = isolated_objects(100, seed=1)
+    assert sum(grasp_isolated(o, 1000 + k) for k, o in enumerate(objs)) >= 90
+
+
+def test_grasping_one_part_of_a_composite_lifts_the_whole_composite():
+    comp = ObjectSpec(kind="composite", name="c", parts=[
+        PartSpec("2x1", "red"), PartSpec("2x1", "blue", offset=(0.032, 0.0, 0.0)),
+        PartSpec("2x1", "yellow", offset=(0.064, 0.0, 0.0))])
+    spec = SceneSpec("test", 0, "search", 3, [comp], drop_radius=0.05)
+    with SimWorld(spec, seed=0) as world:
+        (body,) = world.objects
+        f = world.render()
+        pts = backproject(f)
+        # grasp the end brick (part 2, yellow) only, across its narrow side
+        sel = (f.gt_body == body) & (f.gt_part == 2)
+        assert sel.sum() > 30
+        xy = pts[sel][:, :2]
+        centre = xy.mean(axis=0)
+        _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
+        axis = vecs[:, 0]
+        before = world.body_pose(body)[0]
+        ex = world.execute_grasp([centre[0], centre[1], float(pts[sel][:, 2].mean())],
+                                 float(np.arctan2(axis[1], axis[0])), 0.03, "off_table")
+        assert ex.success and ex.lifted_bodies == [body] and ex.n_lifted == 1
+        assert world.location(body) == "off_table"
+        assert np.linalg.norm(world.body_pose(body)[0][:2] - before[:2]) > 0.3
+        assert world.on_table() == []
+
+
+def test_grasp_in_clutter_reports_lifts_and_never_adds_or_removes_bodies():
+    with SimWorld(load_scene("clearing-v1", 3), camera=CameraConfig(320, 240), seed=0) as world:
+        n_bodies = len(world.snapshot())
+        f = world.render()
+        target = max(world.on_table(), key=lambda b: world.body_aabb(b)[1][2])
+        pos, yaw, opening = ground_truth_grasp(f, target)
+        ex = world.execute_grasp(pos, yaw, opening, "off_table")
+        assert ex.n_lifted == len(ex.lifted_bodies)
+        assert set(ex.placed_bodies) <= set(ex.lifted_bodies)
+        assert ex.success == bool(ex.placed_bodies)
+        assert target in ex.lifted_bodies
+        assert ex.duration_s > 0
+        assert len(world.snapshot()) == n_bodies
+        assert not set(ex.placed_bodies) & set(world.on_table())
+
+
+def test_empty_grasp_lifts_nothing():
+    with SimWorld(load_scene("search-v1", 0), camera=CameraConfig(320, 240), seed=0) as world:
+        before = sorted(world.on_table())
+        ex = world.execute_grasp([0.19, -0.19, 0.01], 0.0, 0.03, "red_box")
+        assert not ex.success and ex.lifted_bodies == [] and ex.n_lifted == 0
+        assert sorted(world.on_table()) == before
+
+
+def test_bad_grasp_arguments_raise_input_error():
+    with SimWorld(load_scene("search-v1", 0), camera=CameraConfig(320, 240), seed=0) as world:
+        with pytest.raises(InputError, match="destination"):
+            world.execute_grasp([0, 0, 0.01], 0.0, 0.03, "bin")
+        with pytest.raises(InputError):
+            world.execute_grasp([0, float("nan"), 0.01], 0.0, 0.03, "red_box")
+        with pytest.raises(InputError):
+            world.execute_grasp([0, 0], 0.0, 0.03, "red_box")
