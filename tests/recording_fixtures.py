@@ -190,6 +190,25 @@ def make_step(step: int = 0, seed: int = 7, *, method: str = "pomdp", n_patches:
         sim_state=rng.normal(size=(12, 13)))
 
 
+def make_empty_step(step: int = 4, seed: int = 8) -> T.StepRecord:
+    """A cleared table (no patches, no compositions) seen by a real camera (no pose, no truth)."""
+    rec = make_step(step, seed=seed, height=60, width=80, n_patches=3, n_compositions=4)
+    f = rec.frame
+    rec.frame = T.Frame(rgb=f.rgb, depth=f.depth, K=f.K, stamp=12.75)
+    rec.percept = T.Percept(patch_labels=np.full((60, 80), -1, np.int32), patches=[],
+                            pair_prob=np.zeros((0, 0)), edges=np.zeros((0, 2), np.int64),
+                            T_world_camera=np.eye(4))
+    rec.belief = T.Belief(labels=np.zeros((0, 0), np.int32), weights=np.zeros(0), hypotheses=[],
+                          composition_hypotheses=[], hypothesis_prob=np.zeros(0),
+                          same_object=np.zeros((0, 0)), degenerate=True)
+    rec.decision = T.Decision(method="pomdp", action=T.Action.stop(), value=0.0,
+                              candidates=[T.Action.stop()], values=np.zeros(1), stop=True)
+    rec.outcome = T.Outcome(success=False, lifted_bodies=[], destination="", reward=0.0,
+                            stopped=True, sim_time=12.75)
+    rec.sim_state = None
+    return rec
+
+
 def assert_same(a: object, b: object, path: str = "record") -> None:
     """Deep equality with arrays compared bit for bit (dtype, shape and bytes; NaN == NaN)."""
     import dataclasses

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from recording_fixtures import assert_same, make_config, make_step
+from recording_fixtures import assert_same, make_config, make_empty_step, make_step
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.replay import EpisodeReader
@@ -167,3 +167,13 @@ def test_bad_record_writes_nothing_and_closed_writer_refuses(tmp_path):
         w.write_step(good)
     reader = EpisodeReader(path)
     assert reader.n_steps == 1 and not reader.truncated and reader.summary is None
+
+
+def test_empty_table_and_real_frame_without_pose_round_trip(tmp_path):
+    """A cleared table (no patches, no compositions) seen by a real camera (no pose, no truth)."""
+    step = make_empty_step()
+    path = tmp_path / "empty.mcap"
+    _write(path, [step])
+    (got,) = list(EpisodeReader(path).steps())
+    assert_same(step, got)
+    assert got.frame.T_world_camera is None and got.frame.gt_body is None

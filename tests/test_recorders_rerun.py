@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import rerun as rr
-from recording_fixtures import make_config, make_step
+from recording_fixtures import make_config, make_empty_step, make_step
 from rerun.chunk import RrdReader
 
 from objcomp_replay.errors import InputError
@@ -135,3 +135,12 @@ def test_closed_writer_refuses_and_bad_options(tmp_path, steps):
         w.write_step(steps[0])
     with pytest.raises(InputError, match="cloud_stride"):
         RerunEpisodeWriter(tmp_path / "y.rrd", make_config(), cloud_stride=0)
+
+
+def test_empty_table_step_logs_in_strict_mode(tmp_path):
+    path = tmp_path / "empty.rrd"
+    _write(path, [make_step(0, seed=2, height=60, width=80, n_patches=4, n_compositions=5),
+                  make_empty_step(1)])
+    rows = _rows(path)
+    assert rows[f"/{bp.PATCHES}"] == 2 and rows[f"/{bp.ACTION_VALUES}"] == 2
+    assert rows[f"/{bp.composition_path(0)}"] == 2  # image, then a clear
