@@ -1,0 +1,11 @@
+"""Classic POMDPs with known answers, as generic models for testing and benchmarking the solver.
+
+They implement the solver protocol of ``objcomp_replay.planning.ppgi`` (``actions``, ``step`` and a
+vectorised ``step_batch`` that draws the same random numbers as repeated ``step`` calls, so a
+planner gives bit-identical results with either).
+"""
+
+from objcomp_replay.planning.problems.rocksample import RockSample, RockSampleConfig
+from objcomp_replay.planning.problems.tiger import Tiger, TigerConfig
+
+__all__ = ["Tiger", "TigerConfig", "RockSample", "RockSampleConfig"]

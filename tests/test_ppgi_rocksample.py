@@ -1,0 +1,129 @@
+"""PPGI on a small RockSample against its exact finite-horizon optimum, plus the model's mechanics.
+
+Instance: RockSample(3, 2), rocks at (1, 1) and (2, 0), start (0, 1), discount 0.95, horizon 5.
+No published value exists for a horizon-limited instance, so the reference is computed exactly here:
+rocks are independent a priori and a check informs only its own rock, so the belief stays a product
+of per-rock probabilities and a dynamic programme over (cell, probabilities) is exact. Margin: the
+PPGI policy's exact value must be within 5 % of the optimum (it reaches the optimum on all seeds
+tried while writing this test).
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import pytest
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
+from objcomp_replay.planning.problems import RockSample, RockSampleConfig
+
+CFG = RockSampleConfig(size=3, rocks=((1, 1), (2, 0)), start=(0, 1))
+MODEL = RockSample(CFG)
+GAMMA = 0.95
+MOVES = {"north": (0, 1), "south": (0, -1), "east": (1, 0), "west": (-1, 0)}
+
+
+def outcomes(x: int, y: int, p: tuple[float, ...], action: str):
+    """(probability, observation, x', y', p', reward, terminal) of ``action`` at belief (x, y, p)."""
+    if action in MOVES:
+        dx, dy = MOVES[action]
+        if x + dx >= CFG.size:
+            return [(1.0, "none", x, y, p, CFG.exit_reward, True)]
+        nx, ny = min(max(x + dx, 0), CFG.size - 1), min(max(y + dy, 0), CFG.size - 1)
+        return [(1.0, "none", nx, ny, p, 0.0, False)]
+    if action == "sample":
+        if (x, y) not in CFG.rocks:
+            return [(1.0, "none", x, y, p, CFG.bad_sample_reward, False)]
+        i = CFG.rocks.index((x, y))
+        r = p[i] * CFG.good_sample_reward + (1 - p[i]) * CFG.bad_sample_reward
+        q = list(p)
+        q[i] = 0.0
+        return [(1.0, "none", x, y, tuple(q), r, False)]
+    i = int(action.split("-")[1])
+    rx, ry = CFG.rocks[i]
+    eta = 0.5 * (1 + 2 ** (-np.hypot(x - rx, y - ry) / CFG.half_efficiency_distance))
+    p_good = p[i] * eta + (1 - p[i]) * (1 - eta)
+    out = []
+    for obs, po, post in (("good", p_good, p[i] * eta / p_good if p_good > 0 else 0.0),
+                          ("bad", 1 - p_good, p[i] * (1 - eta) / (1 - p_good) if p_good < 1 else 0.0)):
+        if po > 0:
+            q = list(p)
+            q[i] = post
+            out.append((po, obs, x, y, tuple(q), 0.0, False))
+    return out
+
+
+@lru_cache(maxsize=None)
+def optimal_value(x: int, y: int, p: tuple[float, ...], h: int) -> float:
+    if h == 0:
+        return 0.0
+    return max(sum(po * (r + (0.0 if term else GAMMA * optimal_value(nx, ny, q, h - 1)))
+                   for po, _, nx, ny, q, r, term in outcomes(x, y, p, a)) for a in MODEL.actions())
+
+
+def graph_value(graph: PolicyGraph | None, x: int, y: int, p: tuple[float, ...]) -> float:
+    if graph is None:
+        return 0.0
+    return sum(po * (r + (0.0 if term else GAMMA * graph_value(graph.advance(o, use_default=True), nx, ny, q)))
+               for po, o, nx, ny, q, r, term in outcomes(x, y, p, graph.action))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_ppgi_within_5_percent_of_exact_optimum(seed):
+    n, h = 500, 5
+    planner = PPGI(MODEL, horizon=h, width=5, n_particles=n, iterations=20, discount=GAMMA, seed=seed)
+    graph = planner.plan(MODEL.initial_particles(n, np.random.default_rng(seed)))
+    p0 = (0.5, 0.5)
+    opt = optimal_value(*CFG.start, p0, h)
+    achieved = graph_value(graph, *CFG.start, p0)
+    assert achieved <= opt + 1e-9
+    assert achieved >= 0.95 * opt, (achieved, opt)
+
+
+def test_encode_decode_round_trip_and_exit():
+    for x in range(CFG.size + 1):
+        for y in range(CFG.size):
+            for mask in range(4):
+                assert MODEL.decode(MODEL.encode(x, y, mask)) == (x, y, mask)
+    s = MODEL.encode(2, 1, 3)
+    nxt, obs, r, term = MODEL.step(s, "east", np.random.default_rng(0))
+    assert term and r == CFG.exit_reward and obs == "none"
+
+
+def test_sampling_a_good_rock_pays_once():
+    s = MODEL.encode(1, 1, 0b01)
+    rng = np.random.default_rng(0)
+    s2, _, r1, _ = MODEL.step(s, "sample", rng)
+    _, _, r2, _ = MODEL.step(s2, "sample", rng)
+    assert (r1, r2) == (CFG.good_sample_reward, CFG.bad_sample_reward)
+    assert MODEL.decode(s2) == (1, 1, 0)
+
+
+def test_step_batch_equals_repeated_step_bit_for_bit():
+    states = MODEL.initial_particles(64, np.random.default_rng(3))
+    states = [MODEL.encode(x, y, MODEL.decode(s)[2]) for s, (x, y) in
+              zip(states, [(i % 3, (i // 3) % 3) for i in range(64)])]
+    for action in MODEL.actions():
+        r1, r2 = np.random.default_rng(11), np.random.default_rng(11)
+        single = [MODEL.step(s, action, r1) for s in states]
+        ns, obs, rew, term = MODEL.step_batch(states, action, r2)
+        assert ns == [o[0] for o in single]
+        assert obs == [o[1] for o in single]
+        assert rew.tolist() == [o[2] for o in single]
+        assert term.tolist() == [o[3] for o in single]
+
+
+def test_check_accuracy_falls_with_distance():
+    near, far = MODEL.check_accuracy(1, 1, 0), MODEL.check_accuracy(0, 2, 1)
+    assert near == 1.0 and 0.5 < far < near
+
+
+def test_bad_configuration_and_action_raise():
+    with pytest.raises(InputError):
+        RockSample(RockSampleConfig(size=3, rocks=((1, 1), (1, 1))))
+    with pytest.raises(InputError):
+        RockSample(RockSampleConfig(size=3, rocks=((5, 1),)))
+    with pytest.raises(InputError):
+        MODEL.step(MODEL.encode(0, 0, 0), "check-9", np.random.default_rng(0))

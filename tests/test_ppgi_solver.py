@@ -1,0 +1,198 @@
+"""The PPGI solver's contract: determinism, step/step_batch equivalence, advance, warm start, errors."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import objcomp_replay.planning.ppgi as ppgi_module
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
+from objcomp_replay.planning.problems import RockSample, RockSampleConfig, Tiger
+
+
+class StepOnly:
+    """A model exposing only ``step``: the solver must fall back to one call per particle."""
+
+    def __init__(self, inner) -> None:
+        self._inner = inner
+
+    def actions(self):
+        return self._inner.actions()
+
+    def step(self, state, action, rng):
+        return self._inner.step(state, action, rng)
+
+
+def graph_signature(graph: PolicyGraph):
+    return [[(n.action, tuple(sorted(n.edges.items())), n.default, n.value) for n in layer]
+            for layer in graph.layers]
+
+
+def tiger_plan(seed: int = 0, model=None, **kw) -> PolicyGraph:
+    model = model or Tiger()
+    kw = {"horizon": 3, "width": 4, "n_particles": 300, "iterations": 8, "seed": seed} | kw
+    return PPGI(model, **kw).plan(Tiger().initial_particles(kw["n_particles"], np.random.default_rng(5)))
+
+
+def test_same_seed_same_graph_bit_for_bit():
+    a, b = tiger_plan(3), tiger_plan(3)
+    assert graph_signature(a) == graph_signature(b)
+    assert a.value == b.value and a.action_values == b.action_values
+    assert a.stats.value_history == b.stats.value_history
+
+
+def test_step_only_model_gives_identical_plan():
+    # Tiger.step_batch draws the same numbers as repeated Tiger.step, so the solver must produce
+    # exactly the same graph whichever path it takes.
+    batched = tiger_plan(2)
+    looped = tiger_plan(2, model=StepOnly(Tiger()))
+    assert graph_signature(batched) == graph_signature(looped)
+    assert batched.value == looped.value
+
+
+def test_step_only_rocksample_identical_plan():
+    rs = RockSample(RockSampleConfig(size=3, rocks=((1, 1), (2, 0)), start=(0, 1)))
+    parts = rs.initial_particles(100, np.random.default_rng(0))
+    kw = {"horizon": 3, "width": 3, "n_particles": 100, "iterations": 3, "discount": 0.95, "seed": 4}
+    g1 = PPGI(rs, **kw).plan(parts)
+    g2 = PPGI(StepOnly(rs), **kw).plan(parts)
+    assert graph_signature(g1) == graph_signature(g2)
+
+
+def test_layers_have_the_promised_shape():
+    g = tiger_plan(0, horizon=4, width=3)
+    assert [len(layer) for layer in g.layers] == [1, 3, 3, 3]
+    for t, layer in enumerate(g.layers[:-1]):
+        for node in layer:
+            assert all(0 <= j < len(g.layers[t + 1]) for j in node.edges.values())
+            assert 0 <= node.default < len(g.layers[t + 1])
+    assert g.steps_left == 4 and g.position == (0, 0)
+    assert g.stats.iterations == 8 and g.stats.particle_steps > 0
+
+
+def test_advance_follows_edges_and_reports_unseen():
+    g = tiger_plan(1)
+    assert set(g.observations) == {"hear-left", "hear-right"}
+    nxt = g.advance("hear-left")
+    assert nxt is not None and nxt.position == (1, g.node.edges["hear-left"])
+    assert g.advance("a roar") is None                     # never sampled: caller should re-plan
+    d = g.advance("a roar", use_default=True)
+    assert d is not None and d.position == (1, g.node.default)
+    last = nxt.advance(nxt.observations[0]) if nxt.observations else nxt.advance("x", True)
+    assert last is not None and last.steps_left == 1
+    assert last.advance("hear-left", use_default=True) is None   # the graph ends here
+    assert np.isfinite(nxt.value) and set(nxt.action_values) <= set(Tiger().actions())
+
+
+def test_warm_start_reuses_the_advanced_graph():
+    model = Tiger()
+    n = 500
+    parts = model.initial_particles(n, np.random.default_rng(0))
+    planner = PPGI(model, horizon=4, width=4, n_particles=n, iterations=12, seed=0)
+    g = planner.plan(parts)
+    assert g.action == "listen"
+    # The real observation was "hear-left": re-weight the belief (P(left) = 0.85) and re-plan.
+    rng = np.random.default_rng(1)
+    posterior = (rng.random(n) >= 0.85).astype(int).tolist()
+    advanced = g.advance("hear-left")
+    cold = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1).plan(posterior)
+    warm = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1).plan(
+        posterior, warm_start=advanced)
+    assert warm.stats.warm_started and not cold.stats.warm_started
+    assert [len(layer) for layer in warm.layers] == [1, 4, 4, 4]
+    # The first three layers come from the old graph (its remaining policy), so before any
+    # improvement the warm graph is already far better than a random one.
+    assert warm.layers[0][0].action == advanced.action
+    assert warm.value > cold.value + 10
+    improved = PPGI(model, horizon=4, width=4, n_particles=n, iterations=6, seed=1).plan(
+        posterior, warm_start=advanced)
+    assert improved.value >= warm.value - 3.0 and improved.action_values
+
+
+def test_warm_start_with_changed_action_set():
+    class ListenOrOpenLeft(Tiger):
+        def actions(self):
+            return ("listen", "open-left")
+
+    g = tiger_plan(0)
+    model = ListenOrOpenLeft()
+    warm = PPGI(model, horizon=3, width=4, n_particles=200, iterations=2, seed=0).plan(
+        model.initial_particles(200, np.random.default_rng(0)), warm_start=g.advance("hear-left"))
+    assert all(n.action in ("listen", "open-left") for layer in warm.layers for n in layer)
+
+
+def test_resampling_and_weighted_particles():
+    model = Tiger()
+    # 2 weighted states are resampled to n_particles; the result depends only on the belief.
+    g = PPGI(model, horizon=2, width=2, n_particles=400, iterations=4, seed=0).plan(([0, 1], [0.5, 0.5]))
+    assert g.action == "listen" and g.value == pytest.approx(-2.0)
+
+
+def test_time_budget_stops_early():
+    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)
+    assert g.stats.iterations == 1 and g.stats.stopped_by_budget
+
+
+def test_discount_weighs_later_layers():
+    # Listening twice then nothing: value -1 - gamma.
+    model = Tiger()
+    g = PPGI(model, horizon=2, width=2, n_particles=200, iterations=5, discount=0.5, seed=0).plan(
+        model.initial_particles(200, np.random.default_rng(0)))
+    assert g.value == pytest.approx(-1.5)
+
+
+@pytest.mark.parametrize("kw", [{"horizon": 0}, {"width": 0}, {"n_particles": 0}, {"iterations": -1},
+                                {"discount": 0.0}, {"discount": 1.5}, {"time_budget_s": 0.0},
+                                {"horizon": 2.5}])
+def test_bad_parameters_raise(kw):
+    with pytest.raises(InputError):
+        PPGI(Tiger(), **kw)
+
+
+def test_bad_models_and_particles_raise():
+    with pytest.raises(InputError):
+        PPGI(object())
+    planner = PPGI(Tiger(), horizon=2, width=2, n_particles=10, iterations=1)
+    with pytest.raises(InputError):
+        planner.plan([])
+    with pytest.raises(InputError):
+        planner.plan(([0, 1], [1.0, -1.0]))
+    with pytest.raises(InputError):
+        planner.plan([0, 1], warm_start="graph")
+
+    class Unhashable(StepOnly):
+        def step(self, state, action, rng):
+            s, _, r, t = super().step(state, action, rng)
+            return s, [1, 2], r, t
+
+    with pytest.raises(InputError, match="hashable"):
+        PPGI(Unhashable(Tiger()), horizon=2, width=2, n_particles=10, iterations=1).plan([0, 1])
+
+    class ShortBatch(Tiger):
+        def step_batch(self, states, action, rng):
+            ns, obs, rew, term = super().step_batch(states, action, rng)
+            return ns[:-1], obs, rew, term
+
+    with pytest.raises(InputError, match="step_batch"):
+        PPGI(ShortBatch(), horizon=2, width=2, n_particles=10, iterations=1).plan([0, 1])
+
+
+def test_terminal_particles_stop_collecting_reward():
+    # From next to the exit, driving east ends the episode with +10 and nothing after it.
+    rs = RockSample(RockSampleConfig(size=2, rocks=((0, 0),), start=(1, 1)))
+    parts = [rs.encode(1, 1, 0)] * 50  # the only rock is bad: nothing to gain but the exit
+    g = PPGI(rs, horizon=4, width=3, n_particles=50, iterations=10, discount=1.0, seed=0).plan(parts)
+    assert g.value == pytest.approx(10.0)
+    assert g.action_values["east"] == pytest.approx(10.0)
+
+
+def test_solver_imports_nothing_from_manipulation():
+    tree = ast.parse(Path(ppgi_module.__file__).read_text())
+    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    project = {m for m in names if m.startswith("objcomp_replay")}
+    assert project <= {"objcomp_replay.errors"}, project
