@@ -39,7 +39,6 @@ class ImportOptions:
     tolerance_s: float = DEFAULT_TOLERANCE_S
     camera_pose: np.ndarray | None = None  # fixed T_world_camera for every frame
     outcomes: tuple[SidecarGrasp, ...] = ()
-    outcomes_name: str = "sidecar"
     task: str = "clearing"
     method: str = "max-utility"
     seed: int = 0
@@ -121,7 +120,7 @@ def grasped_patches(percept: Percept, belief: Belief, row: SidecarGrasp, step: i
                 best, best_d = p.index, d
     limit = 0.5 * row.opening + GRASP_PATCH_RADIUS
     if best < 0 or best_d > limit:
-        raise InputError(f"sidecar row {row.row}: the grasp at {np.round(row.position, 3).tolist()} "
+        raise InputError(f"{row.where}: the grasp at {np.round(row.position, 3).tolist()} "
                          f"is not on any patch seen at step {step} (nearest "
                          f"{best_d * 100:.1f} cm away; is the grasp in the world frame?)")
     comp = belief.labels[belief.most_likely()]
@@ -134,11 +133,11 @@ def pixel_patches(percept: Percept, pixels: np.ndarray, row: SidecarGrasp) -> li
     out = []
     for u, v in pixels:
         if not (0 <= u < w and 0 <= v < h):
-            raise InputError(f"sidecar row {row.row}: moved pixel ({u}, {v}) is outside the "
+            raise InputError(f"{row.where}: moved pixel ({u}, {v}) is outside the "
                              f"{w}x{h} image")
         lab = int(percept.patch_labels[v, u])
         if lab < 0:
-            raise InputError(f"sidecar row {row.row}: moved pixel ({u}, {v}) is on no patch")
+            raise InputError(f"{row.where}: moved pixel ({u}, {v}) is on no patch")
         out.append(lab)
     return sorted(set(out))
 
@@ -193,8 +192,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
         plan = plan_frames(source, options.topics, tolerance_s=options.tolerance_s,
                            max_frames=options.max_frames)
         stamps = np.array([plan.stamps["rgb"][r[0]] / 1e9 for r in plan.rows])
-        outcomes = assign_steps(list(options.outcomes), stamps, tolerance_s=options.tolerance_s,
-                                path_name=options.outcomes_name)
+        outcomes = assign_steps(list(options.outcomes), stamps, tolerance_s=options.tolerance_s)
         frames = iter_frames(source, plan, camera_pose=options.camera_pose)
         first = next(frames)
         h, w = first.frame.shape

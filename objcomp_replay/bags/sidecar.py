@@ -45,6 +45,11 @@ class SidecarGrasp:
     moved: str | np.ndarray | None = MOVED_AUTO  # "auto", (k, 2) pixels (u, v) on what moved, None
     reward: float | None = None  # None: 1 for a success moved off the table, else 0
     top_z: float | None = None  # where the approach started; None: the grasp height
+    source: str = "sidecar"  # file name, for error messages
+
+    @property
+    def where(self) -> str:
+        return f"{self.source} row {self.row}"
 
     def grasp(self) -> Grasp:
         """The grasp as the planner's dataclass; contacts at +-opening/2 along the closing line."""
@@ -149,7 +154,7 @@ def _parse_row(raw: dict[str, Any], row: int, path: Path) -> SidecarGrasp:
         opening=opening, success=_flag(raw["success"], where), destination=destination,
         moved=_moved(raw.get("moved", MOVED_AUTO), where),
         reward=_number(raw.get("reward"), "reward", where, optional=True),
-        top_z=_number(raw.get("top_z"), "top_z", where, optional=True))
+        top_z=_number(raw.get("top_z"), "top_z", where, optional=True), source=path.name)
 
 
 def load_sidecar(path: Path | str) -> list[SidecarGrasp]:
@@ -192,7 +197,7 @@ def load_sidecar(path: Path | str) -> list[SidecarGrasp]:
 
 
 def assign_steps(grasps: list[SidecarGrasp], frame_stamps: np.ndarray, *, tolerance_s: float,
-                 path_name: str = "sidecar") -> dict[int, SidecarGrasp]:
+                 ) -> dict[int, SidecarGrasp]:
     """Map every sidecar row to the step (frame index) it was decided on.
 
     A stamp picks the frame with the nearest colour stamp within the tolerance; a row with both
@@ -201,7 +206,7 @@ def assign_steps(grasps: list[SidecarGrasp], frame_stamps: np.ndarray, *, tolera
     stamps = np.asarray(frame_stamps, dtype=np.float64)
     out: dict[int, SidecarGrasp] = {}
     for g in grasps:
-        where = f"{path_name} row {g.row}"
+        where = g.where
         step = g.step
         if g.stamp is not None:
             if stamps.size == 0:
