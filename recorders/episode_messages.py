@@ -81,7 +81,8 @@ def _stamp(seconds: float) -> dict[str, int]:
     return {"sec": sec, "nanosec": nsec}
 
 
-def _header(seconds: float, frame_id: str = WORLD_FRAME) -> dict[str, Any]:
+def header(seconds: float, frame_id: str = WORLD_FRAME) -> dict[str, Any]:
+    """A ``std_msgs/Header`` dict stamped with sim (or sensor) time, never wall clock."""
     return {"stamp": _stamp(seconds), "frame_id": frame_id}
 
 
@@ -128,7 +129,7 @@ def _i64(values: Any) -> list[int]:
 def _extras(obj: Any, mapped: set[str]) -> str:
     """Tagged JSON of the dataclass fields this schema version has no typed slot for."""
     extra = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.name not in mapped}
-    return tagged_json.dumps(extra) if extra else ""
+    return tagged_json.dumps(extra, type(obj).__name__) if extra else ""
 
 
 def _extra_kwargs(cls: type, text: str) -> dict[str, Any]:
@@ -173,7 +174,7 @@ def config_msg(config: T.EpisodeConfig) -> dict[str, Any]:
         "seed": _check_int64("seed", config.seed), "max_steps": int(config.max_steps),
         "width": int(config.width), "height": int(config.height),
         "camera_noise": bool(config.camera_noise),
-        "mcmc_json": tagged_json.dumps(config.mcmc), "planner_json": tagged_json.dumps(config.planner),
+        "mcmc_json": tagged_json.dumps(config.mcmc, "config.mcmc"), "planner_json": tagged_json.dumps(config.planner, "config.planner"),
         "extra_json": _extras(config, _CONFIG_FIELDS),
     }
 
@@ -189,8 +190,8 @@ def config_from_msg(msg: Any) -> T.EpisodeConfig:
 
 def summary_msg(summary: dict[str, Any], n_steps: int, total_reward: float,
                 stamp: float) -> dict[str, Any]:
-    return {"header": _header(stamp), "schema_version": SCHEMA_VERSION, "n_steps": int(n_steps),
-            "total_reward": float(total_reward), "summary_json": tagged_json.dumps(dict(summary))}
+    return {"header": header(stamp), "schema_version": SCHEMA_VERSION, "n_steps": int(n_steps),
+            "total_reward": float(total_reward), "summary_json": tagged_json.dumps(dict(summary), "summary")}
 
 
 # ---------------------------------------------------------------- frame
@@ -226,7 +227,7 @@ def frame_messages(frame: T.Frame) -> list[tuple[str, dict[str, Any]]]:
     depth = np.asarray(frame.depth)
     if depth.dtype not in (np.float32, np.float64):
         raise InputError(f"frame.depth must be float32 metres, got {depth.dtype}")
-    cam = _header(frame.stamp, CAMERA_FRAME)
+    cam = header(frame.stamp, CAMERA_FRAME)
     mm = depth_to_mm(depth)
     out = [(TOPIC_RGB, image_msg(rgb, "rgb8", cam)), (TOPIC_DEPTH, image_msg(mm, "16UC1", cam))]
     exact = depth_from_mm(mm).astype(depth.dtype)
@@ -237,7 +238,7 @@ def frame_messages(frame: T.Frame) -> list[tuple[str, dict[str, Any]]]:
                                                   else "64FC1", cam)))
     out.append((TOPIC_INFO, _camera_info(frame, cam)))
     if frame.T_world_camera is not None:
-        out.append((TOPIC_POSE, _pose(frame.T_world_camera, _header(frame.stamp, WORLD_FRAME))))
+        out.append((TOPIC_POSE, _pose(frame.T_world_camera, header(frame.stamp, WORLD_FRAME))))
     empty = image_msg(np.zeros((0, 0), np.int32), "32SC1", cam)
     out.append((TOPIC_FRAME, {
         "header": cam, "stamp": float(frame.stamp),
@@ -307,7 +308,7 @@ def _optional_counts(arr: np.ndarray | None) -> tuple[bool, str, list[int]]:
 
 
 def percept_messages(percept: T.Percept, stamp: float) -> list[tuple[str, dict[str, Any]]]:
-    hdr = _header(stamp, CAMERA_FRAME)
+    hdr = header(stamp, CAMERA_FRAME)
     n = percept.n_patches
     pair_prob = np.asarray(percept.pair_prob, dtype=np.float64)
     if pair_prob.shape != (n, n):
@@ -325,9 +326,9 @@ def percept_messages(percept: T.Percept, stamp: float) -> list[tuple[str, dict[s
     return [
         (TOPIC_PATCHES, {
             "header": hdr, "labels": image_msg(percept.patch_labels, "32SC1", hdr),
-            "patches": patches, "points": _patch_cloud(percept.patches, _header(stamp)),
+            "patches": patches, "points": _patch_cloud(percept.patches, header(stamp)),
             "t_world_camera": _f64(percept.T_world_camera),
-            "timings_json": tagged_json.dumps(percept.timings),
+            "timings_json": tagged_json.dumps(percept.timings, "percept.timings"),
             "extra_json": _extras(percept, _PERCEPT_FIELDS),
         }),
         (TOPIC_CONNECTIONS, {
@@ -427,7 +428,7 @@ def _hypothesis_grasps(decision: T.Decision, n_hyp: int) -> list[T.Grasp | None]
 
 def belief_messages(belief: T.Belief, decision: T.Decision,
                     stamp: float) -> list[tuple[str, dict[str, Any]]]:
-    hdr = _header(stamp)
+    hdr = header(stamp)
     labels = np.asarray(belief.labels)
     if labels.ndim != 2:
         raise InputError(f"belief.labels must be (C, n), got shape {labels.shape}")
@@ -449,7 +450,7 @@ def belief_messages(belief: T.Belief, decision: T.Decision,
             "weights": _f64(belief.weights), "same_object": _f64(belief.same_object),
             "seed": _check_int64("belief.seed", belief.seed), "degenerate": bool(belief.degenerate),
             "entropy": float(belief.entropy()) if C else 0.0,
-            "stats_json": tagged_json.dumps(belief.stats), "extra_json": _extras(belief, _BELIEF_FIELDS),
+            "stats_json": tagged_json.dumps(belief.stats, "belief.stats"), "extra_json": _extras(belief, _BELIEF_FIELDS),
         }),
         (TOPIC_HYPOTHESES, {
             "header": hdr,
@@ -505,7 +506,7 @@ def _action_from(m: Any) -> T.Action:
 
 
 def decision_messages(d: T.Decision, stamp: float) -> list[tuple[str, dict[str, Any]]]:
-    hdr = _header(stamp)
+    hdr = header(stamp)
     values = np.asarray(d.values, dtype=np.float64).reshape(-1)
     if len(values) != len(d.candidates):
         raise InputError(f"{len(d.candidates)} candidate actions but {len(values)} values")
@@ -520,7 +521,7 @@ def decision_messages(d: T.Decision, stamp: float) -> list[tuple[str, dict[str, 
             "value": float(d.value), "stop": bool(d.stop), "has_grasp": d.grasp is not None,
             "grasp": grasp_msg(d.grasp), "seed": _check_int64("decision.seed", d.seed),
             "timing_stages": stages, "timing_seconds": secs,
-            "info_json": tagged_json.dumps(d.info), "extra_json": _extras(d, _DECISION_FIELDS),
+            "info_json": tagged_json.dumps(d.info, "decision.info"), "extra_json": _extras(d, _DECISION_FIELDS),
         }),
     ]
 
@@ -539,7 +540,7 @@ def decision_from_messages(msgs: dict[str, Any]) -> T.Decision:
 
 def outcome_message(o: T.Outcome, stamp: float) -> tuple[str, dict[str, Any]]:
     return (TOPIC_OUTCOME, {
-        "header": _header(stamp), "success": bool(o.success),
+        "header": header(stamp), "success": bool(o.success),
         "lifted_bodies": [int(b) for b in o.lifted_bodies], "destination": o.destination,
         "reward": float(o.reward), "stopped": bool(o.stopped), "sim_time": float(o.sim_time),
         "extra_json": _extras(o, _OUTCOME_FIELDS)})
@@ -560,7 +561,7 @@ _STEP_FIELDS = _mapped(T.StepRecord, "step", "frame", "percept", "belief", "deci
 
 
 def history_message(history: list[T.GraspRecord], stamp: float) -> tuple[str, dict[str, Any]]:
-    return (TOPIC_HISTORY, {"header": _header(stamp), "records": [{
+    return (TOPIC_HISTORY, {"header": header(stamp), "records": [{
         "step": int(r.step), "grasp": grasp_msg(r.grasp), "success": bool(r.success),
         "target_points": _f64(r.target_points), "occlusion": float(r.occlusion),
         "has_moved_points": r.moved_points is not None,
@@ -580,13 +581,13 @@ def history_from_msg(m: Any) -> list[T.GraspRecord]:
 
 def sim_state_message(state: np.ndarray | None, stamp: float) -> tuple[str, dict[str, Any]]:
     if state is None:
-        return (TOPIC_SIM_STATE, {"header": _header(stamp), "has_state": False, "dtype": "",
+        return (TOPIC_SIM_STATE, {"header": header(stamp), "has_state": False, "dtype": "",
                                   "shape": [], "data": b""})
     a = np.asarray(state)
     if a.dtype.hasobject:
         raise InputError("sim_state must be a numeric array, not an object array")
     le = np.ascontiguousarray(a).astype(a.dtype.newbyteorder("<"), copy=False)
-    return (TOPIC_SIM_STATE, {"header": _header(stamp), "has_state": True, "dtype": le.dtype.str,
+    return (TOPIC_SIM_STATE, {"header": header(stamp), "has_state": True, "dtype": le.dtype.str,
                               "shape": list(le.shape), "data": le.tobytes()})
 
 
@@ -601,7 +602,7 @@ def sim_state_from_msg(m: Any) -> np.ndarray | None:
 def step_info_message(record: T.StepRecord, stamp: float) -> tuple[str, dict[str, Any]]:
     stages, secs = _timings_fields(record.timings)
     return (TOPIC_STEP_INFO, {
-        "header": _header(stamp), "step": int(record.step),
+        "header": header(stamp), "step": int(record.step),
         "seed_stages": [str(k) for k in record.seeds],
         "seed_values": [_check_int64(f"seeds[{k!r}]", v) for k, v in record.seeds.items()],
         "timing_stages": stages, "timing_seconds": secs,

@@ -94,7 +94,7 @@ class McapEpisodeWriter:
         reward = float(record.outcome.reward) if record.outcome is not None else 0.0
         self.total_reward += reward
         self._write(em.TOPIC_STEP_END, {
-            "header": em._header(float(record.frame.stamp)), "schema_version": SCHEMA_VERSION,
+            "header": em.header(float(record.frame.stamp)), "schema_version": SCHEMA_VERSION,
             "step": int(record.step), "n_messages": len(messages),
             "has_outcome": record.outcome is not None, "reward": reward,
             "cumulative_reward": self.total_reward,

@@ -99,6 +99,7 @@ class RerunEpisodeWriter:
         self.total_reward = 0.0
         self.write_seconds: list[float] = []
         self._closed = False
+        self._timing_stages: set[str] = set()
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(config),
                                        send_properties=False)
         self._rec.set_log_time_enabled(False)
@@ -236,7 +237,11 @@ class RerunEpisodeWriter:
         if len(record.belief.weights):
             self._log(f"{bp.SERIES}/belief/entropy", rr.Scalars(record.belief.entropy()))
         for stage, seconds in record.timings.items():
-            self._log(f"{bp.SERIES}/timing/{stage}", rr.Scalars(float(seconds)))
+            path = f"{bp.SERIES}/timing/{stage}"
+            if stage not in self._timing_stages:
+                self._timing_stages.add(stage)
+                self._log(path, rr.SeriesLines(names=f"{stage} (s)"), static=True)
+            self._log(path, rr.Scalars(float(seconds)))
 
     # -------------------------------------------------------------- end
 

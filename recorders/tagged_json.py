@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 
 from objcomp_replay import types as _types
-from objcomp_replay.errors import RecordingError
+from objcomp_replay.errors import InputError, RecordingError
 
 _TAGS = ("__nd__", "__np__", "__tuple__", "__dc__", "__dict__", "__bytes__")
 
 
-def _encode(value: Any) -> Any:
+def _encode(value: Any, where: str = "value") -> Any:
     if value is None or isinstance(value, (bool, str)):
         return value
     if isinstance(value, int) and not isinstance(value, np.integer):
@@ -31,7 +31,7 @@ def _encode(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         if value.dtype.hasobject:
             return {"__nd__": {"dtype": "object", "shape": list(value.shape),
-                               "items": [_encode(v) for v in value.ravel().tolist()]}}
+                               "items": [_encode(v, f"{where}[{i}]") for i, v in enumerate(value.ravel().tolist())]}}
         le = np.ascontiguousarray(value).astype(value.dtype.newbyteorder("<"), copy=False)
         return {"__nd__": {"dtype": le.dtype.str, "shape": list(le.shape),
                            "b64": base64.b64encode(le.tobytes()).decode("ascii")}}
@@ -41,20 +41,24 @@ def _encode(value: Any) -> Any:
     if isinstance(value, bytes):
         return {"__bytes__": base64.b64encode(value).decode("ascii")}
     if isinstance(value, tuple):
-        return {"__tuple__": [_encode(v) for v in value]}
+        return {"__tuple__": [_encode(v, f"{where}[{i}]") for i, v in enumerate(value)]}
     if isinstance(value, list):
-        return [_encode(v) for v in value]
+        return [_encode(v, f"{where}[{i}]") for i, v in enumerate(value)]
     if isinstance(value, dict):
         if all(isinstance(k, str) for k in value) and not (len(value) == 1 and next(iter(value)) in _TAGS):
-            return {k: _encode(v) for k, v in value.items()}
-        return {"__dict__": [[_encode(k), _encode(v)] for k, v in value.items()]}
+            return {k: _encode(v, f"{where}[{k!r}]") for k, v in value.items()}
+        return {"__dict__": [[_encode(k, f"{where} key"), _encode(v, f"{where}[{k!r}]")]
+                             for k, v in value.items()]}
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
         cls = type(value)
         if getattr(_types, cls.__name__, None) is not cls:
-            raise TypeError(f"cannot record dataclass {cls.__qualname__}: only objcomp_replay.types")
+            raise InputError(f"cannot record {where}: dataclass {cls.__qualname__} is not one of "
+                             "objcomp_replay.types")
         return {"__dc__": {"type": cls.__name__, "fields": {
-            f.name: _encode(getattr(value, f.name)) for f in dataclasses.fields(value)}}}
-    raise TypeError(f"cannot record a value of type {type(value).__qualname__} exactly")
+            f.name: _encode(getattr(value, f.name), f"{where}.{f.name}")
+            for f in dataclasses.fields(value)}}}
+    raise InputError(f"cannot record {where}: a {type(value).__qualname__} has no exact encoding "
+                     "(use numbers, strings, arrays, lists, tuples, dicts or objcomp_replay.types)")
 
 
 def _decode(value: Any) -> Any:
@@ -89,9 +93,12 @@ def _decode(value: Any) -> Any:
     return {k: _decode(v) for k, v in value.items()}
 
 
-def dumps(value: Any) -> str:
-    """Serialise ``value`` so that :func:`loads` gives back equal types and bit-identical numbers."""
-    return json.dumps(_encode(value), separators=(",", ":"), allow_nan=True)
+def dumps(value: Any, where: str = "value") -> str:
+    """Serialise ``value`` so that :func:`loads` gives back equal types and bit-identical numbers.
+
+    ``where`` names the value in the ``InputError`` raised for something it cannot encode.
+    """
+    return json.dumps(_encode(value, where), separators=(",", ":"), allow_nan=True)
 
 
 def loads(text: str) -> Any:

@@ -162,6 +162,10 @@ def test_bad_record_writes_nothing_and_closed_writer_refuses(tmp_path):
     w.write_step(good)
     with pytest.raises(InputError, match="uint8"):
         w.write_step(bad)
+    odd = make_step(1, seed=2, height=48, width=64, n_patches=6, n_compositions=8)
+    odd.belief.stats["sampler"] = object()  # nothing can record this exactly
+    with pytest.raises(InputError, match=r"belief.stats\['sampler'\]"):
+        w.write_step(odd)
     w.close()
     with pytest.raises(InputError, match="closed"):
         w.write_step(good)

@@ -76,7 +76,7 @@ def test_entities_and_row_counts(rrd):
     assert rows[f"/{bp.IMAGE}"] == 2 * N_STEPS  # pinhole + patch annotation context
     assert rows[f"/{bp.LOG}"] == 2 * N_STEPS - 1  # decision per step, outcome where executed
     assert rows[f"/{bp.SERIES}/reward/total"] == N_STEPS + 1  # + the static SeriesLines
-    assert rows[f"/{bp.SERIES}/timing/belief"] == N_STEPS
+    assert rows[f"/{bp.SERIES}/timing/belief"] == N_STEPS + 1
     assert rows[f"/{bp.CONFIG}"] == 1 and rows["/episode/summary"] == 1
     assert writer.n_steps == N_STEPS and len(writer.write_seconds) == N_STEPS
 
