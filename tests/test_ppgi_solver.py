@@ -133,7 +133,7 @@ def test_resampling_and_weighted_particles():
 
 
 def test_time_budget_stops_early():
-    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)
+    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # the first pass always runs
     assert g.stats.iterations == 1 and g.stats.stopped_by_budget
 
 

@@ -193,6 +193,10 @@ class PPGI:
     ``seed`` fixes every random number: the same model, particles, parameters and seed give the same
     graph bit for bit (unless ``time_budget_s`` cuts the iterations, which depends on the clock).
     ``discount`` weighs the reward of layer t by ``discount**t``.
+
+    ``time_budget_s`` bounds the improvement loop: a pass is not started when the time used plus the
+    duration of the previous pass would exceed it. The first pass always runs, so a budget below the
+    cost of one pass (about ``|A| * n_particles * width * horizon**2 / 2`` model steps) is overrun.
     """
 
     def __init__(self, model: Any, horizon: int = 5, width: int = 5, n_particles: int = 500,
@@ -251,7 +255,13 @@ class PPGI:
         improvements = 0
         it_done = 0
         stopped = False
+        last_pass = 0.0
         for it in range(self.iterations):
+            if (self.time_budget_s is not None and it > 0
+                    and time.perf_counter() - t0 + last_pass > self.time_budget_s):
+                stopped = True  # the next pass would overrun the budget (it costs about the last one)
+                break
+            t_pass = time.perf_counter()
             rng = self._rng(_STREAM_BACKWARD, it)
             beliefs = self._fill_unreached(best_layers, best_beliefs, rng)
             cand = self._backward(best_layers, beliefs, rng)
@@ -265,9 +275,7 @@ class PPGI:
                 best_root_values = dict(cand[0][0].action_values)
                 improvements += 1
             history.append(best_value)
-            if self.time_budget_s is not None and time.perf_counter() - t0 >= self.time_budget_s:
-                stopped = it + 1 < self.iterations
-                break
+            last_pass = time.perf_counter() - t_pass
         if best_root_values is None:
             # The kept graph came from no backward pass of this call (initial or warm-start graph):
             # value its root's actions against its own lower layers so a replay still sees them.
