@@ -23,6 +23,7 @@ OPEN_MARGIN = 0.012  # extra opening per side so the fingers clear the object on
 CARRY_HEIGHT = 0.2  # hand height over the table while carrying
 RELEASE_HEIGHT = 0.12  # hand height over the table (or box floor) when letting go
 LIFT_FRACTION = 0.4  # a body whose lowest point rose this share of the lift went up with the hand
+CLOSE_STEPS = 72  # 0.3 s: the fingers close at finger_speed and the grip force builds up
 
 
 def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, opening: float,
@@ -44,7 +45,7 @@ def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, open
     # close and lift
     before = {b: world.body_aabb(b)[0][2] for b in objects}
     g.set_fingers(0.0, c.grip_force)
-    world.step(int(0.35 / (1 / 240)))
+    world.step(CLOSE_STEPS)
     g.move_to([x, y, z_close + c.lift_height], c.lift_speed, settle_steps=30)
     lifted = [b for b in objects if world.body_aabb(b)[0][2] - before[b] > LIFT_FRACTION * c.lift_height]
 

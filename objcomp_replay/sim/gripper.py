@@ -35,9 +35,9 @@ class GripperConfig:
     friction: float = 1.5
     approach_height: float = 0.12  # safe height above the table the descent starts from
     lift_height: float = 0.20
-    descend_speed: float = 0.25
-    lift_speed: float = 0.3
-    carry_speed: float = 0.5
+    descend_speed: float = 0.3
+    lift_speed: float = 0.5
+    carry_speed: float = 1.0
     stop_force: float = 2.0  # upward contact force that ends the descent
 
 

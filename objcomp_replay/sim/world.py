@@ -89,9 +89,10 @@ class SimWorld:
             raise
 
     # --- construction -----------------------------------------------------------------------------
-    def _static_box(self, half: Sequence[float], pos: Sequence[float], rgba: Sequence[float]) -> int:
+    def _static_box(self, half: Sequence[float], pos: Sequence[float], rgba: Sequence[float] | None) -> int:
         col = p.createCollisionShape(p.GEOM_BOX, halfExtents=list(half), physicsClientId=self.cid)
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half), rgbaColor=list(rgba), physicsClientId=self.cid)
+        vis = -1 if rgba is None else p.createVisualShape(p.GEOM_BOX, halfExtents=list(half), rgbaColor=list(rgba),
+                                                          physicsClientId=self.cid)
         return p.createMultiBody(baseMass=0, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
                                  basePosition=list(pos), physicsClientId=self.cid)
 
@@ -110,6 +111,8 @@ class SimWorld:
                                  basePosition=[centre[0], centre[1], 0.0], physicsClientId=self.cid)
 
     def _build_static(self) -> None:
+        # the floor catches what leaves the table and gives far depth beyond the table edge, as a
+        # Kinect sees it (drawing it costs TinyRenderer nothing measurable)
         self.floor = self._static_box([3, 3, 0.01], [0, 0, FLOOR_Z - 0.01], [0.45, 0.45, 0.45, 1])
         self.table = self._static_box(TABLE_HALF, [0, 0, -TABLE_HALF[2]], [0.62, 0.52, 0.40, 1])
         p.changeDynamics(self.table, -1, lateralFriction=0.8, physicsClientId=self.cid)
