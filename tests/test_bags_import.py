@@ -181,3 +181,23 @@ def test_cli_import_prints_a_row_per_step(repeated_bag: tuple, tmp_path: Path,
     assert lines[-1].startswith("imported 1 frame(s) of repeated.bag")
     reader, steps = _steps(out)
     assert reader.config.method == "best-segmentation" and len(steps) == 1
+
+
+def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
+        shared_data: Path, tmp_path: Path) -> None:
+    """Hidden-object probabilities depend on the workspace; a replay must rebuild the same one
+    from the recorded percept (``replay_workspace``), while the sim default box would differ."""
+    from objcomp_replay.bags import replay_workspace
+    from objcomp_replay.replay.verify import verify_record
+
+    out = tmp_path / "hall.mcap"
+    small_planner = {"horizon": 2, "width": 2, "n_particles": 40, "iterations": 2}
+    import_bag(shared_data / "rosbags" / BAGS["ros1"], out,
+               ImportOptions(topics=TOPICS, mcmc=FAST_MCMC, planner=small_planner, max_frames=1,
+                             task="search", method="pomdp-hallucination"))
+    reader, (rec,) = _steps(out)
+    assert rec.belief.hidden_prob is not None and np.any(rec.belief.hidden_prob > 0)
+    ws = replay_workspace(reader.config, rec.percept)
+    assert ws is not None
+    verdict = verify_record(rec, reader.config, workspace=ws, perception=False)
+    assert not verdict.differences, verdict.differences

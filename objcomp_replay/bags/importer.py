@@ -83,6 +83,21 @@ def real_workspace(percept: Percept) -> Workspace:
                      y_max=float(hi[1]), z_max=float(z_max))
 
 
+def is_real_session(config: EpisodeConfig) -> bool:
+    """True for an episode imported from a bag (its suite is ``bag:<name>``)."""
+    return str(config.suite).startswith("bag:")
+
+
+def replay_workspace(config: EpisodeConfig, percept: Percept) -> Workspace | None:
+    """The workspace a replay of this step must use: ``real_workspace`` of the recorded percept
+    for an imported session, None (the caller's default) for a simulated one.
+
+    Only hallucination reads the workspace; without this a replay of a real
+    ``pomdp-hallucination`` session would compute other hidden-object probabilities.
+    """
+    return real_workspace(percept) if is_real_session(config) else None
+
+
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
                      height: int) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
