@@ -101,3 +101,16 @@ def test_bad_grasp_arguments_raise_input_error():
             world.execute_grasp([0, float("nan"), 0.01], 0.0, 0.03, "red_box")
         with pytest.raises(InputError):
             world.execute_grasp([0, 0], 0.0, 0.03, "red_box")
+
+
+def test_closing_across_the_seam_of_two_touching_bricks_lifts_both():
+    bricks = [ObjectSpec(kind="brick", name=f"b{i}", parts=[PartSpec("2x1", c)]) for i, c in enumerate(("red", "blue"))]
+    with SimWorld(SceneSpec("test", 0, "clearing", 1, bricks, drop_radius=0.1), seed=0) as world:
+        a, b = world.object_ids
+        world.set_body_pose(a, [0.0, -0.008, 0.00575], settle=False)
+        world.set_body_pose(b, [0.0, 0.008, 0.00575])
+        # the closing direction is world y: across both 1.6 cm wide bricks at once
+        ex = world.execute_grasp([0.0, 0.0, 0.008], np.pi / 2, 0.032, "off_table")
+        assert ex.lifted_bodies == [a, b] and ex.n_lifted == 2 and ex.success
+        with pytest.raises(InputError, match="not an object"):
+            world.set_body_pose(world.table, [0, 0, 0])

@@ -115,3 +115,14 @@ def test_low_resolution_and_noise_are_deterministic():
     assert (clean.depth > 0).sum() > (a.depth > 0).sum()  # dropouts and holes
     err = np.abs(a.depth[valid] - clean.depth[valid])
     assert 0.0 < np.median(err) < 0.005  # millimetre-scale disparity noise at 0.75 m
+
+
+def test_committed_suites_are_what_the_generator_writes(tmp_path):
+    import json
+
+    from objcomp_replay.sim.make_suites import main as make_suites
+    from objcomp_replay.sim.scene_spec import SCENES_DIR
+
+    assert make_suites(["--out", str(tmp_path)]) == 0
+    for name in ("search-v1", "clearing-v1"):
+        assert json.loads((tmp_path / f"{name}.json").read_text()) == json.loads((SCENES_DIR / f"{name}.json").read_text())

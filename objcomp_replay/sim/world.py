@@ -223,6 +223,19 @@ class SimWorld:
     def fully_red(self) -> list[int]:
         return [b for b, info in self.objects.items() if info.fully_red]
 
+    def set_body_pose(self, body: int, position: Sequence[float], orientation: Sequence[float] = (0, 0, 0, 1),
+                      settle: bool = True) -> None:
+        """Put one object somewhere by hand (scripted set-ups: tests, demonstrations of a failure
+        mode); the body stays the same body, so branches and snapshots remain valid."""
+        if int(body) not in self.objects:
+            raise InputError(f"body {body} is not an object of this scene; objects are {self.object_ids}")
+        p.resetBasePositionAndOrientation(int(body), [float(v) for v in position], [float(v) for v in orientation],
+                                          physicsClientId=self.cid)
+        p.resetBaseVelocity(int(body), [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
+        self._flush_contacts()
+        if settle:
+            self.settle()
+
     # --- sensing --------------------------------------------------------------------------------
     def render(self, noise: bool | None = None) -> Frame:
         """One RGB-D frame with per-pixel ground truth; noisy frames draw from (seed, render count)."""
