@@ -1,8 +1,10 @@
 """PPGI against pomdp-py's POMCP (and a random policy) in closed loop on Tiger and RockSample.
 
-Both planners get the same wall-clock budget per decision and act on the same simulated episodes
-(same true initial states, same environment random streams); the figure that matters is the mean
-discounted return each reaches for that budget, i.e. value per second of planning. PPGI re-plans
+Both planners act on the same simulated episodes (same true initial states, same environment random
+streams). PPGI runs first with ``--budget`` seconds per decision; its first pass always runs, so it
+may use more. POMCP then gets the wall time PPGI actually used per decision (never less than the
+budget): the figure that matters is the mean discounted return each reaches for equal planning
+time, i.e. value per second of planning. PPGI re-plans
 every step from a rejection particle filter, warm-started from the graph advanced along the real
 observation; POMCP keeps its search tree and updates its particle belief the usual way.
 
@@ -324,6 +326,7 @@ def main(argv: list[str] | None = None) -> int:
     agents: list[type] = [PPGIAgent, RandomAgent]
     if pomdp_py is not None:
         agents.insert(1, POMCPAgent)
+
     else:
         print(f"NOTE: {POMDP_PY_ERROR}; comparing against the random policy only")
     out: dict[str, Any] = {"budget_s_per_decision": args.budget, "episodes": args.episodes,
@@ -334,10 +337,13 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.particles} belief particles, discount 0.95")
     for prob in problems:
         res: dict[str, Any] = {}
+        budget = args.budget
         for agent_cls in agents:
             eps, dep = [], 0
+            if agent_cls is POMCPAgent:  # equal time: what PPGI really used per decision
+                budget = max(args.budget, res["ppgi"]["planning_s_per_decision"])
             for e in range(args.episodes):
-                ep, d = run_episode(prob, agent_cls, args.budget, args.particles, seed=1000 + e)
+                ep, d = run_episode(prob, agent_cls, budget, args.particles, seed=1000 + e)
                 eps.append(ep)
                 dep += d
             res[agent_cls.name] = summarise(eps, dep)
@@ -345,19 +351,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {prob.name:16s} {agent_cls.name:7s} return {s['mean_return']:8.3f} +- {s['se_return']:6.3f}"
                   f"  steps {s['mean_steps']:5.1f}  plan {1000 * s['planning_s_per_decision']:6.1f} ms/decision"
                   f"  belief restarts {s['belief_restarts']}", flush=True)
-        base = res["random"]["mean_return"]
-        for name in [n for n in res if n != "random"]:
-            s = res[name]
-            s["gain_over_random"] = s["mean_return"] - base
-            s["gain_per_planning_s"] = s["gain_over_random"] / max(
-                s["planning_s_per_decision"] * s["mean_steps"], 1e-9)
         if "pomcp" in res:
-            g_ppgi, g_pomcp = res["ppgi"]["gain_over_random"], res["pomcp"]["gain_over_random"]
-            ratio = g_ppgi / g_pomcp if abs(g_pomcp) > 1e-9 else float("nan")
-            res["ppgi_vs_pomcp_gain_ratio"] = ratio
-            print(f"  {prob.name:16s} PPGI / POMCP gain over random at equal budget: {ratio:.2f}x "
-                  f"(value per planning second: ppgi {res['ppgi']['gain_per_planning_s']:.1f}, "
-                  f"pomcp {res['pomcp']['gain_per_planning_s']:.1f})")
+            a, b = res["ppgi"], res["pomcp"]
+            diff = a["mean_return"] - b["mean_return"]
+            se = math.hypot(a["se_return"], b["se_return"])
+            time_ratio = a["planning_s_per_decision"] / max(b["planning_s_per_decision"], 1e-9)
+            res["ppgi_minus_pomcp_return"] = diff
+            res["ppgi_minus_pomcp_se"] = se
+            res["ppgi_over_pomcp_time"] = time_ratio
+            print(f"  {prob.name:16s} PPGI - POMCP return at matched planning time: {diff:+.3f} +- {se:.3f} "
+                  f"(PPGI/POMCP time per decision {time_ratio:.2f}x; PPGI/random return gap "
+                  f"{a['mean_return'] - res['random']['mean_return']:+.1f})")
         out["problems"][prob.name] = res
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(out, indent=2))

@@ -469,7 +469,7 @@ class PPGI:
         new = list(layers)
         for t in range(len(layers) - 1, -1, -1):
             new[t] = self._improve_layer(tuple(new), t, beliefs, rng)
-        return tuple(new)
+        return _merge_duplicates(tuple(new))
 
     def _improve_layer(self, layers, t: int, beliefs, rng: np.random.Generator) -> tuple[PolicyNode, ...]:
         """Best action and edges for every node of layer ``t`` given the (fixed) layers below.
@@ -575,6 +575,29 @@ class PPGI:
             nodes = np.concatenate(nxt_nodes)
             cur = nxt_states
         return values
+
+
+def _merge_duplicates(layers: tuple[tuple[PolicyNode, ...], ...]) -> tuple[tuple[PolicyNode, ...], ...]:
+    """Point every edge at the first of identical nodes (same action, edges and default edge).
+
+    Identical nodes are identical sub-policies, so the graph's value is unchanged; the duplicates
+    become unreached, get a fresh belief in the next pass and so turn wasted width into new
+    alternatives (PGI's way of escaping a graph that has stopped improving).
+    """
+    out = list(layers)
+    for t in range(len(out) - 1, 0, -1):
+        first: dict[tuple, int] = {}
+        remap = []
+        for j, nd in enumerate(out[t]):
+            key = (nd.action, frozenset(nd.edges.items()), nd.default)
+            remap.append(first.setdefault(key, j))
+        if all(r == j for j, r in enumerate(remap)):
+            continue
+        out[t - 1] = tuple(
+            PolicyNode(action=nd.action, edges={o: remap[j] for o, j in nd.edges.items()},
+                       default=remap[nd.default], value=nd.value, action_values=nd.action_values)
+            for nd in out[t - 1])
+    return tuple(out)
 
 
 def _targets(node: PolicyNode, observations: list) -> list[int]:
