@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from objcomp_replay.bags import (FrameTopics, ImportOptions, import_bag, load_sidecar,
@@ -175,12 +176,25 @@ def test_cli_import_prints_a_row_per_step(repeated_bag: tuple, tmp_path: Path,
     out = tmp_path / "cli.mcap"
     assert _cli(rep, "--rgb", TOPICS.rgb, "--depth", TOPICS.depth, "--info", TOPICS.info,
                 "--labels", TOPICS.labels, "--max-frames", "1", "--samples", "200",
-                "--method", "best-segmentation", "--out", out) == 0
+                "--method", "best-segmentation", "--rrd", tmp_path / "cli.rrd", "--out", out) == 0
     lines = capsys.readouterr().out.strip().splitlines()
     assert lines[0].startswith("step   0") and "patches" in lines[0]
     assert lines[-1].startswith("imported 1 frame(s) of repeated.bag")
     reader, steps = _steps(out)
     assert reader.config.method == "best-segmentation" and len(steps) == 1
+    assert (tmp_path / "cli.rrd").stat().st_size > 0
+    # the episodes table lets `compare` see the session; a re-import replaces its row
+    assert _cli(rep, "--rgb", TOPICS.rgb, "--depth", TOPICS.depth, "--info", TOPICS.info,
+                "--max-frames", "1", "--samples", "200", "--method", "best-segmentation",
+                "--quiet", "--out", out) == 0
+    table = pd.read_parquet(tmp_path / "episodes.parquet")
+    assert table["episode"].tolist() == ["cli"]
+    row = table.iloc[0]
+    assert (row["method"], row["suite"], row["steps"], row["mcap"], row["rrd"]) == \
+        ("best-segmentation", "bag:repeated.bag", 1, "cli.mcap", "")
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path), "--no-timings"]) == 0
+    assert "best-segmentation" in capsys.readouterr().out
 
 
 def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(

@@ -11,12 +11,14 @@ beliefs are conditioned on; a step without one has ``outcome=None`` (a decision 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from objcomp_replay import __version__
+from objcomp_replay.bags.episodes_table import episode_row, update_episodes_table
 from objcomp_replay.bags.frames import (DEFAULT_TOLERANCE_S, BagFrame, FrameTopics, iter_frames,
                                         plan_frames)
 from objcomp_replay.bags.reader import BagSource
@@ -58,6 +60,7 @@ class ImportResult:
     rows: list[dict[str, object]]
     total_reward: float = 0.0
     seconds: float = 0.0
+    table: Path | None = None  # the episodes table the row went into
 
 
 def real_workspace(percept: Percept) -> Workspace:
@@ -191,8 +194,13 @@ def _prepare(bf: BagFrame) -> BagFrame:
 
 
 def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
-               rrd: Path | str | None = None, progress=None) -> ImportResult:
-    """Import one bag into an episode MCAP (and optionally a Rerun .rrd); see the module doc."""
+               rrd: Path | str | None = None, table: bool = True,
+               progress: Callable[[dict[str, object]], None] | None = None) -> ImportResult:
+    """Import one bag into an episode MCAP (and optionally a Rerun .rrd); see the module doc.
+
+    With ``table`` the episode's row goes into ``out``'s folder's episodes table, so ``compare``
+    finds it next to simulated episodes.
+    """
     from objcomp_replay.episode.runner import believe_and_decide
     from objcomp_replay.perception import perceive
     from recorders import McapEpisodeWriter
@@ -290,4 +298,10 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
             rerun.close()
         tmp.replace(out)
     result.seconds = time.perf_counter() - t_start
+    if table:
+        result.table = update_episodes_table(out.parent, episode_row(
+            out.stem, config, reward=result.total_reward, steps=len(result.rows),
+            successes=sum(1 for r in outcomes.values() if r.success),
+            failures=sum(1 for r in outcomes.values() if not r.success), mcap=out,
+            rrd=Path(rrd) if rrd is not None else None, timings=stage_totals))
     return result

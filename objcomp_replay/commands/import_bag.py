@@ -38,6 +38,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-frames", type=int, default=None)
     p.add_argument("--samples", type=int, default=None,
                    help="MCMC samples kept per belief (paper: 2000)")
+    p.add_argument("--no-table", action="store_true",
+                   help="do not add the episode to episodes.parquet beside --out (which lets "
+                   "`compare` include it)")
     p.add_argument("--quiet", action="store_true", help="print only the closing line")
     p.set_defaults(func=run)
 
@@ -67,10 +70,12 @@ def run(args: argparse.Namespace) -> int:
                   f"{row['decision']:<28s} value {row['value']:.3f}  executed {row['executed']}"
                   f"  ({row['seconds']:.1f} s)", flush=True)
 
-    result = import_bag(args.bag, args.out, options, rrd=args.rrd, progress=show)
+    result = import_bag(args.bag, args.out, options, rrd=args.rrd, table=not args.no_table,
+                        progress=show)
     dropped = (", dropped " + ", ".join(f"{n} ({why})" for why, n in result.dropped.items())
                if result.dropped else "")
     print(f"imported {result.n_frames} frame(s) of {args.bag.name} into {args.out} "
           f"(method {args.method}, {len(outcomes)} executed grasp(s){dropped}) in "
-          f"{result.seconds:.1f} s", file=sys.stdout)
+          f"{result.seconds:.1f} s" + (f"; row in {result.table}" if result.table else ""),
+          file=sys.stdout)
     return 0
