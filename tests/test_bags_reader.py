@@ -269,3 +269,43 @@ def test_nearest_pairing_may_share_and_respects_the_tolerance() -> None:
     info = np.array([90])
     np.testing.assert_array_equal(pair_nearest(colour, info, None), [0, 0, 0])
     np.testing.assert_array_equal(pair_nearest(colour, info, 15), [NO_MATCH, 0, NO_MATCH])
+
+
+def _compressed_msg(fmt: str, payload: bytes) -> object:
+    hdr = TS2.types["std_msgs/msg/Header"](
+        stamp=TS2.types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="c")
+    return TS2.types["sensor_msgs/msg/CompressedImage"](
+        header=hdr, format=fmt, data=np.frombuffer(payload, np.uint8).copy())
+
+
+def test_compressed_depth_transport_16uc1_and_32fc1() -> None:
+    """compressed_depth_image_transport: 12-byte config header, then a 16-bit PNG."""
+    import struct
+
+    import cv2
+
+    rng = np.random.default_rng(9)
+    mm = rng.integers(400, 3000, (6, 8)).astype(np.uint16)
+    mm[0, 0] = 0
+    ok, png = cv2.imencode(".png", mm)
+    assert ok
+    msg = _compressed_msg("16UC1; compressedDepth png", struct.pack("<iff", 0, 0.0, 0.0) + png.tobytes())
+    np.testing.assert_array_equal(image_to_depth_m(msg, "sensor_msgs/msg/CompressedImage"),
+                                  mm.astype(np.float32) / np.float32(1000.0))
+    # 32FC1: inverse depth quantised as v = A / d + B (the transport's defaults: q = 100, max 10 m)
+    q, dmax = 100.0, 10.0
+    a = q * (q + 1.0)
+    b = 1.0 - a / dmax
+    depth = rng.uniform(0.5, 3.0, (6, 8))
+    inv = np.rint(a / depth + b).astype(np.uint16)
+    inv[0, 0] = 0  # invalid
+    ok, png = cv2.imencode(".png", inv)
+    msg = _compressed_msg("32FC1; compressedDepth png", struct.pack("<iff", 0, a, b) + png.tobytes())
+    got = image_to_depth_m(msg, "sensor_msgs/msg/CompressedImage")
+    assert got[0, 0] == 0.0
+    mask = np.ones_like(got, bool)
+    mask[0, 0] = False
+    np.testing.assert_allclose(got[mask], depth[mask], rtol=0.002)  # quantisation error only
+    bad = _compressed_msg("png", b"not an image")
+    with pytest.raises(BagError, match="cannot be decoded"):
+        image_to_depth_m(bad, "sensor_msgs/msg/CompressedImage")
