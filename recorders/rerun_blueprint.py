@@ -22,7 +22,7 @@ PATCH_POINTS = "world/patch_points"
 GRASPS = "world/grasps"
 CHOSEN_GRASP = "world/grasps/chosen"
 HYPOTHESIS_GRASPS = "world/grasps/hypotheses"
-COMPOSITIONS = "compositions"
+COMPOSITIONS = f"{IMAGE}/compositions"  # in image space, drawn over the RGB frame
 ACTION_VALUES = "decision/action_values"
 CANDIDATES = "decision/candidates"
 SERIES = "series"
@@ -38,13 +38,14 @@ def composition_path(rank: int) -> str:
 
 def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
     """Scene and decision on the left, camera, compositions and series on the right."""
-    compositions = [rrb.Spatial2DView(origin=composition_path(k), name=f"Composition #{k + 1}")
+    compositions = [rrb.Spatial2DView(origin=IMAGE, name=f"Composition #{k + 1}",
+                                      contents=["+ $origin/rgb", f"+ {composition_path(k)}"])
                     for k in range(n_top)]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial3DView(origin=WORLD, name="Scene, cloud and grasps",
-                                  contents=["+ $origin/**", f"- {IMAGE}/depth"]),
+                                  contents=["+ $origin/**", f"- {DEPTH}", f"- {COMPOSITIONS}/**"]),
                 rrb.Horizontal(
                     rrb.BarChartView(origin=ACTION_VALUES, name="Action values"),
                     rrb.TextDocumentView(origin=CANDIDATES, name="Candidates"),
@@ -71,6 +72,7 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
             ),
             column_shares=[1, 1],
         ),
-        rrb.TimePanel(state="expanded"),
-        collapse_panels=False,
+        rrb.TimePanel(state="collapsed", timeline="step"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
     )

@@ -1,8 +1,9 @@
 """The Rerun episode recorder: the record for eyes, one ``.rrd`` per episode.
 
 Everything goes through a private ``RecordingStream`` (never the process-global one, so episodes in
-one process cannot mix), with log time and tick disabled and a recording id derived from the
-config, so the same episode gives the same file. Per step, on a ``step`` sequence timeline and a
+one process cannot mix), with log time and tick disabled, a recording id derived from the config and
+chunks cut at step ends rather than by a timer, so the same episode gives the same data (Rerun's
+own chunk and row ids still differ; compare files with ``rerun rrd compare``). Per step, on a ``step`` sequence timeline and a
 ``sim_time`` duration timeline: camera images and pose, a subsampled coloured point cloud, the
 patches and the top compositions as segmentation images, the grasps in 3D, action values, series
 and a text log. Replays never read this file; the MCAP is the record of truth.
@@ -13,6 +14,7 @@ from __future__ import annotations
 import json
 import time
 import uuid
+from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
@@ -100,11 +102,16 @@ class RerunEpisodeWriter:
         self.write_seconds: list[float] = []
         self._closed = False
         self._timing_stages: set[str] = set()
+        # chunks cut by size and at step ends, never by the clock: same episode, same chunks
+        batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
+                                         flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
         self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(config),
-                                       send_properties=False)
+                                       send_properties=False, batcher_config=batching)
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
         self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
+        self._rec.send_recording_name(f"{config.task} {config.method} {config.suite} "
+                                      f"#{config.scene_index} seed {config.seed}")
         self._log_static()
 
     def _log(self, path: str, *entity: Any, static: bool = False) -> None:
@@ -134,6 +141,7 @@ class RerunEpisodeWriter:
         self._log_grasps(record.decision)
         self._log_decision(record)
         self._log_series(record)
+        self._rec.flush()  # the step is on disk: a crash later loses nothing of it
         self.n_steps += 1
         self.write_seconds.append(time.perf_counter() - t0)
 
@@ -180,7 +188,7 @@ class RerunEpisodeWriter:
             c = int(order[rank])
             lut = np.concatenate([[0], np.asarray(belief.labels[c], dtype=np.int64) + 1])
             seg = lut[np.clip(labels + 1, 0, len(lut) - 1)] * (labels >= 0)
-            self._log(path, rr.SegmentationImage(seg.astype(np.uint16)),
+            self._log(path, rr.SegmentationImage(seg.astype(np.uint16), opacity=0.6),
                       rr.AnyValues(weight=float(belief.weights[c]), composition=c, rank=rank + 1,
                                    n_objects=int(belief.labels[c].max()) + 1))
 
