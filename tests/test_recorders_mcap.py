@@ -144,13 +144,21 @@ def test_rerun_mcap_importer_converts_the_file(episode, tmp_path):
     path, _ = episode
     out = tmp_path / "from_mcap.rrd"
     env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path / "cfg"), XDG_DATA_HOME=str(tmp_path / "data"))
-    proc = subprocess.run([_rerun_cli(), "mcap", "convert", str(path), "-o", str(out)],
+    proc = subprocess.run([_rerun_cli(), "mcap", "convert", str(path), "-o", str(out),
+                           "--application-id", "objcomp-replay"],
                           capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert "error" not in proc.stderr.lower()
-    entities = {c.entity_path for c in RrdReader(out).stream()}
-    for topic in (em.TOPIC_RGB, em.TOPIC_DEPTH, em.TOPIC_DECISION, em.TOPIC_BELIEF):
-        assert topic in entities
+    columns: dict[str, set] = {}
+    for chunk in RrdReader(out).stream():
+        columns.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
+    # sensor_msgs decoded semantically; the project's own messages through ROS 2 reflection
+    assert "Image:buffer" in columns[em.TOPIC_RGB]
+    assert "DepthImage:buffer" in columns[em.TOPIC_DEPTH]
+    assert "Pinhole:image_from_camera" in columns[em.TOPIC_INFO]
+    for topic in (em.TOPIC_DECISION, em.TOPIC_BELIEF, em.TOPIC_PATCHES):
+        name = em.TOPIC_TYPES[topic].replace("/", ".")
+        assert f"{name}:message" in columns[topic], columns[topic]
 
 
 def test_bad_record_writes_nothing_and_closed_writer_refuses(tmp_path):
