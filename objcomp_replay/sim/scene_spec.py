@@ -7,6 +7,7 @@ them is ``objcomp_replay.sim.make_suites``.
 
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -159,7 +160,7 @@ def load_suite(name: str, scenes_dir: Path | None = None) -> list[SceneSpec]:
     path = scenes_dir / f"{name}.json"
     if not path.is_file():
         raise InputError(f"unknown scene suite {name!r}; choose from {', '.join(available_suites(scenes_dir)) or '(none)'}")
-    return list(_load_suite_cached(str(path), name))
+    return copy.deepcopy(list(_load_suite_cached(str(path), name)))  # callers may edit their copy
 
 
 def load_scene(suite: str, index: int, scenes_dir: Path | None = None) -> SceneSpec:
