@@ -74,12 +74,14 @@ def graph_recall(groups: np.ndarray, truth) -> float:
 
 def evaluate(data: Path, seed: int, quick: bool) -> dict:
     from objcomp_replay.bags import patch_truth, score_belief
+    from objcomp_replay.bags.ground_truth import evaluated_pairs, reliability
     from objcomp_replay.belief import MCMCParams, estimate_belief
     from objcomp_replay.perception import perceive
     from objcomp_replay.seeding import stage_seed
 
     params = MCMCParams(n_samples=500, n_ess=50, n_start=20) if quick else MCMCParams()
     rows = []
+    pairs: dict[str, list[np.ndarray]] = {"belief": [], "ml": [], "pair_model": [], "truth": []}
     for source, name, frame, labels in labelled_frames(data):
         t0 = time.perf_counter()
         percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
@@ -91,13 +93,25 @@ def evaluate(data: Path, seed: int, quick: bool) -> dict:
         t2 = time.perf_counter()
         truth = patch_truth(percept.patch_labels, labels, percept.n_patches)
         sizes = np.array([p.n_pixels for p in percept.patches], dtype=np.float64)
-        score = score_belief(belief, truth, sizes)
+        score = score_belief(belief, truth, sizes, groups=percept.groups)
+        marg, ml, same = evaluated_pairs(belief, truth)
+        idx = truth.evaluated
+        iu = np.triu_indices(idx.size, k=1)
+        for key, val in (("belief", marg), ("ml", ml), ("truth", same),
+                         ("pair_model", percept.pair_prob[np.ix_(idx, idx)][iu])):
+            pairs[key].append(val)
         rows.append({"source": source, "frame": name, **score.as_dict(),
                      "pair_model_brier": pair_model_brier(percept.pair_prob, truth),
                      "graph_recall": graph_recall(percept.groups, truth),
                      "cftp_coalesced": bool(belief.stats.get("cftp_coalesced", False)),
                      "perceive_s": t1 - t0, "belief_s": t2 - t1})
-    return {"rows": rows, "params": asdict(params), "seed": seed, "quick": quick}
+    pooled = {k: np.concatenate(v) if v else np.zeros(0) for k, v in pairs.items()}
+    calibration = {}
+    for key in ("belief", "ml", "pair_model"):
+        table, ece = reliability(pooled[key], pooled["truth"])
+        calibration[key] = {"ece": ece, "bins": table}
+    return {"rows": rows, "calibration": calibration, "params": asdict(params), "seed": seed,
+            "quick": quick}
 
 
 def overall(rows: list[dict]) -> dict:
@@ -118,21 +132,34 @@ def overall(rows: list[dict]) -> dict:
             "brier_mean": mean("brier"), "ml_brier_mean": mean("ml_brier"),
             "pair_model_brier_mean": mean("pair_model_brier"),
             "graph_recall_mean": mean("graph_recall"),
+            "group_true_mass_mean": mean("group_true_mass"),
+            "group_ml_correct_mean": mean("group_ml_correct"),
             "brier_pooled": pooled("brier"), "ml_brier_pooled": pooled("ml_brier"),
             "pair_model_brier_pooled": pooled("pair_model_brier"),
             "ml_over_belief_brier_ratio": pooled("ml_brier") / pooled("brier")
             if pooled("brier") > 0 else float("nan")}
 
 
+def print_calibration(calibration: dict) -> None:
+    """Expected calibration error of each pairwise predictor, and the belief's reliability bins."""
+    print("pairwise calibration (ECE, lower is better): " + ", ".join(
+        f"{k.replace('_', ' ')} {v['ece']:.4f}" for k, v in calibration.items()))
+    print("belief reliability: " + "  ".join(
+        f"[{b['lo']:.1f},{b['hi']:.1f}) n={b['n']} p={b['mean_pred']:.2f} obs={b['freq']:.2f}"
+        for b in calibration["belief"]["bins"]))
+
+
 def print_table(rows: list[dict], summary: dict) -> None:
     head = (f"{'source':<9} {'frame':<8} {'patch':>5} {'eval':>4} {'obj':>3} {'comps':>6} "
-            f"{'P(true)':>8} {'Brier':>7} {'ML ok':>5} {'P(ML)':>6} {'ML Brier':>8} "
+            f"{'P(true)':>8} {'grp':>3} {'P(grp)':>6} {'ML grp':>6} {'Brier':>7} {'ML ok':>5} "
+            f"{'P(ML)':>6} {'ML Brier':>8} "
             f"{'pair Brier':>10} {'grp rec':>7} {'purity':>6} {'time s':>6}")
     print(head)
     print("-" * len(head))
     for r in rows:
         print(f"{r['source']:<9} {r['frame']:<8} {r['n_patches']:>5} {r['n_evaluated']:>4} "
-              f"{r['n_objects']:>3} {r['n_compositions']:>6} {r['true_mass']:>8.4f} "
+              f"{r['n_objects']:>3} {r['n_compositions']:>6} {r['true_mass']:>8.4f} {r['n_groups']:>3} "
+              f"{r['group_true_mass']:>6.3f} {r['group_ml_correct']:>6.2f} "
               f"{r['brier']:>7.4f} {'yes' if r['ml_correct'] else 'no':>5} {r['ml_weight']:>6.3f} "
               f"{r['ml_brier']:>8.4f} {r['pair_model_brier']:>10.4f} {r['graph_recall']:>7.3f} "
               f"{r['mean_purity']:>6.3f} "
@@ -146,6 +173,8 @@ def print_table(rows: list[dict], summary: dict) -> None:
           f"composition {s['ml_brier_pooled']:.4f}, pair model alone "
           f"{s['pair_model_brier_pooled']:.4f} (pooled over pairs); ML / belief = "
           f"{s['ml_over_belief_brier_ratio']:.2f}x")
+    print(f"per group: mass on the true composition {s['group_true_mass_mean']:.3f} (mean) vs "
+          f"most likely composition right in {s['group_ml_correct_mean']:.1%} of groups")
     print(f"same-object pairs that perception put in one group: {s['graph_recall_mean']:.1%} "
           "(mean); patch purity and this bound what the belief can get right")
 
@@ -172,6 +201,7 @@ def main(argv: list[str] | None = None) -> int:
     result["overall"] = overall(result["rows"])
     result["seconds"] = time.perf_counter() - t
     print_table(result["rows"], result["overall"])
+    print_calibration(result["calibration"])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, default=float))
     print(f"wrote {args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out} "

@@ -178,3 +178,23 @@ def test_score_of_a_belief_against_known_truth() -> None:
     assert (s.n_evaluated, s.n_objects, s.n_pairs, s.n_compositions) == (3, 2, 3, 3)
     sure = score_belief(_belief([[0, 0, 1, 1]], [1.0]), truth)
     assert sure.true_mass == 1.0 and sure.ml_correct and sure.brier == 0.0 and sure.ml_brier == 0.0
+
+
+def test_group_scores_and_reliability() -> None:
+    from objcomp_replay.bags.ground_truth import evaluated_pairs, reliability
+
+    # groups {0,1,2} and {3,4}; truth: {0,1},{2} and {3,4}
+    truth = PatchTruth(object_of=np.array([4, 4, 2, 7, 7]), purity=np.ones(5))
+    groups = np.array([0, 0, 0, 1, 1])
+    belief = _belief([[0, 0, 1, 2, 2], [0, 0, 1, 2, 3], [0, 1, 2, 3, 3]], [0.5, 0.3, 0.2])
+    s = score_belief(belief, truth, groups=groups)
+    assert s.true_mass == pytest.approx(0.5)
+    assert s.n_groups == 2
+    # group 0 right in compositions 1, 2 (0.8); group 1 right in 1, 3 (0.7)
+    assert s.group_true_mass == pytest.approx(0.75)
+    assert s.group_ml_correct == 1.0
+    marg, ml, t = evaluated_pairs(belief, truth)
+    assert marg.shape == ml.shape == t.shape == (10,)
+    rows, ece = reliability(np.array([0.05, 0.05, 0.95, 0.95]), np.array([0, 0, 1, 0]), n_bins=10)
+    assert [r["n"] for r in rows] == [2, 2]
+    assert ece == pytest.approx(0.5 * 0.05 + 0.5 * 0.45)

@@ -47,6 +47,9 @@ class BeliefScore:
     ml_weight: float  # the belief's own probability of its most likely composition
     ml_brier: float  # Brier score of the most likely composition's 0/1 same-object matrix
     mean_purity: float  # pixel-weighted agreement of patches with their majority object
+    n_groups: int = 0  # candidate-graph groups holding evaluated patches (when groups are given)
+    group_true_mass: float = float("nan")  # mean over groups: mass on the group's true composition
+    group_ml_correct: float = float("nan")  # share of groups the most likely composition gets right
 
     def as_dict(self) -> dict[str, float | int | bool]:
         return asdict(self)
@@ -89,12 +92,74 @@ def same_object_matrix(labels: np.ndarray) -> np.ndarray:
     return (labels[:, None] == labels[None, :]).astype(np.float64)
 
 
+def _matches(belief: Belief, idx: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(C,) bool: which compositions read exactly the target partition on patches ``idx``."""
+    restricted = canonical(belief.labels[:, idx])
+    return np.all(restricted == canonical(target)[0][None, :], axis=1)
+
+
+def group_scores(belief: Belief, truth: PatchTruth, groups: np.ndarray,
+                 ) -> tuple[int, float, float]:
+    """(groups, mean mass on each group's true composition, share of groups ML gets right).
+
+    Compositions factor over the groups of the candidate graph, so a frame's joint mass is a
+    product of per-group masses and vanishes with many groups; the per-group figure shows where
+    the belief is right and how sure it is.
+    """
+    idx = truth.evaluated
+    if belief.labels.shape[0] == 0 or idx.size == 0:
+        return 0, float("nan"), float("nan")
+    weights = np.asarray(belief.weights, dtype=np.float64)
+    ml = belief.most_likely()
+    masses, correct = [], []
+    for g in np.unique(groups[idx]):
+        members = idx[groups[idx] == g]
+        match = _matches(belief, members, truth.object_of[members])
+        masses.append(float(weights[match].sum()))
+        correct.append(bool(match[ml]))
+    return len(masses), float(np.mean(masses)), float(np.mean(correct))
+
+
+def evaluated_pairs(belief: Belief, truth: PatchTruth) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(belief marginal, most likely composition's 0/1, truth 0/1) for every evaluated pair."""
+    idx = truth.evaluated
+    iu = np.triu_indices(idx.size, k=1)
+    true_pairs = same_object_matrix(truth.object_of[idx])[iu]
+    if belief.labels.shape[0] == 0:
+        return np.zeros(true_pairs.shape), np.zeros(true_pairs.shape), true_pairs
+    marg = np.asarray(belief.same_object, dtype=np.float64)[np.ix_(idx, idx)][iu]
+    ml_pairs = same_object_matrix(belief.labels[belief.most_likely(), idx])[iu]
+    return marg, ml_pairs, true_pairs
+
+
+def reliability(pred: np.ndarray, truth: np.ndarray, n_bins: int = 10,
+                ) -> tuple[list[dict[str, float]], float]:
+    """Reliability table (per probability bin: count, mean prediction, observed frequency) and the
+    expected calibration error (count-weighted mean |prediction - frequency|)."""
+    pred = np.asarray(pred, dtype=np.float64)
+    truth = np.asarray(truth, dtype=np.float64)
+    if pred.size == 0:
+        return [], float("nan")
+    edges = np.linspace(0.0, 1.0, n_bins + 1)
+    which = np.clip(np.digitize(pred, edges[1:-1]), 0, n_bins - 1)
+    rows, ece = [], 0.0
+    for b in range(n_bins):
+        sel = which == b
+        if not sel.any():
+            continue
+        mp, fr = float(pred[sel].mean()), float(truth[sel].mean())
+        rows.append({"lo": float(edges[b]), "hi": float(edges[b + 1]), "n": int(sel.sum()),
+                     "mean_pred": mp, "freq": fr})
+        ece += sel.sum() * abs(mp - fr)
+    return rows, float(ece / pred.size)
+
+
 def score_belief(belief: Belief, truth: PatchTruth, patch_pixels: np.ndarray | None = None,
-                 ) -> BeliefScore:
+                 groups: np.ndarray | None = None) -> BeliefScore:
     """Score one belief on the evaluated patches of ``truth``.
 
     ``patch_pixels`` (n,) weights the purity summary by patch size; it does not enter the scores,
-    which treat every evaluated patch pair alike.
+    which treat every evaluated patch pair alike. ``groups`` (n,) adds the per-group figures.
     """
     n = belief.n_patches
     if truth.object_of.shape != (n,):
@@ -110,9 +175,7 @@ def score_belief(belief: Belief, truth: PatchTruth, patch_pixels: np.ndarray | N
         marg = np.zeros(true_pairs.shape)
         ml_pairs = np.zeros(true_pairs.shape)
     else:
-        restricted = canonical(belief.labels[:, idx])
-        target = canonical(t)[0]
-        match = np.all(restricted == target[None, :], axis=1)
+        match = _matches(belief, idx, t)
         true_mass = float(weights[match].sum())
         ml = belief.most_likely()
         ml_correct = bool(match[ml])
@@ -124,7 +187,10 @@ def score_belief(belief: Belief, truth: PatchTruth, patch_pixels: np.ndarray | N
     ml_brier = float(np.mean((ml_pairs - true_pairs) ** 2)) if n_pairs else float("nan")
     sizes = (np.ones(n) if patch_pixels is None else np.asarray(patch_pixels, np.float64))[idx]
     purity = float(np.sum(truth.purity[idx] * sizes) / sizes.sum()) if m else float("nan")
+    n_groups, g_mass, g_ml = (group_scores(belief, truth, np.asarray(groups)) if groups is not None
+                              else (0, float("nan"), float("nan")))
     return BeliefScore(n_patches=n, n_evaluated=int(m), n_objects=int(np.unique(t).size),
                        n_pairs=n_pairs, n_compositions=int(belief.labels.shape[0]),
                        true_mass=true_mass, brier=brier, ml_correct=ml_correct,
-                       ml_weight=ml_weight, ml_brier=ml_brier, mean_purity=purity)
+                       ml_weight=ml_weight, ml_brier=ml_brier, mean_purity=purity,
+                       n_groups=n_groups, group_true_mass=g_mass, group_ml_correct=g_ml)
