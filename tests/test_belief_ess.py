@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from objcomp_replay.belief.ess import autocorrelation, ess_geyer
+from objcomp_replay.belief.ess import autocorrelation, ess_from_updates, ess_geyer, ess_geyer_fft
 
 
 def _two_state_chain(rng: np.random.Generator, n: int, a: float, b: float) -> np.ndarray:
@@ -54,8 +54,8 @@ def test_ess_matches_direct_reference_and_theory() -> None:
         lam = 1 - a - b
         theory = n * (1 - lam) / (1 + lam)  # integrated autocorrelation time (1 + lam) / (1 - lam)
         assert abs(ess[j] / theory - 1) < 0.2, (j, ess[j], theory)
-    # float32 FFT, used by the sampler's stopping rule, agrees closely
-    assert np.allclose(ess_geyer(x, np.float32), ess, rtol=1e-3)
+    # the FFT implementation of the same estimator agrees to rounding
+    assert np.allclose(ess_geyer_fft(x), ess, rtol=1e-9)
 
 
 def test_independent_draws_have_ess_near_n_and_constant_traces_get_n() -> None:
@@ -65,3 +65,24 @@ def test_independent_draws_have_ess_near_n_and_constant_traces_get_n() -> None:
     ess = ess_geyer(x)
     assert 0.85 * 20000 < ess[0] < 1.15 * 20000
     assert ess[1] == 20000
+
+
+def test_ess_from_chain_updates_equals_ess_of_the_states() -> None:
+    rng = np.random.default_rng(3)
+    n, m = 5000, 6
+    w = rng.integers(0, m, n - 1)
+    vals = (rng.random(n - 1) < 0.35).astype(np.uint8)
+    init = np.array([1, 0, 1, 0, 0, 1], np.uint8)
+    states = np.empty((n, m), np.uint8)
+    states[0] = init
+    cur = init.copy()
+    for k in range(n - 1):
+        cur[w[k]] = vals[k]
+        states[k + 1] = cur
+    full, low, arg = ess_from_updates(init, w, vals, n, 2, 0.0)
+    assert np.allclose(full, ess_geyer(states), rtol=0, atol=1e-9)
+    assert low == full.min() and arg == int(np.argmin(full))
+    # early stop: evaluation ends at the first connection below the threshold, ``first`` first
+    part, low, arg = ess_from_updates(init, w, vals, n, int(np.argmin(full)), full.min() + 1e-9)
+    assert np.isnan(part).sum() == m - 1 and arg == int(np.argmin(full))
+    assert np.allclose(ess_geyer_fft(states), ess_geyer(states), rtol=1e-9)

@@ -45,21 +45,26 @@ def test_stationary_vector_is_stationary() -> None:
 
 
 def test_numba_step_equals_plain_python_algorithm_1() -> None:
+    """The kernel's decision for one step flips exactly at the plain-Python P(delta_e = 1 | rest)."""
     rng = np.random.default_rng(4)
     p, e = random_graph(rng, 7, 10)
     k = _kernel(p, e)
-    n = p.shape[0]
-    visited = np.zeros(n, np.int64)
-    tag = np.zeros(1, np.int64)
-    ub = np.empty(n, np.int64)
-    vb = np.empty(n, np.int64)
+    one = np.zeros(1, np.int64)
+    no_keys = np.zeros(0, np.uint64)
     for _ in range(300):
         state = (rng.random(len(e)) < 0.5).astype(np.uint8)
         edge = int(rng.integers(len(e)))
-        got = gibbs.p_on(state, edge, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.logp, k.log1mp,
-                         visited, tag, ub, vb)
         ref = exact.p_on_reference(p, e, [bool(s) for s in state], edge)
-        assert got == pytest.approx(ref, rel=1e-12, abs=1e-15)
+        for q, expect in ((ref * (1 - 1e-9), 1), (min(ref * (1 + 1e-9), 1.0), 0),
+                          (float(rng.random()), None)):
+            st = state.reshape(1, -1).copy()
+            vals = np.zeros(1, np.uint8)
+            gibbs.run_steps(st, one, 1, np.array([edge]), np.array([q]), np.array([0]), vals,
+                            k.eu, k.ev, k.ptr, k.nbr, k.eid, k.logp, k.log1mp, no_keys, 1)
+            want = (1 if ref > q else 0) if expect is None else expect
+            assert st[0, edge] == want == vals[0]
+            other = np.arange(len(e)) != edge
+            assert np.array_equal(st[0, other], state[other])
 
 
 def test_group_factorisation_gives_the_same_distribution() -> None:

@@ -2,25 +2,33 @@
 
 Estimator: Geyer's initial monotone sequence (Geyer 1992), the estimator Stan and ArviZ use for a
 single chain. For each trace x_t (one 0/1 trace per direct connection) the autocorrelations
-rho_k come from an FFT autocovariance (biased, divided by n); the paired sums
-Gamma_k = rho_2k + rho_2k+1 are kept while positive and forced non-increasing; then
-tau = -1 + 2 * sum_k Gamma_k and ESS = n / tau. A connection whose trace never changed has no
-measurable correlation and gets ESS = n (it cannot hold the minimum down forever when its
-probability is extreme); with few samples n itself is then below N_ESS and sampling continues.
+rho_k use the biased autocovariance c_k = (1/n) sum_{t<n-k} (x_t - mu)(x_{t+k} - mu); the paired
+sums Gamma_j = rho_2j + rho_2j+1 are kept while positive and forced non-increasing; then
+tau = -1 + 2 sum_j Gamma_j and ESS = n / max(tau, 1 / log10 n) (Stan's cap). A connection whose
+trace never changed has no measurable correlation and gets ESS = n; with few samples n itself
+is below N_ESS and sampling continues.
+
+Two implementations of the same estimator:
+
+* ``ess_geyer_fft``: all lags by FFT (numpy/scipy), the reference;
+* ``ess_geyer`` / ``ess_from_updates``: numba, lag by lag only as far as Geyer's rule reads, with
+  sum_t x_t x_{t+k} computed from the runs of ones (a 0/1 trace of a Gibbs chain over m
+  connections changes rarely, so it has few runs). This costs about O(n) per connection instead of
+  O(n log n) with a large constant, and ``ess_from_updates`` reads the chain's compact record
+  (one (connection, new value) pair per step) without ever building the n x m trace.
 """
 
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 from scipy import fft as sp_fft
 
 
 def autocorrelation(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     """Autocorrelation rho_k (k = 0..n-1) of each column of x (n, m), biased estimator, via FFT.
 
-    Returned as (m, n): the FFT runs along contiguous rows, which is several times faster than
-    along the columns of the (n, m) trace. ``dtype=np.float32`` halves the cost; the chain's
-    stopping rule uses it (a relative error near 1e-6 in rho cannot matter to a threshold test).
+    Returned as (m, n): the FFT runs along contiguous rows.
     """
     xt = np.ascontiguousarray(np.asarray(x).T, dtype=dtype)
     n = xt.shape[1]
@@ -29,26 +37,206 @@ def autocorrelation(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
     f = sp_fft.rfft(xt, n=size, axis=1)
     acov = sp_fft.irfft(f.real ** 2 + f.imag ** 2, n=size, axis=1)[:, :n] / n
     var = acov[:, :1].copy()
-    rho = np.divide(acov, var, out=np.zeros_like(acov), where=var > 0)
-    return rho
+    return np.divide(acov, var, out=np.zeros_like(acov), where=var > 0)
 
 
-def ess_geyer(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
-    """ESS of each column of x (n, m) by Geyer's initial monotone sequence; constant columns -> n."""
-    x = np.asarray(x, dtype=np.float64)
+def ess_geyer_fft(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
+    """Reference ESS of each column of x (n, m) with FFT autocorrelations; constant columns -> n."""
+    x = np.asarray(x)
     if x.ndim == 1:
         x = x[:, None]
     n, m = x.shape
     if n < 4:
         return np.full(m, float(n))
-    rho = autocorrelation(x, dtype)  # (m, n)
+    rho = autocorrelation(x, dtype)
     n_pairs = n // 2
-    gamma = rho[:, 0:2 * n_pairs:2] + rho[:, 1:2 * n_pairs:2]  # (m, n_pairs)
-    positive = np.logical_and.accumulate(gamma > 0, axis=1)  # initial positive sequence
-    mono = np.minimum.accumulate(np.where(positive, gamma, 0.0), axis=1)  # initial monotone
+    gamma = rho[:, 0:2 * n_pairs:2] + rho[:, 1:2 * n_pairs:2]
+    positive = np.logical_and.accumulate(gamma > 0, axis=1)
+    mono = np.minimum.accumulate(np.where(positive, gamma, 0.0), axis=1)
     tau = -1.0 + 2.0 * np.where(positive, mono, 0.0).sum(axis=1)
-    constant = np.ptp(x, axis=0) == 0
-    tau = np.maximum(tau, 1.0 / np.log10(max(n, 10)))  # Stan's cap against antithetic blow-ups
+    tau = np.maximum(tau, 1.0 / np.log10(max(n, 10)))
     ess = n / tau
-    ess[constant] = float(n)
+    ess[np.ptp(x, axis=0) == 0] = float(n)
     return ess
+
+
+@njit(cache=True, nogil=True)
+def _overlap_sum(s, e, R, k):
+    """sum_t x_t x_{t+k} for a 0/1 trace given as R sorted disjoint runs [s_i, e_i) of ones."""
+    tot = 0
+    j0 = 0
+    for i in range(R):
+        si = s[i]
+        ei = e[i]
+        while j0 < R and e[j0] - k <= si:
+            j0 += 1
+        jj = j0
+        while jj < R and s[jj] - k < ei:
+            lo = max(si, s[jj] - k)
+            hi = min(ei, e[jj] - k)
+            tot += hi - lo
+            jj += 1
+    return tot
+
+
+@njit(cache=True, nogil=True)
+def _geyer_runs(s, e, R, n):
+    """Geyer IMS ESS of one 0/1 trace of length n given as R sorted disjoint runs [s_i, e_i) of ones.
+
+    Lag by lag: c_k = (S_k - mu (A_k + B_k) + (n - k) mu^2) / n with S_k = sum_t x_t x_{t+k}
+    (from the runs), A_k = sum_{t<n-k} x_t and B_k = sum_{t>=k} x_t (updated by reading x at
+    positions k and n-k-1 through two run pointers), stopping at Geyer's first non-positive pair.
+    """
+    ones = 0
+    for i in range(R):
+        ones += e[i] - s[i]
+    if ones == 0 or ones == n or n < 4:
+        return float(n)
+    mu = ones / n
+    A = float(ones)
+    B = float(ones)
+    c0 = (ones - 2.0 * mu * ones + n * mu * mu) / n
+    total = 0.0
+    prev = np.inf
+    k = 0
+    fwd = 0  # first run with e > position k
+    bwd = R - 1  # last run with s <= position n - k - 1
+    for j in range(n // 2):
+        g = 0.0
+        for half in range(2):
+            kk = 2 * j + half
+            while k < kk:  # A, B from lag k to k + 1: drop x_{n-k-1} from A and x_k from B
+                pos = k
+                while fwd < R and e[fwd] <= pos:
+                    fwd += 1
+                if fwd < R and s[fwd] <= pos:
+                    B -= 1.0
+                pos = n - k - 1
+                while bwd >= 0 and s[bwd] > pos:
+                    bwd -= 1
+                if bwd >= 0 and e[bwd] > pos:
+                    A -= 1.0
+                k += 1
+            S = _overlap_sum(s, e, R, kk)
+            c = (S - mu * (A + B) + (n - kk) * mu * mu) / n
+            g += c / c0
+        if g <= 0.0:
+            break
+        if g < prev:
+            prev = g
+        total += prev
+    tau = -1.0 + 2.0 * total
+    cap = 1.0 / np.log10(max(n, 10))
+    if tau < cap:
+        tau = cap
+    return n / tau
+
+
+@njit(cache=True, nogil=True)
+def _runs_of(dense, n, s, e):
+    R = 0
+    t = 0
+    while t < n:
+        if dense[t]:
+            start = t
+            while t < n and dense[t]:
+                t += 1
+            s[R] = start
+            e[R] = t
+            R += 1
+        else:
+            t += 1
+    return R
+
+
+@njit(cache=True, nogil=True)
+def _ess_dense(x):
+    n, m = x.shape
+    out = np.empty(m)
+    dense = np.empty(n, np.uint8)
+    s = np.empty(n // 2 + 1, np.int64)
+    e = np.empty(n // 2 + 1, np.int64)
+    for c in range(m):
+        for t in range(n):
+            dense[t] = x[t, c]
+        R = _runs_of(dense, n, s, e)
+        out[c] = _geyer_runs(s, e, R, n)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def ess_from_updates(init, w, vals, n, first, stop_below):
+    """ESS per connection of the chain record: state ``init`` at t = 0, then at step t (1..n-1)
+    connection w[t-1] was set to vals[t-1]. Returns (ess (m,), min, argmin over those computed).
+
+    Connection ``first`` is evaluated first, then the others in index order; with ``stop_below``
+    > 0 the evaluation stops at the first connection whose ESS is below it (the others are left
+    NaN): Algorithm 2 only asks whether the minimum reaches N_ESS, and the connection that held
+    it down last time (pass it as ``first``) usually answers at once.
+    """
+    m = init.shape[0]
+    out = np.full(m, np.nan)
+    counts = np.zeros(m + 1, np.int64)
+    cur = init.copy()
+    for k in range(n - 1):
+        c = w[k]
+        if vals[k] != cur[c]:
+            cur[c] = vals[k]
+            counts[c + 1] += 1
+    ptr = np.cumsum(counts)
+    times = np.empty(ptr[m], np.int64)
+    fill = ptr[:m].copy()
+    cur[:] = init
+    for k in range(n - 1):
+        c = w[k]
+        if vals[k] != cur[c]:
+            cur[c] = vals[k]
+            times[fill[c]] = k + 1
+            fill[c] += 1
+    size = 1
+    for c in range(m):
+        if ptr[c + 1] - ptr[c] + 2 > size:
+            size = ptr[c + 1] - ptr[c] + 2
+    s = np.empty(size, np.int64)
+    e = np.empty(size, np.int64)
+    best = np.inf
+    arg = -1
+    for oc in range(m):
+        if oc == 0:
+            c = first
+        elif oc <= first:
+            c = oc - 1
+        else:
+            c = oc
+        R = 0
+        v = init[c]
+        start = 0
+        for q in range(ptr[c], ptr[c + 1]):
+            t1 = times[q]
+            if v == 1:
+                s[R] = start
+                e[R] = t1
+                R += 1
+            v = 1 - v
+            start = t1
+        if v == 1:
+            s[R] = start
+            e[R] = n
+            R += 1
+        out[c] = _geyer_runs(s, e, R, n)
+        if out[c] < best:
+            best = out[c]
+            arg = c
+        if stop_below > 0 and out[c] < stop_below:
+            break
+    return out, best, arg
+
+
+def ess_geyer(x: np.ndarray) -> np.ndarray:
+    """ESS of each 0/1 column of x (n, m) (run-based numba implementation; see module doc)."""
+    x = np.asarray(x)
+    if x.ndim == 1:
+        x = x[:, None]
+    if x.size and not np.all((x == 0) | (x == 1)):
+        raise ValueError("ess_geyer expects 0/1 traces; use ess_geyer_fft for general ones")
+    return _ess_dense(np.ascontiguousarray(x, dtype=np.uint8))

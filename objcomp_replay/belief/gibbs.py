@@ -18,61 +18,6 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True)
-def _flood(start, target, skip, state, ptr, nbr, eid, visited, tag, out):
-    """Component of ``start`` over on-edges except ``skip``; returns (size, reached target)."""
-    out[0] = start
-    visited[start] = tag
-    size = 1
-    head = 0
-    while head < size:
-        u = out[head]
-        head += 1
-        for k in range(ptr[u], ptr[u + 1]):
-            ed = eid[k]
-            if ed == skip or state[ed] == 0:
-                continue
-            v = nbr[k]
-            if visited[v] != tag:
-                if v == target:
-                    return size, True
-                visited[v] = tag
-                out[size] = v
-                size += 1
-    return size, False
-
-
-@njit(cache=True, nogil=True)
-def p_on(state, e, eu, ev, ptr, nbr, eid, logp, log1mp, visited, tagbox, ubuf, vbuf):
-    """P(delta_e = 1 | the other connections) of Algorithm 1, lines 3-7."""
-    i = eu[e]
-    j = ev[e]
-    tagbox[0] += 1
-    nu, connected = _flood(i, j, e, state, ptr, nbr, eid, visited, tagbox[0], ubuf)
-    if connected:
-        l1 = logp[i, j]
-        l0 = log1mp[i, j]
-    else:
-        tagbox[0] += 1
-        nv, _ = _flood(j, -1, e, state, ptr, nbr, eid, visited, tagbox[0], vbuf)
-        l1 = 0.0
-        l0 = 0.0
-        for a in range(nu):
-            u = ubuf[a]
-            for b in range(nv):
-                v = vbuf[b]
-                l1 += logp[u, v]
-                l0 += log1mp[u, v]
-    return 1.0 / (1.0 + np.exp(l0 - l1))
-
-
-@njit(cache=True, nogil=True)
-def gibbs_step(state, e, q, eu, ev, ptr, nbr, eid, logp, log1mp, visited, tagbox, ubuf, vbuf):
-    """Algorithm 1 in place: delta_e = 1 iff P(delta_e = 1 | rest) > q."""
-    p = p_on(state, e, eu, ev, ptr, nbr, eid, logp, log1mp, visited, tagbox, ubuf, vbuf)
-    state[e] = 1 if p > q else 0
-
-
-@njit(cache=True, nogil=True)
 def _hash_rows(states, active, n_active, keys, out):
     for a in range(n_active):
         h = np.uint64(0)
@@ -111,51 +56,120 @@ def _dedup(states, active, n_active, keys, hashes):
 
 
 @njit(cache=True, nogil=True)
-def cftp_run(states, w, q, T, eu, ev, ptr, nbr, eid, logp, log1mp, keys, dedup_every):
-    """Run every start state from time -T to 0 with the shared numbers w[t], q[t] (index t = time -t-1).
+def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid, logp, log1mp,
+              keys, dedup_every):
+    """Apply Algorithm 1 with the numbers (w[t], q[t]), t in ``order``, to every active chain.
 
-    Returns (number of distinct states at time 0, number of chain-steps applied, index of a
-    surviving chain). ``states`` is modified in place.
+    Algorithm 1 for connection e = (i, j): switch it off, flood-fill from i over switched-on
+    connections (U); if j is reached, i and j are connected anyway and only P(c_ij) matters;
+    otherwise flood-fill from j (V) and use the products over U x V, as sums of logs:
+    P1 / (P1 + P0) = 1 / (1 + exp(L0 - L1)). delta_e = 1 iff that exceeds q.
+
+    The step is written out flat here rather than as a helper, and rows are indexed as
+    states[r, e] rather than through row views: numba reference-counts arrays passed to calls and
+    views it creates, which costs more than the step itself.
+    ``vals`` (if non-empty) receives, per t, the value chain ``active[0]`` gave w[t] (the compact
+    chain record); with several chains, identical ones are merged every ``dedup_every`` steps.
+    Returns (distinct active chains left, chain-steps applied); ``active`` is reordered in place.
     """
-    n_chains, m = states.shape
     n = ptr.shape[0] - 1
+    m = states.shape[1]
     visited = np.zeros(n, np.int64)
-    tagbox = np.zeros(1, np.int64)
     ubuf = np.empty(n, np.int64)
     vbuf = np.empty(n, np.int64)
-    active = np.arange(n_chains)
-    hashes = np.empty(n_chains, np.uint64)
-    n_active = _dedup(states, active, n_chains, keys, hashes)
-    steps = 0
+    hashes = np.empty(max(n_active, 1), np.uint64)
+    record = vals.shape[0] > 0
+    tag = 0
     since = 0
-    for k in range(T - 1, -1, -1):
-        e = w[k]
-        qq = q[k]
-        for a in range(n_active):
-            gibbs_step(states[active[a]], e, qq, eu, ev, ptr, nbr, eid, logp, log1mp,
-                       visited, tagbox, ubuf, vbuf)
-        steps += n_active
-        since += 1
-        if n_active > 1 and since >= dedup_every:
-            since = 0
-            n_active = _dedup(states, active, n_active, keys, hashes)
+    steps = 0
     if n_active > 1:
         n_active = _dedup(states, active, n_active, keys, hashes)
-    return n_active, steps, active[0]
+    for r in range(order.shape[0]):
+        t = order[r]
+        e = w[t]
+        qq = q[t]
+        i = eu[e]
+        j = ev[e]
+        for a in range(n_active):
+            ra = active[a]
+            tag += 1
+            ubuf[0] = i
+            visited[i] = tag
+            nu = 1
+            head = 0
+            connected = False
+            while head < nu and not connected:
+                u = ubuf[head]
+                head += 1
+                for k in range(ptr[u], ptr[u + 1]):
+                    ed = eid[k]
+                    if ed == e or states[ra, ed] == 0:
+                        continue
+                    v = nbr[k]
+                    if visited[v] != tag:
+                        if v == j:
+                            connected = True
+                            break
+                        visited[v] = tag
+                        ubuf[nu] = v
+                        nu += 1
+            if connected:
+                l1 = logp[i, j]
+                l0 = log1mp[i, j]
+            else:
+                tag += 1
+                vbuf[0] = j
+                visited[j] = tag
+                nv = 1
+                head = 0
+                while head < nv:
+                    u = vbuf[head]
+                    head += 1
+                    for k in range(ptr[u], ptr[u + 1]):
+                        ed = eid[k]
+                        if ed == e or states[ra, ed] == 0:
+                            continue
+                        v = nbr[k]
+                        if visited[v] != tag:
+                            visited[v] = tag
+                            vbuf[nv] = v
+                            nv += 1
+                l1 = 0.0
+                l0 = 0.0
+                for x in range(nu):
+                    u = ubuf[x]
+                    for y in range(nv):
+                        v = vbuf[y]
+                        l1 += logp[u, v]
+                        l0 += log1mp[u, v]
+            p = 1.0 / (1.0 + np.exp(l0 - l1))
+            states[ra, e] = 1 if p > qq else 0
+        steps += n_active
+        if record:
+            vals[t] = states[active[0], e]
+        if n_active > 1:
+            since += 1
+            if since >= dedup_every:
+                since = 0
+                n_active = _dedup(states, active, n_active, keys, hashes)
+    if n_active > 1:
+        n_active = _dedup(states, active, n_active, keys, hashes)
+    return n_active, steps
 
 
 @njit(cache=True, nogil=True)
-def chain_run(state, w, q, out, start, eu, ev, ptr, nbr, eid, logp, log1mp):
-    """Advance one chain len(w) steps, writing the state after step k into out[start + k]."""
-    n = ptr.shape[0] - 1
-    visited = np.zeros(n, np.int64)
-    tagbox = np.zeros(1, np.int64)
-    ubuf = np.empty(n, np.int64)
-    vbuf = np.empty(n, np.int64)
-    for k in range(w.shape[0]):
-        gibbs_step(state, w[k], q[k], eu, ev, ptr, nbr, eid, logp, log1mp, visited, tagbox,
-                   ubuf, vbuf)
-        out[start + k, :] = state
+def states_at(init, w, vals, picks):
+    """Chain states at the sorted times ``picks`` (t = 0 is ``init``; t >= 1 after step t - 1)."""
+    m = init.shape[0]
+    out = np.empty((picks.shape[0], m), np.uint8)
+    cur = init.copy()
+    t = 0
+    for r in range(picks.shape[0]):
+        while t < picks[r]:
+            cur[w[t]] = vals[t]
+            t += 1
+        out[r, :] = cur
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -195,4 +209,28 @@ def components_batch(states, n, eu, ev):
                 relabel[a] = nxt
                 nxt += 1
             out[r, i] = relabel[a]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def canonical_rows(labels):
+    """Renumber each row's non-negative labels by first appearance over patch index."""
+    n_rows, n = labels.shape
+    out = np.empty((n_rows, n), np.int32)
+    big = 0
+    for r in range(n_rows):
+        for i in range(n):
+            if labels[r, i] + 1 > big:
+                big = labels[r, i] + 1
+    relabel = np.full(max(big, 1), -1, np.int64)
+    for r in range(n_rows):
+        nxt = 0
+        for i in range(n):
+            lab = labels[r, i]
+            if relabel[lab] < 0:
+                relabel[lab] = nxt
+                nxt += 1
+            out[r, i] = relabel[lab]
+        for i in range(n):
+            relabel[labels[r, i]] = -1
     return out

@@ -32,7 +32,7 @@ def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray
         raise InputError(f"edges refer to patches outside 0..{n - 1}")
     if len(e) and np.any(e[:, 0] >= e[:, 1]):
         raise InputError("every edge (i, j) must have i < j")
-    if len(np.unique(e, axis=0)) != len(e):
+    if len(np.unique(e[:, 0] * n + e[:, 1])) != len(e):
         raise InputError("edges contain duplicates")
     if not np.all(np.isfinite(p)):
         raise InputError("pair_prob contains NaN or infinite values")
@@ -55,7 +55,10 @@ def groups_of(n: int, edges: np.ndarray) -> np.ndarray:
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
     _, lab = connected_components(g, directed=False)
-    return canonical_labels(lab[None, :])[0].astype(np.int64)
+    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
+    rank = np.empty(len(first), np.int64)
+    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
+    return rank[inv.reshape(-1)]
 
 
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -74,17 +77,13 @@ def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.nda
 
 def canonical_labels(labels: np.ndarray) -> np.ndarray:
     """Renumber each row by first appearance over patch index, so equal partitions compare equal."""
+    from .gibbs import canonical_rows
+
     lab = np.asarray(labels)
     lab = lab.reshape(-1, lab.shape[-1]) if lab.ndim > 1 else lab.reshape(1, -1)
-    out = np.empty(lab.shape, np.int32)
-    if lab.shape[1] == 0:
-        return out
-    for r in range(lab.shape[0]):
-        _, first, inv = np.unique(lab[r], return_index=True, return_inverse=True)
-        rank = np.empty(len(first), np.int64)
-        rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-        out[r] = rank[inv.reshape(-1)]
-    return out
+    if lab.size and lab.min() < 0:
+        raise InputError("labels must be non-negative")
+    return canonical_rows(np.ascontiguousarray(lab, dtype=np.int64))
 
 
 def states_to_labels(states: np.ndarray, n: int, edges: np.ndarray) -> np.ndarray:

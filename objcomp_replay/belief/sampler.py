@@ -17,7 +17,7 @@ import numpy as np
 
 from ..errors import InputError
 from . import gibbs
-from .ess import ess_geyer
+from .ess import ess_from_updates
 from .graph import adjacency, groups_of, validate_graph
 from .params import MCMCParams
 
@@ -31,6 +31,10 @@ class CompositionSamples:
     stats: dict[str, Any] = field(default_factory=dict)
     states: list[np.ndarray] = field(default_factory=list)  # per group (n_samples, m_g) uint8 deltas
     group_edges: list[np.ndarray] = field(default_factory=list)  # per group indices into edges
+
+
+_NO_RECORD = np.zeros(0, np.uint8)
+_NO_KEYS = np.zeros(0, np.uint64)
 
 
 @dataclass
@@ -83,11 +87,13 @@ def cftp(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
         w = np.concatenate([w, rng.integers(0, m, size=extra)])
         q = np.concatenate([q, rng.random(extra)])
         states = init.copy()
-        n_left, steps, survivor = gibbs.cftp_run(states, w, q, T, k.eu, k.ev, k.ptr, k.nbr, k.eid,
-                                                 k.logp, k.log1mp, keys, params.dedup_every)
+        active = np.arange(n_start)
+        n_left, steps = gibbs.run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
+                                        _NO_RECORD, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.logp,
+                                        k.log1mp, keys, params.dedup_every)
         spent += int(steps)
         if n_left == 1 or T >= params.t_max:
-            return states[survivor].copy(), T, bool(n_left == 1), spent
+            return states[active[0]].copy(), T, bool(n_left == 1), spent
 
 
 def sample_group(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
@@ -102,23 +108,34 @@ def sample_group(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generato
     """
     state, T, coalesced, cftp_steps = cftp(k, m, params, rng)
     cftp_T = T
-    trace = np.empty((max(T, params.t_max), m), np.uint8)
-    trace[0] = state
+    init = state.copy()
+    chain = state.reshape(1, m).copy()
+    one = np.zeros(1, np.int64)
+    cap = max(T, params.t_max)
+    w_all = np.empty(cap, np.int64)
+    vals = np.empty(cap, np.uint8)
+    q_all = np.empty(cap, np.float64)
     t = 1
     ess_min = 1.0
+    first = 0
     while ess_min < params.n_ess and (T < params.t_max or t == 1):
         if t < T:
-            w = rng.integers(0, m, size=T - t)
-            q = rng.random(T - t)
-            gibbs.chain_run(state, w, q, trace, t, k.eu, k.ev, k.ptr, k.nbr, k.eid,
-                            k.logp, k.log1mp)
+            w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
+            q_all[t - 1:T - 1] = rng.random(T - t)
+            gibbs.run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, k.eu,
+                            k.ev, k.ptr, k.nbr, k.eid, k.logp, k.log1mp, _NO_KEYS, 1)
             t = T
         T *= 2
-        ess_min = float(ess_geyer(trace[:t], np.float32).min())
+        # the last round (T_max reached) needs every connection's ESS for the stats; earlier
+        # rounds only need to know whether some connection is still below N_ESS
+        last = not (T < params.t_max or t == 1)
+        _, low, first = ess_from_updates(init, w_all, vals, t, first,
+                                         0.0 if last else float(params.n_ess))
+        ess_min = float(low)
     pick = (np.arange(params.n_samples, dtype=np.int64) * t) // params.n_samples
     stats = {"cftp_coalesced": coalesced, "cftp_T": int(cftp_T), "ess_min": ess_min,
              "n_steps": int(t), "cftp_steps": int(cftp_steps), "n_edges": int(m)}
-    return trace[pick].copy(), stats
+    return gibbs.states_at(init, w_all, vals, pick), stats
 
 
 def _check_params(params: MCMCParams) -> None:
@@ -212,15 +229,5 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
 
 
 def _canonical_rows(labels: np.ndarray) -> np.ndarray:
-    """Renumber labels by first appearance per row (vectorised over rows)."""
-    n_rows, n = labels.shape
-    big = int(labels.max()) + 1
-    first = np.full((n_rows, big), n, np.int64)
-    rows = np.repeat(np.arange(n_rows), n)
-    cols = np.tile(np.arange(n), n_rows)
-    np.minimum.at(first, (rows, labels.ravel()), cols)
-    # rank of each label's first index within its row
-    order = np.argsort(first, axis=1, kind="stable")
-    rank = np.empty_like(order)
-    np.put_along_axis(rank, order, np.arange(big)[None, :].repeat(n_rows, 0), axis=1)
-    return rank[rows, labels.ravel()].reshape(n_rows, n).astype(np.int32)
+    """Renumber labels by first appearance per row (compiled; rows of any non-negative labels)."""
+    return gibbs.canonical_rows(np.ascontiguousarray(labels, dtype=np.int64))
