@@ -61,13 +61,19 @@ def test_random_rollouts_keep_the_invariants(task: str, hallucinate: bool) -> No
     rng = np.random.default_rng(3)
     states = model.initial_particles(200, rng)
     acts = [a for a in model.actions() if a.kind != "stop"]
+    pick = np.random.default_rng(100)
     start = [model.describe(s) for s in states]
     totals = np.zeros(len(states))
     penalties = np.zeros(len(states))
     hidden_dest = np.full((len(states), model.H), -1)
     prev = start
     for step in range(8):
-        a = acts[-1] if step in (0, 4) else acts[int(rng.integers(len(acts)))]
+        if step in (0, 4):
+            a = acts[-1]  # with hallucination: a revealed-object grasp, inapplicable at first
+        elif step in (1, 2):
+            a = acts[step - 1]  # a real move of the first hypothesis (red box in search)
+        else:
+            a = acts[int(pick.integers(len(acts)))]
         ns, obs, rew, term = model.step_batch(states, a, rng)
         assert len(ns) == len(obs) == rew.size == term.size == len(states) and not term.any()
         totals += rew

@@ -16,7 +16,8 @@ import numpy as np
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.attributes import p_fully_red
 from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.grasps import HypothesisGeometry, blocking_points, top_down_grasp
+from objcomp_replay.planning.grasps import (HypothesisGeometry, blocking_points, grasp_line,
+                                           top_down_grasp)
 from objcomp_replay.planning.quality import grasp_quality
 from objcomp_replay.planning.success import SuccessParams, occlusion_factor, repeats_failed_grasp
 from objcomp_replay.types import Belief, GraspRecord, Percept
@@ -106,6 +107,26 @@ def _belief_occlusion(percept: Percept, hypotheses: Sequence[tuple[int, ...]]) -
     return np.array([hypothesis_occlusion(percept, tuple(h)) for h in hypotheses], dtype=np.float64)
 
 
+def _quality_matrix(geometry: Sequence[HypothesisGeometry | None], tol: float) -> np.ndarray:
+    """Quality of every hypothesis's grasp on every hypothesis; pairs whose grasp segment and
+    footprint boxes do not meet are 0 without calling the seven-step function."""
+    H = len(geometry)
+    quality = np.zeros((H, H))
+    seg = np.full((H, 4), np.nan)
+    box = np.full((H, 4), np.nan)
+    for h, g in enumerate(geometry):
+        if g is not None:
+            a, b = grasp_line(g.grasp)
+            seg[h] = np.r_[np.minimum(a, b) - tol, np.maximum(a, b) + tol]
+            box[h] = g.bounds
+    meet = ((seg[:, None, 0] <= box[None, :, 2]) & (seg[:, None, 2] >= box[None, :, 0])
+            & (seg[:, None, 1] <= box[None, :, 3]) & (seg[:, None, 3] >= box[None, :, 1]))
+    for k, x in zip(*np.nonzero(meet)):
+        quality[k, x] = 1.0 if k == x else grasp_quality(geometry[k].grasp, geometry[x],
+                                                         line_tolerance=tol)
+    return quality
+
+
 def hypothesis_points(percept: Percept, patches: Sequence[int]) -> np.ndarray:
     """World points of a patch set (empty (0, 3) when its patches carry no points)."""
     parts = [np.asarray(percept.patches[p].points, dtype=np.float64).reshape(-1, 3) for p in patches]
@@ -128,14 +149,7 @@ def build_hypothesis_table(percept: Percept, belief: Belief, history: Sequence[G
     external = _belief_occlusion(percept, hyps)
     if external is not None:
         occ = np.clip(external, 0.0, 1.0)
-    quality = np.zeros((H, H))
-    for k, gk in enumerate(geometry):
-        if gk is None:
-            continue
-        for x, gx in enumerate(geometry):
-            if gx is not None:
-                quality[k, x] = 1.0 if k == x else grasp_quality(
-                    gk.grasp, gx, line_tolerance=config.line_tolerance)
+    quality = _quality_matrix(geometry, config.line_tolerance)
     # blockers: patches in a finger's path, then every hypothesis holding such a patch
     all_pts = [np.asarray(p.points, dtype=np.float64).reshape(-1, 3) for p in percept.patches]
     owner = np.concatenate([np.full(len(p), i) for i, p in enumerate(all_pts)]) if n else np.zeros(0, int)

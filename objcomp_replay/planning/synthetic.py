@@ -58,8 +58,31 @@ def _shared_length(a: BoxPatch, b: BoxPatch, eps: float) -> float:
     return 2.0 * (max(ox, 0) + max(oy, 0))  # overlapping rectangles: share the overlap's outline
 
 
-def make_percept(boxes: Sequence[BoxPatch], *, spacing: float = 0.004, eps: float = 1e-6) -> Percept:
-    """A Percept with one patch per box, boundary and occluding pixel counts and pair priors 0.5."""
+def look_at(position: Sequence[float], target: Sequence[float] = (0.0, 0.0, 0.0)) -> np.ndarray:
+    """T_world_camera of a camera at ``position`` looking at ``target`` (OpenCV axes, world z up)."""
+    pos = np.asarray(position, dtype=np.float64)
+    z = np.asarray(target, dtype=np.float64) - pos
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    if np.linalg.norm(x) < 1e-9:  # looking straight down
+        x = np.array([1.0, 0.0, 0.0])
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, pos
+    return T
+
+
+DEFAULT_CAMERA = (0.0, -0.45, 0.55)  # a Kinect-like view from the front and above
+
+
+def make_percept(boxes: Sequence[BoxPatch], *, spacing: float = 0.004, eps: float = 1e-6,
+                 pair_prob: np.ndarray | None = None,
+                 camera: Sequence[float] = DEFAULT_CAMERA) -> Percept:
+    """A Percept with one patch per box and boundary/occluding pixel counts.
+
+    ``pair_prob`` defaults to 0.5 for every pair; candidate edges are the touching pairs.
+    """
     n = len(boxes)
     if n == 0:
         raise InputError("a synthetic percept needs at least one box")
@@ -88,11 +111,44 @@ def make_percept(boxes: Sequence[BoxPatch], *, spacing: float = 0.004, eps: floa
                              occlusion=float(occl[i].sum() / den) if den else 0.0))
     edges = np.array([(i, j) for i in range(n) for j in range(i + 1, n) if bnd[i, j] > 0],
                      dtype=np.int64).reshape(-1, 2)
-    pair = np.full((n, n), 0.5)
-    np.fill_diagonal(pair, 1.0 - 1e-6)
+    if pair_prob is None:
+        pair = np.full((n, n), 0.5)
+    else:
+        pair = np.asarray(pair_prob, dtype=np.float64)
+        if pair.shape != (n, n):
+            raise InputError(f"pair_prob must be ({n}, {n}), got {pair.shape}")
+    pair = np.clip((pair + pair.T) / 2.0, 1e-6, 1.0 - 1e-6)
     return Percept(patch_labels=np.full((4, 4), -1, dtype=np.int32), patches=patches,
-                   pair_prob=pair, edges=edges, T_world_camera=np.eye(4),
+                   pair_prob=pair, edges=edges, T_world_camera=look_at(camera),
                    boundary_pixels=bnd, occluding_pixels=occl)
+
+
+def pile(n_x: int = 4, n_y: int = 3, *, seed: int = 0, cell: float = 0.035,
+         red_share: float = 0.3) -> tuple[list[BoxPatch], np.ndarray]:
+    """A grid of touching box patches of random heights and colours, with random pair priors.
+
+    Paper-like clutter for benchmarks: neighbours may or may not belong together (P(c_ij = 1)
+    uniform in [0.05, 0.95] for touching pairs, 0.05 otherwise).
+    """
+    rng = np.random.default_rng(seed)
+    boxes = []
+    for i in range(n_x):
+        for j in range(n_y):
+            x0 = (i - n_x / 2) * cell
+            y0 = (j - n_y / 2) * cell
+            shrink = rng.uniform(0.0, 0.3) * cell
+            red = rng.random() < red_share
+            boxes.append(BoxPatch(x0, y0, x0 + cell - (shrink if i == n_x - 1 else 0.0),
+                                  y0 + cell - (shrink if j == n_y - 1 else 0.0),
+                                  float(rng.uniform(0.02, 0.07)),
+                                  p_red=float(rng.uniform(0.85, 0.99) if red else rng.uniform(0.01, 0.15))))
+    n = len(boxes)
+    pair = np.full((n, n), 0.05)
+    for a in range(n):
+        for b in range(a + 1, n):
+            if _shared_length(boxes[a], boxes[b], 1e-6) > 0:
+                pair[a, b] = pair[b, a] = rng.uniform(0.05, 0.95)
+    return boxes, pair
 
 
 def canonical(labels: Sequence[int]) -> np.ndarray:
