@@ -560,22 +560,39 @@ _STEP_FIELDS = _mapped(T.StepRecord, "step", "frame", "percept", "belief", "deci
                        "history", "seeds", "timings", "sim_state")
 
 
+_XYZ_DTYPE = np.dtype([("x", "<f8"), ("y", "<f8"), ("z", "<f8")])
+
+
+def xyz_cloud(points: np.ndarray | None, header: dict[str, Any]) -> dict[str, Any]:
+    """(k, 3) float64 points as a ``PointCloud2`` with float64 x, y, z (exact and compact)."""
+    pts = np.zeros((0, 3)) if points is None else np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    data = np.ascontiguousarray(pts, dtype="<f8").tobytes()
+    return {"header": header, "height": 1, "width": len(pts), "fields": _POINT_FIELDS[:3],
+            "is_bigendian": False, "point_step": _XYZ_DTYPE.itemsize,
+            "row_step": _XYZ_DTYPE.itemsize * len(pts), "data": data, "is_dense": True}
+
+
+def xyz_points(msg: Any) -> np.ndarray:
+    """Inverse of :func:`xyz_cloud`."""
+    cloud = np.frombuffer(bytes(msg.data), dtype=_XYZ_DTYPE)
+    return np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1).reshape(-1, 3)
+
+
 def history_message(history: list[T.GraspRecord], stamp: float) -> tuple[str, dict[str, Any]]:
-    return (TOPIC_HISTORY, {"header": header(stamp), "records": [{
+    hdr = header(stamp)
+    return (TOPIC_HISTORY, {"header": hdr, "records": [{
         "step": int(r.step), "grasp": grasp_msg(r.grasp), "success": bool(r.success),
-        "target_points": _f64(r.target_points), "occlusion": float(r.occlusion),
+        "target_points": xyz_cloud(r.target_points, hdr), "occlusion": float(r.occlusion),
         "has_moved_points": r.moved_points is not None,
-        "moved_points": _f64(r.moved_points) if r.moved_points is not None else [],
+        "moved_points": xyz_cloud(r.moved_points, hdr),
         "extra_json": _extras(r, _RECORD_FIELDS)} for r in history]})
 
 
 def history_from_msg(m: Any) -> list[T.GraspRecord]:
     return [T.GraspRecord(
         step=int(r.step), grasp=grasp_from_msg(r.grasp), success=bool(r.success),
-        target_points=np.array(r.target_points, dtype=np.float64).reshape(-1, 3),
-        occlusion=float(r.occlusion),
-        moved_points=(np.array(r.moved_points, dtype=np.float64).reshape(-1, 3)
-                      if r.has_moved_points else None),
+        target_points=xyz_points(r.target_points), occlusion=float(r.occlusion),
+        moved_points=xyz_points(r.moved_points) if r.has_moved_points else None,
         **_extra_kwargs(T.GraspRecord, r.extra_json)) for r in m.records]
 
 

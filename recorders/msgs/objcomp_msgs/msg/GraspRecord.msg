@@ -1,9 +1,9 @@
-# One executed grasp of the history; points are row-major k x 3 world coordinates.
+# One executed grasp of the history; points are float64 x, y, z world coordinates.
 int32 step
 objcomp_msgs/Grasp grasp
 bool success
-float64[] target_points
+sensor_msgs/PointCloud2 target_points
 float64 occlusion
 bool has_moved_points
-float64[] moved_points
+sensor_msgs/PointCloud2 moved_points
 string extra_json
