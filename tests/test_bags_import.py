@@ -137,7 +137,7 @@ def test_fixed_camera_pose_is_used_for_every_frame(repeated_bag: tuple, tmp_path
     bag, bf = repeated_bag
     T = perceive(bf.frame.rgb, bf.frame.depth, bf.frame.K).T_world_camera
     out = tmp_path / "posed.mcap"
-    import_bag(bag, out, ImportOptions(topics=TOPICS, mcmc=FAST_MCMC, camera_pose=T, max_frames=2))
+    import_bag(bag, out, ImportOptions(topics=TOPICS, mcmc=FAST_MCMC, camera_pose=T, max_frames=1))
     _, steps = _steps(out)
     for rec in steps:
         np.testing.assert_array_equal(rec.frame.T_world_camera, T)

@@ -193,6 +193,29 @@ def _prepare(bf: BagFrame) -> BagFrame:
     return bf
 
 
+def _step_row(record: StepRecord, row: SidecarGrasp | None) -> dict[str, object]:
+    """One line of the command's progress table."""
+    belief = record.belief
+    return {"step": record.step, "stamp": record.frame.stamp, "patches": record.percept.n_patches,
+            "compositions": int(belief.labels.shape[0]),
+            "p_best": float(belief.weights[belief.most_likely()]) if belief.labels.shape[0] else 0.0,
+            "decision": record.decision.action.label, "value": float(record.decision.value),
+            "executed": "-" if row is None else ("success" if row.success else "failure"),
+            "seconds": sum(record.timings.values())}
+
+
+def _summary(out: Path, bag: Path, options: ImportOptions, n_frames: int, dropped: dict[str, int],
+             result: ImportResult, outcomes: dict[int, SidecarGrasp],
+             timings: dict[str, float]) -> dict[str, object]:
+    """The EpisodeSummary of an imported session (with where it came from)."""
+    return {"episode": out.stem, "source_bag": bag.name, "topics": options.topics.roles(),
+            "frames": n_frames, "dropped": dict(dropped), "total_reward": result.total_reward,
+            "steps": len(result.rows), "successes": sum(1 for r in outcomes.values() if r.success),
+            "failures": sum(1 for r in outcomes.values() if not r.success),
+            "stop_reason": "end of recording", "actions": [r["decision"] for r in result.rows],
+            "timings": timings}
+
+
 def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                rrd: Path | str | None = None, table: bool = True,
                progress: Callable[[dict[str, object]], None] | None = None) -> ImportResult:
@@ -266,31 +289,19 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                 if row is not None:
                     result.total_reward += outcome.reward
                     pending = (step, row, percept, belief, current)  # joins the history next step
-                result.rows.append({
-                    "step": step, "stamp": frame.stamp, "patches": percept.n_patches,
-                    "compositions": int(belief.labels.shape[0]),
-                    "p_best": float(belief.weights[belief.most_likely()])
-                    if belief.labels.shape[0] else 0.0,
-                    "decision": decision.action.label, "value": float(decision.value),
-                    "executed": "-" if row is None else
-                    f"{'success' if row.success else 'failure'}", "seconds": sum(times.values())})
+                result.rows.append(_step_row(record, row))
                 if progress is not None:
                     progress(result.rows[-1])
                 current = _prepare(nxt) if nxt is not None else None
             if pending is not None:  # the last frame's grasp: checked, though no step follows
                 history_record(*pending, None)
-            mcap.write_summary({
-                "episode": out.stem, "source_bag": bag.name, "topics": options.topics.roles(),
-                "frames": plan.n_frames, "dropped": dict(plan.dropped),
-                "total_reward": result.total_reward, "steps": len(result.rows),
-                "successes": sum(1 for r in outcomes.values() if r.success),
-                "failures": sum(1 for r in outcomes.values() if not r.success),
-                "stop_reason": "end of recording",
-                "actions": [r["decision"] for r in result.rows], "timings": stage_totals})
-        except BaseException:
+            mcap.write_summary(_summary(out, bag, options, plan.n_frames, plan.dropped, result,
+                                        outcomes, stage_totals))
+        except BaseException:  # leave no half-written episode behind
             mcap.close()
             if rerun is not None:
                 rerun.close()
+                Path(rrd).unlink(missing_ok=True)
             tmp.unlink(missing_ok=True)
             raise
         mcap.close()
