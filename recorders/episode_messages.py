@@ -573,7 +573,9 @@ def xyz_cloud(points: np.ndarray | None, header: dict[str, Any]) -> dict[str, An
 
 
 def xyz_points(msg: Any) -> np.ndarray:
-    """Inverse of :func:`xyz_cloud`."""
+    """Inverse of :func:`xyz_cloud`; also reads schema version 1's row-major float64[] form."""
+    if isinstance(msg, (list, tuple)):
+        return np.array(msg, dtype=np.float64).reshape(-1, 3)
     cloud = np.frombuffer(bytes(msg.data), dtype=_XYZ_DTYPE)
     return np.stack([cloud["x"], cloud["y"], cloud["z"]], axis=1).reshape(-1, 3)
 

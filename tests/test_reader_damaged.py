@@ -181,3 +181,18 @@ def test_step_summaries_match_the_records(small_episode):
         assert s.value == rec.decision.value and s.stop == rec.decision.stop
         assert s.reward == (rec.outcome.reward if rec.outcome else 0.0)
     assert np.isfinite([s.value for s in summaries]).all()
+
+
+def test_reads_the_schema_v1_sample_episode():
+    """The sample kept in datasets/ predates schema 2; it must stay readable, exactly."""
+    sample = TESTS.parent / "datasets" / "episodes" / "search_pomdp-hallucination_search-v1_000_s0.mcap"
+    if not sample.exists():
+        pytest.skip("sample episode not in this checkout")
+    reader = EpisodeReader(sample)
+    assert reader.schema_version == 1 and not reader.truncated
+    steps = list(reader.steps())
+    assert len(steps) == reader.n_steps > 0
+    for rec in steps:
+        for g in rec.history:
+            assert g.target_points.dtype == np.float64 and g.target_points.shape[1] == 3
+    assert sum(len(s.history) for s in steps) > 0

@@ -25,7 +25,7 @@ from recorders import episode_messages as em
 from recorders import tagged_json
 from recorders.msgs import SCHEMA_VERSION
 
-KNOWN_SCHEMA_VERSIONS = (SCHEMA_VERSION,)
+KNOWN_SCHEMA_VERSIONS = (1, SCHEMA_VERSION)  # see recorders/msgs/__init__.py for what changed
 _CONFIG_TYPE = em.TOPIC_TYPES[em.TOPIC_CONFIG]
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
 

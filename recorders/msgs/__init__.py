@@ -13,7 +13,9 @@ from functools import lru_cache
 from pathlib import Path
 
 MSG_ROOT = Path(__file__).resolve().parent
-SCHEMA_VERSION = 1  # layout of every objcomp_msgs message; bump on any change to a .msg file
+# layout of every objcomp_msgs message; bump on any change to a .msg file and keep reading the old.
+# 1: first release; 2: GraspRecord points as float64 PointCloud2 instead of float64[].
+SCHEMA_VERSION = 2
 _SEPARATOR = "=" * 80
 _FIELD = re.compile(r"^\s*([A-Za-z0-9_/]+)(\[[0-9<=]*\])?\s+([A-Za-z0-9_]+)")
 
