@@ -309,3 +309,13 @@ def test_compressed_depth_transport_16uc1_and_32fc1() -> None:
     bad = _compressed_msg("png", b"not an image")
     with pytest.raises(BagError, match="cannot be decoded"):
         image_to_depth_m(bad, "sensor_msgs/msg/CompressedImage")
+
+
+def test_bare_rosbag2_files_open_without_their_folder(shared_data: Path, tmp_path: Path) -> None:
+    bare = shared_data / "rosbags" / "osd_rgbd_2frames_ros2" / "osd_rgbd_2frames_ros2.mcap"
+    frames = read_frames(bare, SHARED_TOPICS)
+    assert len(frames) == 2
+    path, originals, _ = _bag(tmp_path, "ros2-sqlite3", "sq")
+    db3 = next(path.glob("*.db3"))
+    got = read_frames(db3, TOPICS)
+    np.testing.assert_array_equal(got[1].frame.rgb, originals[1].rgb)
