@@ -79,6 +79,9 @@ def test_entities_and_row_counts(rrd):
     assert rows[f"/{bp.SERIES}/timing/belief"] == N_STEPS + 1
     assert rows[f"/{bp.CONFIG}"] == 1 and rows["/episode/summary"] == 1
     assert writer.n_steps == N_STEPS and len(writer.write_seconds) == N_STEPS
+    # raw RGB + 16-bit depth + 5 segmentation images + ~19k cloud points per 640x480 step
+    bytes_per_step = path.stat().st_size / N_STEPS
+    assert 0.3e6 < bytes_per_step < 4e6, bytes_per_step
 
 
 def test_blueprint_is_saved_and_recording_is_private(rrd):
