@@ -60,11 +60,31 @@ def test_numba_step_equals_plain_python_algorithm_1() -> None:
             st = state.reshape(1, -1).copy()
             vals = np.zeros(1, np.uint8)
             gibbs.run_steps(st, one, 1, np.array([edge]), np.array([q]), np.array([0]), vals,
-                            k.eu, k.ev, k.ptr, k.nbr, k.eid, k.logp, k.log1mp, no_keys, 1)
+                            k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr, no_keys, 1)
             want = (1 if ref > q else 0) if expect is None else expect
             assert st[0, edge] == want == vals[0]
             other = np.arange(len(e)) != edge
             assert np.array_equal(st[0, other], state[other])
+
+
+def test_kernel_trajectory_equals_plain_python_steps() -> None:
+    """Thousands of steps in a row (merges, splits, label upkeep) match the plain-Python chain."""
+    rng = np.random.default_rng(8)
+    p, e = random_graph(rng, 7, 10)
+    k = _kernel(p, e)
+    N = 3000
+    w = rng.integers(0, len(e), N)
+    q = rng.random(N)
+    for start in (np.zeros(len(e), np.uint8), np.ones(len(e), np.uint8)):
+        chain = start.reshape(1, -1).copy()
+        vals = np.zeros(N, np.uint8)
+        gibbs.run_steps(chain, np.zeros(1, np.int64), 1, w, q, np.arange(N), vals, k.eu, k.ev,
+                        k.ptr, k.nbr, k.eid, k.lr, np.zeros(0, np.uint64), 1)
+        state = [bool(x) for x in start]
+        for t in range(N):
+            state[w[t]] = exact.p_on_reference(p, e, state, int(w[t])) > q[t]
+            assert vals[t] == state[w[t]], t
+        assert np.array_equal(chain[0], np.array(state, np.uint8))
 
 
 def test_group_factorisation_gives_the_same_distribution() -> None:

@@ -4,11 +4,9 @@ The chain spends its whole life in these loops (hundreds of chains in CFTP, tens
 steps in the sampling phase), so they are compiled; ``cache=True`` keeps the compile cost out of
 every process after the first, and ``nogil`` lets callers run groups in threads.
 
-A chain state is a uint8 vector, one entry per candidate connection (delta_e). The step for
-connection e = (i, j): switch it off, flood-fill from i over switched-on connections (U); if j is
-reached, i and j are already connected and only P(c_ij) matters; otherwise flood-fill from j (V)
-and use the products over U x V. The products are sums of logs, and the "on" probability is
-P1 / (P1 + P0) = 1 / (1 + exp(L0 - L1)), which cannot overflow.
+A chain state is a uint8 vector, one entry per candidate connection (delta_e); a set of chains is
+a (chains, m) array. ``run_steps`` is Algorithm 1 for both CFTP (many chains, shared numbers,
+merging identical chains) and the sampling chain (one chain, recording each step's value).
 """
 
 from __future__ import annotations
@@ -56,29 +54,68 @@ def _dedup(states, active, n_active, keys, hashes):
 
 
 @njit(cache=True, nogil=True)
-def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid, logp, log1mp,
-              keys, dedup_every):
+def _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, stack):
+    """Component labels (a member's patch index) and log-odds row sums of each active chain."""
+    n = ptr.shape[0] - 1
+    for a in range(n_active):
+        ra = active[a]
+        for v in range(n):
+            comp[ra, v] = -1
+        for r in range(n):
+            if comp[ra, r] >= 0:
+                continue
+            comp[ra, r] = r
+            stack[0] = r
+            top = 1
+            while top > 0:
+                top -= 1
+                u = stack[top]
+                for k in range(ptr[u], ptr[u + 1]):
+                    if states[ra, eid[k]] and comp[ra, nbr[k]] < 0:
+                        comp[ra, nbr[k]] = r
+                        stack[top] = nbr[k]
+                        top += 1
+        for c in range(n):
+            for v in range(n):
+                LS[ra, c, v] = 0.0
+        for u in range(n):
+            c = comp[ra, u]
+            for v in range(n):
+                LS[ra, c, v] += lr[u, v]
+
+
+@njit(cache=True, nogil=True)
+def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid, lr, keys,
+              dedup_every):
     """Apply Algorithm 1 with the numbers (w[t], q[t]), t in ``order``, to every active chain.
 
-    Algorithm 1 for connection e = (i, j): switch it off, flood-fill from i over switched-on
-    connections (U); if j is reached, i and j are connected anyway and only P(c_ij) matters;
-    otherwise flood-fill from j (V) and use the products over U x V, as sums of logs:
-    P1 / (P1 + P0) = 1 / (1 + exp(L0 - L1)). delta_e = 1 iff that exceeds q.
+    Algorithm 1 for connection e = (i, j): switch it off; if i and j are still connected, only
+    P(c_ij) matters; otherwise U, V are the components of i and j and
+    P(delta = 1) = P1 / (P1 + P0) = 1 / (1 + exp(D)), D = sum_{U x V} log(P(c=0) / P(c=1))
+    (``lr``, the log-odds matrix; one sum in log space, no overflow). delta_e = 1 iff it exceeds q.
 
-    The step is written out flat here rather than as a helper, and rows are indexed as
-    states[r, e] rather than through row views: numba reference-counts arrays passed to calls and
-    views it creates, which costs more than the step itself.
+    What makes it fast: each chain keeps its component labels (``comp``, a member's patch index)
+    and, per component c, LS[c, v] = sum_{u in c} lr[u, v]. When e is off (most steps), "still
+    connected" is comp[i] == comp[j] and D = sum_{v in V} LS[comp[i], v], no graph search; a
+    merge adds two rows. Only when e is on is a flood fill from i needed (stopping at j); if e
+    was a bridge and is switched off, the two sides get their own labels and rows. The body is
+    written flat and rows are indexed states[r, e] (no helper calls, no views): numba
+    reference-counts arrays passed to calls and views, which costs more than the step itself.
+
     ``vals`` (if non-empty) receives, per t, the value chain ``active[0]`` gave w[t] (the compact
     chain record); with several chains, identical ones are merged every ``dedup_every`` steps.
     Returns (distinct active chains left, chain-steps applied); ``active`` is reordered in place.
     """
     n = ptr.shape[0] - 1
-    m = states.shape[1]
+    n_rows = states.shape[0]
+    comp = np.empty((n_rows, n), np.int64)
+    LS = np.empty((n_rows, n, n))
     visited = np.zeros(n, np.int64)
     ubuf = np.empty(n, np.int64)
     vbuf = np.empty(n, np.int64)
     hashes = np.empty(max(n_active, 1), np.uint64)
     record = vals.shape[0] > 0
+    _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, ubuf)
     tag = 0
     since = 0
     steps = 0
@@ -92,6 +129,27 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
         j = ev[e]
         for a in range(n_active):
             ra = active[a]
+            ci = comp[ra, i]
+            if states[ra, e] == 0:
+                cj = comp[ra, j]
+                if ci == cj:
+                    d = lr[i, j]
+                    p = 1.0 / (1.0 + np.exp(d))
+                    states[ra, e] = 1 if p > qq else 0
+                    continue
+                d = 0.0
+                for v in range(n):
+                    if comp[ra, v] == cj:
+                        d += LS[ra, ci, v]
+                p = 1.0 / (1.0 + np.exp(d))
+                if p > qq:
+                    states[ra, e] = 1
+                    for v in range(n):
+                        if comp[ra, v] == cj:
+                            comp[ra, v] = ci
+                        LS[ra, ci, v] += LS[ra, cj, v]
+                continue
+            # connection is on: is j reachable from i without it?
             tag += 1
             ubuf[0] = i
             visited[i] = tag
@@ -114,36 +172,46 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                         ubuf[nu] = v
                         nu += 1
             if connected:
-                l1 = logp[i, j]
-                l0 = log1mp[i, j]
+                p = 1.0 / (1.0 + np.exp(lr[i, j]))
+                states[ra, e] = 1 if p > qq else 0
+                continue
+            nv = 0
+            for v in range(n):
+                if comp[ra, v] == ci and visited[v] != tag:
+                    vbuf[nv] = v
+                    nv += 1
+            d = 0.0
+            for x in range(nu):
+                u = ubuf[x]
+                for y in range(nv):
+                    d += lr[u, vbuf[y]]
+            p = 1.0 / (1.0 + np.exp(d))
+            if p > qq:
+                continue  # stays on, component unchanged
+            states[ra, e] = 0
+            # split: the side not holding the label ci gets a label of its own (a member's index)
+            holds_u = visited[ci] == tag
+            if holds_u:
+                newl = j
+                for y in range(nv):
+                    comp[ra, vbuf[y]] = newl
             else:
-                tag += 1
-                vbuf[0] = j
-                visited[j] = tag
-                nv = 1
-                head = 0
-                while head < nv:
-                    u = vbuf[head]
-                    head += 1
-                    for k in range(ptr[u], ptr[u + 1]):
-                        ed = eid[k]
-                        if ed == e or states[ra, ed] == 0:
-                            continue
-                        v = nbr[k]
-                        if visited[v] != tag:
-                            visited[v] = tag
-                            vbuf[nv] = v
-                            nv += 1
-                l1 = 0.0
-                l0 = 0.0
+                newl = i
                 for x in range(nu):
-                    u = ubuf[x]
-                    for y in range(nv):
-                        v = vbuf[y]
-                        l1 += logp[u, v]
-                        l0 += log1mp[u, v]
-            p = 1.0 / (1.0 + np.exp(l0 - l1))
-            states[ra, e] = 1 if p > qq else 0
+                    comp[ra, ubuf[x]] = newl
+            for v in range(n):
+                su = 0.0
+                for x in range(nu):
+                    su += lr[ubuf[x], v]
+                sv = 0.0
+                for y in range(nv):
+                    sv += lr[vbuf[y], v]
+                if holds_u:
+                    LS[ra, ci, v] = su
+                    LS[ra, newl, v] = sv
+                else:
+                    LS[ra, ci, v] = sv
+                    LS[ra, newl, v] = su
         steps += n_active
         if record:
             vals[t] = states[active[0], e]

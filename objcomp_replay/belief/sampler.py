@@ -47,18 +47,17 @@ class _Kernel:
     ptr: np.ndarray
     nbr: np.ndarray
     eid: np.ndarray
-    logp: np.ndarray
-    log1mp: np.ndarray
+    lr: np.ndarray  # log(P(c = 0) / P(c = 1)) per patch pair
 
 
 def _kernel(pair_prob: np.ndarray, edges: np.ndarray) -> _Kernel:
     n = pair_prob.shape[0]
     ptr, nbr, eid = adjacency(n, edges)
-    with np.errstate(divide="ignore"):
-        logp = np.log(pair_prob)
-        log1mp = np.log1p(-pair_prob)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lr = np.log1p(-pair_prob) - np.log(pair_prob)
+    lr[~np.isfinite(lr)] = 0.0  # only the diagonal (never used) can be degenerate
     return _Kernel(n, np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]),
-                   ptr, nbr, eid, np.ascontiguousarray(logp), np.ascontiguousarray(log1mp))
+                   ptr, nbr, eid, np.ascontiguousarray(lr))
 
 
 def cftp(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
@@ -89,8 +88,8 @@ def cftp(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
         states = init.copy()
         active = np.arange(n_start)
         n_left, steps = gibbs.run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
-                                        _NO_RECORD, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.logp,
-                                        k.log1mp, keys, params.dedup_every)
+                                        _NO_RECORD, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr, keys,
+                                        params.dedup_every)
         spent += int(steps)
         if n_left == 1 or T >= params.t_max:
             return states[active[0]].copy(), T, bool(n_left == 1), spent
@@ -123,7 +122,7 @@ def sample_group(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generato
             w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
             q_all[t - 1:T - 1] = rng.random(T - t)
             gibbs.run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, k.eu,
-                            k.ev, k.ptr, k.nbr, k.eid, k.logp, k.log1mp, _NO_KEYS, 1)
+                            k.ev, k.ptr, k.nbr, k.eid, k.lr, _NO_KEYS, 1)
             t = T
         T *= 2
         # the last round (T_max reached) needs every connection's ESS for the stats; earlier
