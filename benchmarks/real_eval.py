@@ -8,6 +8,7 @@ for the single most likely composition taken as certain (mass 1 if right, else 0
 model's own P(c_ij = 1) as pairwise predictions is the baseline the MCMC must not lose against.
 
     .venv/bin/python benchmarks/real_eval.py [--quick] [--seed S] [--data ../shared/data]
+                                             [--episode IMPORTED.mcap ...]
 
 Writes benchmarks/results/real_eval.json.
 """
@@ -72,16 +73,52 @@ def graph_recall(groups: np.ndarray, truth) -> float:
     return float(together[same].mean()) if same.any() else float("nan")
 
 
-def evaluate(data: Path, seed: int, quick: bool) -> dict:
-    from objcomp_replay.bags import patch_truth, score_belief
-    from objcomp_replay.bags.ground_truth import evaluated_pairs, reliability
+class Collector:
+    """Scores of every frame plus all evaluated pairs, pooled for the reliability tables."""
+
+    def __init__(self) -> None:
+        self.rows: list[dict] = []
+        self.pairs: dict[str, list[np.ndarray]] = {"belief": [], "ml": [], "pair_model": [],
+                                                   "truth": []}
+
+    def add(self, source: str, name: str, percept, belief, labels: np.ndarray,
+            timings: dict[str, float]) -> None:
+        from objcomp_replay.bags import patch_truth, score_belief
+        from objcomp_replay.bags.ground_truth import evaluated_pairs
+
+        truth = patch_truth(percept.patch_labels, labels, percept.n_patches)
+        sizes = np.array([p.n_pixels for p in percept.patches], dtype=np.float64)
+        score = score_belief(belief, truth, sizes, groups=percept.groups)
+        marg, ml, same = evaluated_pairs(belief, truth)
+        idx = truth.evaluated
+        iu = np.triu_indices(idx.size, k=1)
+        for key, val in (("belief", marg), ("ml", ml), ("truth", same),
+                         ("pair_model", percept.pair_prob[np.ix_(idx, idx)][iu])):
+            self.pairs[key].append(val)
+        self.rows.append({"source": source, "frame": name, **score.as_dict(),
+                          "pair_model_brier": pair_model_brier(percept.pair_prob, truth),
+                          "graph_recall": graph_recall(percept.groups, truth),
+                          "cftp_coalesced": bool(belief.stats.get("cftp_coalesced", False)),
+                          **timings})
+
+    def calibration(self) -> dict:
+        from objcomp_replay.bags.ground_truth import reliability
+
+        pooled = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.pairs.items()}
+        out = {}
+        for key in ("belief", "ml", "pair_model"):
+            table, ece = reliability(pooled[key], pooled["truth"])
+            out[key] = {"ece": ece, "bins": table}
+        return out
+
+
+def evaluate(data: Path, seed: int, quick: bool, collector: Collector) -> dict:
+    """Perceive and believe on every labelled frame (no history: a first look at each scene)."""
     from objcomp_replay.belief import MCMCParams, estimate_belief
     from objcomp_replay.perception import perceive
     from objcomp_replay.seeding import stage_seed
 
     params = MCMCParams(n_samples=500, n_ess=50, n_start=20) if quick else MCMCParams()
-    rows = []
-    pairs: dict[str, list[np.ndarray]] = {"belief": [], "ml": [], "pair_model": [], "truth": []}
     for source, name, frame, labels in labelled_frames(data):
         t0 = time.perf_counter()
         percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
@@ -91,27 +128,23 @@ def evaluate(data: Path, seed: int, quick: bool) -> dict:
         belief = estimate_belief(percept, [], params=params,
                                  seed=stage_seed(seed, 0, f"belief:{name}"))
         t2 = time.perf_counter()
-        truth = patch_truth(percept.patch_labels, labels, percept.n_patches)
-        sizes = np.array([p.n_pixels for p in percept.patches], dtype=np.float64)
-        score = score_belief(belief, truth, sizes, groups=percept.groups)
-        marg, ml, same = evaluated_pairs(belief, truth)
-        idx = truth.evaluated
-        iu = np.triu_indices(idx.size, k=1)
-        for key, val in (("belief", marg), ("ml", ml), ("truth", same),
-                         ("pair_model", percept.pair_prob[np.ix_(idx, idx)][iu])):
-            pairs[key].append(val)
-        rows.append({"source": source, "frame": name, **score.as_dict(),
-                     "pair_model_brier": pair_model_brier(percept.pair_prob, truth),
-                     "graph_recall": graph_recall(percept.groups, truth),
-                     "cftp_coalesced": bool(belief.stats.get("cftp_coalesced", False)),
-                     "perceive_s": t1 - t0, "belief_s": t2 - t1})
-    pooled = {k: np.concatenate(v) if v else np.zeros(0) for k, v in pairs.items()}
-    calibration = {}
-    for key in ("belief", "ml", "pair_model"):
-        table, ece = reliability(pooled[key], pooled["truth"])
-        calibration[key] = {"ece": ece, "bins": table}
-    return {"rows": rows, "calibration": calibration, "params": asdict(params), "seed": seed,
-            "quick": quick}
+        collector.add(source, name, percept, belief, labels,
+                      {"perceive_s": t1 - t0, "belief_s": t2 - t1})
+    return {"params": asdict(params), "seed": seed, "quick": quick}
+
+
+def evaluate_episodes(paths: list[Path], collector: Collector) -> None:
+    """Score the recorded beliefs of episodes imported with ``--labels`` (gt_body per frame)."""
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    for path in paths:
+        for rec in EpisodeReader(path).steps():
+            if rec.frame.gt_body is None:
+                continue
+            labels = np.where(rec.frame.gt_body > 0, rec.frame.gt_body, 0)
+            collector.add(f"mcap:{path.stem}", f"step{rec.step}", rec.percept, rec.belief,
+                          labels, {"perceive_s": rec.timings.get("perceive", 0.0),
+                                   "belief_s": rec.timings.get("belief", 0.0)})
 
 
 def overall(rows: list[dict]) -> dict:
@@ -184,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the shared data folder")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="smaller MCMC settings (smoke run)")
+    ap.add_argument("--episode", type=Path, action="append", default=[],
+                    help="also score the recorded beliefs of an episode imported with --labels")
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "real_eval.json")
     args = ap.parse_args(argv)
     if not (args.data / "osd").is_dir() or not (args.data / "rosbags").is_dir():
@@ -193,11 +228,15 @@ def main(argv: list[str] | None = None) -> int:
     from objcomp_replay.errors import ObjcompError
 
     t = time.perf_counter()
+    collector = Collector()
     try:
-        result = evaluate(args.data, args.seed, args.quick)
-    except ObjcompError as exc:
+        result = evaluate(args.data, args.seed, args.quick, collector)
+        evaluate_episodes(args.episode, collector)
+    except (ObjcompError, FileNotFoundError) as exc:
         print(f"real_eval: error: {exc}", file=sys.stderr)
         return 2
+    result["rows"] = collector.rows
+    result["calibration"] = collector.calibration()
     result["overall"] = overall(result["rows"])
     result["seconds"] = time.perf_counter() - t
     print_table(result["rows"], result["overall"])
