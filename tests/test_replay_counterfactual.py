@@ -97,3 +97,19 @@ def test_cli_bad_options_are_one_line(search_episode, tmp_path, capsys):
         assert main(["counterfactual", str(search_episode), *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith("objcomp-replay counterfactual: error:")
+
+
+def test_folder_gives_one_table_over_recordings(search_episode, clearing_episode, tmp_path,
+                                                capsys):
+    folder = tmp_path / "two"
+    folder.mkdir()
+    for p in (search_episode, clearing_episode):
+        (folder / p.name).write_bytes(p.read_bytes())
+    out = tmp_path / "all.parquet"
+    assert main(["counterfactual", str(folder), "--methods", "max-utility,pomdp",
+                 "--out", str(out)]) == 0
+    capsys.readouterr()
+    table = pd.read_parquet(out)
+    assert set(table["episode"]) == {search_episode.stem, clearing_episode.stem}
+    own = table[table["method"] == table["executed_method"]]
+    assert own["agrees"].all() and len(own) > 0

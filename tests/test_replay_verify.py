@@ -90,14 +90,29 @@ def test_verify_catches_a_one_ulp_belief_change(search_episode, tmp_path):
     assert first.differences[0].startswith("belief.weights: 1 of")
 
 
-def test_verify_folder_in_parallel(search_episode, clearing_episode, tmp_path, capsys):
+def _folder_of_two(search_episode, clearing_episode, tmp_path) -> Path:
     folder = tmp_path / "two"
     folder.mkdir()
     for p in (search_episode, clearing_episode):
         (folder / p.name).write_bytes(p.read_bytes())
-    assert main(["verify", "--quiet", "--no-perception", "--workers", "2", str(folder)]) == 0
+    return folder
+
+
+def test_verify_folder(search_episode, clearing_episode, tmp_path, capsys):
+    folder = _folder_of_two(search_episode, clearing_episode, tmp_path)
+    assert main(["verify", "--quiet", "--no-perception", str(folder)]) == 0
     out = capsys.readouterr().out
-    assert out.count("identical") == 2
+    assert out.count("identical") == 2 and "2 recording(s)" in out
+
+
+@pytest.mark.slow
+def test_verify_folder_in_parallel_processes(search_episode, clearing_episode, tmp_path, capsys):
+    folder = _folder_of_two(search_episode, clearing_episode, tmp_path)
+    (folder / "junk.mcap").write_bytes(b"not a recording")
+    assert main(["verify", "--quiet", "--no-perception", "--workers", "2", str(folder)]) == 2
+    cap = capsys.readouterr()
+    assert cap.out.count("identical") == 2
+    assert "junk.mcap" in cap.err and len(cap.err.strip().splitlines()) == 1
 
 
 @pytest.mark.slow
