@@ -126,3 +126,12 @@ def test_committed_suites_are_what_the_generator_writes(tmp_path):
     assert make_suites(["--out", str(tmp_path)]) == 0
     for name in ("search-v1", "clearing-v1"):
         assert json.loads((tmp_path / f"{name}.json").read_text()) == json.loads((SCENES_DIR / f"{name}.json").read_text())
+
+
+@pytest.mark.slow
+def test_every_scene_of_both_suites_settles_inside_the_workspace():
+    for suite in ("search-v1", "clearing-v1"):
+        for spec in load_suite(suite):
+            with SimWorld(spec, camera=CameraConfig(320, 240), seed=0) as world:
+                assert world.at_rest(), (suite, spec.index)
+                assert sorted(world.on_table()) == sorted(world.objects), (suite, spec.index)

@@ -34,7 +34,7 @@ RED_BOX_CENTRE = (0.05, 0.33)
 GREEN_BOX_CENTRE = (0.05, -0.33)
 OFF_TABLE_DROP = (0.62, 0.0)  # beyond the far edge of the table: dropped objects land on the floor
 REST_LIN = 0.005  # m/s: below this (and REST_ANG) a body counts as at rest
-REST_ANG = 0.05  # rad/s
+REST_ANG = 0.2  # rad/s (a brick flat on the table chatters at ~0.05 rad/s, < 1 mm/s at its corners)
 
 
 class SimError(ObjcompError):
