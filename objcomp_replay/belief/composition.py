@@ -17,25 +17,32 @@ from .sampler import _canonical_rows
 
 
 def unique_rows(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """np.unique(a, axis=0, return_inverse=True, return_counts=True) for small non-negative ints.
+    """np.unique(a, axis=0, return_inverse=True, return_counts=True) for integer rows, via lexsort.
 
-    Rows become byte strings (uint8, or big-endian uint16 beyond 255 so byte order is numeric
-    order) and a dict does the grouping; sorting the few distinct keys keeps the lexicographic
-    order of np.unique at a fraction of its cost on void-typed rows.
+    Same lexicographic order as np.unique, without its slow sort of void-typed rows.
     """
     arr = np.asarray(a)
-    narrow = arr.astype(np.uint8) if arr.max(initial=0) < 256 else arr.astype(">u2")
-    narrow = np.ascontiguousarray(narrow)
-    keys = [r.tobytes() for r in narrow]
-    first: dict[bytes, int] = {}
-    for k, key in enumerate(keys):
-        first.setdefault(key, k)
-    ordered = sorted(first)
-    rank = {key: r for r, key in enumerate(ordered)}
-    inv = np.fromiter((rank[k] for k in keys), np.int64, len(keys))
-    uniq = arr[[first[k] for k in ordered]]
-    counts = np.bincount(inv, minlength=len(ordered))
-    return uniq, inv, counts
+    N = len(arr)
+    if arr.shape[1] == 0:
+        return arr[:1], np.zeros(N, np.int64), np.array([N], np.int64)
+    order = np.lexsort(arr.T[::-1])  # column 0 is the primary key
+    sa = arr[order]
+    new = np.empty(N, bool)
+    new[0] = True
+    new[1:] = np.any(sa[1:] != sa[:-1], axis=1)
+    gid = np.cumsum(new) - 1
+    inv = np.empty(N, np.int64)
+    inv[order] = gid
+    return sa[new], inv, np.bincount(gid)
+
+
+def _pack_members(rows: np.ndarray) -> np.ndarray:
+    """Boolean membership rows (N, n) as (N, ceil(n / 64)) uint64 words, for fast grouping."""
+    packed = np.packbits(rows, axis=1, bitorder="little")
+    width = -(-packed.shape[1] // 8) * 8
+    padded = np.zeros((len(rows), width), np.uint8)
+    padded[:, :packed.shape[1]] = packed
+    return padded.view(np.uint64)
 
 
 def distinct_compositions(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -67,8 +74,11 @@ def hypotheses_of(compositions: np.ndarray) -> tuple[list[tuple[int, ...]], list
     member = comps[:, None, :] == np.arange(L)[None, :, None]  # (C, L, n)
     valid = np.arange(L)[None, :] < n_lab[:, None]  # (C, L)
     rows = member[valid]  # (sum n_lab, n), composition-major, label order
-    uniq, inv, _ = unique_rows(rows)
-    tuples = [tuple(np.flatnonzero(r).tolist()) for r in uniq]
+    words = _pack_members(rows)
+    _, inv, _ = unique_rows(words)
+    first = np.full(int(inv.max()) + 1, len(inv), np.int64)
+    np.minimum.at(first, inv, np.arange(len(inv)))
+    tuples = [tuple(np.flatnonzero(rows[r]).tolist()) for r in first]
     order = sorted(range(len(tuples)), key=tuples.__getitem__)
     rank = np.empty(len(order), np.int64)
     rank[order] = np.arange(len(order))
@@ -79,30 +89,31 @@ def hypotheses_of(compositions: np.ndarray) -> tuple[list[tuple[int, ...]], list
     return hyps, comp_h
 
 
-def marginals(compositions: np.ndarray, weights: np.ndarray, n_hyp: int,
+def marginals(compositions: np.ndarray, weights: np.ndarray, hypotheses: list[tuple[int, ...]],
               comp_h: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Hypothesis marginals and pairwise same-object marginals under ``weights``."""
+    """Hypothesis marginals P(h is an object) and pairwise same-object marginals.
+
+    Two patches are in one object exactly when some hypothesis holding both is, so
+    same[i, j] = sum_h P(h) [i, j in h] = M^T diag(P) M with M the hypothesis membership matrix.
+    """
     w = np.asarray(weights, np.float64)
-    hp = np.zeros(n_hyp)
+    n = np.asarray(compositions).shape[1]
+    hp = np.zeros(len(hypotheses))
     if comp_h:
         lens = np.array([len(ix) for ix in comp_h])
         if lens.sum():
             np.add.at(hp, np.concatenate(comp_h), np.repeat(w, lens))
-    comps = np.asarray(compositions, np.int64)
-    C, n = comps.shape
-    if n == 0:
-        return hp, np.zeros((0, 0))
-    L = int(comps.max()) + 1
-    onehot = (comps[:, :, None] == np.arange(L)[None, None, :]).astype(np.float64)  # (C, n, L)
-    same = np.einsum("c,cil,cjl->ij", w, onehot, onehot, optimize=True)
-    return hp, same
+    M = np.zeros((len(hypotheses), n))
+    for k, h in enumerate(hypotheses):
+        M[k, list(h)] = 1.0
+    return hp, (M * hp[:, None]).T @ M
 
 
 def make_belief(compositions: np.ndarray, weights: np.ndarray, *, stats: dict[str, Any] | None,
                 seed: int, degenerate: bool = False) -> Belief:
     """Assemble a Belief from distinct compositions and their (normalised) weights."""
     hyps, comp_h = hypotheses_of(compositions)
-    hp, same = marginals(compositions, weights, len(hyps), comp_h)
+    hp, same = marginals(compositions, weights, hyps, comp_h)
     return Belief(labels=compositions.astype(np.int32), weights=np.asarray(weights, np.float64),
                   hypotheses=hyps, composition_hypotheses=comp_h, hypothesis_prob=hp,
                   same_object=same, stats=dict(stats or {}), seed=int(seed),
