@@ -40,10 +40,12 @@ def small_episode(tmp_path_factory) -> tuple[Path, list]:
     return path, steps
 
 
-def test_missing_file_names_the_path(tmp_path):
+def test_missing_file_names_the_path_and_a_directory_is_refused(tmp_path):
     missing = tmp_path / "nope.mcap"
     with pytest.raises(FileNotFoundError, match="nope.mcap"):
         EpisodeReader(missing)
+    with pytest.raises(RecordingError, match="directory"):
+        EpisodeReader(tmp_path)
 
 
 @pytest.mark.parametrize("content", [b"", b"hello, not an mcap\n", b"\x89MCAP0\r\n"])
