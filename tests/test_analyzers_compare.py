@@ -60,3 +60,14 @@ def test_report_with_timings_builds_three_panel_figure():
     fig = rep.figure()
     assert len(fig.axes) == 3
     assert rep.mean_timings.shape == (3, 3)
+
+
+def test_compare_on_sample_episode_reads_step_timings(tmp_path, capsys):
+    from pathlib import Path
+
+    samples = Path(__file__).resolve().parents[1] / "datasets" / "episodes"
+    fig = tmp_path / "sample.png"
+    assert main(["compare", str(samples), "--plot", str(fig)]) == 0
+    out = capsys.readouterr().out
+    assert "mean seconds per step and stage" in out and "decision agreement" in out
+    assert fig.stat().st_size > 10_000

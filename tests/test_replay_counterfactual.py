@@ -113,3 +113,12 @@ def test_folder_gives_one_table_over_recordings(search_episode, clearing_episode
     assert set(table["episode"]) == {search_episode.stem, clearing_episode.stem}
     own = table[table["method"] == table["executed_method"]]
     assert own["agrees"].all() and len(own) > 0
+
+
+def test_resampling_with_recorded_settings_reproduces_the_recording(search_episode, search_table):
+    """Same MCMC settings and the recorded belief seed: the re-sampled belief is the recorded one."""
+    table = counterfactual_episode(search_episode, ["max-utility"], resample={}).table
+    assert set(table["belief_source"]) == {"resampled"}
+    recorded = search_table[search_table["method"] == "max-utility"].reset_index(drop=True)
+    cols = ["step", "action", "value", "values", "n_compositions"]
+    pd.testing.assert_frame_equal(table[cols], recorded[cols])
