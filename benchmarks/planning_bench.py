@@ -2,7 +2,7 @@
 
 Scenes: synthetic piles of touching box patches (planning.synthetic.pile) with random pair
 priors; beliefs from the real belief stage (MCMC + hallucination), so the hypothesis and
-composition counts are what the sampler produces (about 20-60 hypotheses). Figures per method:
+composition counts are what the sampler produces (34-46 hypotheses, 130-280 compositions). Figures per method:
 median decision time over scenes and tasks, wall clock and CPU time of this process (the machine
 is shared, so CPU time is the figure for "one core"); for the POMDP methods also particle steps per second
 and the restricted action set's ratio to the full set. Baseline measured in the same run: the same
@@ -48,7 +48,7 @@ class _PerStateOnly:
 
 def scenes(n: int):
     for seed in range(n):
-        nx, ny = [(4, 3), (5, 3), (4, 4)][seed % 3]
+        nx, ny = [(4, 2), (3, 3)][seed % 2]  # 8-9 patches: 34-46 hypotheses from the sampler
         boxes, pair = pile(nx, ny, seed=seed)
         pc = make_percept(boxes, pair_prob=pair)
         belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), hallucinate=True,
@@ -58,7 +58,7 @@ def scenes(n: int):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scenes", type=int, default=3)
+    ap.add_argument("--scenes", type=int, default=4)
     ap.add_argument("--quick", action="store_true", help="one scene, one task")
     args = ap.parse_args()
     config = PlannerConfig()
@@ -88,8 +88,10 @@ def main() -> None:
         sel = [r for r in rows if r["method"] == method]
         med = statistics.median(r["seconds"] for r in sel)
         cpu = statistics.median(r["cpu_seconds"] for r in sel)
-        entry = {"median_s": med, "max_s": max(r["seconds"] for r in sel), "median_cpu_s": cpu}
-        line = f"{method:20s} wall median {med:6.2f} s max {entry['max_s']:6.2f} s  cpu median {cpu:6.2f} s"
+        entry = {"median_s": med, "max_s": max(r["seconds"] for r in sel), "median_cpu_s": cpu,
+                 "max_cpu_s": max(r["cpu_seconds"] for r in sel)}
+        line = (f"{method:20s} wall median {med:5.2f} s max {entry['max_s']:5.2f} s | cpu median "
+                f"{cpu:5.2f} s max {entry['max_cpu_s']:5.2f} s")
         if method.startswith("pomdp"):
             steps = sum(r["particle_steps"] for r in sel)
             solver = sum(r["timings"].get("solver", 0.0) for r in sel)
@@ -123,7 +125,7 @@ def main() -> None:
     same = timing["per_state_step"]["action"] == timing["step_batch"]["action"]
     print(f"PPGI (3 iterations) per-state step {timing['per_state_step']['seconds']:.2f} s vs "
           f"step_batch {timing['step_batch']['seconds']:.2f} s: x{speedup:.1f} "
-          f"(same root action: {same})")
+          f"(root actions equal: {same}; the two draw different random streams)")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({"config": config.__dict__, "summary": summary, "rows": rows,
                                "baseline": timing, "step_batch_speedup": speedup}, indent=2,
