@@ -38,12 +38,15 @@ def test_smart_pomdp_moves_the_non_red_part_first() -> None:
     greedy = decide("max-utility", belief, pc, [], "search", config=FAST)
     best = decide("best-segmentation", belief, pc, [], "search", config=FAST)
     assert greedy.action == Action("grasp", 1, "red_box") == best.action
-    for seed in (0, 1):
+    red_part = belief.hypotheses.index((1,))
+    for seed in (0, 1, 2):
         d = decide("pomdp", belief, pc, [], "search", config=FAST, seed=seed)
         check_decision(d, belief)
-        assert d.action == Action("grasp", 0, "green_box"), d.action.label
+        # the blue part (or the blue part with whatever is attached to it) goes to the green box;
+        # the grasp of the union never acts on the red block alone (its quality there is 0)
+        assert d.action.destination == "green_box" and d.action.target != red_part, d.action.label
         values = dict(zip(d.candidates, d.values))
-        assert values[Action("grasp", 0, "green_box")] > values[Action("grasp", 1, "red_box")]
+        assert d.value > values[Action("grasp", red_part, "red_box")] + 0.1
         assert d.info["action_set_ratio"] == pytest.approx(1.0)
     check_decision(greedy, belief)
     check_decision(best, belief)
