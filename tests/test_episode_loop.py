@@ -32,6 +32,7 @@ def test_episode_records_every_step(search_episode) -> None:
     assert 1 <= result.steps <= 2
     assert result.mcap_path.is_file() and result.rrd_path.is_file()
     assert result.stop_reason
+    assert result.timings["record"] > 0  # measured after the write, so only in the result
     reader = EpisodeReader(result.mcap_path)
     steps = list(reader.steps())
     assert [s.step for s in steps] == list(range(result.steps))
@@ -43,7 +44,7 @@ def test_episode_records_every_step(search_episode) -> None:
         assert s.percept.n_patches == s.belief.n_patches
         assert np.isclose(s.belief.weights.sum(), 1.0)
         assert len(s.decision.candidates) == len(s.decision.values)
-        assert {"render", "perceive", "belief", "decide", "record"} <= set(s.timings)
+        assert {"render", "perceive", "belief", "decide"} <= set(s.timings)
         assert s.sim_state is not None
     # the history grows by exactly the executed grasps
     executed = [s for s in steps if not s.outcome.stopped]
