@@ -84,6 +84,27 @@ def test_snapshot_restore_continues_identically_here_and_in_a_fresh_world():
         assert np.array_equal(cont[2], first[2])
 
 
+def test_snapshot_is_idempotent_and_a_restored_state_renders_the_recorded_noisy_frame():
+    spec = load_scene("search-v1", 4)
+    cam = CameraConfig(320, 240, noise=True)
+    with SimWorld(spec, camera=cam, seed=2) as world:
+        _greedy_step(world)
+        recorded_frame = world.render()
+        state = world.snapshot()
+        assert np.array_equal(world.snapshot(), state)  # nothing moved: the same array
+        world.render()
+        assert np.array_equal(world.snapshot(), state)  # rendering does not move anything
+        recorded_next = _greedy_step(world)
+    with SimWorld(spec, camera=cam, seed=2) as fresh:  # a replay branching at that step
+        fresh.restore_snapshot(state)
+        frame = fresh.render()
+        assert np.array_equal(frame.depth, recorded_frame.depth) and np.array_equal(frame.rgb, recorded_frame.rgb)
+        assert np.array_equal(fresh.snapshot(), state)
+        branch_next = _greedy_step(fresh)
+    assert branch_next[0] == recorded_next[0] and np.array_equal(branch_next[1], recorded_next[1])
+    assert np.array_equal(branch_next[2], recorded_next[2])
+
+
 def test_save_restore_branch_continues_identically():
     with SimWorld(load_scene("clearing-v1", 4), camera=CameraConfig(320, 240), seed=3) as world:
         bp = world.save_branch()

@@ -48,10 +48,12 @@ def yaw_quaternion(yaw: float) -> list[float]:
 class FloatingGripper:
     """The hand in one pybullet client; ``step(n)`` advances the world that owns it."""
 
-    def __init__(self, cid: int, step: Callable[[int], None], cfg: GripperConfig = GripperConfig()) -> None:
+    def __init__(self, cid: int, step: Callable[[int], None], cfg: GripperConfig = GripperConfig(),
+                 on_reset: Callable[[], None] | None = None) -> None:
         self.cid = cid
         self.cfg = cfg
         self._step = step
+        self._on_reset = on_reset  # told when the hand is teleported (the world's state changed)
         c = cfg
         half_finger = [c.finger_depth / 2, c.finger_thickness / 2, c.finger_length / 2]
         z_finger = -c.tip_below_grasp_point + c.finger_length / 2
@@ -116,6 +118,8 @@ class FloatingGripper:
         for j in (0, 1):
             p.resetJointState(self.body, j, hw, 0.0, physicsClientId=self.cid)
         self.set_fingers(hw, self.cfg.open_force)
+        if self._on_reset is not None:
+            self._on_reset()
 
     def park(self) -> None:
         self.teleport(PARK_POSITION, 0.0, self.cfg.max_opening / 2)

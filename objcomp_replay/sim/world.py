@@ -33,6 +33,7 @@ BOX_HEIGHT = 0.06
 RED_BOX_CENTRE = (0.05, 0.33)
 GREEN_BOX_CENTRE = (0.05, -0.33)
 OFF_TABLE_DROP = (0.62, 0.0)  # beyond the far edge of the table: dropped objects land on the floor
+SNAPSHOT_LAYOUT = 1.0  # value of a snapshot's third slot
 REST_LIN = 0.005  # m/s: below this (and REST_ANG) a body counts as at rest
 REST_ANG = 0.2  # rad/s (a brick flat on the table chatters at ~0.05 rad/s, < 1 mm/s at its corners)
 
@@ -48,7 +49,6 @@ class BranchPoint:
     state_id: int
     sim_time: float
     n_steps: int
-    n_renders: int
     hand_target: tuple[float, float, float]
     hand_yaw: float
     finger_target: float
@@ -68,7 +68,10 @@ class SimWorld:
         self.noise_cfg = noise if noise is not None else KinectNoiseConfig()
         self.max_settle_s = float(max_settle_s)
         self.n_steps = 0
-        self.n_renders = 0
+        self.n_renders = 0  # frames rendered so far (information only: noise is keyed on n_steps)
+        self._epoch = 0  # bumped by everything that changes the physical state
+        self._exact_state: np.ndarray | None = None  # the snapshot the world was last set to ...
+        self._exact_epoch = -1  # ... and the epoch it was set at
         self.redrops = 0
         self.cid = p.connect(p.DIRECT)
         try:
@@ -76,7 +79,8 @@ class SimWorld:
                                         physicsClientId=self.cid)
             p.setGravity(0, 0, -9.81, physicsClientId=self.cid)
             self._build_static()
-            self.gripper = FloatingGripper(self.cid, self.step, gripper if gripper is not None else GripperConfig())
+            self.gripper = FloatingGripper(self.cid, self.step, gripper if gripper is not None else GripperConfig(),
+                                           on_reset=self._physics_changed)
             self.objects: dict[int, ObjectInfo] = {}
             for obj in spec.objects:
                 info = build_object(obj, self.cid)
@@ -156,6 +160,10 @@ class SimWorld:
         for _ in range(int(n)):
             p.stepSimulation(physicsClientId=self.cid)
         self.n_steps += int(n)
+        self._epoch += 1
+
+    def _physics_changed(self) -> None:
+        self._epoch += 1
 
     @property
     def sim_time(self) -> float:
@@ -233,18 +241,24 @@ class SimWorld:
                                           physicsClientId=self.cid)
         p.resetBaseVelocity(int(body), [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
         self._flush_contacts()
+        self._epoch += 1
         if settle:
             self.settle()
 
     # --- sensing --------------------------------------------------------------------------------
     def render(self, noise: bool | None = None) -> Frame:
-        """One RGB-D frame with per-pixel ground truth; noisy frames draw from (seed, render count)."""
+        """One RGB-D frame with per-pixel ground truth.
+
+        Noise draws from (world seed, simulation step): the frame of a physical state is the same
+        whether it is rendered in the original run or after restoring that state in a replay (two
+        renders without a step in between therefore get the same noise).
+        """
         cam = self.camera
         rgb, depth, seg = render_raw(cam, self.cid)
         gt_body, gt_part = split_segmentation(seg, self._object_ids)
         use_noise = cam.noise if noise is None else bool(noise)
         if use_noise:
-            rng = stage_rng(self.seed, self.n_renders, "camera_noise")
+            rng = stage_rng(self.seed, self.n_steps, "camera_noise")
             depth = add_depth_noise(depth, rng, min_range=cam.min_range, max_range=cam.max_range, cfg=self.noise_cfg)
             rgb = add_rgb_noise(rgb, rng, self.noise_cfg)
         self.n_renders += 1
@@ -276,7 +290,7 @@ class SimWorld:
     def snapshot(self, align: bool = True) -> np.ndarray:
         """Every body's pose and velocity, the fingers and the hand's targets, as one float64 array.
 
-        Layout: [sim_time, n_steps, n_renders, n_bodies, (pos 3, quat 4, lin 3, ang 3) per body in
+        Layout: [sim_time, n_steps, layout version (1), n_bodies, (pos 3, quat 4, lin 3, ang 3) per body in
         body-id order with the gripper last, finger q 2, finger qdot 2, hand target pos 3, yaw,
         finger target, finger force].
 
@@ -284,8 +298,14 @@ class SimWorld:
         dropped, see ``_flush_contacts``), so the live continuation is the same as the continuation
         of ``restore_snapshot(state)`` here, later, or in a fresh process: a recorded episode can be
         re-simulated from any of its steps bit for bit.
+
+        Idempotent: until the physics changes, ``snapshot()`` returns the very array the world was
+        last set to (reading poses back from pybullet would move quaternions by an ulp, and a
+        branch restored from a recording would then start 1e-16 away from the recorded state).
         """
-        vals: list[float] = [self.sim_time, float(self.n_steps), float(self.n_renders), float(len(self._all_bodies()))]
+        if self._exact_state is not None and self._exact_epoch == self._epoch:
+            return self._exact_state.copy()
+        vals: list[float] = [self.sim_time, float(self.n_steps), SNAPSHOT_LAYOUT, float(len(self._all_bodies()))]
         for b in self._all_bodies():
             pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=self.cid)
             lin, ang = p.getBaseVelocity(b, physicsClientId=self.cid)
@@ -307,7 +327,7 @@ class SimWorld:
             raise InputError(f"snapshot has {state.size} values, this world needs {expected} ({len(bodies)} bodies)")
         if not np.all(np.isfinite(state)):
             raise InputError("snapshot holds non-finite values")
-        self.n_steps, self.n_renders = int(state[1]), int(state[2])
+        self.n_steps = int(state[1])  # state[2] is the layout version (older files: a render count)
         k = 4
         for b in bodies:
             v = state[k:k + 13]
@@ -322,13 +342,15 @@ class SimWorld:
         g.finger_target, g.finger_force = float(state[k + 8]), float(state[k + 9])
         g.reissue_targets()
         self._flush_contacts()
+        self._epoch += 1
+        self._exact_state, self._exact_epoch = state.copy(), self._epoch
 
     def save_branch(self) -> BranchPoint:
         """Save a branch point (pybullet saveState) and restore it at once, so that the first
         continuation takes the same path as every later one (field notes)."""
         sid = p.saveState(physicsClientId=self.cid)
         g = self.gripper
-        bp = BranchPoint(state_id=sid, sim_time=self.sim_time, n_steps=self.n_steps, n_renders=self.n_renders,
+        bp = BranchPoint(state_id=sid, sim_time=self.sim_time, n_steps=self.n_steps,
                          hand_target=tuple(float(v) for v in g.target_pos), hand_yaw=g.target_yaw,
                          finger_target=g.finger_target, finger_force=g.finger_force)
         self.restore_branch(bp)
@@ -344,7 +366,8 @@ class SimWorld:
         except p.error as exc:
             raise InputError(f"branch point {bp.state_id} does not belong to this world") from exc
         self._flush_contacts()
-        self.n_steps, self.n_renders = bp.n_steps, bp.n_renders
+        self.n_steps = bp.n_steps
+        self._epoch += 1
         g = self.gripper
         g.target_pos = np.array(bp.hand_target, dtype=np.float64)
         g.target_yaw, g.finger_target, g.finger_force = bp.hand_yaw, bp.finger_target, bp.finger_force
