@@ -135,3 +135,20 @@ def test_every_scene_of_both_suites_settles_inside_the_workspace():
             with SimWorld(spec, camera=CameraConfig(320, 240), seed=0) as world:
                 assert world.at_rest(), (suite, spec.index)
                 assert sorted(world.on_table()) == sorted(world.objects), (suite, spec.index)
+
+
+@pytest.mark.parametrize("width,height", [(640, 480), (320, 240)])
+def test_whole_workspace_is_in_view_at_kinect_range(width, height):
+    cam = CameraConfig(width, height)
+    T_camera_world = np.linalg.inv(cam.T_world_camera())
+    ws = CameraConfig().target  # the camera looks at the workspace centre
+    assert ws == (0.0, 0.0, 0.0)
+    corners = np.array([[x, y, z, 1.0] for x in (-0.2, 0.2) for y in (-0.2, 0.2) for z in (0.0, 0.1)])
+    q = corners @ T_camera_world.T
+    uv = q[:, :3] @ cam.K.T
+    uv = uv[:, :2] / uv[:, 2:]
+    assert np.all(q[:, 2] > cam.min_range) and np.all(q[:, 2] < 1.2)
+    assert np.all((uv >= 0) & (uv < [width, height]))
+    # ~50 degrees down from the horizontal
+    optical_axis = cam.T_world_camera()[:3, 2]
+    assert abs(np.degrees(np.arcsin(-optical_axis[2])) - 50.0) < 1e-6
