@@ -100,7 +100,6 @@ def py_group(p: np.ndarray, edges: np.ndarray, params: MCMCParams, rng: np.rando
     starts = [tuple([1] * m), tuple([0] * m)]
     rand = rng.random((params.n_start - 2, m)) < params.random_start_p_on
     starts += [tuple(int(b) for b in row) for row in rand]
-    rng.integers(0, np.iinfo(np.uint64).max, size=m, dtype=np.uint64, endpoint=True)  # alignment
     w: list[int] = []
     u: list[float] = []
     T = 1

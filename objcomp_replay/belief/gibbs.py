@@ -14,6 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .ess import ess_from_updates
+
 
 @njit(cache=True, nogil=True)
 def _hash_rows(states, active, n_active, keys, out):
@@ -92,7 +94,8 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     Algorithm 1 for connection e = (i, j): switch it off; if i and j are still connected, only
     P(c_ij) matters; otherwise U, V are the components of i and j and
     P(delta = 1) = P1 / (P1 + P0) = 1 / (1 + exp(D)), D = sum_{U x V} log(P(c=0) / P(c=1))
-    (``lr``, the log-odds matrix; one sum in log space, no overflow). delta_e = 1 iff it exceeds q.
+    (``lr``, the log-odds matrix; one sum in log space, no overflow). delta_e = 1 iff it exceeds q,
+    tested as D < log((1 - q) / q).
 
     What makes it fast: each chain keeps its component labels (``comp``, a member's patch index)
     and, per component c, LS[c, v] = sum_{u in c} lr[u, v]. When e is off (most steps), "still
@@ -124,7 +127,9 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     for r in range(order.shape[0]):
         t = order[r]
         e = w[t]
-        qq = q[t]
+        # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
+        # shared by every chain, instead of one exp per chain
+        thr = np.log1p(-q[t]) - np.log(q[t])
         i = eu[e]
         j = ev[e]
         for a in range(n_active):
@@ -133,16 +138,13 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
             if states[ra, e] == 0:
                 cj = comp[ra, j]
                 if ci == cj:
-                    d = lr[i, j]
-                    p = 1.0 / (1.0 + np.exp(d))
-                    states[ra, e] = 1 if p > qq else 0
+                    states[ra, e] = 1 if lr[i, j] < thr else 0
                     continue
                 d = 0.0
                 for v in range(n):
                     if comp[ra, v] == cj:
                         d += LS[ra, ci, v]
-                p = 1.0 / (1.0 + np.exp(d))
-                if p > qq:
+                if d < thr:
                     states[ra, e] = 1
                     for v in range(n):
                         if comp[ra, v] == cj:
@@ -172,8 +174,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                         ubuf[nu] = v
                         nu += 1
             if connected:
-                p = 1.0 / (1.0 + np.exp(lr[i, j]))
-                states[ra, e] = 1 if p > qq else 0
+                states[ra, e] = 1 if lr[i, j] < thr else 0
                 continue
             nv = 0
             for v in range(n):
@@ -185,8 +186,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                 u = ubuf[x]
                 for y in range(nv):
                     d += lr[u, vbuf[y]]
-            p = 1.0 / (1.0 + np.exp(d))
-            if p > qq:
+            if d < thr:
                 continue  # stays on, component unchanged
             states[ra, e] = 0
             # split: the side not holding the label ci gets a label of its own (a member's index)
@@ -302,3 +302,102 @@ def canonical_rows(labels):
         for i in range(n):
             relabel[labels[r, i]] = -1
     return out
+
+
+@njit(cache=True, nogil=True)
+def hash_keys(m):
+    """Fixed pseudo-random 64-bit keys per connection (splitmix64), for hashing chain states."""
+    out = np.empty(m, np.uint64)
+    x = np.uint64(0x9E3779B97F4A7C15)
+    for e in range(m):
+        z = x * np.uint64(e + 1)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        out[e] = z ^ (z >> np.uint64(31))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _grown(a, need):
+    """``a`` or a copy with room for ``need`` entries (capacity doubles): most groups need a few
+    thousand steps, and allocating T_max-sized buffers per group costs more than sampling them."""
+    if a.shape[0] >= need:
+        return a
+    size = a.shape[0]
+    while size < need:
+        size *= 2
+    out = np.empty(size, a.dtype)
+    out[:a.shape[0]] = a
+    return out
+
+
+@njit(cache=True, nogil=True)
+def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_every,
+                   eu, ev, ptr, nbr, eid, lr):
+    """CFTP (Algorithm 3) then ESS-controlled sampling and even pruning (Algorithm 2), one group.
+
+    Random numbers come from ``rng`` (a numpy Generator; numba draws the same streams as numpy)
+    in this order: the random start states, then per CFTP doubling the w's and q's of the new,
+    older half of the horizon, then per sampling round its w's and q's.
+    Returns (pruned states (n_samples, m), coalesced, CFTP T, min ESS, chain length, CFTP steps).
+    """
+    keys = hash_keys(m)
+    init = np.empty((n_start, m), np.uint8)
+    init[0, :] = 1
+    init[1, :] = 0
+    if n_start > 2:
+        r = rng.random((n_start - 2) * m)
+        for a in range(n_start - 2):
+            for e in range(m):
+                init[a + 2, e] = 1 if r[a * m + e] < p_on_start else 0
+    w = np.empty(1024, np.int64)
+    q = np.empty(1024, np.float64)
+    no_record = np.zeros(0, np.uint8)
+    T = 1
+    n_drawn = 0
+    spent = 0
+    while True:
+        T *= 2
+        extra = T - n_drawn
+        w = _grown(w, T)
+        q = _grown(q, T)
+        w[n_drawn:T] = rng.integers(0, m, size=extra)
+        q[n_drawn:T] = rng.random(extra)
+        n_drawn = T
+        states = init.copy()
+        active = np.arange(n_start)
+        n_left, steps = run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
+                                  no_record, eu, ev, ptr, nbr, eid, lr, keys, dedup_every)
+        spent += steps
+        if n_left == 1 or T >= t_max:
+            break
+    coalesced = n_left == 1
+    cftp_T = T
+    start = states[active[0]].copy()
+    chain = start.reshape(1, m).copy()
+    one = np.zeros(1, np.int64)
+    w_all = np.empty(4096, np.int64)
+    q_all = np.empty(4096, np.float64)
+    vals = np.empty(4096, np.uint8)
+    t = 1
+    ess_min = 1.0
+    first = 0
+    while ess_min < n_ess and (T < t_max or t == 1):
+        if t < T:
+            w_all = _grown(w_all, T)
+            q_all = _grown(q_all, T)
+            vals = _grown(vals, T)
+            w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
+            q_all[t - 1:T - 1] = rng.random(T - t)
+            run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, eu, ev, ptr,
+                      nbr, eid, lr, keys, 1)
+            t = T
+        T *= 2
+        # the last round (T_max reached) needs every connection's ESS for the stats; earlier
+        # rounds only need to know whether some connection is still below N_ESS
+        last = not (T < t_max or t == 1)
+        _, low, first = ess_from_updates(start, w_all, vals, t, first,
+                                         0.0 if last else float(n_ess))
+        ess_min = low
+    pick = (np.arange(n_samples) * t) // n_samples
+    return states_at(start, w_all, vals, pick), coalesced, cftp_T, ess_min, t, spent

@@ -7,14 +7,15 @@ wants patch labellings instead, so the conversions live in one place.
 from __future__ import annotations
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from ..errors import InputError
 
 
 def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Check and normalise the inputs of the sampler; raise InputError with one clear line."""
+    """Check and normalise the inputs of the sampler; raise InputError with one clear line.
+
+    Returns (pair_prob as float64, edges as (m, 2) int64).
+    """
     p = np.asarray(pair_prob, dtype=np.float64)
     if p.ndim != 2 or p.shape[0] != p.shape[1]:
         raise InputError(f"pair_prob must be a square n x n array, got shape {p.shape}")
@@ -49,16 +50,16 @@ def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray
 
 
 def groups_of(n: int, edges: np.ndarray) -> np.ndarray:
-    """Connected components of the candidate graph; compositions factor over them."""
+    """Connected components of the candidate graph, numbered by first patch; compositions factor
+    over them (the labelling of the all-connected state)."""
+    from .gibbs import components_batch
+
     if n == 0:
         return np.zeros(0, np.int64)
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    g = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
-    _, lab = connected_components(g, directed=False)
-    _, first, inv = np.unique(lab, return_index=True, return_inverse=True)
-    rank = np.empty(len(first), np.int64)
-    rank[np.argsort(first, kind="stable")] = np.arange(len(first))
-    return rank[inv.reshape(-1)]
+    on = np.ones((1, len(e)), np.uint8)
+    return components_batch(on, n, np.ascontiguousarray(e[:, 0]),
+                            np.ascontiguousarray(e[:, 1]))[0].astype(np.int64)
 
 
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

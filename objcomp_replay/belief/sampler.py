@@ -17,7 +17,6 @@ import numpy as np
 
 from ..errors import InputError
 from . import gibbs
-from .ess import ess_from_updates
 from .graph import adjacency, groups_of, validate_graph
 from .params import MCMCParams
 
@@ -31,10 +30,6 @@ class CompositionSamples:
     stats: dict[str, Any] = field(default_factory=dict)
     states: list[np.ndarray] = field(default_factory=list)  # per group (n_samples, m_g) uint8 deltas
     group_edges: list[np.ndarray] = field(default_factory=list)  # per group indices into edges
-
-
-_NO_RECORD = np.zeros(0, np.uint8)
-_NO_KEYS = np.zeros(0, np.uint64)
 
 
 @dataclass
@@ -60,81 +55,29 @@ def _kernel(pair_prob: np.ndarray, edges: np.ndarray) -> _Kernel:
                    ptr, nbr, eid, np.ascontiguousarray(lr))
 
 
-def cftp(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
-         ) -> tuple[np.ndarray, int, bool, int]:
-    """Algorithm 3. Returns (state at time 0, final T, coalesced, chain-steps spent).
-
-    Start states: all connected, all disconnected and N_start - 2 random ones, fixed across
-    doublings. The random numbers of times -T/2..-1 are reused when T doubles; only the older half
-    is drawn fresh, as coupling from the past requires. Without coalescence by T_max the first
-    surviving chain's state is returned and ``coalesced`` is False.
-    """
-    n_start = params.n_start
-    init = np.empty((n_start, m), np.uint8)
-    init[0] = 1
-    init[1] = 0
-    if n_start > 2:
-        init[2:] = rng.random((n_start - 2, m)) < params.random_start_p_on
-    keys = rng.integers(0, np.iinfo(np.uint64).max, size=m, dtype=np.uint64, endpoint=True)
-    w = np.empty(0, np.int64)
-    q = np.empty(0, np.float64)
-    T = 1
-    spent = 0
-    while True:
-        T *= 2
-        extra = T - len(w)
-        w = np.concatenate([w, rng.integers(0, m, size=extra)])
-        q = np.concatenate([q, rng.random(extra)])
-        states = init.copy()
-        active = np.arange(n_start)
-        n_left, steps = gibbs.run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
-                                        _NO_RECORD, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr, keys,
-                                        params.dedup_every)
-        spent += int(steps)
-        if n_left == 1 or T >= params.t_max:
-            return states[active[0]].copy(), T, bool(n_left == 1), spent
-
-
 def sample_group(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
                  ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Algorithm 2 for one group: CFTP, then double the horizon until min ESS >= N_ESS or T_max.
+    """Algorithms 3 then 2 for one group (compiled as one call: ``gibbs.algorithms_2_3``).
 
-    Follows the pseudocode's counting: H starts as the CFTP state (t = 1); each round fills H up
-    to T samples and doubles T; the ESS is tested before each round, so at most T_max / 2 samples
-    are drawn unless CFTP itself ended at T_max, in which case one round of T samples still runs
-    (H would otherwise be the single CFTP state). H is then pruned evenly to |H| by taking samples
-    floor(k * len(H) / |H|), k = 0..|H|-1 (repeats only when len(H) < |H|).
+    CFTP: start states all connected, all disconnected and N_start - 2 random ones (each
+    connection on with ``random_start_p_on``), fixed across doublings; T = 2, 4, 8, ...; the
+    numbers of times -T/2..-1 are reused when T doubles, only the older half is drawn fresh, as
+    coupling from the past requires; it stops when every start has reached the same state at time
+    0, or at T_max (then the all-connected start's state is used and ``cftp_coalesced`` is False).
+
+    Sampling follows the pseudocode's counting: H starts as the CFTP state (t = 1); each round
+    fills H up to T samples and doubles T; the minimum ESS over connections is tested after each
+    round, so at most T_max / 2 samples are drawn unless CFTP itself ended at T_max, in which
+    case one round of T samples still runs (H would otherwise be the single CFTP state). H is
+    then pruned evenly to |H| by taking samples floor(k * len(H) / |H|), k = 0..|H|-1 (repeats
+    only when len(H) < |H|).
     """
-    state, T, coalesced, cftp_steps = cftp(k, m, params, rng)
-    cftp_T = T
-    init = state.copy()
-    chain = state.reshape(1, m).copy()
-    one = np.zeros(1, np.int64)
-    cap = max(T, params.t_max)
-    w_all = np.empty(cap, np.int64)
-    vals = np.empty(cap, np.uint8)
-    q_all = np.empty(cap, np.float64)
-    t = 1
-    ess_min = 1.0
-    first = 0
-    while ess_min < params.n_ess and (T < params.t_max or t == 1):
-        if t < T:
-            w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
-            q_all[t - 1:T - 1] = rng.random(T - t)
-            gibbs.run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, k.eu,
-                            k.ev, k.ptr, k.nbr, k.eid, k.lr, _NO_KEYS, 1)
-            t = T
-        T *= 2
-        # the last round (T_max reached) needs every connection's ESS for the stats; earlier
-        # rounds only need to know whether some connection is still below N_ESS
-        last = not (T < params.t_max or t == 1)
-        _, low, first = ess_from_updates(init, w_all, vals, t, first,
-                                         0.0 if last else float(params.n_ess))
-        ess_min = float(low)
-    pick = (np.arange(params.n_samples, dtype=np.int64) * t) // params.n_samples
-    stats = {"cftp_coalesced": coalesced, "cftp_T": int(cftp_T), "ess_min": ess_min,
-             "n_steps": int(t), "cftp_steps": int(cftp_steps), "n_edges": int(m)}
-    return gibbs.states_at(init, w_all, vals, pick), stats
+    states, coalesced, cftp_T, ess_min, t, spent = gibbs.algorithms_2_3(
+        rng, m, params.n_start, params.random_start_p_on, params.t_max, params.n_ess,
+        params.n_samples, params.dedup_every, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr)
+    stats = {"cftp_coalesced": bool(coalesced), "cftp_T": int(cftp_T), "ess_min": float(ess_min),
+             "n_steps": int(t), "cftp_steps": int(spent), "n_edges": int(m)}
+    return states, stats
 
 
 def _check_params(params: MCMCParams) -> None:
@@ -189,7 +132,10 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
     for g, (patches, rng) in enumerate(zip(members, rngs)):
         local = np.full(n, -1, np.int64)
         local[patches] = np.arange(len(patches))
-        in_group = np.flatnonzero(np.isin(e[:, 0], patches)) if len(e) else np.zeros(0, np.int64)
+        if not params.factorise_groups:
+            in_group = np.arange(len(e))
+        else:
+            in_group = np.flatnonzero(labels_of[e[:, 0]] == g) if len(e) else np.zeros(0, np.int64)
         ge = local[e[in_group]] if len(in_group) else np.zeros((0, 2), np.int64)
         m = len(ge)
         if m == 0:
