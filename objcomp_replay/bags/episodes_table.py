@@ -11,7 +11,9 @@ from pathlib import Path
 
 import pandas as pd
 
-from objcomp_replay.episode.batch import EPISODES_TABLE
+#: The name ``simulate`` (episode.batch) and ``compare`` (analyzers.loading) use; not imported
+#: from there because that would pull pybullet into every bag read.
+EPISODES_TABLE = "episodes.parquet"
 
 
 def episode_row(name: str, config: object, *, reward: float, steps: int, successes: int,

@@ -15,7 +15,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from objcomp_replay.bags.messages import (CAMERA_INFO, IMAGE, IMAGE_TYPES, POSE_TYPES,
+from objcomp_replay.bags.messages import (CAMERA_INFO, IMAGE_TYPES, POSE_TYPES,
                                           CameraModel, camera_model, image_to_depth_m,
                                           image_to_labels, image_to_rgb, pose_to_matrix)
 from objcomp_replay.bags.pairing import NO_MATCH, closest_gap_ns, pair_nearest, pair_one_to_one
