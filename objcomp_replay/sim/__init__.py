@@ -8,15 +8,9 @@ the paper's rewards. See ``world.py`` for the determinism and branching guarante
 from objcomp_replay.sim.camera import CameraConfig
 from objcomp_replay.sim.objects import ObjectInfo
 from objcomp_replay.sim.scene_spec import ObjectSpec, PartSpec, SceneSpec, available_suites, load_scene, load_suite
+from objcomp_replay.sim.tasks import task_reward
 from objcomp_replay.sim.world import BranchPoint, SimError, SimWorld
 
 __all__ = ["BranchPoint", "CameraConfig", "ObjectInfo", "ObjectSpec", "PartSpec", "SceneSpec", "SimError",
            "SimWorld", "available_suites", "load_scene", "load_suite", "task_reward"]
 
-
-def __getattr__(name: str):  # task_reward lives in tasks.py; imported lazily to keep imports acyclic
-    if name == "task_reward":
-        from objcomp_replay.sim.tasks import task_reward
-
-        return task_reward
-    raise AttributeError(name)

@@ -19,6 +19,7 @@ from objcomp_replay.errors import InputError, ObjcompError
 from objcomp_replay.seeding import stage_rng
 from objcomp_replay.sim.camera import CameraConfig, render_raw, split_segmentation
 from objcomp_replay.sim.depth_noise import KinectNoiseConfig, add_depth_noise, add_rgb_noise
+from objcomp_replay.sim.grasping import run_top_down_grasp
 from objcomp_replay.sim.gripper import FloatingGripper, GripperConfig
 from objcomp_replay.sim.objects import ObjectInfo, build_object
 from objcomp_replay.sim.scene_spec import SceneSpec
@@ -382,8 +383,6 @@ class SimWorld:
         pos = np.asarray(position, dtype=np.float64)
         if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not np.isfinite(yaw) or not np.isfinite(opening):
             raise InputError(f"grasp position must be 3 finite numbers, got {position!r}")
-        from objcomp_replay.sim.grasping import run_top_down_grasp
-
         return run_top_down_grasp(self, pos, float(yaw), float(opening), destination)
 
     def destination_point(self, destination: str) -> np.ndarray:
