@@ -228,6 +228,8 @@ class PPGI:
         self._step_batch = batch if callable(batch) else None
         self._particle_steps = 0
 
+    EVAL_REPEATS = 4  # forward passes averaged per value estimate (see _evaluate)
+
     # ------------------------------------------------------------------ public
     def plan(self, particles: Any, warm_start: PolicyGraph | None = None) -> PolicyGraph:
         """Improve a policy graph for the belief given by ``particles``.
@@ -249,7 +251,7 @@ class PPGI:
             layers = self._random_layers(self._rng(_STREAM_INIT))
 
         best_layers = layers
-        best_value, best_beliefs = self._forward(best_layers, states, weights, self._rng(_STREAM_EVAL))
+        best_value, best_beliefs = self._evaluate(best_layers, states, weights, 0)
         best_root_values: dict[Hashable, float] | None = None
         history = [best_value]
         improvements = 0
@@ -267,13 +269,20 @@ class PPGI:
             cand = self._backward(best_layers, beliefs, rng)
             # Candidate and incumbent are valued on the same fresh random stream: a fixed stream
             # would let a graph that is merely lucky on it block every later improvement.
-            value, cand_beliefs = self._forward(cand, states, weights, self._rng(_STREAM_EVAL, it + 1))
-            incumbent, _ = self._forward(best_layers, states, weights, self._rng(_STREAM_EVAL, it + 1))
+            value, cand_beliefs = self._evaluate(cand, states, weights, it + 1)
+            incumbent, _ = self._evaluate(best_layers, states, weights, it + 1)
             it_done += 1
             if value > incumbent:
                 best_layers, best_value, best_beliefs = cand, value, cand_beliefs
                 best_root_values = dict(cand[0][0].action_values)
                 improvements += 1
+            else:
+                # Rejected, but what the pass made of nodes the belief never reaches is kept: the
+                # value cannot change (no particle visits them), and those nodes are the
+                # alternatives later passes build on, which a rejection would otherwise discard.
+                best_layers = tuple(
+                    tuple(cand[t][n] if best_beliefs[t][n] is None else node for n, node in enumerate(layer))
+                    for t, layer in enumerate(best_layers))
             history.append(best_value)
             last_pass = time.perf_counter() - t_pass
         if best_root_values is None:
@@ -289,8 +298,8 @@ class PPGI:
                            root_action_values=best_root_values, stats=stats)
 
     # --------------------------------------------------------------- particles
-    def _rng(self, purpose: int, index: int = 0) -> np.random.Generator:
-        return np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFFFFFFFFFF, purpose, index]))
+    def _rng(self, purpose: int, index: int = 0, sub: int = 0) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFFFFFFFFFF, purpose, index, sub]))
 
     def _prepare_particles(self, particles: Any) -> tuple[list, np.ndarray]:
         """Normalise the caller's belief to ``n_particles`` weighted states."""
@@ -392,6 +401,19 @@ class PPGI:
         return tuple(layers)
 
     # ----------------------------------------------------------------- passes
+    def _evaluate(self, layers, states: list, weights: np.ndarray, index: int
+                  ) -> tuple[float, list[list[_Belief | None]]]:
+        """Value of a graph averaged over ``EVAL_REPEATS`` forward passes on streams fixed by ``index``.
+
+        Acceptance compares two such estimates; a forward pass costs about 1/(|A| width horizon / 2)
+        of a backward pass, so repeating it is a cheap way to stop noise from rejecting real
+        improvements (or accepting lucky ones). The beliefs returned are those of the first pass.
+        """
+        value, beliefs = self._forward(layers, states, weights, self._rng(_STREAM_EVAL, index, 0))
+        for r in range(1, self.EVAL_REPEATS):
+            value += self._forward(layers, states, weights, self._rng(_STREAM_EVAL, index, r))[0]
+        return value / self.EVAL_REPEATS, beliefs
+
     def _forward(self, layers, states: list, weights: np.ndarray, rng: np.random.Generator
                  ) -> tuple[float, list[list[_Belief | None]]]:
         """Push the belief through the graph: its value estimate and the particles at every node."""
@@ -428,30 +450,39 @@ class PPGI:
                         ) -> list[list[_Belief | None]]:
         """Give nodes no particle reaches a plausible belief, so the backward pass makes them useful.
 
-        Following PGI, an unreached node gets the belief that follows a random action and a sampled
-        observation at a random node of the previous layer; such a node becomes a distinct
-        alternative that later backward passes may route observations to. These virtual particles
-        only shape the node's own choices; they never enter the value estimate.
+        Following PGI, an unreached node gets the belief that follows an action and a sampled
+        observation at a node of the previous layer -- half the time a node the real belief
+        reaches, otherwise any node with a (real or virtual) belief, so that chains of alternative
+        nodes can form. Such nodes are distinct alternatives later passes may route observations
+        to; their virtual particles never enter the value estimate. Half the time the action is the
+        source node's own: the belief of one of its observations alone, which lets the next pass
+        split observations that currently share a node (the way out of "listen forever").
         """
         out = [list(layer) for layer in beliefs]
         k = max(1, self.n_particles // self.width)
+        n_act = len(self.actions)
         for t in range(1, len(layers)):
-            sources = [b for b in out[t - 1] if b is not None and b.states]
-            if not sources:
+            real = [n for n, b in enumerate(beliefs[t - 1]) if b is not None and b.states]
+            anywhere = [n for n, b in enumerate(out[t - 1]) if b is not None and b.states]
+            if not anywhere:
                 break
             for n in range(len(layers[t])):
                 if out[t][n] is not None:
                     continue
                 for _attempt in range(3):
-                    src = sources[int(rng.integers(len(sources)))]
-                    action = self.actions[int(rng.integers(len(self.actions)))]
+                    # Half the time from anywhere, so chains of alternative nodes can also form.
+                    pool = real if real and rng.random() < 0.5 else anywhere
+                    q = pool[int(rng.integers(len(pool)))]
+                    src = out[t - 1][q]
+                    own = rng.random() < 0.5
+                    action = layers[t - 1][q].action if own else self.actions[int(rng.integers(n_act))]
                     ns, obs, _, term = self._step(src.states, action, rng)
                     alive = np.flatnonzero(~term)
                     if alive.size == 0:
                         continue
                     groups: dict[Hashable, list[int]] = {}
-                    for i in alive:
-                        groups.setdefault(_hashable(obs[i]), []).append(int(i))
+                    for i in alive.tolist():
+                        groups.setdefault(_hashable(obs[i]), []).append(i)
                     members = list(groups.values())
                     mass = np.array([src.weights[m].sum() for m in members])
                     if mass.sum() <= 0:
@@ -506,7 +537,7 @@ class PPGI:
         else:
             returns = np.zeros((n_next, 0))
 
-        best: dict[int, tuple[float, PolicyNode]] = {}
+        options: dict[int, list[PolicyNode | None]] = {}
         qvals: dict[int, np.ndarray] = {}
         for n, ai, w, obs, rew, alive, start in jobs:
             q = float(np.dot(w, rew))
@@ -524,15 +555,21 @@ class PPGI:
                 edges = {o: int(choice[k]) for o, k in codes.items()}
                 default = int(np.argmax(sums.sum(axis=1)))
             qvals.setdefault(n, np.full(len(self.actions), -np.inf))[ai] = q
-            if n not in best or q > best[n][0]:
-                best[n] = (q, PolicyNode(action=self.actions[ai], edges=edges, default=default))
+            options.setdefault(n, [None] * len(self.actions))[ai] = PolicyNode(
+                action=self.actions[ai], edges=edges, default=default)
         out = []
         for n, node in enumerate(nodes):
-            if n not in best:
+            if n not in options:
                 out.append(node)
                 continue
-            q, nd = best[n]
-            av = {a: float(v) for a, v in zip(self.actions, qvals[n])}
+            qs = qvals[n]
+            top = float(qs.max())
+            tied = np.flatnonzero(qs >= top - 1e-9 * max(1.0, abs(top)))
+            # Exact ties (typically: nothing within reach pays yet) are broken at random, so that
+            # sparse-reward problems do not freeze into "first action everywhere".
+            pick = int(tied[0]) if tied.size == 1 else int(tied[rng.integers(tied.size)])
+            nd, q = options[n][pick], top
+            av = {a: float(v) for a, v in zip(self.actions, qs)}
             out.append(PolicyNode(action=nd.action, edges=nd.edges, default=nd.default, value=q,
                                   action_values=av))
         return tuple(out)
