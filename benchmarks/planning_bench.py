@@ -8,7 +8,12 @@ is shared, so CPU time is the figure for "one core"); for the POMDP methods also
 and the restricted action set's ratio to the full set. Baseline measured in the same run: the same
 PPGI plan with the model's per-state ``step`` only (no ``step_batch``), on one scene.
 
-    .venv/bin/python benchmarks/planning_bench.py [--scenes N] [--quick]
+Also, in the pybullet simulator: the top-down PCA grasp computed on each visible body's true
+points (ground-truth mask, rendered depth) and executed by the floating gripper, split by what the
+planner's feasibility test (opening, blocked finger paths) predicted -- a check on the geometry
+that does not depend on perception or belief.
+
+    .venv/bin/python benchmarks/planning_bench.py [--scenes N] [--quick] [--no-sim]
 """
 
 from __future__ import annotations
@@ -46,6 +51,52 @@ class _PerStateOnly:
         return self._m.step(state, action, rng)
 
 
+def _backproject(frame, sel: np.ndarray) -> np.ndarray:
+    v, u = np.nonzero(sel)
+    z = frame.depth[sel].astype(np.float64)
+    K = frame.K
+    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+    T = frame.T_world_camera
+    return cam @ T[:3, :3].T + T[:3, 3]
+
+
+def sim_grasps(n_scenes: int, config: PlannerConfig) -> dict:
+    """Execute the planner's grasp for every visible body of clearing scenes; count lifts."""
+    from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
+
+    from objcomp_replay.planning.grasps import grasp_feasible, top_down_grasp
+
+    rows = []
+    for scene in range(n_scenes):
+        world = SimWorld(load_scene("clearing-v1", scene), camera=CameraConfig(width=320, height=240),
+                         seed=0)
+        try:
+            frame = world.render()
+            branch = world.save_branch()
+            valid = frame.depth > 0
+            for body in world.on_table():
+                sel = (frame.gt_body == body) & valid
+                if sel.sum() < 30:  # (nearly) hidden: the planner would not see it either
+                    continue
+                geo = top_down_grasp(_backproject(frame, sel), (), cell=config.cell)
+                others = _backproject(frame, valid & (frame.gt_body >= 0) & (frame.gt_body != body))
+                feasible = grasp_feasible(geo.grasp, others, config.gripper())
+                world.restore_branch(branch)
+                ex = world.execute_grasp(geo.grasp.position, geo.grasp.yaw, geo.grasp.opening,
+                                         "off_table")
+                rows.append({"scene": scene, "body": int(body), "feasible": bool(feasible),
+                             "lifted": body in ex.lifted_bodies,
+                             "lifted_alone": list(ex.lifted_bodies) == [body],
+                             "opening": geo.grasp.opening})
+        finally:
+            world.close()
+    out = {"rows": rows}
+    for key, want in (("feasible", True), ("infeasible", False)):
+        sel = [r for r in rows if r["feasible"] == want]
+        out[key] = {"n": len(sel), "lift_rate": (sum(r["lifted"] for r in sel) / len(sel)) if sel else None}
+    return out
+
+
 def scenes(n: int):
     for seed in range(n):
         nx, ny = [(4, 2), (3, 3)][seed % 2]  # 8-9 patches: 34-46 hypotheses from the sampler
@@ -60,6 +111,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=4)
     ap.add_argument("--quick", action="store_true", help="one scene, one task")
+    ap.add_argument("--no-sim", action="store_true", help="skip the simulator grasp check")
     args = ap.parse_args()
     config = PlannerConfig()
     n_scenes = 1 if args.quick else args.scenes
@@ -126,10 +178,17 @@ def main() -> None:
     print(f"PPGI (3 iterations) per-state step {timing['per_state_step']['seconds']:.2f} s vs "
           f"step_batch {timing['step_batch']['seconds']:.2f} s: x{speedup:.1f} "
           f"(root actions equal: {same}; the two draw different random streams)")
+    sim = None
+    if not args.no_sim:
+        sim = sim_grasps(1 if args.quick else 2, config)
+        f, i = sim["feasible"], sim["infeasible"]
+        fmt = lambda e: "n/a" if e["lift_rate"] is None else f"{e['lift_rate']:.0%}"  # noqa: E731
+        print(f"simulator, PCA grasp on each visible body (clearing-v1): lifted {fmt(f)} of "
+              f"{f['n']} predicted feasible, {fmt(i)} of {i['n']} predicted infeasible")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({"config": config.__dict__, "summary": summary, "rows": rows,
-                               "baseline": timing, "step_batch_speedup": speedup}, indent=2,
-                              default=float))
+                               "baseline": timing, "step_batch_speedup": speedup,
+                               "sim_grasps": sim}, indent=2, default=float))
     print(f"wrote {OUT.relative_to(Path.cwd()) if OUT.is_relative_to(Path.cwd()) else OUT.name}")
 
 
