@@ -142,6 +142,17 @@ def test_fixed_camera_pose_is_used_for_every_frame(repeated_bag: tuple, tmp_path
     for rec in steps:
         np.testing.assert_array_equal(rec.frame.T_world_camera, T)
         np.testing.assert_array_equal(rec.percept.T_world_camera, T)
+    # the same pose as a PoseStamped topic (through a quaternion: equal to rounding)
+    posed = tmp_path / "posed.bag"
+    write_rgbd_bag(posed, [dataclasses.replace(bf.frame, T_world_camera=T, stamp=7.0)],
+                   with_pose=True)
+    out2 = tmp_path / "posed_topic.mcap"
+    import_bag(posed, out2, ImportOptions(topics=FrameTopics(TOPICS.rgb, TOPICS.depth, TOPICS.info,
+                                                             pose=BagLayout().pose),
+                                          mcmc=FAST_MCMC))
+    _, (rec2,) = _steps(out2)
+    np.testing.assert_allclose(rec2.frame.T_world_camera, T, atol=1e-9)
+    assert rec2.percept.n_patches == steps[0].percept.n_patches
 
 
 def _cli(*args: str) -> int:
