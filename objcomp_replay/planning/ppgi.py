@@ -16,6 +16,20 @@ A new graph replaces the best one only if its forward-pass value estimate is hig
 may be high-dimensional (every state a different one), so only observations actually sampled get
 an explicit edge; every node also has a *default edge* for any other observation.
 
+Choices this implementation makes where the method leaves freedom (each one measured on Tiger and
+RockSample against exact optima, see ``tests/test_ppgi_*.py``):
+
+* continuation values are one rollout per particle and candidate node, every candidate on the same
+  random stream (common random numbers), so edge choices compare sub-policies, not luck;
+* the acceptance test values candidate and incumbent on the same fresh streams, averaging
+  ``EVAL_REPEATS`` forward passes -- a single pass let noise reject real improvements;
+* nodes no particle reaches get a *virtual* belief (PGI's trick) so the backward pass turns them
+  into alternatives; identical nodes are merged so that width is re-used; what a rejected pass made
+  of unreached nodes is kept (it cannot change the value); exact ties between actions are broken at
+  random, or sparse rewards freeze the graph into "first action everywhere".
+
+Cost of one improvement pass: about ``|A| * n_particles * width * horizon**2 / 2`` model steps.
+
 The solver knows nothing about manipulation: a model is any object with ``actions()`` and
 ``step(state, action, rng)`` (and, preferably, a vectorised ``step_batch``); see
 :class:`GenerativeModel`.
@@ -91,9 +105,10 @@ class PolicyGraph:
     """A position in a layered policy graph: the node the agent is at, and the graph below it.
 
     Graphs are immutable; ``advance`` returns a new view sharing the same layers, so the policy of a
-    whole episode segment costs no copies. ``value`` at the root is the forward-pass estimate of the
-    plan that produced the graph; after ``advance`` it is the backward-pass estimate of the node
-    reached (conditioned on the belief the planner predicted for that node, not on the real one).
+    whole episode segment costs no copies. ``value`` at the root is a fresh forward-pass estimate
+    (mean of ``PPGI.EVAL_REPEATS`` passes, on streams no acceptance test used) of following the graph
+    from the planning belief; after ``advance`` it is the backward-pass estimate of the node reached
+    (conditioned on the belief the planner predicted for that node, not on the real one).
     """
 
     def __init__(self, layers: tuple[tuple[PolicyNode, ...], ...], layer: int = 0, node: int = 0,
@@ -128,6 +143,7 @@ class PolicyGraph:
 
         The value of action ``a`` is its expected immediate reward plus the value of the best
         continuation into the graph's next layer, so a replay can show how close the runners-up were.
+        Each is a maximum over noisy estimates, hence a little optimistic compared with ``value``.
         """
         if self._root_action_values is not None:
             return dict(self._root_action_values)
@@ -290,11 +306,14 @@ class PPGI:
             # value its root's actions against its own lower layers so a replay still sees them.
             root = self._improve_layer(best_layers, 0, best_beliefs, self._rng(_STREAM_ROOT))[0]
             best_root_values = dict(root.action_values)
+        # The value reported is a fresh estimate: the kept graph's last estimate won a comparison,
+        # so it is biased upwards (more so the more passes were tried).
+        final_value, _ = self._evaluate(best_layers, states, weights, self.iterations + 1)
         stats = PlanStats(iterations=it_done, improvements=improvements,
                           elapsed_s=time.perf_counter() - t0, stopped_by_budget=stopped,
                           particle_steps=self._particle_steps, value_history=tuple(history),
                           warm_started=warm_start is not None)
-        return PolicyGraph(best_layers, 0, 0, root_value=float(best_value),
+        return PolicyGraph(best_layers, 0, 0, root_value=float(final_value),
                            root_action_values=best_root_values, stats=stats)
 
     # --------------------------------------------------------------- particles
