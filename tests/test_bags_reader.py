@@ -319,3 +319,18 @@ def test_bare_rosbag2_files_open_without_their_folder(shared_data: Path, tmp_pat
     db3 = next(path.glob("*.db3"))
     got = read_frames(db3, TOPICS)
     np.testing.assert_array_equal(got[1].frame.rgb, originals[1].rgb)
+
+
+def test_truncated_bags_are_bag_errors_with_a_repair_hint(shared_data: Path, tmp_path: Path) -> None:
+    src = shared_data / "rosbags"
+    cut1 = tmp_path / "cut.bag"
+    cut1.write_bytes((src / "osd_rgbd_2frames.bag").read_bytes()[:1_500_000])
+    with pytest.raises(BagError, match="rosbag reindex"):
+        read_frames(cut1, SHARED_TOPICS)
+    cut2 = tmp_path / "cut_ros2"
+    cut2.mkdir()
+    (cut2 / "metadata.yaml").write_bytes((src / "osd_rgbd_2frames_ros2" / "metadata.yaml").read_bytes())
+    data = (src / "osd_rgbd_2frames_ros2" / "osd_rgbd_2frames_ros2.mcap").read_bytes()
+    (cut2 / "osd_rgbd_2frames_ros2.mcap").write_bytes(data[: len(data) // 2])
+    with pytest.raises(BagError, match="ros2 bag reindex"):
+        read_frames(cut2, SHARED_TOPICS)

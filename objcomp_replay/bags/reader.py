@@ -54,8 +54,10 @@ class BagSource:
             raise
         except Exception as exc:  # rosbags raises several unrelated types for unreadable input
             self._reader = None
+            fix = "rosbag reindex" if self.kind == "ros1" else "ros2 bag reindex"
             raise BagError(f"cannot read {self.path} as a ROS 1 bag or rosbag2 recording: "
-                           f"{type(exc).__name__}: {exc}") from None
+                           f"{type(exc).__name__}: {exc} (a recording cut off mid-write can be "
+                           f"repaired with `{fix}`)") from None
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
