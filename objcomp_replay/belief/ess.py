@@ -11,10 +11,10 @@ is below N_ESS and sampling continues.
 Two implementations of the same estimator:
 
 * ``ess_geyer_fft``: all lags by FFT (numpy/scipy), the reference;
-* ``ess_geyer`` / ``ess_from_updates``: numba, lag by lag only as far as Geyer's rule reads, with
+* ``ess_geyer`` / ``ess_from_updates``: numba, only as many lags as Geyer's rule reads, with
   sum_t x_t x_{t+k} computed from the runs of ones (a 0/1 trace of a Gibbs chain over m
-  connections changes rarely, so it has few runs). This costs about O(n) per connection instead of
-  O(n log n) with a large constant, and ``ess_from_updates`` reads the chain's compact record
+  connections changes rarely, so it has few runs): each pair of nearby runs adds a trapezoid in
+  k, so all lags up to K cost O(pairs + K). ``ess_from_updates`` reads the chain's compact record
   (one (connection, new value) pair per step) without ever building the n x m trace.
 """
 
@@ -61,22 +61,39 @@ def ess_geyer_fft(x: np.ndarray, dtype: type = np.float64) -> np.ndarray:
 
 
 @njit(cache=True, nogil=True)
-def _overlap_sum(s, e, R, k):
-    """sum_t x_t x_{t+k} for a 0/1 trace given as R sorted disjoint runs [s_i, e_i) of ones."""
-    tot = 0
-    j0 = 0
+def _lag_products(s, e, R, K, out):
+    """out[k] = S_k = sum_t x_t x_{t+k} for k = 0..K, from the runs, in O(pairs + K).
+
+    For runs I_i, I_j (j >= i) the overlap |I_i & (I_j - k)| is a trapezoid in k with
+    breakpoints a = s_j - e_i, b, c (the two of s_j - s_i, e_j - e_i) and d = e_j - s_i:
+    ramp(k - a) - ramp(k - b) - ramp(k - c) + ramp(k - d). Only pairs with a < K matter; the
+    slope changes are accumulated per lag and integrated once (breakpoints below 0 fold into a
+    constant and an initial slope).
+    """
+    slope_at = np.zeros(K + 1, np.int64)
+    const = 0
     for i in range(R):
-        si = s[i]
-        ei = e[i]
-        while j0 < R and e[j0] - k <= si:
-            j0 += 1
-        jj = j0
-        while jj < R and s[jj] - k < ei:
-            lo = max(si, s[jj] - k)
-            hi = min(ei, e[jj] - k)
-            tot += hi - lo
-            jj += 1
-    return tot
+        for j in range(i, R):
+            a = s[j] - e[i]
+            if a >= K:
+                break
+            x = s[j] - s[i]
+            y = e[j] - e[i]
+            b = x if x < y else y
+            c = y if x < y else x
+            d = e[j] - s[i]
+            for p, sign in ((a, 1), (b, -1), (c, -1), (d, 1)):
+                if p < 0:
+                    const += sign * (-p)
+                    slope_at[0] += sign
+                elif p <= K:
+                    slope_at[p] += sign
+    val = const
+    slope = 0
+    for k in range(K + 1):
+        slope += slope_at[k]
+        out[k] = val
+        val += slope
 
 
 @njit(cache=True, nogil=True)
@@ -84,8 +101,9 @@ def _geyer_runs(s, e, R, n):
     """Geyer IMS ESS of one 0/1 trace of length n given as R sorted disjoint runs [s_i, e_i) of ones.
 
     Lag by lag: c_k = (S_k - mu (A_k + B_k) + (n - k) mu^2) / n with S_k = sum_t x_t x_{t+k}
-    (from the runs), A_k = sum_{t<n-k} x_t and B_k = sum_{t>=k} x_t (updated by reading x at
-    positions k and n-k-1 through two run pointers), stopping at Geyer's first non-positive pair.
+    (``_lag_products``, for a window of lags that doubles when Geyer's rule reads past it),
+    A_k = sum_{t<n-k} x_t and B_k = sum_{t>=k} x_t (updated by reading x at positions k and
+    n-k-1 through two run pointers), stopping at Geyer's first non-positive pair.
     """
     ones = 0
     for i in range(R):
@@ -101,10 +119,17 @@ def _geyer_runs(s, e, R, n):
     k = 0
     fwd = 0  # first run with e > position k
     bwd = R - 1  # last run with s <= position n - k - 1
+    K = min(n - 1, 256)
+    S = np.empty(K + 1, np.int64)
+    _lag_products(s, e, R, K, S)
     for j in range(n // 2):
         g = 0.0
         for half in range(2):
             kk = 2 * j + half
+            if kk > K:
+                K = min(n - 1, 2 * K)
+                S = np.empty(K + 1, np.int64)
+                _lag_products(s, e, R, K, S)
             while k < kk:  # A, B from lag k to k + 1: drop x_{n-k-1} from A and x_k from B
                 pos = k
                 while fwd < R and e[fwd] <= pos:
@@ -117,8 +142,7 @@ def _geyer_runs(s, e, R, n):
                 if bwd >= 0 and e[bwd] > pos:
                     A -= 1.0
                 k += 1
-            S = _overlap_sum(s, e, R, kk)
-            c = (S - mu * (A + B) + (n - kk) * mu * mu) / n
+            c = (S[kk] - mu * (A + B) + (n - kk) * mu * mu) / n
             g += c / c0
         if g <= 0.0:
             break
