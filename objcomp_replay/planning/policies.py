@@ -22,6 +22,7 @@ from objcomp_replay.types import METHODS, Action, Belief, Decision, GraspRecord,
 
 __all__ = ["PlannerConfig", "decide", "immediate_values"]
 
+STOP_TIE_TOLERANCE = 1e-9  # value gain over stopping below which a POMDP method stops
 _STREAM_PARTICLES = 1
 _STREAM_SOLVER = 2
 
@@ -174,6 +175,10 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
         chosen = candidates.index(graph.action)
     else:
         chosen = int(np.nanargmax(values)) if np.isfinite(values).any() else 0
+    # a move expected to gain nothing over stopping is not worth making (the solver breaks ties
+    # at random; the robot should not shuffle objects for no expected reward)
+    if not values[chosen] > values[0] + STOP_TIE_TOLERANCE:
+        chosen = 0
     stats = graph.stats
     info.update({"graph_value": float(graph.value), "solver_action": getattr(graph.action, "label", str(graph.action)),
                  "iterations": int(stats.iterations) if stats else 0,
