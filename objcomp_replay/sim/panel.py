@@ -51,9 +51,20 @@ def ground_truth_image(frame: Frame) -> np.ndarray:
     return out
 
 
+def _object_depth_range(frame: Frame) -> tuple[float | None, float | None]:
+    """Depth range around the objects, so a few centimetres of relief are visible in the map
+    (the full image range, floor included, would squeeze the objects into one colour)."""
+    if frame.gt_body is None:
+        return None, None
+    d = frame.depth[(frame.gt_body >= 0) & (frame.depth > 0)]
+    if d.size < 10:
+        return None, None
+    return float(np.percentile(d, 1)) - 0.02, float(np.percentile(d, 99)) + 0.08
+
+
 def panel_image(frame: Frame, title: str = "") -> np.ndarray:
     """The three images side by side (RGB uint8), with an optional title bar."""
-    tiles = [frame.rgb, depth_image(frame.depth), ground_truth_image(frame)]
+    tiles = [frame.rgb, depth_image(frame.depth, *_object_depth_range(frame)), ground_truth_image(frame)]
     names = ["RGB", "depth", "ground truth (objects, part borders)"]
     h = frame.rgb.shape[0]
     scale = max(0.4, h / 600)
