@@ -3,7 +3,9 @@
 Scenes (paper parameters |H| = 2000, N_ESS = 200, N_start = 100, T_max = 131072):
   * scene30: 30 patches in 5 groups (clustered like perception output, objects of 2-4 patches);
   * group15: one group of 15 patches;
-  * growth: 10, 20, 40, 80 patches in groups of 5 patches, and 10, 20, 30 patches as one group.
+  * growth: 10, 20, 40, 80 patches in groups of 5 patches, and the same counts as one group
+    (one dense group of 40 or 80 patches is far beyond what perception produces: CFTP then runs
+    to T_max without coalescing, which the table shows).
 
 The plain-Python baseline below transcribes Algorithms 1-3 with lists, tuples and sets (CFTP keeps
 the set of distinct chain states, as the pseudocode's set union does) and draws its random numbers
@@ -236,28 +238,31 @@ def main() -> int:
             "identical_samples": same, "ess_min": st["ess_min"], "n_steps": st["n_steps"],
             "cftp_T": st["cftp_T"], "cftp_coalesced": st["cftp_coalesced"],
             "meets_time_target": t_est <= TARGET_S, "meets_ratio_target": ratio >= TARGET_RATIO}
-    print("\ntime against patch count (estimate_belief, seconds)")
-    print(f"{'patches':>7} {'groups of 5':>12} {'edges':>6} {'one group':>10} {'edges':>6} "
-          f"{'steps':>7} {'cftp_T':>6}")
+    print("\ntime against patch count (estimate_belief, CPU seconds)")
+    print(f"{'patches':>7} {'groups of 5':>12} {'edges':>6} | {'one group':>10} {'edges':>6} "
+          f"{'steps':>7} {'cftp_T':>7} {'coalesced':>9} {'ess_min':>8}")
     growth = []
     for n in (10, 20, 40, 80):
         p, e, pc = scene([5] * (n // 5), 100 + n)
         t_g, _ = best_time(lambda: estimate_belief(pc, seed=n), repeats)
-        row = {"n_patches": n, "grouped_s": t_g, "grouped_edges": int(len(e))}
-        one = "-"
-        if n <= 30 or n == 40:
-            p1, e1, pc1 = scene([n], 200 + n)
-            t_1, b1 = best_time(lambda: estimate_belief(pc1, seed=n), 1 if n >= 40 else repeats)
-            row.update({"one_group_s": t_1, "one_group_edges": int(len(e1)),
-                        "one_group_steps": b1.stats["n_steps"],
-                        "one_group_cftp_T": b1.stats["cftp_T"],
-                        "one_group_coalesced": b1.stats["cftp_coalesced"]})
-            one = f"{t_1:>10.4f} {len(e1):>6} {b1.stats['n_steps']:>7} {b1.stats['cftp_T']:>6}"
-        print(f"{n:>7} {t_g:>12.4f} {len(e):>6} {one}")
-        growth.append(row)
+        p1, e1, pc1 = scene([n], 200 + n)
+        t_1, b1 = best_time(lambda: estimate_belief(pc1, seed=n), 1 if n >= 40 else repeats)
+        st = b1.stats
+        growth.append({"n_patches": n, "grouped_s": t_g, "grouped_edges": int(len(e)),
+                       "one_group_s": t_1, "one_group_edges": int(len(e1)),
+                       "one_group_steps": st["n_steps"], "one_group_cftp_T": st["cftp_T"],
+                       "one_group_coalesced": st["cftp_coalesced"],
+                       "one_group_ess_min": st["ess_min"]})
+        print(f"{n:>7} {t_g:>12.4f} {len(e):>6} | {t_1:>10.4f} {len(e1):>6} {st['n_steps']:>7} "
+              f"{st['cftp_T']:>7} {str(st['cftp_coalesced']):>9} {st['ess_min']:>8.1f}")
     results["growth"] = growth
     out = Path(__file__).resolve().parent / "results"
     out.mkdir(exist_ok=True)
+    for name, r in results["scenes"].items():
+        print(f"{name}: {r['estimate_belief_s'] * 1e3:.1f} ms per estimate "
+              f"(target <= {TARGET_S * 1e3:.0f} ms: {'met' if r['meets_time_target'] else 'NOT met'}), "
+              f"{r['ratio_vs_python']:.1f}x the plain-Python transcription "
+              f"(target >= {TARGET_RATIO:.0f}x: {'met' if r['meets_ratio_target'] else 'NOT met'})")
     (out / "belief_bench.json").write_text(json.dumps(results, indent=2))
     print(f"\nwrote {out / 'belief_bench.json'}")
     return 0
