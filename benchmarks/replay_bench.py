@@ -5,7 +5,10 @@ the default MCMC and planner settings), then measures in the same run
   - counterfactual replay throughput, steps per second for each of the four methods, both
     decide-only (records already in memory) and end to end (reading the MCAP included);
   - `verify` time relative to the original episode's compute time (perceive + belief + decide as
-    recorded), and relative to its whole step time (render, execute and record included).
+    recorded), and relative to its whole step time (render, execute and record included): cold
+    (a fresh `objcomp-replay verify` process, paying imports and numba compilation as the
+    original episode did at its first step) and warm (steps after the first, in this process).
+Counterfactual throughput is measured after one untimed warm-up step per method (compilation).
 Figures are printed and written to benchmarks/results/replay_bench.json.
 """
 
@@ -13,7 +16,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,7 +44,8 @@ def main() -> int:
     ap.add_argument("--scene", type=int, default=0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resolution", default="320x240")
-    ap.add_argument("--repeats", type=int, default=1, help="timed passes per method (best kept)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="timed passes per method (best kept)")
     args = ap.parse_args()
     width, height = (int(v) for v in args.resolution.split("x"))
 
@@ -62,6 +68,7 @@ def main() -> int:
 
         throughput = {}
         for method in METHODS:
+            step_rows(records[0], config, [method], episode=path.stem)  # warm-up: compilation
             best_decide = best_e2e = float("inf")
             for _ in range(args.repeats):
                 t = time.perf_counter()
@@ -78,8 +85,19 @@ def main() -> int:
                   f"{n / best_e2e:7.2f} steps/s end to end")
 
         t = time.perf_counter()
+        cold = subprocess.run([sys.executable, "-m", "objcomp_replay", "verify", "--quiet",
+                               str(path)], capture_output=True, text=True,
+                              env={**os.environ, "PYTHONPATH": str(HERE.parent)})
+        cold_wall = time.perf_counter() - t
+        print(f"verify (fresh process, cold): exit {cold.returncode}, {cold_wall:.2f} s = "
+              f"{cold_wall / recorded_compute:.2f}x the recorded compute time")
+        t = time.perf_counter()
         result = verify_episode(path)
         verify_wall = time.perf_counter() - t
+        later = result.steps[1:]
+        warm_replay = sum(s.replay_s for s in later)
+        warm_recorded = sum(s.recorded_compute_s for s in later)
+        warm_ratio = warm_replay / warm_recorded if warm_recorded else float("nan")
         t = time.perf_counter()
         verify_episode(path, perception=False)
         verify_np_wall = time.perf_counter() - t
@@ -89,6 +107,8 @@ def main() -> int:
               f"(re-computation alone {result.replay_s:.2f} s = "
               f"{result.replay_s / recorded_compute:.2f}x; without perception {verify_np_wall:.2f} s"
               f" = {verify_np_wall / recorded_compute:.2f}x)")
+        print(f"verify warm (steps 1..{n - 1}): re-computation {warm_replay:.2f} s vs recorded "
+              f"{warm_recorded:.2f} s = {warm_ratio:.2f}x")
 
     out = {"machine": platform.platform(), "python": platform.python_version(),
            "episode": {"task": args.task, "method": args.method, "steps": n,
@@ -97,6 +117,11 @@ def main() -> int:
                        "read_all_steps_s": read_s},
            "counterfactual": throughput,
            "verify": {"identical": result.ok, "wall_s": verify_wall,
+                      "cold_process_wall_s": cold_wall, "cold_exit_code": cold.returncode,
+                      "cold_ratio_to_recorded_compute": cold_wall / recorded_compute,
+                      "warm_steps_recompute_s": warm_replay,
+                      "warm_steps_recorded_compute_s": warm_recorded,
+                      "warm_ratio": warm_ratio,
                       "ratio_to_recorded_compute": verify_wall / recorded_compute,
                       "ratio_to_recorded_step_time": verify_wall / recorded_total,
                       "recompute_s": result.replay_s,
@@ -105,8 +130,8 @@ def main() -> int:
                       "without_perception_ratio": verify_np_wall / recorded_compute}}
     (HERE / "results").mkdir(exist_ok=True)
     (HERE / "results" / "replay_bench.json").write_text(json.dumps(out, indent=2))
-    print(f"written: benchmarks/results/replay_bench.json")
-    return 0 if result.ok else 1
+    print("written: benchmarks/results/replay_bench.json")
+    return 0 if result.ok and cold.returncode == 0 else 1
 
 
 if __name__ == "__main__":

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
-import pytest
 
 from objcomp_replay.cli import main
 from objcomp_replay.replay.branch import branch_episode, branch_seed
@@ -12,11 +11,6 @@ from objcomp_replay.replay.reader import EpisodeReader
 from tests.test_replay_fixtures import episode_dir, search_episode  # noqa: F401
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "episode runner: at a branch's first step run_episode calls world.snapshot() on the restored "
-    "world, and SimWorld.snapshot(align=True) is not idempotent (quaternions move by 1 ulp), so "
-    "the branch continues from a state 1e-16 away from the recorded one and the physics diverges "
-    "at the first grasp; fix: use start_state as that step's sim_state instead of re-snapshotting"))
 def test_branch_with_recorded_method_reproduces_continuation(search_episode, tmp_path):
     recorded = list(EpisodeReader(search_episode).steps())
     at = 1

@@ -105,7 +105,10 @@ def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str],
               episode: str = "", resample: dict | None = None,
               workspace: Workspace | None = None) -> list[dict[str, object]]:
     """The table rows of one recorded step: one per method."""
-    source = BeliefSource(record, config, workspace or Workspace(), resample)
+    from objcomp_replay.replay.verify import recorded_workspace
+
+    source = BeliefSource(record, config, workspace or recorded_workspace(config, record),
+                          resample)
     executed = record.decision
     executed_key = action_key(executed.action, record.belief)
     reward = record.outcome.reward if record.outcome is not None else float("nan")

@@ -77,13 +77,21 @@ class VerifyResult:
                 f"{self.recorded_compute_s:.2f} s")
 
 
+def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
+    """The workspace the live loop used: the sim's default box, or for a session imported from a
+    bag the box rebuilt from its recorded percept (only hallucination reads it)."""
+    from objcomp_replay.bags.importer import replay_workspace
+
+    return replay_workspace(config, record.percept) or Workspace()
+
+
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
                   perception: bool = True) -> StepVerdict:
     """Replay one recorded step and list every difference, stage by stage."""
     from objcomp_replay.episode.runner import believe_and_decide
     from objcomp_replay.perception import perceive
 
-    workspace = workspace or Workspace()
+    workspace = workspace or recorded_workspace(config, record)
     verdict = StepVerdict(step=record.step, action=record.decision.action.label,
                           recorded_compute_s=sum(record.timings.get(s, 0.0)
                                                  for s in COMPUTE_STAGES))
