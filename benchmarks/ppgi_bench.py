@@ -66,6 +66,33 @@ class EpisodeResult:
     decisions: int
 
 
+def tiger_optimum(steps: int, discount: float, model: Tiger) -> float:
+    """Exact optimal expected discounted return of ``steps`` Tiger decisions from the uniform belief.
+
+    The reference the closed-loop returns are read against (a DP over beliefs; no planner is exact
+    in closed loop with particles, but none can beat this in expectation).
+    """
+    c = model.config
+    memo: dict[tuple[float, int], float] = {}
+
+    def value(b: float, h: int) -> float:
+        if h == 0:
+            return 0.0
+        key = (round(b, 12), h)
+        if key not in memo:
+            p_l = b * c.listen_accuracy + (1 - b) * (1 - c.listen_accuracy)
+            listen = c.listen_reward + discount * (
+                p_l * value(b * c.listen_accuracy / p_l, h - 1)
+                + (1 - p_l) * value(b * (1 - c.listen_accuracy) / (1 - p_l), h - 1))
+            reset = discount * value(0.5, h - 1)
+            open_l = b * c.wrong_door_reward + (1 - b) * c.right_door_reward + reset
+            open_r = (1 - b) * c.wrong_door_reward + b * c.right_door_reward + reset
+            memo[key] = max(listen, open_l, open_r)
+        return memo[key]
+
+    return value(0.5, steps)
+
+
 # --------------------------------------------------------------------------- belief update
 def particle_filter(model: Any, particles: list, action: Any, observation: Any, n: int,
                     rng: np.random.Generator, prior: Callable[[int], list]) -> tuple[list, bool]:
@@ -362,6 +389,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {prob.name:16s} PPGI - POMCP return at matched planning time: {diff:+.3f} +- {se:.3f} "
                   f"(PPGI/POMCP time per decision {time_ratio:.2f}x; PPGI/random return gap "
                   f"{a['mean_return'] - res['random']['mean_return']:+.1f})")
+        if prob.name == "tiger":
+            res["exact_optimum"] = tiger_optimum(prob.steps, prob.discount, prob.model)
+            print(f"  {prob.name:16s} exact optimum of the {prob.steps}-step episode: {res['exact_optimum']:.3f}")
         out["problems"][prob.name] = res
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(out, indent=2))

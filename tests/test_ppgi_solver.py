@@ -196,3 +196,26 @@ def test_solver_imports_nothing_from_manipulation():
     names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     project = {m for m in names if m.startswith("objcomp_replay")}
     assert project <= {"objcomp_replay.errors"}, project
+
+
+def test_same_plan_in_fresh_processes_with_different_hash_seeds():
+    # Replays re-run decisions in other processes: nothing may depend on str hashing or ids.
+    import os
+    import subprocess
+    import sys
+
+    code = ("import numpy as np\n"
+            "from objcomp_replay.planning.ppgi import PPGI\n"
+            "from objcomp_replay.planning.problems import Tiger\n"
+            "m = Tiger()\n"
+            "g = PPGI(m, horizon=3, width=3, n_particles=100, iterations=3, seed=9).plan("
+            "m.initial_particles(100, np.random.default_rng(0)))\n"
+            "print(repr([[(n.action, sorted(n.edges.items()), n.default) for n in l] for l in g.layers]), "
+            "repr(g.value))\n")
+    outs = []
+    for hash_seed in ("1", "2"):
+        env = dict(os.environ, PYTHONHASHSEED=hash_seed)
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env,
+                             check=True)
+        outs.append(res.stdout)
+    assert outs[0] == outs[1] and outs[0].strip()
