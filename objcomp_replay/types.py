@@ -139,7 +139,7 @@ class Grasp:
 class Action:
     """A planner action: grasp hypothesis ``target`` and put it at ``destination``, or stop."""
 
-    kind: str  # "grasp" | "stop"
+    kind: str  # "grasp" | "stop" ("grasp-revealed" only inside POMDP plans: a hidden object)
     target: int = -1  # index into Belief.hypotheses
     destination: str = ""  # one of DESTINATIONS for grasps
 
@@ -147,6 +147,8 @@ class Action:
     def label(self) -> str:
         if self.kind == "stop":
             return "stop"
+        if self.kind == "grasp-revealed":
+            return f"grasp revealed -> {self.destination}"
         return f"grasp h{self.target} -> {self.destination}"
 
     @staticmethod
