@@ -152,3 +152,18 @@ def test_whole_workspace_is_in_view_at_kinect_range(width, height):
     # ~50 degrees down from the horizontal
     optical_axis = cam.T_world_camera()[:3, 2]
     assert abs(np.degrees(np.arcsin(-optical_axis[2])) - 50.0) < 1e-6
+
+
+def test_noisy_depth_is_quantised_in_disparity_like_a_kinect():
+    from objcomp_replay.sim.depth_noise import KinectNoiseConfig
+
+    cfg = KinectNoiseConfig()
+    with SimWorld(load_scene("search-v1", 5), camera=CameraConfig(320, 240, noise=True), seed=0) as world:
+        f = world.render()
+    z = f.depth[f.depth > 0].astype(np.float64)
+    steps = cfg.baseline_m * cfg.focal_px / z * cfg.subpixel  # disparity in 1/8 pixel units
+    assert np.abs(steps - np.round(steps)).max() < 1e-3
+    assert z.min() >= world.camera.min_range and z.max() <= world.camera.max_range
+    # the depth step between neighbouring disparity levels grows with distance squared
+    near, far = np.unique(np.round(z[z < 0.7], 6)), np.unique(np.round(z[z > 1.0], 6))
+    assert np.median(np.diff(far)) > 2 * np.median(np.diff(near))
