@@ -114,3 +114,18 @@ def test_bad_inputs_raise_input_errors() -> None:
     other = make_percept([BoxPatch(0, 0, 0.02, 0.02, 0.02)])
     with pytest.raises(InputError):
         decide("max-utility", belief, other, [], "search")
+
+
+def test_an_empty_table_stops_every_method() -> None:
+    from objcomp_replay.types import Belief, Percept
+
+    pc = Percept(patch_labels=np.full((4, 4), -1, np.int32), patches=[], pair_prob=np.zeros((0, 0)),
+                 edges=np.zeros((0, 2), np.int64), T_world_camera=np.eye(4),
+                 boundary_pixels=np.zeros((0, 1), np.int64), occluding_pixels=np.zeros((0, 1), np.int64))
+    belief = Belief(labels=np.zeros((1, 0), np.int32), weights=np.ones(1), hypotheses=[],
+                    composition_hypotheses=[np.zeros(0, np.int64)], hypothesis_prob=np.zeros(0),
+                    same_object=np.zeros((0, 0)), hidden_prob=np.zeros(0), hidden_p_red=0.5)
+    for method in METHODS:
+        for task in ("clearing", "search"):
+            d = decide(method, belief, pc, [], task, config=FAST)
+            assert d.stop and d.grasp is None and d.candidates == [Action.stop()]

@@ -100,9 +100,16 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
     task_destinations(task)
     if not isinstance(config, PlannerConfig):
         raise InputError(f"config must be a PlannerConfig, got {type(config).__name__}")
+    if len(belief.weights) != belief.labels.shape[0] or len(belief.composition_hypotheses) != len(belief.weights):
+        raise InputError(f"belief has {belief.labels.shape[0]} compositions but "
+                         f"{len(belief.weights)} weights / {len(belief.composition_hypotheses)} member lists")
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     table = build_hypothesis_table(percept, belief, history, config)
+    if table.n_hypotheses == 0 or table.weights.size == 0:  # nothing on the table to act on
+        timings["total"] = time.perf_counter() - t0
+        return _decision(method, table, [Action.stop()], np.zeros(1), 0, seed, timings,
+                         {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)})
     success = table.root_success()
     timings["tables"] = time.perf_counter() - t0
     info: dict = {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)}
