@@ -31,7 +31,7 @@ def test_branch_with_recorded_method_reproduces_continuation(search_episode, tmp
 
 def test_branch_cli_other_method_and_runs(search_episode, tmp_path, capsys):
     out = tmp_path / "branches"
-    assert main(["branch", str(search_episode), "--at", "0", "--method", "best-segmentation",
+    assert main(["branch", str(search_episode), "--at", "1", "--method", "best-segmentation",
                  "--runs", "2", "--out", str(out)]) == 0
     assert "effect" in capsys.readouterr().out
     table = pd.read_parquet(out / "branches.parquet")
@@ -41,7 +41,7 @@ def test_branch_cli_other_method_and_runs(search_episode, tmp_path, capsys):
                                table["branch_reward"] - table["recorded_reward_after"])
     cfg = EpisodeReader(search_episode).config
     assert EpisodeReader(out / table["mcap"].iloc[0]).config.seed == cfg.seed
-    assert EpisodeReader(out / table["mcap"].iloc[1]).config.seed == branch_seed(cfg, 0, 1)
+    assert EpisodeReader(out / table["mcap"].iloc[1]).config.seed == branch_seed(cfg, 1, 1)
     # the branch folder is comparable like any results folder
     assert main(["compare", "--no-timings", str(out)]) == 0
     capsys.readouterr()

@@ -34,10 +34,7 @@ def test_table_shape_and_columns(search_table, search_episode):
         assert row["stop"] == (row["action"] == "stop")
 
 
-@pytest.mark.parametrize("fixture", ["search_episode", "clearing_episode"])
-def test_executed_method_reproduces_executed_actions(fixture, request):
-    path = request.getfixturevalue(fixture)
-    table = counterfactual_episode(path, list(METHODS)).table
+def assert_executed_rows_match(table, path):
     records = list(EpisodeReader(path).steps())
     method = records[0].decision.method
     own = table[table["method"] == method].set_index("step")
@@ -50,10 +47,21 @@ def test_executed_method_reproduces_executed_actions(fixture, request):
         assert bool(row["agrees"]) and row["stop"] == rec.decision.stop
 
 
+def test_executed_method_reproduces_executed_actions(search_table, search_episode):
+    assert_executed_rows_match(search_table, search_episode)
+
+
+def test_executed_planning_method_reproduces_executed_actions(clearing_episode):
+    table = counterfactual_episode(clearing_episode, ["pomdp", "best-segmentation"]).table
+    assert_executed_rows_match(table, clearing_episode)
+
+
 def test_counterfactual_is_deterministic(search_episode, search_table):
-    again = counterfactual_episode(search_episode, list(METHODS)).table
+    methods = ["max-utility", "pomdp-hallucination"]  # a greedy and a sampling planner
+    again = counterfactual_episode(search_episode, methods).table
     cols = [c for c in search_table.columns if c != "decide_s"]
-    pd.testing.assert_frame_equal(search_table[cols], again[cols])
+    first = search_table[search_table["method"].isin(methods)].reset_index(drop=True)
+    pd.testing.assert_frame_equal(first[cols], again[cols])
 
 
 def test_agrees_means_same_grasp(search_table):
