@@ -33,10 +33,13 @@ def agreement_matrix(cf: pd.DataFrame) -> pd.DataFrame:
     """Share of steps at which two methods choose the same action (methods x methods, diagonal 1).
 
     Only steps where both methods have a row count; NaN when two methods never share a step.
+    Actions are compared by ``action_key`` (what is grasped, independent of hypothesis numbering)
+    when the table has it, else by the ``action`` label.
     """
     check_counterfactual_table(cf)
     cf = _with_episode(cf)
-    wide = cf.pivot_table(index=["episode", "step"], columns="method", values="action",
+    column = "action_key" if "action_key" in cf.columns else "action"
+    wide = cf.pivot_table(index=["episode", "step"], columns="method", values=column,
                           aggfunc="first")
     methods = method_order(wide.columns)
     out = pd.DataFrame(np.nan, index=pd.Index(methods, name="method"),
