@@ -205,3 +205,20 @@ def test_bad_inputs() -> None:
     with pytest.raises(InputError):
         model.step_batch(model.initial_particles(1, np.random.default_rng(0)),
                          Action("grasp", 1, "red_box"), np.random.default_rng(0))
+
+
+def test_a_blocked_grasp_waits_for_its_blocker_and_leaves_no_failure_behind() -> None:
+    boxes = [BoxPatch(-0.04, -0.015, 0.04, 0.015, 0.03),  # bottom object
+             BoxPatch(-0.01, 0.005, 0.01, 0.03, 0.07)]  # taller object over one of its contacts
+    pc = make_percept(boxes)
+    table = build_hypothesis_table(pc, make_belief([[0, 1]]))
+    model = ManipulationPOMDP(table, "clearing", [0, 1], PlannerConfig())
+    rng = np.random.default_rng(0)
+    states = model.initial_particles(300, rng)
+    bottom, top = Action("grasp", 0, "off_table"), Action("grasp", 1, "off_table")
+    ns, obs, rew, _ = model.step_batch(states, bottom, rng)
+    assert not rew.any() and ns == states  # blocked: no move, no failure recorded
+    ns, obs, _, _ = model.step_batch(states, top, rng)
+    cleared = [s for s, o in zip(ns, obs) if model.decode_observation(o)[0] == 1]
+    _, _, rew, _ = model.step_batch(cleared, bottom, rng)
+    assert rew.mean() > 0.5

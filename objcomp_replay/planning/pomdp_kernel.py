@@ -67,10 +67,13 @@ def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, 
                 bocc = o
         if best < 0:
             continue
+        blocked = False
         for b in range(blk.shape[0]):
             if (S[p, 1 + blk[b]] & LOC_MASK) == 1:
-                pb = 0.0
+                blocked = True
                 break
+        if blocked:  # the fingers cannot get down: nothing is tried, nothing enters the history
+            continue
         fx = S[p, o_fx + slot]
         if fx == -2 or fx == best:
             ref = _occlusion(k, occ0, drop, moved, n_moved) if fx == -2 else bocc
