@@ -37,6 +37,8 @@ TARGETS = {"sim": {"auc": 0.95, "purity": 0.95}, "osd": {"auc": 0.85, "purity": 
 def evaluate(frames, cfg: PerceptionConfig) -> dict:
     """frames: iterable of (rgb, depth, K, T or None, gt, ignore_at_or_below)."""
     model = get_pair_model(cfg.pair_model_path)
+    warm = np.zeros((48, 64), np.float32)
+    segment_frame(np.zeros((48, 64, 3), np.uint8), warm, np.eye(3), np.eye(4), cfg)  # first-call costs
     n_patches, purity, under, ys, ps, times = [], [], [], [], [], []
     for rgb, depth, K, T, gt, ignore in frames:
         t = time.perf_counter()
@@ -80,10 +82,11 @@ def main() -> int:
     ap.add_argument("--sim-scenes", type=int, default=10, help="last N scenes of each suite")
     ap.add_argument("--noise", action="store_true", help="also evaluate noisy sim frames")
     ap.add_argument("--osd", type=Path, default=REPO.parent / "shared" / "data" / "osd")
+    ap.add_argument("--model", type=Path, default=None, help="pair model JSON (default: shipped)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    cfg = PerceptionConfig()
-    results: dict = {"model": str(cfg.pair_model_path.relative_to(REPO))}
+    cfg = PerceptionConfig() if args.model is None else PerceptionConfig(pair_model_path=args.model)
+    results: dict = {"model": cfg.pair_model_path.name}
     results["sim"] = evaluate(sim_frames(args.sim_scenes, False), cfg)
     if args.noise:
         results["sim_noise"] = evaluate(sim_frames(args.sim_scenes, True), cfg)

@@ -21,16 +21,21 @@ def _toy(n: int = 600, seed: int = 0) -> PairDataset:
     return PairDataset(X, y, np.arange(n) % 20)
 
 
-def test_numpy_trees_reproduce_sklearn_and_calibration_is_monotone():
-    settings = TrainingSettings(n_estimators=30, max_depth=3)
-    model, metrics = fit_pair_model(_toy(), settings)
+def test_numpy_trees_reproduce_sklearn_and_calibration_keeps_the_ranking():
+    settings = TrainingSettings(n_estimators=30, max_depth=3, n_seeds=2)
+    data = _toy()
+    model, metrics = fit_pair_model(data, settings)
     assert metrics["numpy_vs_sklearn_max_abs_logit_diff"] < 1e-9
-    assert np.all(np.diff(model.calib_x) >= 0) and np.all(np.diff(model.calib_y) >= 0)
-    assert metrics["calibration_calibrated"]["auc"] > 0.9
+    assert model.calib_a > 0  # strictly increasing: no ties introduced
+    raw, p = model.raw(data.X), model.predict(data.X, 0.0)
+    order = np.argsort(raw)
+    assert np.all(np.diff(p[order]) >= 0)
+    assert metrics["out_of_fold_calibrated"]["auc"] > 0.9
+    assert metrics["out_of_fold_calibrated"]["ece"] < 0.1
 
 
 def test_json_round_trip_and_clipping(tmp_path):
-    model, _ = fit_pair_model(_toy(), TrainingSettings(n_estimators=20))
+    model, _ = fit_pair_model(_toy(), TrainingSettings(n_estimators=20, n_seeds=2))
     path = tmp_path / "m.json"
     path.write_text(json.dumps(model.to_json()))
     back = load_pair_model(path, FEATURE_NAMES)
@@ -50,7 +55,7 @@ def test_bad_model_files(tmp_path):
     (tmp_path / "other.json").write_text(json.dumps({"format": "something else"}))
     with pytest.raises(PairModelError, match="format"):
         load_pair_model(tmp_path / "other.json", FEATURE_NAMES)
-    model, _ = fit_pair_model(_toy(), TrainingSettings(n_estimators=5))
+    model, _ = fit_pair_model(_toy(), TrainingSettings(n_estimators=5, n_seeds=2))
     doc = model.to_json()
     doc["feature_names"] = doc["feature_names"][:-1]
     (tmp_path / "feat.json").write_text(json.dumps(doc))
@@ -66,7 +71,7 @@ def test_shipped_model_loads_with_its_metadata():
     meta = json.loads(DEFAULT_PAIR_MODEL.with_name("pair_model.meta.json").read_text())
     assert meta["settings"]["scenes_per_suite"] <= 50  # disjoint from the held-out last 10
     assert meta["metrics"]["numpy_vs_sklearn_max_abs_logit_diff"] < 1e-9
-    assert model.feature.shape[0] == meta["settings"]["n_estimators"]
+    assert model.feature.shape[0] == meta["settings"]["n_estimators"] * meta["settings"]["n_seeds"]
 
 
 def test_calibration_metrics_on_known_cases():

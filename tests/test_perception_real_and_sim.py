@@ -79,3 +79,25 @@ def test_cli_train_rejects_overlap_with_held_out_scenes(tmp_path, capsys):
     code = main(["train-pair-model", "--scenes", "55", "--out", str(tmp_path / "m.json")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "held-out" in err[0]
+
+
+def test_cli_perceive_sim_scene(tmp_path, capsys):
+    out = tmp_path / "sim.png"
+    assert main(["perceive", "--suite", "search-v1", "--index", "52", "--png", str(out)]) == 0
+    assert out.stat().st_size > 10_000 and "groups" in capsys.readouterr().out
+
+
+@pytest.mark.slow
+def test_cli_train_pair_model_small(tmp_path):
+    import json
+
+    from objcomp_replay.perception.pair_features import FEATURE_NAMES
+    from objcomp_replay.perception.pair_model import load_pair_model
+
+    out = tmp_path / "m.json"
+    assert main(["train-pair-model", "--scenes", "3", "--out", str(out), "--quiet"]) == 0
+    model = load_pair_model(out, FEATURE_NAMES)
+    meta = json.loads((tmp_path / "m.meta.json").read_text())
+    assert meta["settings"]["scenes_per_suite"] == 3
+    assert meta["metrics"]["numpy_vs_sklearn_max_abs_logit_diff"] < 1e-9
+    assert model.feature.shape[0] > 0

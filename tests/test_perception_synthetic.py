@@ -190,3 +190,18 @@ def test_default_workspace_crops_what_lies_outside_it():
     rgb, depth = scene([(40, 100, 0, 60, 0.08, RED), (100, 140, 140, 180, 0.05, BLUE)])
     pc = _perceive(rgb, depth, K, T_DOWN)  # default workspace: +-0.2 m around the origin
     assert pc.n_patches == 1 and pc.patches[0].centroid[2] == pytest.approx(0.05, abs=2e-3)
+
+
+def test_set_occlusion_of_a_hypothesis():
+    from objcomp_replay.perception.boundaries import set_occlusion
+
+    rgb, depth = scene([(60, 180, 60, 260, 0.05, BLUE), (100, 130, 20, 300, 0.15, GREEN)])
+    pc = perceive(rgb, depth, K, T_DOWN)
+    for p in pc.patches:
+        assert set_occlusion(pc.boundary_pixels, pc.occluding_pixels, [p.index]) == pytest.approx(
+            p.occlusion)
+    bar = int(np.argmax([p.centroid[2] for p in pc.patches]))
+    halves = [i for i in range(3) if i != bar]
+    both = set_occlusion(pc.boundary_pixels, pc.occluding_pixels, halves)
+    assert 0.0 < both < 1.0
+    assert set_occlusion(pc.boundary_pixels, pc.occluding_pixels, [0, 1, 2]) == 0.0

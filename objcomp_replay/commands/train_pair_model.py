@@ -12,7 +12,7 @@ from objcomp_replay.errors import InputError
 def register(subparsers) -> None:
     p = subparsers.add_parser("train-pair-model",
                               help="train the same-object pair model on simulated scenes")
-    p.add_argument("--scenes", type=int, default=40,
+    p.add_argument("--scenes", type=int, default=50,
                    help="first N scenes of each suite (the last 10 are kept for evaluation)")
     p.add_argument("--out", type=Path, default=Path("datasets/models/pair_model.json"))
     p.add_argument("--suites", default="clearing-v1,search-v1")
@@ -47,7 +47,8 @@ def run(args: argparse.Namespace) -> int:
     metrics["collect_s"] = data.info["collect_s"]
     metrics["total_s"] = time.perf_counter() - t0
     path, meta = save_pair_model(model, args.out, settings, metrics)
-    cal = metrics["calibration_calibrated"]
+    cal = metrics["out_of_fold_calibrated"]
     print(f"wrote {path} and {meta}: {len(data.y)} pairs from {data.info['n_scenes']} scenes; "
-          f"held-out calibration AUC {cal['auc']:.3f}, Brier {cal['brier']:.3f}, ECE {cal['ece']:.3f}")
+          f"out-of-fold (by scene) AUC {cal['auc']:.3f}, Brier {cal['brier']:.3f}, "
+          f"ECE {cal['ece']:.3f}")
     return 0

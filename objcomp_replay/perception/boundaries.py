@@ -26,7 +26,7 @@ class BoundaryStats:
     boundary_pixels: np.ndarray  # (n, n + 1) int64
     occluding_pixels: np.ndarray  # (n, n + 1) int64: neighbour nearer by more than a depth jump
     continuous_pixels: np.ndarray  # (n, n + 1) int64: neighbour within the depth-jump threshold
-    depth_gap_sum: np.ndarray  # (n, n + 1) float64: sum of |dz| over the continuous ones
+    depth_gap_sum: np.ndarray  # (n, n + 1) float64: sum of |dz| / jump threshold over those
 
 
 def _shifted(a: np.ndarray, dy: int, dx: int, fill) -> np.ndarray:
@@ -83,7 +83,7 @@ def boundary_stats(labels: np.ndarray, depth: np.ndarray, see_through: np.ndarra
         pix_all.append(pix[sel])
         near_all.append(near)
         cont_all.append(cont)
-        gap_all.append(np.where(cont, np.abs(z1 - z0), 0.0))
+        gap_all.append(np.where(cont, np.abs(z1 - z0) / t, 0.0))  # scale-free
     own = np.concatenate(own_all).astype(np.int64)
     other = np.concatenate(nb_all).astype(np.int64)
     pixel = np.concatenate(pix_all)
@@ -114,3 +114,19 @@ def occlusion_fraction(stats: BoundaryStats) -> np.ndarray:
     tot = stats.boundary_pixels.sum(axis=1)
     occ = stats.occluding_pixels.sum(axis=1)
     return np.where(tot > 0, occ / np.maximum(tot, 1), 0.0)
+
+
+def set_occlusion(boundary_pixels: np.ndarray, occluding_pixels: np.ndarray,
+                  members: np.ndarray | list[int] | tuple[int, ...]) -> float:
+    """Occlusion of a patch set (an object hypothesis) from a percept's boundary counts.
+
+    The boundary of the set is what its patches share with patches outside it or with no patch;
+    boundaries between members are interior. For one patch this equals ``Patch.occlusion``.
+    """
+    n = boundary_pixels.shape[0]
+    idx = np.asarray(members, dtype=np.int64)
+    outside = np.ones(n + 1, bool)
+    outside[idx] = False
+    tot = boundary_pixels[idx][:, outside].sum()
+    occ = occluding_pixels[idx][:, outside].sum()
+    return float(occ / tot) if tot > 0 else 0.0

@@ -2,9 +2,9 @@
 
 A pixel's redness is a product of soft memberships in HSV: hue near 0/360 degrees, saturation high
 enough that the hue means something, and value high enough that the pixel is not a shadow. The
-logistic widths below were set by looking at rendered red/orange/pink/brown primitives and at the
-OSD boxes' printed reds: a saturated red surface scores ~0.95, orange (30 deg) ~0.25, yellow,
-brown, grey and white below 0.05. The patch probability is the mean over its pixels, so a patch
+logistic widths below were set on the simulator's named colours under its shading (0.5-1.0 of
+full brightness): red scores 0.99, brown (hue 26 deg) 0.01, green/blue/yellow/white 0.00, orange
+(30 deg) 0.007, the brown table 0.04 (dark, low-saturation pixels). The patch probability is the mean over its pixels, so a patch
 that is half red scores ~0.5: "rough calibration", meaning the number tracks the share of red.
 """
 
@@ -20,8 +20,8 @@ import numpy as np
 class RedModel:
     """Logistic memberships; hue in degrees, saturation and value in 0..255 (OpenCV HSV)."""
 
-    hue_half_width: float = 22.0  # degrees from pure red where membership is 0.5
-    hue_softness: float = 5.0
+    hue_half_width: float = 15.0  # degrees from pure red where membership is 0.5
+    hue_softness: float = 3.0
     sat_mid: float = 90.0
     sat_softness: float = 18.0
     val_mid: float = 45.0

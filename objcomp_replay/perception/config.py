@@ -51,7 +51,7 @@ class PerceptionConfig:
     grow_px: int = 4  # how far fragments and edge pixels are absorbed into patches
     grow_dist: float = 0.008  # ... and only when that close in 3D to the patch pixel they join
     # --- neighbourhood and candidates --------------------------------------------------------
-    gap_px: int = 2  # look across this many unlabelled, non-table pixels for the neighbour
+    gap_px: int = 4  # look across this many unlabelled, non-table pixels for the neighbour
     min_touch_px: int = 4  # shared depth-continuous boundary needed to "touch in 3D"
     min_occluder_px: int = 4  # shared boundary with a nearer patch to count it as an occluder
     max_occluded_gap: float = 0.35  # farthest centroids joined behind an occluder

@@ -1,7 +1,7 @@
 """The same-object pair classifier as plain JSON, evaluated with numpy.
 
-Training (scikit-learn gradient boosting + isotonic calibration, see ``training.py``) exports the
-fitted trees and the calibration map as numbers; loading never unpickles or executes anything, so a
+Training (scikit-learn gradient boosting + Platt calibration, see ``training.py``) exports the
+fitted trees and the two calibration numbers; loading never unpickles or executes anything, so a
 model file from anywhere is safe to open. Prediction walks all trees in lock-step over all pairs
 (one vectorised step per tree level).
 """
@@ -17,7 +17,7 @@ import numpy as np
 from objcomp_replay.errors import PerceptionError
 
 FORMAT = "objcomp-replay/pair-model"
-VERSION = 1
+VERSION = 2  # 2: Platt calibration (isotonic steps tied many real pairs, costing AUC)
 
 
 class PairModelError(PerceptionError):
@@ -26,7 +26,11 @@ class PairModelError(PerceptionError):
 
 @dataclass
 class PairModel:
-    """Boosted regression trees on the log-odds scale followed by a monotone calibration map."""
+    """Boosted regression trees on the log-odds scale, then P = sigmoid(a * logit + b).
+
+    A strictly increasing (Platt) map keeps the trees' ranking of pairs: isotonic calibration was
+    tried first and its flat steps tied pairs, costing 0.045 ROC AUC on the real OSD frames.
+    """
 
     feature_names: tuple[str, ...]
     init_raw: float
@@ -37,8 +41,8 @@ class PairModel:
     right: np.ndarray  # (T, nodes) int64
     value: np.ndarray  # (T, nodes) float64 leaf outputs
     depth: int
-    calib_x: np.ndarray  # isotonic map from boosted probability to calibrated probability
-    calib_y: np.ndarray
+    calib_a: float  # Platt slope (> 0) on the boosted log-odds
+    calib_b: float
     meta: dict
     n_nodes: np.ndarray  # (T,) real node count of each tree
 
@@ -65,7 +69,7 @@ class PairModel:
         """Calibrated P(same object), clipped to [eps, 1 - eps]."""
         if len(X) == 0:
             return np.zeros(0)
-        p = np.interp(self.predict_uncalibrated(X), self.calib_x, self.calib_y)
+        p = 1.0 / (1.0 + np.exp(-(self.calib_a * self.raw(X) + self.calib_b)))
         return np.clip(p, eps, 1.0 - eps)
 
     def to_json(self) -> dict:
@@ -78,8 +82,7 @@ class PairModel:
                           "value": self.value[t, :m].tolist()})
         return {"format": FORMAT, "version": VERSION, "feature_names": list(self.feature_names),
                 "init_raw": self.init_raw, "learning_rate": self.learning_rate, "depth": self.depth,
-                "trees": trees, "calibration": {"x": self.calib_x.tolist(),
-                                                "y": self.calib_y.tolist()},
+                "trees": trees, "calibration": {"a": self.calib_a, "b": self.calib_b},
                 "meta": self.meta}
 
 
@@ -105,8 +108,8 @@ def model_from_json(doc: dict) -> PairModel:
             value[t, :m] = tr["value"]
         return PairModel(tuple(doc["feature_names"]), float(doc["init_raw"]),
                          float(doc["learning_rate"]), feature, threshold, left, right, value,
-                         int(doc["depth"]), np.asarray(doc["calibration"]["x"], np.float64),
-                         np.asarray(doc["calibration"]["y"], np.float64), dict(doc.get("meta", {})),
+                         int(doc["depth"]), float(doc["calibration"]["a"]),
+                         float(doc["calibration"]["b"]), dict(doc.get("meta", {})),
                          np.array([len(t["feature"]) for t in trees], np.int64))
     except (KeyError, TypeError, ValueError) as exc:
         raise PairModelError(f"malformed pair model: {exc}") from exc

@@ -26,7 +26,8 @@ from objcomp_replay.types import Percept, Workspace
 
 @lru_cache(maxsize=4)
 def _cached_model(path: str, mtime: float) -> PairModel:
-    """Parsing the JSON costs ~20 ms; keep it per file version (read-only, so no shared state)."""
+    """A read-only memo keyed by path and modification time: parsing the JSON every frame would
+    cost tens of milliseconds, and no result depends on whether the memo was hit."""
     return load_pair_model(path, FEATURE_NAMES)
 
 
@@ -87,10 +88,12 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     pts_world = geometry.transform_points(T, pts_cam)
     if T_world_camera is None:
         on_table = valid & (np.abs(pts_world[..., 2]) <= cfg.plane_distance)
-        ws = table_plane.workspace_from_table(pts_world, on_table, cfg)
+        ws, footprint = table_plane.workspace_from_table(pts_world, on_table, cfg)
     else:
-        ws = cfg.workspace
+        ws, footprint = cfg.workspace, None
     support = _support(pts_world, depth, valid, ws, cfg)
+    if footprint is not None:  # real frame: only what stands on the table, not beside it
+        support &= footprint.contains(pts_world[..., :2])
     timings["table"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
@@ -108,7 +111,8 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
                             np.zeros((0, 2), np.int64), np.zeros((0, len(FEATURE_NAMES))))
 
     t2 = time.perf_counter()
-    see_through = support & (labels < 0)
+    # look across dropped fragments and invalid depth (Kinect shadows beside occluding edges)
+    see_through = (support & (labels < 0)) | ~valid
     stats = boundaries.boundary_stats(labels, depth, see_through, n, cfg)
     occlusion = boundaries.occlusion_fraction(stats)
     normals_world = normals_cam.astype(np.float64) @ T[:3, :3].T

@@ -10,8 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 import open3d as o3d
+from scipy import ndimage
 
 from objcomp_replay.errors import NoTablePlaneError
 from objcomp_replay.perception.config import PerceptionConfig
@@ -102,13 +104,64 @@ def estimate_table_plane(points_cam: np.ndarray, valid: np.ndarray,
     return TablePlane(normal, d, share, world_from_plane(normal, d))
 
 
+@dataclass
+class TableFootprint:
+    """The table top's area on a 2D grid in world xy: what lies above it is "on the table".
+
+    Real, uncropped frames also show floor, walls and chairs; a box around the table would keep
+    whatever stands beside it. The footprint is the largest connected region of table-inlier
+    cells, closed and hole-filled (objects hide the table below them).
+    """
+
+    origin: np.ndarray  # (2,) world xy of cell (0, 0)'s corner
+    cell: float
+    mask: np.ndarray  # (ny, nx) bool
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        ij = np.floor((np.asarray(xy)[..., :2] - self.origin) / self.cell).astype(np.int64)
+        ny, nx = self.mask.shape
+        ok = (ij[..., 0] >= 0) & (ij[..., 0] < nx) & (ij[..., 1] >= 0) & (ij[..., 1] < ny)
+        out = np.zeros(ij.shape[:-1], bool)
+        out[ok] = self.mask[ij[..., 1][ok], ij[..., 0][ok]]
+        return out
+
+    def workspace(self, z_max: float) -> Workspace:
+        ys, xs = np.nonzero(self.mask)
+        lo = self.origin + np.array([xs.min(), ys.min()]) * self.cell
+        hi = self.origin + np.array([xs.max() + 1, ys.max() + 1]) * self.cell
+        return Workspace(x_min=float(lo[0]), x_max=float(hi[0]), y_min=float(lo[1]),
+                         y_max=float(hi[1]), z_max=float(z_max))
+
+
+def table_footprint(points_world: np.ndarray, table_mask: np.ndarray,
+                    cfg: PerceptionConfig, cell: float = 0.02) -> TableFootprint | None:
+    """Footprint of the visible table (None when too few table points to tell)."""
+    tp = points_world[table_mask][:, :2]
+    if len(tp) < 50:
+        return None
+    pad = cfg.real_workspace_margin
+    origin = tp.min(axis=0) - pad
+    size = np.ceil((tp.max(axis=0) + pad - origin) / cell).astype(np.int64) + 1
+    nx, ny = int(size[0]), int(size[1])
+    occ = np.zeros((ny, nx), np.uint8)
+    ij = np.floor((tp - origin) / cell).astype(np.int64)
+    occ[ij[:, 1], ij[:, 0]] = 1
+    k = max(3, int(round(0.1 / cell)) | 1)
+    occ = cv2.morphologyEx(occ, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)))
+    n_cc, cc, stats, _ = cv2.connectedComponentsWithStats(occ, connectivity=8)
+    if n_cc < 2:
+        return None
+    biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    filled = ndimage.binary_fill_holes(cc == biggest)  # the table under the objects
+    grow = max(1, int(round(cfg.real_workspace_margin / cell)))
+    filled = cv2.dilate(filled.astype(np.uint8), np.ones((2 * grow + 1, 2 * grow + 1), np.uint8)) > 0
+    return TableFootprint(origin, cell, filled)
+
+
 def workspace_from_table(points_world: np.ndarray, table_mask: np.ndarray,
-                         cfg: PerceptionConfig) -> Workspace:
-    """A workspace box around the table's visible extent (real frames have no known workspace)."""
-    tp = points_world[table_mask]
-    if len(tp) < 10:
-        return cfg.workspace
-    lo = np.percentile(tp[:, :2], 1.0, axis=0) - cfg.real_workspace_margin
-    hi = np.percentile(tp[:, :2], 99.0, axis=0) + cfg.real_workspace_margin
-    return Workspace(x_min=float(lo[0]), x_max=float(hi[0]), y_min=float(lo[1]),
-                     y_max=float(hi[1]), z_max=float(cfg.real_z_max))
+                         cfg: PerceptionConfig) -> tuple[Workspace, TableFootprint | None]:
+    """The workspace of a real frame: the box around the table footprint, real_z_max high."""
+    fp = table_footprint(points_world, table_mask, cfg)
+    if fp is None:
+        return cfg.workspace, None
+    return fp.workspace(cfg.real_z_max), fp

@@ -2,8 +2,8 @@
 
 Labels come from the simulator's body masks: a patch belongs to its majority body and a pair is
 positive when both belong to the same body (multi-colour composites make colour alone
-insufficient, which is the point of the paper). Scenes are split into a fitting part and a
-calibration part *by scene*, so the isotonic map is fitted on pairs the trees never saw.
+insufficient, which is the point of the paper). Calibration is cross-fitted by scene (see
+``fit_pair_model``), so the Platt map is fitted on scores of pairs the trees never saw.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 from sklearn.ensemble import GradientBoostingClassifier
-from sklearn.isotonic import IsotonicRegression
+from sklearn.linear_model import LogisticRegression
 
 from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.perception.metrics import pair_labels, patch_truth, probability_quality
@@ -29,15 +29,15 @@ class TrainingSettings:
     """What a shipped model was trained with (written beside it)."""
 
     suites: tuple[str, ...] = ("clearing-v1", "search-v1")
-    scenes_per_suite: int = 40  # the first N of each suite; evaluation holds out the last 10
+    scenes_per_suite: int = 50  # the first N of each suite; evaluation holds out the last 10
     noise_modes: tuple[bool, ...] = (False, True)  # one clean and one Kinect-noise frame per scene
     width: int = 640
     height: int = 480
-    calibration_share: float = 0.25  # of the scenes, for the isotonic map
     n_estimators: int = 200
     max_depth: int = 3
     learning_rate: float = 0.08
     subsample: float = 0.8
+    n_seeds: int = 3  # boosted models averaged on the log-odds scale (real-data AUC varied +-0.03 by seed)
     seed: int = 0
 
 
@@ -93,38 +93,62 @@ def _tree_json(tree) -> dict:
             "value": t.value[:, 0, 0].astype(np.float64).tolist()}
 
 
+def _boost(X: np.ndarray, y: np.ndarray, settings: TrainingSettings,
+           seed: int) -> GradientBoostingClassifier:
+    return GradientBoostingClassifier(n_estimators=settings.n_estimators,
+                                      max_depth=settings.max_depth,
+                                      learning_rate=settings.learning_rate,
+                                      subsample=settings.subsample, random_state=seed).fit(X, y)
+
+
+def _init_raw(gb: GradientBoostingClassifier, X: np.ndarray, lr: float) -> float:
+    """sklearn's raw score is init + lr * sum(tree outputs); recover init from one row."""
+    tree_sum = sum(est[0].predict(X[:1])[0] for est in gb.estimators_)
+    return float(gb.decision_function(X[:1])[0] - lr * tree_sum)
+
+
 def fit_pair_model(data: PairDataset, settings: TrainingSettings) -> tuple[PairModel, dict]:
-    """Boosted trees on the fitting scenes, isotonic calibration on the calibration scenes."""
+    """Seed-averaged boosted trees on all scenes, Platt-calibrated on out-of-fold scores.
+
+    Cross-fitting by scene: fold models trained without scene group k score group k; the Platt map
+    is fitted on those held-out scores, so calibration never sees a score of a pair its trees were
+    fitted on, and the final trees still use every scene.
+    """
     scenes = np.unique(data.scene)
     rng = np.random.default_rng(settings.seed)
-    cal_scenes = rng.choice(scenes, size=max(1, int(round(len(scenes) * settings.calibration_share))),
-                            replace=False)
-    cal = np.isin(data.scene, cal_scenes)
-    gb = GradientBoostingClassifier(n_estimators=settings.n_estimators, max_depth=settings.max_depth,
-                                    learning_rate=settings.learning_rate,
-                                    subsample=settings.subsample, random_state=settings.seed)
-    gb.fit(data.X[~cal], data.y[~cal])
-    # sklearn's raw score = init + lr * sum(tree outputs); recover init from one decision value
-    tree_sum = sum(est[0].predict(data.X[:1])[0] for est in gb.estimators_)
-    init_raw = float(gb.decision_function(data.X[:1])[0] - settings.learning_rate * tree_sum)
+    k_folds = max(2, settings.n_seeds)
+    fold_of_scene = dict(zip(rng.permutation(scenes).tolist(),
+                             (np.arange(len(scenes)) % k_folds).tolist()))
+    fold = np.array([fold_of_scene[s] for s in data.scene.tolist()])
+    oof = np.zeros(len(data.y))
+    for k in range(k_folds):
+        held = fold == k
+        if held.any() and (~held).any():
+            gb = _boost(data.X[~held], data.y[~held], settings, settings.seed + 100 + k)
+            oof[held] = gb.decision_function(data.X[held])
+    platt = LogisticRegression(C=1e6).fit(oof[:, None], data.y)
+    a, b = float(platt.coef_[0, 0]), float(platt.intercept_[0])
+    fits = [_boost(data.X, data.y, settings, settings.seed + k) for k in range(settings.n_seeds)]
+    trees = [_tree_json(e[0]) for gb in fits for e in gb.estimators_]
+    inits = [_init_raw(gb, data.X, settings.learning_rate) for gb in fits]
+    # the mean of the models' log-odds is one model with all trees and learning_rate / n_seeds
     doc = {"format": FORMAT, "version": VERSION, "feature_names": list(FEATURE_NAMES),
-           "init_raw": init_raw, "learning_rate": settings.learning_rate,
-           "depth": settings.max_depth + 1, "trees": [_tree_json(e[0]) for e in gb.estimators_],
-           "calibration": {"x": [0.0, 1.0], "y": [0.0, 1.0]}, "meta": {}}
+           "init_raw": float(np.mean(inits)), "learning_rate": settings.learning_rate / len(fits),
+           "depth": settings.max_depth + 1, "trees": trees,
+           "calibration": {"a": a, "b": b}, "meta": {}}
     model = model_from_json(doc)
-    p_cal = model.predict_uncalibrated(data.X[cal])
-    iso = IsotonicRegression(y_min=0.0, y_max=1.0, out_of_bounds="clip").fit(p_cal, data.y[cal])
-    model.calib_x = np.asarray(iso.X_thresholds_, np.float64)
-    model.calib_y = np.asarray(iso.y_thresholds_, np.float64)
-    check = np.abs(model.raw(data.X[:200]) - gb.decision_function(data.X[:200])).max()
+    sk_raw = np.mean([gb.decision_function(data.X[:200]) for gb in fits], axis=0)
+    check = np.abs(model.raw(data.X[:200]) - sk_raw).max()
+    p_oof = 1.0 / (1.0 + np.exp(-(a * oof + b)))
     metrics = {
-        "n_pairs_fit": int((~cal).sum()), "n_pairs_calibration": int(cal.sum()),
-        "positive_share": float(data.y.mean()),
-        "fit": probability_quality(data.y[~cal], model.predict(data.X[~cal], 1e-3)),
-        "calibration_uncalibrated": probability_quality(data.y[cal], p_cal),
-        "calibration_calibrated": probability_quality(data.y[cal], model.predict(data.X[cal], 1e-3)),
+        "n_pairs": int(len(data.y)), "n_scenes": int(len(scenes)), "folds": k_folds,
+        "positive_share": float(data.y.mean()), "platt": {"a": a, "b": b},
+        "out_of_fold_uncalibrated": probability_quality(data.y, 1.0 / (1.0 + np.exp(-oof))),
+        "out_of_fold_calibrated": probability_quality(data.y, np.clip(p_oof, 1e-3, 1 - 1e-3)),
+        "in_sample": probability_quality(data.y, model.predict(data.X, 1e-3)),
         "numpy_vs_sklearn_max_abs_logit_diff": float(check),
-        "feature_importance": dict(zip(FEATURE_NAMES, gb.feature_importances_.round(4).tolist())),
+        "feature_importance": dict(zip(FEATURE_NAMES, np.mean(
+            [gb.feature_importances_ for gb in fits], axis=0).round(4).tolist())),
     }
     return model, metrics
 
