@@ -106,7 +106,8 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     reference-counts arrays passed to calls and views, which costs more than the step itself.
 
     ``vals`` (if non-empty) receives, per t, the value chain ``active[0]`` gave w[t] (the compact
-    chain record); with several chains, identical ones are merged every ``dedup_every`` steps.
+    chain record; meant for a single chain); with several chains, each runs blocks of
+    ``dedup_every`` steps on its own and identical ones are merged between blocks.
     Returns (distinct active chains left, chain-steps applied); ``active`` is reordered in place.
     """
     n = ptr.shape[0] - 1
@@ -119,109 +120,112 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     hashes = np.empty(max(n_active, 1), np.uint64)
     record = vals.shape[0] > 0
     _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, ubuf)
+    n_order = order.shape[0]
+    # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
+    # shared by every chain, instead of one exp per chain and step
+    thr_all = np.empty(n_order)
+    for r in range(n_order):
+        qq = q[order[r]]
+        thr_all[r] = np.log((1.0 - qq) / qq)  # one log (1 - q is exact for q >= 1/2)
     tag = 0
-    since = 0
     steps = 0
     if n_active > 1:
         n_active = _dedup(states, active, n_active, keys, hashes)
-    for r in range(order.shape[0]):
-        t = order[r]
-        e = w[t]
-        # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
-        # shared by every chain, instead of one exp per chain
-        thr = np.log1p(-q[t]) - np.log(q[t])
-        i = eu[e]
-        j = ev[e]
+    r0 = 0
+    while r0 < n_order:
+        # chain-major blocks: each chain runs the whole block while its rows stay in cache;
+        # identical chains are merged between blocks (a single chain runs to the end at once)
+        r1 = n_order if n_active == 1 else min(n_order, r0 + dedup_every)
         for a in range(n_active):
             ra = active[a]
-            ci = comp[ra, i]
-            if states[ra, e] == 0:
-                cj = comp[ra, j]
-                if ci == cj:
-                    states[ra, e] = 1 if lr[i, j] < thr else 0
-                    continue
-                d = 0.0
-                for v in range(n):
-                    if comp[ra, v] == cj:
-                        d += LS[ra, ci, v]
-                if d < thr:
-                    states[ra, e] = 1
-                    for v in range(n):
-                        if comp[ra, v] == cj:
-                            comp[ra, v] = ci
-                        LS[ra, ci, v] += LS[ra, cj, v]
-                continue
-            # connection is on: is j reachable from i without it?
-            tag += 1
-            ubuf[0] = i
-            visited[i] = tag
-            nu = 1
-            head = 0
-            connected = False
-            while head < nu and not connected:
-                u = ubuf[head]
-                head += 1
-                for k in range(ptr[u], ptr[u + 1]):
-                    ed = eid[k]
-                    if ed == e or states[ra, ed] == 0:
-                        continue
-                    v = nbr[k]
-                    if visited[v] != tag:
-                        if v == j:
-                            connected = True
-                            break
-                        visited[v] = tag
-                        ubuf[nu] = v
-                        nu += 1
-            if connected:
-                states[ra, e] = 1 if lr[i, j] < thr else 0
-                continue
-            nv = 0
-            for v in range(n):
-                if comp[ra, v] == ci and visited[v] != tag:
-                    vbuf[nv] = v
-                    nv += 1
-            d = 0.0
-            for x in range(nu):
-                u = ubuf[x]
-                for y in range(nv):
-                    d += lr[u, vbuf[y]]
-            if d < thr:
-                continue  # stays on, component unchanged
-            states[ra, e] = 0
-            # split: the side not holding the label ci gets a label of its own (a member's index)
-            holds_u = visited[ci] == tag
-            if holds_u:
-                newl = j
-                for y in range(nv):
-                    comp[ra, vbuf[y]] = newl
-            else:
-                newl = i
-                for x in range(nu):
-                    comp[ra, ubuf[x]] = newl
-            for v in range(n):
-                su = 0.0
-                for x in range(nu):
-                    su += lr[ubuf[x], v]
-                sv = 0.0
-                for y in range(nv):
-                    sv += lr[vbuf[y], v]
-                if holds_u:
-                    LS[ra, ci, v] = su
-                    LS[ra, newl, v] = sv
+            for r in range(r0, r1):
+                t = order[r]
+                e = w[t]
+                thr = thr_all[r]
+                i = eu[e]
+                j = ev[e]
+                ci = comp[ra, i]
+                if states[ra, e] == 0:
+                    cj = comp[ra, j]
+                    if ci == cj:
+                        states[ra, e] = 1 if lr[i, j] < thr else 0
+                    else:
+                        d = 0.0
+                        for v in range(n):
+                            if comp[ra, v] == cj:
+                                d += LS[ra, ci, v]
+                        if d < thr:  # merge j's component into i's
+                            states[ra, e] = 1
+                            for v in range(n):
+                                if comp[ra, v] == cj:
+                                    comp[ra, v] = ci
+                                LS[ra, ci, v] += LS[ra, cj, v]
                 else:
-                    LS[ra, ci, v] = sv
-                    LS[ra, newl, v] = su
-        steps += n_active
-        if record:
-            vals[t] = states[active[0], e]
+                    # connection is on: is j reachable from i without it?
+                    tag += 1
+                    ubuf[0] = i
+                    visited[i] = tag
+                    nu = 1
+                    head = 0
+                    connected = False
+                    while head < nu and not connected:
+                        u = ubuf[head]
+                        head += 1
+                        for k in range(ptr[u], ptr[u + 1]):
+                            ed = eid[k]
+                            if ed == e or states[ra, ed] == 0:
+                                continue
+                            v = nbr[k]
+                            if visited[v] != tag:
+                                if v == j:
+                                    connected = True
+                                    break
+                                visited[v] = tag
+                                ubuf[nu] = v
+                                nu += 1
+                    if connected:
+                        states[ra, e] = 1 if lr[i, j] < thr else 0
+                    else:
+                        nv = 0
+                        for v in range(n):
+                            if comp[ra, v] == ci and visited[v] != tag:
+                                vbuf[nv] = v
+                                nv += 1
+                        d = 0.0
+                        for x in range(nu):
+                            u = ubuf[x]
+                            for y in range(nv):
+                                d += lr[u, vbuf[y]]
+                        if d >= thr:  # a bridge switched off: split, the side without the
+                            states[ra, e] = 0  # label ci takes a member's index as its own
+                            holds_u = visited[ci] == tag
+                            if holds_u:
+                                newl = j
+                                for y in range(nv):
+                                    comp[ra, vbuf[y]] = newl
+                            else:
+                                newl = i
+                                for x in range(nu):
+                                    comp[ra, ubuf[x]] = newl
+                            for v in range(n):
+                                su = 0.0
+                                for x in range(nu):
+                                    su += lr[ubuf[x], v]
+                                sv = 0.0
+                                for y in range(nv):
+                                    sv += lr[vbuf[y], v]
+                                if holds_u:
+                                    LS[ra, ci, v] = su
+                                    LS[ra, newl, v] = sv
+                                else:
+                                    LS[ra, ci, v] = sv
+                                    LS[ra, newl, v] = su
+                if record and a == 0:
+                    vals[t] = states[ra, e]
+        steps += n_active * (r1 - r0)
+        r0 = r1
         if n_active > 1:
-            since += 1
-            if since >= dedup_every:
-                since = 0
-                n_active = _dedup(states, active, n_active, keys, hashes)
-    if n_active > 1:
-        n_active = _dedup(states, active, n_active, keys, hashes)
+            n_active = _dedup(states, active, n_active, keys, hashes)
     return n_active, steps
 
 
