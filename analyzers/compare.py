@@ -11,8 +11,10 @@ from pathlib import Path
 
 import pandas as pd
 
-from analyzers.decisions import agreement_matrix, agreement_with_executed, finished_early
-from analyzers.loading import load_counterfactual_tables, load_episode_tables, load_step_timings
+from analyzers.decisions import (agreement_matrix, agreement_with_executed, branch_effects,
+                                 finished_early)
+from analyzers.loading import (load_branch_tables, load_counterfactual_tables,
+                               load_episode_tables, load_step_timings)
 from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
@@ -30,6 +32,7 @@ class CompareReport:
     agreement: pd.DataFrame  # methods x methods share of identical choices
     agreement_executed: pd.DataFrame
     early: pd.DataFrame  # "would have finished early" counts
+    effects: pd.DataFrame | None = None  # counterfactual rollouts: mean effect of switching method
 
     def figure(self):
         return comparison_figure(self.summary, self.mean_timings,
@@ -38,7 +41,8 @@ class CompareReport:
 
 def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
                  step_timings: pd.DataFrame | None = None, *, p_adjust: str = "holm",
-                 stages: tuple[str, ...] = COMPUTE_STAGES) -> CompareReport:
+                 stages: tuple[str, ...] = COMPUTE_STAGES,
+                 branches: pd.DataFrame | None = None) -> CompareReport:
     """The report from tables already in memory (the notebook's entry point)."""
     has_cf = not counterfactual.empty
     return CompareReport(
@@ -50,7 +54,8 @@ def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
         counterfactual=counterfactual,
         agreement=agreement_matrix(counterfactual) if has_cf else pd.DataFrame(),
         agreement_executed=agreement_with_executed(counterfactual) if has_cf else pd.DataFrame(),
-        early=finished_early(counterfactual) if has_cf else pd.DataFrame())
+        early=finished_early(counterfactual) if has_cf else pd.DataFrame(),
+        effects=branch_effects(branches) if branches is not None else None)
 
 
 def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm"
@@ -60,7 +65,8 @@ def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "ho
     episodes = load_episode_tables(folder)
     cf = load_counterfactual_tables(folder)
     step_times = load_step_timings(folder, episodes) if timings else None
-    return build_report(episodes, cf, step_times, p_adjust=p_adjust)
+    return build_report(episodes, cf, step_times, p_adjust=p_adjust,
+                        branches=load_branch_tables(folder))
 
 
 def _fmt(df: pd.DataFrame) -> str:
@@ -89,4 +95,7 @@ def format_report(report: CompareReport) -> str:
                   "", "== agreement with the executed action", _fmt(report.agreement_executed),
                   "", "== would have finished early (stop while the executed method went on)",
                   _fmt(report.early)]
+    if report.effects is not None and not report.effects.empty:
+        parts += ["", "== counterfactual rollouts: effect of switching method at a step "
+                  "(branch reward after the step minus the recording's)", _fmt(report.effects)]
     return "\n".join(parts)

@@ -105,3 +105,26 @@ def disagreements(cf: pd.DataFrame) -> pd.DataFrame:
     if "value_of_executed" in out.columns:
         out["value_gap"] = out["value"] - out["value_of_executed"]
     return out.reset_index(drop=True)
+
+
+def branch_effects(branches: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
+    """Mean counterfactual effect of switching method at a step, with its CI, from branch tables.
+
+    The effect of one branch is its reward from the step on minus the recording's; the mean over
+    runs and recordings is what switching to that method at that step would have changed.
+    """
+    from analyzers.rewards import mean_ci
+
+    needed = {"source_method", "method", "at_step", "effect"}
+    if branches.empty:
+        return pd.DataFrame()
+    if not needed <= set(branches.columns):
+        raise ValueError(f"branch table needs columns {', '.join(sorted(needed))}")
+    rows = []
+    for (src, method, at), grp in branches.groupby(["source_method", "method", "at_step"],
+                                                    sort=True):
+        mean, low, high = mean_ci(grp["effect"].to_numpy(dtype=float), level)
+        rows.append({"source_method": src, "method": method, "at_step": int(at),
+                     "branches": len(grp), "effect_mean": mean, "effect_ci_low": low,
+                     "effect_ci_high": high})
+    return pd.DataFrame(rows)

@@ -18,6 +18,7 @@ from analyzers.rewards import REQUIRED_EPISODE_COLUMNS
 from analyzers.timing import step_timing_rows
 
 EPISODES_TABLE = "episodes.parquet"
+BRANCHES_TABLE = "branches.parquet"
 
 
 def read_table(path: Path) -> pd.DataFrame:
@@ -57,12 +58,20 @@ def load_episode_tables(folder: Path) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
+def load_branch_tables(folder: Path) -> pd.DataFrame:
+    """Every ``branches.parquet`` (written by `branch`) under ``folder`` (empty when none)."""
+    paths = sorted(Path(folder).rglob(BRANCHES_TABLE))
+    frames = [pd.read_parquet(p) for p in paths]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
 def find_counterfactual_tables(folder: Path) -> list[Path]:
     """Parquet/csv files under ``folder`` whose columns make them counterfactual tables."""
     folder = Path(folder)
     found = []
     for path in sorted([*folder.rglob("*.parquet"), *folder.rglob("*.csv")]):
-        if path.name != EPISODES_TABLE and set(REQUIRED_CF_COLUMNS) <= _columns(path):
+        if path.name not in (EPISODES_TABLE, BRANCHES_TABLE) and \
+                set(REQUIRED_CF_COLUMNS) <= _columns(path):
             found.append(path)
     return found
 

@@ -168,3 +168,16 @@ def test_mean_step_timings_zero_fills_and_orders():
     assert m.index[0] == ("best-segmentation", 1)
     assert m.loc[("pomdp", 0), "belief"] == pytest.approx(1.5)
     assert m.loc[("pomdp", 0), "decide"] == pytest.approx(1.5)  # e2 ran no decide: counts 0
+
+
+def test_branch_effects_mean_and_ci():
+    from analyzers.decisions import branch_effects
+
+    b = pd.DataFrame({"source_method": "max-utility", "method": ["pomdp"] * 3 + ["best-segmentation"],
+                      "at_step": 1, "effect": [1.0, 0.0, 2.0, -1.0]})
+    e = branch_effects(b).set_index("method")
+    assert e.loc["pomdp", "effect_mean"] == pytest.approx(1.0)
+    assert e.loc["pomdp", "branches"] == 3
+    assert e.loc["pomdp", "effect_ci_low"] < 1.0 < e.loc["pomdp", "effect_ci_high"]
+    assert np.isnan(e.loc["best-segmentation", "effect_ci_low"])
+    assert branch_effects(pd.DataFrame()).empty

@@ -44,7 +44,7 @@ def test_branch_cli_other_method_and_runs(search_episode, tmp_path, capsys):
     assert EpisodeReader(out / table["mcap"].iloc[1]).config.seed == branch_seed(cfg, 1, 1)
     # the branch folder is comparable like any results folder
     assert main(["compare", "--no-timings", str(out)]) == 0
-    capsys.readouterr()
+    assert "counterfactual rollouts" in capsys.readouterr().out
 
 
 def test_branch_bad_step_is_one_line(search_episode, tmp_path, capsys):
