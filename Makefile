@@ -35,6 +35,7 @@ test-all: setup
 	$(PY) -m pytest -q -m ''
 
 bench: setup
+	$(PY) -m pip install -q -e '.[dev,bench]'
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
 
 clean:
