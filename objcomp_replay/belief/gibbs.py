@@ -18,39 +18,30 @@ from .ess import ess_from_updates
 
 
 @njit(cache=True, nogil=True)
-def _hash_rows(states, active, n_active, keys, out):
-    for a in range(n_active):
-        h = np.uint64(0)
-        row = states[active[a]]
-        for e in range(row.shape[0]):
-            if row[e]:
-                h ^= keys[e]
-        out[a] = h
+def _dedup(states, active, n_active, hrow):
+    """Drop chains identical to an earlier one: they stay identical under shared random numbers.
 
-
-@njit(cache=True, nogil=True)
-def _dedup(states, active, n_active, keys, hashes):
-    """Drop chains identical to an earlier one: they stay identical under shared random numbers."""
-    _hash_rows(states, active, n_active, keys, hashes)
+    ``hrow[r]`` is the XOR of the keys of row r's switched-on connections, kept up to date by
+    the step, so only chains with equal hashes are compared entry by entry.
+    """
     kept = 0
     m = states.shape[1]
     for a in range(n_active):
+        ra = active[a]
         dup = False
         for b in range(kept):
-            if hashes[b] == hashes[a]:
+            rb = active[b]
+            if hrow[rb] == hrow[ra]:
                 same = True
-                ra = states[active[a]]
-                rb = states[active[b]]
                 for e in range(m):
-                    if ra[e] != rb[e]:
+                    if states[ra, e] != states[rb, e]:
                         same = False
                         break
                 if same:
                     dup = True
                     break
         if not dup:
-            active[kept] = active[a]
-            hashes[kept] = hashes[a]
+            active[kept] = ra
             kept += 1
     return kept
 
@@ -111,14 +102,20 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     Returns (distinct active chains left, chain-steps applied); ``active`` is reordered in place.
     """
     n = ptr.shape[0] - 1
-    n_rows = states.shape[0]
+    n_rows, m = states.shape
     comp = np.empty((n_rows, n), np.int64)
     LS = np.empty((n_rows, n, n))
     visited = np.zeros(n, np.int64)
     ubuf = np.empty(n, np.int64)
     vbuf = np.empty(n, np.int64)
-    hashes = np.empty(max(n_active, 1), np.uint64)
     record = vals.shape[0] > 0
+    hashing = n_active > 1
+    hrow = np.zeros(n_rows, np.uint64)
+    if hashing:
+        for a in range(n_active):
+            for e in range(m):
+                if states[active[a], e]:
+                    hrow[active[a]] ^= keys[e]
     _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, ubuf)
     n_order = order.shape[0]
     # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
@@ -130,7 +127,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     tag = 0
     steps = 0
     if n_active > 1:
-        n_active = _dedup(states, active, n_active, keys, hashes)
+        n_active = _dedup(states, active, n_active, hrow)
     r0 = 0
     while r0 < n_order:
         # chain-major blocks: each chain runs the whole block while its rows stay in cache;
@@ -148,7 +145,10 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                 if states[ra, e] == 0:
                     cj = comp[ra, j]
                     if ci == cj:
-                        states[ra, e] = 1 if lr[i, j] < thr else 0
+                        if lr[i, j] < thr:
+                            states[ra, e] = 1
+                            if hashing:
+                                hrow[ra] ^= keys[e]
                     else:
                         d = 0.0
                         for v in range(n):
@@ -156,6 +156,8 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                                 d += LS[ra, ci, v]
                         if d < thr:  # merge j's component into i's
                             states[ra, e] = 1
+                            if hashing:
+                                hrow[ra] ^= keys[e]
                             for v in range(n):
                                 if comp[ra, v] == cj:
                                     comp[ra, v] = ci
@@ -184,7 +186,10 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                                 ubuf[nu] = v
                                 nu += 1
                     if connected:
-                        states[ra, e] = 1 if lr[i, j] < thr else 0
+                        if lr[i, j] >= thr:
+                            states[ra, e] = 0
+                            if hashing:
+                                hrow[ra] ^= keys[e]
                     else:
                         nv = 0
                         for v in range(n):
@@ -198,6 +203,8 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
                                 d += lr[u, vbuf[y]]
                         if d >= thr:  # a bridge switched off: split, the side without the
                             states[ra, e] = 0  # label ci takes a member's index as its own
+                            if hashing:
+                                hrow[ra] ^= keys[e]
                             holds_u = visited[ci] == tag
                             if holds_u:
                                 newl = j
@@ -225,7 +232,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
         steps += n_active * (r1 - r0)
         r0 = r1
         if n_active > 1:
-            n_active = _dedup(states, active, n_active, keys, hashes)
+            n_active = _dedup(states, active, n_active, hrow)
     return n_active, steps
 
 
