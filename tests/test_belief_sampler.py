@@ -60,7 +60,8 @@ def test_numba_step_equals_plain_python_algorithm_1() -> None:
             st = state.reshape(1, -1).copy()
             vals = np.zeros(1, np.uint8)
             gibbs.run_steps(st, one, 1, np.array([edge]), np.array([q]), np.array([0]), vals,
-                            k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr, no_keys, 1)
+                            k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr, no_keys, 1,
+                            np.empty((1, k.n), np.int64), np.empty((1, k.n, k.n)))
             want = (1 if ref > q else 0) if expect is None else expect
             assert st[0, edge] == want == vals[0]
             other = np.arange(len(e)) != edge
@@ -79,7 +80,8 @@ def test_kernel_trajectory_equals_plain_python_steps() -> None:
         chain = start.reshape(1, -1).copy()
         vals = np.zeros(N, np.uint8)
         gibbs.run_steps(chain, np.zeros(1, np.int64), 1, w, q, np.arange(N), vals, k.eu, k.ev,
-                        k.ptr, k.nbr, k.eid, k.lr, np.zeros(0, np.uint64), 1)
+                        k.ptr, k.nbr, k.eid, k.lr, np.zeros(0, np.uint64), 1,
+                        np.empty((1, k.n), np.int64), np.empty((1, k.n, k.n)))
         state = [bool(x) for x in start]
         for t in range(N):
             state[w[t]] = exact.p_on_reference(p, e, state, int(w[t])) > q[t]

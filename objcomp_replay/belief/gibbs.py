@@ -79,7 +79,7 @@ def _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, stack):
 
 @njit(cache=True, nogil=True)
 def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid, lr, keys,
-              dedup_every):
+              dedup_every, comp, LS):
     """Apply Algorithm 1 with the numbers (w[t], q[t]), t in ``order``, to every active chain.
 
     Algorithm 1 for connection e = (i, j): switch it off; if i and j are still connected, only
@@ -99,12 +99,12 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     ``vals`` (if non-empty) receives, per t, the value chain ``active[0]`` gave w[t] (the compact
     chain record; meant for a single chain); with several chains, each runs blocks of
     ``dedup_every`` steps on its own and identical ones are merged between blocks.
+    ``comp`` (rows, n) int64 and ``LS`` (rows, n, n) float64 are work space (filled here from
+    the states), passed in so that CFTP's restarts do not allocate them again.
     Returns (distinct active chains left, chain-steps applied); ``active`` is reordered in place.
     """
     n = ptr.shape[0] - 1
     n_rows, m = states.shape
-    comp = np.empty((n_rows, n), np.int64)
-    LS = np.empty((n_rows, n, n))
     visited = np.zeros(n, np.int64)
     ubuf = np.empty(n, np.int64)
     vbuf = np.empty(n, np.int64)
@@ -364,6 +364,9 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
     w = np.empty(1024, np.int64)
     q = np.empty(1024, np.float64)
     no_record = np.zeros(0, np.uint8)
+    n = ptr.shape[0] - 1
+    comp = np.empty((n_start, n), np.int64)
+    LS = np.empty((n_start, n, n))
     T = 1
     n_drawn = 0
     spent = 0
@@ -378,7 +381,8 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
         states = init.copy()
         active = np.arange(n_start)
         n_left, steps = run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
-                                  no_record, eu, ev, ptr, nbr, eid, lr, keys, dedup_every)
+                                  no_record, eu, ev, ptr, nbr, eid, lr, keys, dedup_every,
+                                  comp, LS)
         spent += steps
         if n_left == 1 or T >= t_max:
             break
@@ -401,7 +405,7 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
             w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
             q_all[t - 1:T - 1] = rng.random(T - t)
             run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, eu, ev, ptr,
-                      nbr, eid, lr, keys, 1)
+                      nbr, eid, lr, keys, 1, comp, LS)
             t = T
         T *= 2
         # the last round (T_max reached) needs every connection's ESS for the stats; earlier
