@@ -210,6 +210,7 @@ def scene(group_sizes: list[int], seed: int):
 def main() -> int:
     quick = "--quick" in sys.argv
     repeats = 2 if quick else 5
+    py_repeats = 1 if quick else 3
     # warm up (and compile or load the numba cache) outside the timings
     p0, e0, _ = scene([5, 5], 0)
     sample_compositions(p0, e0, n_samples=50, n_start=4, seed=0)
@@ -225,7 +226,7 @@ def main() -> int:
         t_lib, res = best_time(lambda: sample_compositions(p, e, seed=seed), repeats)
         t_est, _ = best_time(lambda: estimate_belief(pc, seed=seed), repeats)
         w_est = best_wall(lambda: estimate_belief(pc, seed=seed), repeats)
-        t_py, py_lab = best_time(lambda: py_sample_compositions(p, e, PAPER, seed), 1)
+        t_py, py_lab = best_time(lambda: py_sample_compositions(p, e, PAPER, seed), py_repeats)
         same = bool(np.array_equal(py_lab, res.labels))
         ratio = t_py / t_lib
         st = res.stats
