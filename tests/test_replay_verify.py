@@ -119,6 +119,12 @@ def test_verify_folder_in_parallel_processes(search_episode, clearing_episode, t
 @pytest.mark.parametrize("task", TASKS)
 @pytest.mark.parametrize("method", METHODS)
 def test_verify_every_method_and_task(task, method, tmp_path):
+    from objcomp_replay.replay.counterfactual import counterfactual_episode
+
     path = record_episode(tmp_path, task, method, max_steps=3, scene=1, seed=7)
     result = verify_episode(path)
     assert result.ok, result.summary_line()
+    table = counterfactual_episode(path, list(METHODS)).table
+    own = table[table["method"] == method]
+    assert len(own) == len(result.steps) and own["agrees"].all()
+    assert list(own["action"]) == [s.action for s in result.steps]

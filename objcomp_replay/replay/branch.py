@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from objcomp_replay import __version__
 from objcomp_replay.errors import InputError, RecordingError
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import METHODS, EpisodeConfig, StepRecord
@@ -103,7 +104,7 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
     rows = []
     for run in range(runs):
         config = replace(src.config, method=method, seed=branch_seed(src.config, at_step, run),
-                         max_steps=src.config.max_steps)
+                         software_version=__version__)
         name = branch_name(src.path, at_step, method, run)
         result = run_episode(config, out_dir, rrd=rrd, start_step=at_step,
                              start_state=src.start.sim_state,

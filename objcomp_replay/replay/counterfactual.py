@@ -14,7 +14,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,15 +61,13 @@ class BeliefSource:
     config: EpisodeConfig
     workspace: Workspace
     resample: dict | None = None  # MCMC params to re-sample with; None: the recorded belief
-    _cache: dict | None = None
+    _cache: dict[bool, Belief] = field(default_factory=dict, repr=False)
 
     def get(self, method: str) -> tuple[Belief, str]:
         hallucinate = method in HALLUCINATING
         recorded = self.record.belief
         if self.resample is None and (not hallucinate or recorded.hidden_prob is not None):
             return recorded, "recorded"
-        if self._cache is None:
-            self._cache = {}
         if hallucinate not in self._cache:
             self._cache[hallucinate] = self._estimate(hallucinate)
         source = "resampled" if self.resample is not None else "recomputed-hallucination"
