@@ -5,7 +5,11 @@
 the paper's rewards. See ``world.py`` for the determinism and branching guarantees.
 """
 
-from objcomp_replay.sim.camera import CameraConfig
+from objcomp_replay.sim.quiet_import import import_pybullet_quietly
+
+import_pybullet_quietly()
+
+from objcomp_replay.sim.camera import CameraConfig  # noqa: E402 - after the quiet import
 from objcomp_replay.sim.objects import ObjectInfo
 from objcomp_replay.sim.scene_spec import ObjectSpec, PartSpec, SceneSpec, available_suites, load_scene, load_suite
 from objcomp_replay.sim.tasks import task_reward
