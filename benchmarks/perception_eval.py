@@ -34,13 +34,16 @@ REPO = Path(__file__).resolve().parents[1]
 TARGETS = {"sim": {"auc": 0.95, "purity": 0.95}, "osd": {"auc": 0.85, "purity": 0.90}}
 
 
-def evaluate(frames, cfg: PerceptionConfig) -> dict:
-    """frames: iterable of (rgb, depth, K, T or None, gt, ignore_at_or_below)."""
+def evaluate(frames, cfg: PerceptionConfig, per_frame: list | None = None) -> dict:
+    """frames: iterable of (name, rgb, depth, K, T or None, gt, ignore_at_or_below).
+
+    ``per_frame`` (if given) receives (name, model log-odds, labels) of each frame's usable pairs.
+    """
     model = get_pair_model(cfg.pair_model_path)
     warm = np.zeros((48, 64), np.float32)
     segment_frame(np.zeros((48, 64, 3), np.uint8), warm, np.eye(3), np.eye(4), cfg)  # first-call costs
     n_patches, purity, under, ys, ps, times = [], [], [], [], [], []
-    for rgb, depth, K, T, gt, ignore in frames:
+    for name, rgb, depth, K, T, gt, ignore in frames:
         t = time.perf_counter()
         seg = segment_frame(rgb, depth, K, T, cfg)
         pc = apply_pair_model(seg, model, cfg.eps)
@@ -53,6 +56,8 @@ def evaluate(frames, cfg: PerceptionConfig) -> dict:
         y, ok = pair_labels(seg.pairs, truth)
         ys.append(y[ok])
         ps.append(pc.pair_prob[seg.pairs[ok, 0], seg.pairs[ok, 1]])
+        if per_frame is not None:
+            per_frame.append((name, model.raw(seg.features[ok]), y[ok]))
     pq = probability_quality(np.concatenate(ys), np.concatenate(ps))
     pur = np.nanmean(purity)
     return {"n_frames": len(times), "patches_per_frame": float(np.mean(n_patches)),
@@ -68,13 +73,39 @@ def sim_frames(n_last: int, noise: bool):
         for idx in range(total - n_last, total):
             with SimWorld(load_scene(suite, idx), camera=CameraConfig(noise=noise), seed=0) as w:
                 f = w.render()
-            yield f.rgb, f.depth, f.K, f.T_world_camera, f.gt_body, -1
+            yield f"{suite}#{idx}", f.rgb, f.depth, f.K, f.T_world_camera, f.gt_body, -1
 
 
 def osd_frames(folder: Path):
     for name in osd_frame_names(folder):
         f, gt = load_osd_frame(folder, name)
-        yield f.rgb, f.depth, f.K, None, gt, 0  # label 1 (table) counts as an object
+        yield name, f.rgb, f.depth, f.K, None, gt, 0  # label 1 (table) counts as an object
+
+
+def recalibration_study(per_frame: list, cfg: PerceptionConfig) -> dict | None:
+    """What a little real data would buy: Platt refitted on the OSD learn frames, scored on test.
+
+    Not part of the shipped model (trained on simulation only); it separates the ranking gap
+    (AUC, unchanged by any monotone map) from the calibration gap (Brier, ECE).
+    """
+    from sklearn.linear_model import LogisticRegression
+
+    learn = [(r, y) for n, r, y in per_frame if n.startswith("learn")]
+    test = [(r, y) for n, r, y in per_frame if n.startswith("test")]
+    if not learn or not test:
+        return None
+    rl, yl = np.concatenate([r for r, _ in learn]), np.concatenate([y for _, y in learn])
+    rt, yt = np.concatenate([r for r, _ in test]), np.concatenate([y for _, y in test])
+    if yl.all() or not yl.any():
+        return None
+    lr = LogisticRegression(C=1e6).fit(rl[:, None], yl)
+    model = get_pair_model(cfg.pair_model_path)
+    shipped = 1.0 / (1.0 + np.exp(-(model.calib_a * rt + model.calib_b)))
+    refit = lr.predict_proba(rt[:, None])[:, 1]
+    clip = lambda p: np.clip(p, cfg.eps, 1 - cfg.eps)  # noqa: E731
+    return {"learn_pairs": int(len(yl)), "test_pairs": int(len(yt)),
+            "test_shipped": probability_quality(yt, clip(shipped)),
+            "test_recalibrated_on_learn": probability_quality(yt, clip(refit))}
 
 
 def main() -> int:
@@ -90,8 +121,10 @@ def main() -> int:
     results["sim"] = evaluate(sim_frames(args.sim_scenes, False), cfg)
     if args.noise:
         results["sim_noise"] = evaluate(sim_frames(args.sim_scenes, True), cfg)
+    osd_pairs: list = []
     if args.osd.is_dir():
-        results["osd"] = evaluate(osd_frames(args.osd), cfg)
+        results["osd"] = evaluate(osd_frames(args.osd), cfg, osd_pairs)
+        results["osd_recalibration_study"] = recalibration_study(osd_pairs, cfg)
     else:
         print(f"OSD frames not found at {args.osd}: skipped")
     print(f"{'set':10s} {'frames':>6s} {'patches':>7s} {'purity':>7s} {'under':>6s} {'pairs':>6s} "
@@ -114,6 +147,12 @@ def main() -> int:
             print(f"targets {key}: " + ", ".join(
                 f"{m} {d['measured']:.3f} vs {d['target']} {'met' if d['met'] else 'NOT met'}"
                 for m, d in verdict[key].items()))
+    study = results.get("osd_recalibration_study")
+    if study:
+        a, b = study["test_shipped"], study["test_recalibrated_on_learn"]
+        print(f"OSD test frames, sim-only model: Brier {a['brier']:.3f} ECE {a['ece']:.3f}; "
+              f"Platt refitted on the OSD learn frames: Brier {b['brier']:.3f} ECE {b['ece']:.3f} "
+              f"(AUC {a['auc']:.3f} either way)")
     results["targets"] = verdict
     out = REPO / "benchmarks" / "results" / "perception_eval.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -205,3 +205,14 @@ def test_set_occlusion_of_a_hypothesis():
     both = set_occlusion(pc.boundary_pixels, pc.occluding_pixels, halves)
     assert 0.0 < both < 1.0
     assert set_occlusion(pc.boundary_pixels, pc.occluding_pixels, [0, 1, 2]) == 0.0
+
+
+def test_without_pose_only_what_stands_on_the_table_is_kept():
+    rgb, depth = scene([(40, 100, 40, 120, 0.08, RED)])
+    depth[:, 214:] = 1.5  # floor beyond the table's right edge, 0.5 m lower
+    depth[100:140, 260:300] = 0.9  # a box on the floor rising above the table's height
+    rgb[100:140, 260:300] = BLUE
+    pc = perceive(rgb, depth, K, None)
+    assert pc.n_patches == 1
+    assert pc.patches[0].p_red > 0.8
+    assert np.all(pc.patch_labels[100:140, 260:300] == -1)

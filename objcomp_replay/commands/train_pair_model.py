@@ -17,6 +17,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", type=Path, default=Path("datasets/models/pair_model.json"))
     p.add_argument("--suites", default="clearing-v1,search-v1")
     p.add_argument("--no-noise", action="store_true", help="noise-free frames only")
+    p.add_argument("--extra-view", action="store_true",
+                   help="also render each scene from a second camera view (azimuth 135, elevation 60)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
@@ -40,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"--out must end in .json, got {args.out}")
     settings = TrainingSettings(suites=suites, scenes_per_suite=args.scenes,
                                 noise_modes=(False,) if args.no_noise else (False, True),
+                                views=TrainingSettings.views + (((135.0, 60.0),) if args.extra_view else ()),
                                 seed=args.seed)
     t0 = time.perf_counter()
     data = collect_sim_pairs(settings, PerceptionConfig(), progress=not args.quiet)
