@@ -53,13 +53,23 @@ def agreement_matrix(cf: pd.DataFrame) -> pd.DataFrame:
 
 
 def agreement_with_executed(cf: pd.DataFrame) -> pd.DataFrame:
-    """Per method: steps, steps agreeing with the executed action, and the share."""
+    """Per method: at how many steps of *other* methods' episodes it would have done the same.
+
+    Rows where the method is the one that ran the episode agree by construction (the replay
+    reproduces it) and are counted apart in ``own_steps``, so ``agreement`` is a counterfactual
+    share only. Tables without ``executed_method`` count every row.
+    """
     check_counterfactual_table(cf)
     rows = []
     for method in method_order(cf["method"].unique()):
         sub = cf[cf["method"] == method]
-        rows.append({"method": method, "steps": len(sub), "agrees": int(sub["agrees"].sum()),
-                     "agreement": float(sub["agrees"].mean()) if len(sub) else float("nan")})
+        own = (sub["executed_method"] == method) if "executed_method" in sub.columns else \
+            pd.Series(False, index=sub.index)
+        other = sub[~own]
+        rows.append({"method": method, "steps": len(other), "agrees": int(other["agrees"].sum()),
+                     "agreement": float(other["agrees"].mean()) if len(other) else float("nan"),
+                     "own_steps": int(own.sum()),
+                     "own_agree": bool(sub.loc[own, "agrees"].all()) if own.any() else True})
     return pd.DataFrame(rows)
 
 

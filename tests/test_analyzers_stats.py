@@ -181,3 +181,13 @@ def test_branch_effects_mean_and_ci():
     assert e.loc["pomdp", "effect_ci_low"] < 1.0 < e.loc["pomdp", "effect_ci_high"]
     assert np.isnan(e.loc["best-segmentation", "effect_ci_low"])
     assert branch_effects(pd.DataFrame()).empty
+
+
+def test_agreement_with_executed_counts_other_episodes_only():
+    from analyzers.decisions import agreement_with_executed
+
+    a = agreement_with_executed(cf_table()).set_index("method")
+    assert a.loc["max-utility", "steps"] == 0 and a.loc["max-utility", "own_steps"] == 4
+    assert a.loc["max-utility", "own_agree"]
+    assert a.loc["best-segmentation", "steps"] == 4
+    assert a.loc["best-segmentation", "agrees"] == 2  # step a/2 (stop) and b/0

@@ -89,6 +89,13 @@ def _print_overview(table) -> None:
     agree = agreement_with_executed(table).set_index("method")
     early = finished_early(table).set_index("method")
     for method in agree.index:
-        print(f"{method:>20}: agrees with the executed action at {agree.loc[method, 'agrees']}"
-              f"/{agree.loc[method, 'steps']} steps; would have stopped early at "
-              f"{early.loc[method, 'early_steps']}")
+        row = agree.loc[method]
+        parts = []
+        if row["steps"]:
+            parts.append(f"agrees with the executed action at {row['agrees']}/{row['steps']} "
+                         "steps")
+        if row["own_steps"]:
+            parts.append(f"{'reproduces' if row['own_agree'] else 'DOES NOT reproduce'} its own "
+                         f"{row['own_steps']} executed step(s)")
+        parts.append(f"would have stopped early at {early.loc[method, 'early_steps']}")
+        print(f"{method:>20}: " + "; ".join(parts))
