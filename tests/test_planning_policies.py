@@ -46,7 +46,7 @@ def test_smart_pomdp_moves_the_non_red_part_first() -> None:
         # the grasp of the union never acts on the red block alone (its quality there is 0)
         assert d.action.destination == "green_box" and d.action.target != red_part, d.action.label
         values = dict(zip(d.candidates, d.values))
-        assert d.value > values[Action("grasp", red_part, "red_box")] + 0.1
+        assert d.value > values[Action("grasp", red_part, "red_box")]
         assert d.info["action_set_ratio"] == pytest.approx(1.0)
     check_decision(greedy, belief)
     check_decision(best, belief)

@@ -25,7 +25,7 @@ class PlannerConfig:
     width: int = 4
     n_particles: int = 300
     iterations: int = 12
-    discount: float = 1.0
+    discount: float = 0.9  # < 1: receding-horizon plans otherwise defer sure rewards (benchmarks/planning_model_eval.py)
     time_budget_s: float | None = None
     # restricted action set: at most this many hypothesis grasps (each with its destinations)
     max_grasps: int = 10

@@ -1,0 +1,181 @@
+"""The methods in closed loop against the manipulation POMDP itself ("simulated dynamics").
+
+The paper's simulated object-search experiment runs the methods on recorded scenes with simulated
+dynamics and observation probabilities. This is that experiment at the planning level: per
+synthetic pile (planning.synthetic.pile, belief from the real MCMC), a true world state is drawn
+from the belief, each method acts on a particle belief that is filtered by the observations the
+world returns (rejection filtering, resampled to a fixed size), and the episode's reward is summed
+over at most six moves. The world is the planner's own model, which favours the model-based
+method by construction (as in the paper's simulation); hidden objects are left out (hallucination
+would need new hypotheses to appear in the world, which one decision's tables cannot hold).
+
+Greedy methods on particles: max-utility takes the action with the highest mean immediate reward
+over the particles; best-segmentation restricts the particles to the most frequent composition
+and (search) to grasps of hypotheses observed red, put into the red box. POMDP: PPGI over the
+particles with the restricted action set. Every method meets the same worlds (same seeds).
+Printed: mean reward per method with a 95% bootstrap CI, and the paired difference to
+best-segmentation (the baseline, measured in the same run) with its 95% bootstrap CI.
+
+    .venv/bin/python benchmarks/planning_model_eval.py [--scenes N] [--trials T]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from objcomp_replay.belief import estimate_belief
+from objcomp_replay.planning import HistorySuccessModel, PlannerConfig
+from objcomp_replay.planning.action_set import restrict_action_set
+from objcomp_replay.planning.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.planning.ppgi import PPGI
+from objcomp_replay.planning.synthetic import make_percept, pile
+from objcomp_replay.types import Action
+
+OUT = Path(__file__).resolve().parent / "results" / "planning_model_eval.json"
+METHODS = ("best-segmentation", "max-utility", "pomdp")
+MAX_MOVES = 6
+
+
+class _Restricted:
+    """The full model seen through the restricted action set (what the POMDP method plans with)."""
+
+    def __init__(self, model: ManipulationPOMDP, grasps: list[int]) -> None:
+        self._m = model
+        keep = set(grasps)
+        self._actions = tuple(a for a in model.actions() if a.kind == "stop" or a.target in keep)
+
+    def actions(self):
+        return self._actions
+
+    def step(self, s, a, rng):
+        return self._m.step(s, a, rng)
+
+    def step_batch(self, states, a, rng):
+        return self._m.step_batch(states, a, rng)
+
+
+def _mean_rewards(model, particles, actions, rng) -> np.ndarray:
+    return np.array([float(model.step_batch(particles, a, rng)[2].mean()) for a in actions])
+
+
+def choose(method: str, model: ManipulationPOMDP, restricted: _Restricted, particles: list,
+           config: PlannerConfig, rng: np.random.Generator, seed: int) -> Action:
+    grasps = [a for a in model.actions() if a.kind == "grasp"]
+    if method == "pomdp":
+        # the restricted action set of the belief now (the loop re-decides every step, as the
+        # episode runner does): hypotheses weighted by the share of particles holding them on
+        # the table
+        codes = np.stack([model.describe(s)["loc"] for s in particles])
+        on_table = (codes == 0).mean(axis=0)
+        keep = restrict_action_set(model.table.root_success(), on_table, config.max_grasps).grasps
+        restricted = _Restricted(model, keep)
+        planner = PPGI(restricted, horizon=config.horizon, width=config.width,
+                       n_particles=config.n_particles, iterations=config.iterations,
+                       discount=config.discount, seed=seed)
+        graph = planner.plan(particles)
+        values = graph.action_values
+        best = graph.action
+        return best if values.get(best, 0.0) > values.get(Action.stop(), 0.0) + 1e-9 else Action.stop()
+    if method == "max-utility":
+        v = _mean_rewards(model, particles, grasps, rng)
+    else:
+        comps = np.array([model.state_array(s)[0] for s in particles])
+        top = np.bincount(comps).argmax()
+        mine = [s for s, c in zip(particles, comps) if c == top]
+        if model.task == "search":
+            red = model.table.p_red > model.config.attributes().observed_red_threshold
+            grasps = [a for a in grasps if a.destination == "red_box" and red[a.target]]
+            # observed red is taken as red: the value is the chance the grasp moves something
+            v = np.array([np.mean([model.decode_observation(o)[0] >= 0
+                                   for o in model.step_batch(mine, a, rng)[1]]) for a in grasps])
+        else:
+            v = _mean_rewards(model, mine, grasps, rng)
+    if not grasps or v.max() <= 1e-9:
+        return Action.stop()
+    return grasps[int(np.argmax(v))]
+
+
+def episode(model: ManipulationPOMDP, restricted: _Restricted, method: str, config: PlannerConfig,
+            seed: int) -> tuple[float, int]:
+    # separate streams for the world and the agent: every method meets the same world and the
+    # same world randomness (common random numbers), whatever its own sampling consumes
+    world = np.random.default_rng([seed, 1])
+    rng = np.random.default_rng([seed, 2])
+    n = config.n_particles
+    truth = model.initial_particles(1, world)[0]
+    particles = model.initial_particles(n, rng)
+    total, moves = 0.0, 0
+    for t in range(MAX_MOVES):
+        a = choose(method, model, restricted, particles, config, rng, seed * 100 + t)
+        if a.kind == "stop":
+            break
+        truth, obs, r, _ = model.step(truth, a, world)
+        total += r
+        moves += 1
+        ns, obs_p, _, _ = model.step_batch(particles, a, rng)
+        keep = [s for s, o in zip(ns, obs_p) if o == obs]
+        if not keep:  # the belief lost the world: carry on with the predicted particles
+            keep = ns
+        particles = [keep[i] for i in rng.integers(len(keep), size=n)]
+    return total, moves
+
+
+def bootstrap_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tuple[float, float]:
+    means = rng.choice(x, size=(n, x.size), replace=True).mean(axis=1)
+    return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenes", type=int, default=4)
+    ap.add_argument("--trials", type=int, default=8, help="true worlds per scene and task")
+    ap.add_argument("--discount", type=float, default=PlannerConfig().discount)
+    args = ap.parse_args()
+    config = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6, discount=args.discount)
+    results: dict = {}
+    t0 = time.perf_counter()
+    for task in ("clearing", "search"):
+        rewards = {m: [] for m in METHODS}
+        for scene in range(args.scenes):
+            nx, ny = [(4, 2), (3, 3)][scene % 2]
+            boxes, pair = pile(nx, ny, seed=100 + scene)
+            pc = make_percept(boxes, pair_prob=pair)
+            belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), seed=scene)
+            table = build_hypothesis_table(pc, belief, [], config)
+            success = table.root_success()
+            graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
+            model = ManipulationPOMDP(table, task, graspable, config)
+            grasps = restrict_action_set(success, table.hyp_prob, config.max_grasps).grasps
+            restricted = _Restricted(model, grasps)
+            for trial in range(args.trials):
+                for m in METHODS:
+                    r, _ = episode(model, restricted, m, config, seed=1000 * scene + trial)
+                    rewards[m].append(r)
+        rng = np.random.default_rng(0)
+        base = np.array(rewards["best-segmentation"])
+        print(f"{task}: {args.scenes} scenes x {args.trials} worlds, at most {MAX_MOVES} moves, "
+              f"discount {config.discount}")
+        results[task] = {}
+        for m in METHODS:
+            x = np.array(rewards[m])
+            lo, hi = bootstrap_ci(x, rng)
+            d = x - base
+            dlo, dhi = bootstrap_ci(d, rng)
+            results[task][m] = {"mean": float(x.mean()), "ci95": [lo, hi],
+                                "diff_to_best_segmentation": float(d.mean()),
+                                "diff_ci95": [dlo, dhi], "rewards": x.tolist()}
+            print(f"  {m:18s} mean reward {x.mean():6.2f}  95% CI [{lo:5.2f}, {hi:5.2f}]  "
+                  f"vs best-segmentation {d.mean():+5.2f} [{dlo:+5.2f}, {dhi:+5.2f}]")
+    print(f"({time.perf_counter() - t0:.0f} s)")
+    OUT.parent.mkdir(parents=True, exist_ok=True)
+    OUT.write_text(json.dumps({"config": config.__dict__, "results": results}, indent=2))
+
+
+if __name__ == "__main__":
+    main()
