@@ -50,6 +50,7 @@ class PerceptionConfig:
     min_patch_px: int = 20  # smaller seed regions are fragments, absorbed or dropped
     grow_px: int = 4  # how far fragments and edge pixels are absorbed into patches
     grow_dist: float = 0.008  # ... and only when that close in 3D to the patch pixel they join
+    grow_colour: float = 30.0  # ... and that close in colour (CIELAB delta E, unblurred)
     # --- neighbourhood and candidates --------------------------------------------------------
     gap_px: int = 4  # look across this many unlabelled, non-table pixels for the neighbour
     min_touch_px: int = 4  # shared depth-continuous boundary needed to "touch in 3D"

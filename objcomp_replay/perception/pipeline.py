@@ -102,7 +102,8 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
     lab = oversegment.lab_image(rgb, cfg.colour_blur_sigma)
     colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
-    labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, cfg)
+    lab_raw = oversegment.lab_image(rgb, 0.0)
+    labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw, cfg)
     n = int(labels.max()) + 1 if labels.size and labels.max() >= 0 else 0
     timings["segment"] = time.perf_counter() - t1
     if n == 0:
