@@ -1,4 +1,9 @@
-"""``objcomp-replay demo``: a first look at the simulated world, one panel PNG per scene."""
+"""``objcomp-replay demo``: the main job on the embedded default world, small enough to watch.
+
+Writes a panel PNG of the first scenes of every suite, then runs one short search episode with
+each of the four methods on the same scene and records them (MCAP + Rerun), so a new user sees
+every part of the toolkit work and knows which files to open.
+"""
 
 from __future__ import annotations
 
@@ -7,13 +12,17 @@ from pathlib import Path
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    sp = subparsers.add_parser("demo", help="build a few scenes of each suite and write a panel PNG per scene",
-                               description="Build the first scenes of every suite and write an "
-                               "RGB | depth | ground-truth panel per scene into DIR.")
+    sp = subparsers.add_parser("demo", help="scene panels and one recorded search episode per method",
+                               description="Write an RGB | depth | ground-truth panel for the first "
+                               "scenes of every suite, then run and record a short search episode "
+                               "with each method on the same scene.")
     sp.add_argument("--out", required=True, help="output folder (created)")
-    sp.add_argument("--scenes", type=int, default=3, help="scenes per suite (default 3)")
+    sp.add_argument("--scenes", type=int, default=1, help="panels per suite (default 1)")
     sp.add_argument("--seed", type=int, default=0)
     sp.add_argument("--noise", action="store_true", help="apply the Kinect-style depth noise model")
+    sp.add_argument("--max-steps", type=int, default=3, help="steps per demo episode (default 3)")
+    sp.add_argument("--workers", type=int, default=2, help="parallel episode processes (default 2)")
+    sp.add_argument("--panels-only", action="store_true", help="write the panels, run no episode")
     sp.set_defaults(func=run)
 
 
@@ -35,12 +44,47 @@ def write_scene_panels(out: Path, n_scenes: int, seed: int = 0, noise: bool = Fa
     return paths
 
 
+def run_demo_episodes(out: Path, *, seed: int, max_steps: int, workers: int, noise: bool):
+    """One search episode per method on scene 0 of search-v1, recorded into ``out``."""
+    from objcomp_replay.episode.batch import run_batch, summarise
+    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.types import METHODS
+
+    configs = [make_config("search", m, 0, seed, max_steps=max_steps, camera_noise=noise)
+               for m in METHODS]
+    result = run_batch(configs, out, workers=workers)
+    return result, summarise(result.table)
+
+
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from objcomp_replay.errors import InputError
 
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out} exists and is not a folder")
+    if args.max_steps < 1 or args.workers < 1:
+        raise InputError("--max-steps and --workers must be at least 1")
+    print("scene panels:")
     for path in write_scene_panels(out, args.scenes, args.seed, args.noise):
-        print(path)
-    return 0
+        print(f"  {path}")
+    if args.panels_only:
+        return 0
+    print(f"running one search episode per method (<= {args.max_steps} steps each) ...",
+          flush=True)
+    result, summary = run_demo_episodes(out, seed=args.seed, max_steps=args.max_steps,
+                                        workers=args.workers, noise=args.noise)
+    if not summary.empty:
+        print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print("\nrecordings (MCAP = record of truth, .rrd = for the Rerun viewer):")
+        for row in result.table.itertuples():
+            print(f"  {row.method:<20} reward {row.reward:+.0f} in {row.steps} step(s): "
+                  f"{out / row.mcap}  {out / row.rrd}")
+        first = result.table.iloc[0]
+        print(f"\nopen one in the viewer:      rerun {out / first['rrd']}")
+        print(f"inspect the record of truth: .venv/bin/objcomp-replay info {out / first['mcap']}")
+        print(f"episodes table:              {out / 'episodes.parquet'}")
+    for name, err in result.errors:
+        print(f"objcomp-replay demo: error: episode {name} failed: {err}", file=sys.stderr)
+    return 1 if result.errors else 0
