@@ -128,3 +128,13 @@ def test_verify_every_method_and_task(task, method, tmp_path):
     own = table[table["method"] == method]
     assert len(own) == len(result.steps) and own["agrees"].all()
     assert list(own["action"]) == [s.action for s in result.steps]
+
+
+@pytest.mark.slow
+def test_sample_episode_still_verifies():
+    """The committed sample was made by this code; a failure means perception, belief or planning
+    changed since: regenerate it (commands in datasets/episodes/README.md) if that was intended."""
+    samples = Path(__file__).resolve().parents[1] / "datasets" / "episodes"
+    for path in sorted(samples.glob("*.mcap")):
+        result = verify_episode(path)
+        assert result.ok, result.summary_line()
