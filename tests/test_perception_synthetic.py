@@ -216,3 +216,23 @@ def test_without_pose_only_what_stands_on_the_table_is_kept():
     assert pc.n_patches == 1
     assert pc.patches[0].p_red > 0.8
     assert np.all(pc.patch_labels[100:140, 260:300] == -1)
+
+
+def test_pair_features_name_what_they_measure():
+    from objcomp_replay.perception import segment_frame
+    from objcomp_replay.perception.pair_features import FEATURE_NAMES
+
+    rgb, depth = scene([(60, 180, 60, 260, 0.05, BLUE), (100, 130, 20, 300, 0.15, GREEN),
+                        (150, 220, 200, 300, 0.05, RED)])
+    seg = segment_frame(rgb, depth, K, T_DOWN, WIDE)
+    f = {name: seg.features[:, k] for k, name in enumerate(FEATURE_NAMES)}
+    assert seg.features.shape == (len(seg.pairs), len(FEATURE_NAMES))
+    assert np.all(np.isfinite(seg.features))
+    occ = seg.percept.occluded_edges.tolist()
+    for k, (i, j) in enumerate(seg.pairs.tolist()):
+        direct = [i, j] in seg.percept.edges.tolist()
+        assert f["graph_hops"][k] == (1 if direct else f["graph_hops"][k]) and f["graph_hops"][k] >= 1
+        assert f["occluder_flag"][k] == ([i, j] in occ)
+        if f["touching"][k]:  # blue half and red box: same height, flat, different colour
+            assert f["boundary_share"][k] > 0 and f["normal_cos"][k] > 0.99
+            assert f["colour_delta_e"][k] > 50 and abs(f["coplanarity"][k]) < 0.01

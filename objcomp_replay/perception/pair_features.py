@@ -12,6 +12,8 @@ distances were the strongest feature in simulation and transferred worst to real
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
 
 from objcomp_replay.perception.boundaries import BoundaryStats
 from objcomp_replay.perception.patches import PatchTable
@@ -49,6 +51,8 @@ FEATURE_DOCS: dict[str, str] = {
     "zmin_diff_rel": "zmin_diff / larger z extent",
     "height_overlap": "overlap of the z ranges / shorter z range",
     "xy_overlap": "overlap of the xy boxes / smaller xy box",
+    "graph_hops": "shortest path in the candidate graph (1 = direct candidate), capped at 6",
+    "common_touching": "patches touching both (the faces around one brick's edge share them)",
 }
 
 #: the features the pair model uses, in column order (a model file records them and is checked)
@@ -95,6 +99,11 @@ def pair_features(pairs: np.ndarray, table: PatchTable, stats: BoundaryStats,
     zr_max = np.maximum(np.maximum(zr_i, zr_j), 0.01)
     coplanarity = 0.5 * (np.abs((dc * nj).sum(axis=1)) + np.abs((dc * ni).sum(axis=1)))
     aabb_gap = np.linalg.norm(gap, axis=1)
+    cand = touching | occluded
+    hops = shortest_path(csr_matrix(cand.astype(np.float64)), unweighted=True,
+                         directed=False, indices=np.unique(i))
+    row = np.searchsorted(np.unique(i), i)
+    t = touching.astype(np.int64)
     cols = {
         "colour_delta_e": np.linalg.norm(delta, axis=1),
         "lightness_diff": np.abs(delta[:, 0]),
@@ -124,6 +133,8 @@ def pair_features(pairs: np.ndarray, table: PatchTable, stats: BoundaryStats,
         "zmin_diff_rel": np.abs(table.lo[i, 2] - table.lo[j, 2]) / zr_max,
         "height_overlap": z_ov / np.maximum(np.minimum(zr_i, zr_j), 1e-3),
         "xy_overlap": ov_xy / np.maximum(np.minimum(box_i, box_j), 1e-8),
+        "graph_hops": np.minimum(hops[row, j], 6.0),
+        "common_touching": (t[i] * t[j]).sum(axis=1).astype(np.float64),
     }
     f = np.column_stack([cols[name] for name in names])
     return f
