@@ -185,11 +185,10 @@ def test_step_summaries_match_the_records(small_episode):
     assert np.isfinite([s.value for s in summaries]).all()
 
 
-def test_reads_the_schema_v1_sample_episode():
-    """The sample kept in datasets/ predates schema 2; it must stay readable, exactly."""
-    sample = TESTS.parent / "datasets" / "episodes" / "search_pomdp-hallucination_search-v1_000_s0.mcap"
-    if not sample.exists():
-        pytest.skip("sample episode not in this checkout")
+def test_reads_a_schema_v1_episode():
+    """Recordings made before schema 2 must stay readable, exactly: this one was the first sample
+    episode the tool wrote (kept as test data since the sample in datasets/ was re-recorded)."""
+    sample = TESTS / "data" / "schema_v1_search_episode.mcap"
     reader = EpisodeReader(sample)
     assert reader.schema_version == 1 and not reader.truncated
     steps = list(reader.steps())
