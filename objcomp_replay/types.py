@@ -134,6 +134,15 @@ class Grasp:
     hypothesis: tuple[int, ...] = ()  # the patch set the grasp was computed for
     top_z: float = 0.0  # highest point of the hypothesis, where the approach starts from
 
+    def __eq__(self, other: object) -> bool:
+        """Exact equality (the generated one cannot compare array fields)."""
+        if not isinstance(other, Grasp):
+            return NotImplemented
+        return (np.array_equal(self.position, other.position)
+                and np.array_equal(self.contacts, other.contacts)
+                and self.yaw == other.yaw and self.opening == other.opening
+                and tuple(self.hypothesis) == tuple(other.hypothesis) and self.top_z == other.top_z)
+
 
 @dataclass(frozen=True)
 class Action:
