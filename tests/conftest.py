@@ -16,3 +16,29 @@ def shared_data() -> Path:
     if not SHARED_DATA.is_dir():
         pytest.skip(f"shared data folder not found at {SHARED_DATA}")
     return SHARED_DATA
+
+
+@pytest.fixture(scope="session")
+def rerun_mcap_convert(tmp_path_factory: pytest.TempPathFactory):
+    """Convert an .mcap with Rerun's own MCAP importer (`rerun mcap convert`), as a user would.
+
+    Rerun's CLI writes analytics files under the home folder on first run: point it at a
+    temporary folder so tests leave nothing behind.
+    """
+    import shutil
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("rerun")
+    cli = str(exe) if exe.exists() else shutil.which("rerun")
+    if not cli:
+        pytest.skip("the rerun command line is not installed")
+    home = tmp_path_factory.mktemp("rerun-home")
+    env = dict(os.environ, XDG_CONFIG_HOME=str(home / "cfg"), XDG_DATA_HOME=str(home / "data"))
+
+    def convert(mcap_path: Path, out: Path) -> subprocess.CompletedProcess:
+        return subprocess.run([cli, "mcap", "convert", str(mcap_path), "-o", str(out),
+                               "--application-id", "objcomp-replay"],
+                              capture_output=True, text=True, env=env, timeout=120)
+
+    return convert

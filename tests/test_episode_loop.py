@@ -69,12 +69,32 @@ def test_episode_opens_in_mcap_and_rosbags(search_episode) -> None:
         assert sum(1 for _ in bag.messages()) == n
 
 
+def test_episode_opens_in_reruns_mcap_importer(search_episode, tmp_path: Path,
+                                               rerun_mcap_convert) -> None:
+    from rerun.chunk import RrdReader
+
+    result, _ = search_episode
+    proc = rerun_mcap_convert(result.mcap_path, tmp_path / "imported.rrd")
+    assert proc.returncode == 0 and "error" not in proc.stderr.lower(), proc.stderr
+    columns: dict[str, set] = {}
+    for chunk in RrdReader(tmp_path / "imported.rrd").stream():
+        columns.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
+    assert any("Image:buffer" in names for names in columns.values())
+    assert any("DepthImage:buffer" in names for names in columns.values())
+
+
 def test_episode_rrd_has_a_step_per_frame(search_episode) -> None:
     import rerun as rr
 
     result, _ = search_episode
-    entities = {chunk.entity_path for chunk in rr.chunk.RrdReader(str(result.rrd_path)).stream()}
-    assert entities, "no chunks in the .rrd"
+    rows: dict[str, int] = {}
+    for chunk in rr.chunk.RrdReader(str(result.rrd_path)).stream():
+        rows[chunk.entity_path] = rows.get(chunk.entity_path, 0) + chunk.num_rows
+    for entity in ("/world/camera/image/rgb", "/world/camera/image/depth",
+                   "/world/camera/image/patches", "/world/camera/cloud",
+                   "/world/camera/image/compositions/top1", "/decision/action_values"):
+        assert rows.get(entity) == result.steps, (entity, rows.get(entity))
+    assert rows.get("/series/belief/ess") == result.steps + 1  # a static line style + a point a step
 
 
 def test_same_seed_same_decisions(search_episode, tmp_path: Path) -> None:

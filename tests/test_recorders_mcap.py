@@ -3,10 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -130,23 +126,12 @@ def test_rosbags_anyreader_decodes_every_message(episode):
     assert em.TOPIC_OUTCOME in seen and seen[em.TOPIC_OUTCOME] == N_STEPS - 1
 
 
-def _rerun_cli() -> str:
-    exe = Path(sys.executable).with_name("rerun")
-    found = str(exe) if exe.exists() else shutil.which("rerun")
-    if not found:
-        pytest.skip("the rerun command line is not installed")
-    return found
-
-
-def test_rerun_mcap_importer_converts_the_file(episode, tmp_path):
+def test_rerun_mcap_importer_converts_the_file(episode, tmp_path, rerun_mcap_convert):
     from rerun.chunk import RrdReader
 
     path, _ = episode
     out = tmp_path / "from_mcap.rrd"
-    env = dict(os.environ, XDG_CONFIG_HOME=str(tmp_path / "cfg"), XDG_DATA_HOME=str(tmp_path / "data"))
-    proc = subprocess.run([_rerun_cli(), "mcap", "convert", str(path), "-o", str(out),
-                           "--application-id", "objcomp-replay"],
-                          capture_output=True, text=True, env=env, timeout=120)
+    proc = rerun_mcap_convert(path, out)
     assert proc.returncode == 0, proc.stderr
     assert "error" not in proc.stderr.lower()
     columns: dict[str, set] = {}
