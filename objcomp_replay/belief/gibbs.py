@@ -416,3 +416,156 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
         ess_min = low
     pick = (np.arange(n_samples) * t) // n_samples
     return states_at(start, w_all, vals, pick), coalesced, cftp_T, ess_min, t, spent
+
+
+@njit(cache=True, nogil=True)
+def _csr(n, eu, ev):
+    """CSR adjacency of ``graph.adjacency``: per patch its (neighbour, edge) pairs by edge index.
+
+    The order matters: Algorithm 1's flood fill visits neighbours in this order, and the order of
+    the visited set is the summation order of D, so it must equal the Python builder's order.
+    """
+    m = eu.shape[0]
+    ptr = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        ptr[eu[k] + 1] += 1
+        ptr[ev[k] + 1] += 1
+    for u in range(n):
+        ptr[u + 1] += ptr[u]
+    fill = ptr[:n].copy()
+    nbr = np.empty(2 * m, np.int64)
+    eid = np.empty(2 * m, np.int64)
+    for k in range(m):  # increasing edge index, so each patch's list is sorted by edge
+        a = eu[k]
+        b = ev[k]
+        nbr[fill[a]] = b
+        eid[fill[a]] = k
+        fill[a] += 1
+        nbr[fill[b]] = a
+        eid[fill[b]] = k
+        fill[b] += 1
+    return ptr, nbr, eid
+
+
+@njit(cache=True, nogil=True)
+def _group_labels_into(states, eu, ev, patches, offset, labels, changed):
+    """Write one group's component labels (offset + a member's local index) into ``labels``.
+
+    Consecutive pruned samples often hold the same state (the chain changes a connection on a
+    minority of steps), so a row equal to the previous one copies its labels instead of running
+    union-find again; ``changed[r]`` records rows where this group's state differs from row r-1.
+    """
+    n_rows, m = states.shape
+    ng = patches.shape[0]
+    parent = np.empty(ng, np.int64)
+    for r in range(n_rows):
+        same = r > 0
+        if same:
+            for e in range(m):
+                if states[r, e] != states[r - 1, e]:
+                    same = False
+                    break
+        if same:
+            for k in range(ng):
+                labels[r, patches[k]] = labels[r - 1, patches[k]]
+            continue
+        changed[r] = True
+        for k in range(ng):
+            parent[k] = k
+        for e in range(m):
+            if states[r, e]:
+                a = eu[e]
+                while parent[a] != a:
+                    a = parent[a]
+                b = ev[e]
+                while parent[b] != b:
+                    b = parent[b]
+                if a != b:
+                    if a < b:
+                        parent[b] = a
+                    else:
+                        parent[a] = b
+        for k in range(ng):
+            a = k
+            while parent[a] != a:
+                a = parent[a]
+            labels[r, patches[k]] = offset + a
+
+
+@njit(cache=True, nogil=True)
+def _canonical_changed(labels, changed):
+    """``canonical_rows`` of ``labels``, copying the previous output row where nothing changed."""
+    n_rows, n = labels.shape
+    out = np.empty((n_rows, n), np.int32)
+    relabel = np.full(max(n, 1), -1, np.int64)
+    for r in range(n_rows):
+        if r > 0 and not changed[r]:
+            for i in range(n):
+                out[r, i] = out[r - 1, i]
+            continue
+        nxt = 0
+        for i in range(n):
+            lab = labels[r, i]
+            if relabel[lab] < 0:
+                relabel[lab] = nxt
+                nxt += 1
+            out[r, i] = relabel[lab]
+        for i in range(n):
+            relabel[labels[r, i]] = -1
+    return out
+
+
+@njit(cache=True, nogil=True)
+def sample_groups(rngs, n, n_samples, n_start, p_on_start, t_max, n_ess, dedup_every,
+                  patches, pptr, eu_all, ev_all, eptr, lr_flat, lptr):
+    """Algorithms 2-3 for every group of a scene in one compiled call, and the combined labels.
+
+    Group g holds patches ``patches[pptr[g]:pptr[g+1]]`` (sorted) and the local-numbered edges
+    ``eu_all/ev_all[eptr[g]:eptr[g+1]]``; its log-odds block (computed by numpy, row-major) is
+    ``lr_flat[lptr[g]:lptr[g+1]]``. Groups with edges take the next generator of ``rngs`` in
+    order. Per group the work is exactly ``algorithms_2_3``; only the Python around it (slicing,
+    adjacency, labellings, one dispatch per group) moved here, which was most of the cost of a
+    scene of many small groups.
+    Returns (canonical labels (n_samples, n) int32, states of all groups, group after group,
+    each (n_samples, m_g) row-major, int stats (G, 4): coalesced, cftp_T, n_steps, cftp_steps,
+    and min ESS per group).
+    """
+    G = pptr.shape[0] - 1
+    labels = np.empty((n_samples, n), np.int64)
+    changed = np.zeros(n_samples, np.bool_)
+    changed[0] = True
+    states_flat = np.empty(n_samples * eptr[G], np.uint8)
+    info = np.zeros((G, 4), np.int64)
+    ess = np.full(G, np.inf)
+    ri = 0
+    for g in range(G):
+        p0 = pptr[g]
+        ng = pptr[g + 1] - p0
+        members = patches[p0:p0 + ng].copy()
+        e0 = eptr[g]
+        m = eptr[g + 1] - e0
+        if m == 0:
+            for r in range(n_samples):
+                for k in range(ng):
+                    labels[r, members[k]] = p0 + k
+            info[g, 0] = 1
+            continue
+        eu = eu_all[e0:e0 + m].copy()
+        ev = ev_all[e0:e0 + m].copy()
+        ptr, nbr, eid = _csr(ng, eu, ev)
+        lr = lr_flat[lptr[g]:lptr[g] + ng * ng].copy().reshape((ng, ng))
+        st, coalesced, cftp_T, ess_min, t, spent = algorithms_2_3(
+            rngs[ri], m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_every,
+            eu, ev, ptr, nbr, eid, lr)
+        ri += 1
+        info[g, 0] = 1 if coalesced else 0
+        info[g, 1] = cftp_T
+        info[g, 2] = t
+        info[g, 3] = spent
+        ess[g] = ess_min
+        base = n_samples * e0
+        for r in range(n_samples):
+            for e in range(m):
+                states_flat[base + r * m + e] = st[r, e]
+        _group_labels_into(st, eu, ev, members, p0, labels, changed)
+    return _canonical_changed(labels, changed), states_flat, info, ess

@@ -14,8 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numba import typed
 
 from ..errors import InputError
+
 from . import gibbs
 from .graph import adjacency, groups_of, validate_graph
 from .params import MCMCParams
@@ -120,41 +122,65 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
     labels_of = groups_of(n, e)
     if params.factorise_groups:
         n_groups = int(labels_of.max()) + 1 if n else 0
-        members = [np.flatnonzero(labels_of == g) for g in range(n_groups)]
     else:
-        members = [np.arange(n)] if n else []
-    rngs = group_seeds(seed, len(members))
-    labels = np.zeros((params.n_samples, n), np.int32)
+        n_groups = 1 if n else 0
+    # one flat layout of all groups (patches and edges in group order, local edge numbering),
+    # then a single compiled call runs every group: per-group Python plumbing and dispatch
+    # used to cost more than sampling a small group
+    if params.factorise_groups:
+        pptr = np.zeros(n_groups + 1, np.int64)
+        np.cumsum(np.bincount(labels_of, minlength=n_groups), out=pptr[1:])
+        porder = np.argsort(labels_of, kind="stable")
+        edge_group = labels_of[e[:, 0]]
+        eorder = np.argsort(edge_group, kind="stable")
+        eptr = np.zeros(n_groups + 1, np.int64)
+        np.cumsum(np.bincount(edge_group, minlength=n_groups), out=eptr[1:])
+    else:
+        pptr = np.array([0, n] if n else [0], np.int64)
+        porder = np.arange(n)
+        eorder = np.arange(len(e))
+        eptr = np.array([0, len(e)] if n else [0], np.int64)
+    local = np.empty(n, np.int64)
+    local[porder] = np.arange(n) - np.repeat(pptr[:-1], np.diff(pptr))
+    ge = local[e[eorder]]
+    sizes = np.diff(pptr)
+    m_of = np.diff(eptr)
+    lptr = np.zeros(n_groups + 1, np.int64)
+    np.cumsum(np.where(m_of > 0, sizes * sizes, 0), out=lptr[1:])
+    lr_flat = np.empty(lptr[-1])
+    rngs = typed.List()
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for g in np.flatnonzero(m_of > 0).tolist():
+            patches = porder[pptr[g]:pptr[g + 1]]
+            sub = p[np.ix_(patches, patches)]
+            lr = np.log1p(-sub) - np.log(sub)  # numpy's log, as the per-group kernels always had
+            lr[~np.isfinite(lr)] = 0.0  # only the diagonal (never used) can be degenerate
+            lr_flat[lptr[g]:lptr[g + 1]] = lr.ravel()
+            rngs.append(np.random.default_rng(
+                np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFFFFFF, g])))
+    if n:
+        if not len(rngs):
+            rngs.append(np.random.default_rng(0))  # typed placeholder, never drawn from
+        labels, states_flat, info, ess = gibbs.sample_groups(
+            rngs, n, params.n_samples, params.n_start, params.random_start_p_on, params.t_max,
+            params.n_ess, params.dedup_every, porder, pptr,
+            np.ascontiguousarray(ge[:, 0]), np.ascontiguousarray(ge[:, 1]), eptr, lr_flat, lptr)
+    else:
+        labels = np.zeros((params.n_samples, 0), np.int32)
     per_group: list[dict[str, Any]] = []
     states_out: list[np.ndarray] = []
     edges_out: list[np.ndarray] = []
-    offset = 0
-    for g, (patches, rng) in enumerate(zip(members, rngs)):
-        local = np.full(n, -1, np.int64)
-        local[patches] = np.arange(len(patches))
-        if not params.factorise_groups:
-            in_group = np.arange(len(e))
-        else:
-            in_group = np.flatnonzero(labels_of[e[:, 0]] == g) if len(e) else np.zeros(0, np.int64)
-        ge = local[e[in_group]] if len(in_group) else np.zeros((0, 2), np.int64)
-        m = len(ge)
-        if m == 0:
-            st = np.zeros((params.n_samples, 0), np.uint8)
-            stats = {"cftp_coalesced": True, "cftp_T": 0, "ess_min": float("inf"), "n_steps": 0,
-                     "cftp_steps": 0, "n_edges": 0}
-        else:
-            kern = _kernel(np.ascontiguousarray(p[np.ix_(patches, patches)]), ge)
-            st, stats = sample_group(kern, m, params, rng)
-        sub = gibbs.components_batch(st, len(patches), np.ascontiguousarray(ge[:, 0]),
-                                     np.ascontiguousarray(ge[:, 1]))
-        labels[:, patches] = sub + offset  # disjoint label ranges; canonicalised once below
-        offset += len(patches)
-        stats["patches"] = patches.tolist()
-        per_group.append(stats)
-        states_out.append(st)
-        edges_out.append(in_group)
-    if n:
-        labels = _canonical_rows(labels)
+    info_l = info.tolist() if n else []
+    ess_l = ess.tolist() if n else []
+    for g in range(n_groups):
+        m = int(m_of[g])
+        c, cftp_T, t, spent = info_l[g]
+        per_group.append({"cftp_coalesced": bool(c), "cftp_T": cftp_T, "ess_min": ess_l[g],
+                          "n_steps": t, "cftp_steps": spent, "n_edges": m,
+                          "patches": porder[pptr[g]:pptr[g + 1]].tolist()})
+        states_out.append(states_flat[params.n_samples * eptr[g]:
+                                      params.n_samples * eptr[g + 1]].reshape(params.n_samples, m))
+        edges_out.append(eorder[eptr[g]:eptr[g + 1]])
     sampled = [s for s in per_group if s["n_edges"] > 0]
     stats_all: dict[str, Any] = {
         "cftp_coalesced": all(s["cftp_coalesced"] for s in per_group),
