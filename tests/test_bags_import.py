@@ -211,9 +211,10 @@ def test_cli_import_prints_a_row_per_step(repeated_bag: tuple, tmp_path: Path,
 def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
         shared_data: Path, tmp_path: Path) -> None:
     """Hidden-object probabilities depend on the workspace; a replay must rebuild the same one
-    from the recorded percept (``replay_workspace``), while the sim default box would differ."""
-    from objcomp_replay.bags import replay_workspace
+    from the recorded percept (``step_workspace``), while the sim default box would differ."""
+    from objcomp_replay.episode.runner import step_workspace
     from objcomp_replay.replay.verify import verify_record
+    from objcomp_replay.types import Workspace
 
     out = tmp_path / "hall.mcap"
     small_planner = {"horizon": 2, "width": 2, "n_particles": 40, "iterations": 2}
@@ -222,10 +223,11 @@ def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
                              task="search", method="pomdp-hallucination"))
     reader, (rec,) = _steps(out)
     assert rec.belief.hidden_prob is not None and np.any(rec.belief.hidden_prob > 0)
-    ws = replay_workspace(reader.config, rec.percept)
-    assert ws is not None
-    verdict = verify_record(rec, reader.config, workspace=ws, perception=False)
+    assert step_workspace(reader.config, rec.percept) != Workspace()
+    verdict = verify_record(rec, reader.config, perception=False)
     assert not verdict.differences, verdict.differences
+    wrong = verify_record(rec, reader.config, workspace=Workspace(), perception=False)
+    assert wrong.stage == "belief", "the sim's box should give other hidden-object probabilities"
 
 
 def test_episodes_table_name_is_the_one_simulate_and_compare_use() -> None:

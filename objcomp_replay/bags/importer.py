@@ -91,16 +91,6 @@ def is_real_session(config: EpisodeConfig) -> bool:
     return str(config.suite).startswith("bag:")
 
 
-def replay_workspace(config: EpisodeConfig, percept: Percept) -> Workspace | None:
-    """The workspace a replay of this step must use: ``real_workspace`` of the recorded percept
-    for an imported session, None (the caller's default) for a simulated one.
-
-    Only hallucination reads the workspace; without this a replay of a real
-    ``pomdp-hallucination`` session would compute other hidden-object probabilities.
-    """
-    return real_workspace(percept) if is_real_session(config) else None
-
-
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
                      height: int) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
@@ -270,9 +260,8 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                 t = time.perf_counter()
                 percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
                 times["perceive"] = time.perf_counter() - t
-                workspace = real_workspace(percept)
                 belief, decision, seeds, stage_times = believe_and_decide(
-                    config, step, percept, history, workspace)
+                    config, step, percept, history)
                 times.update(stage_times)
                 row = outcomes.get(step)
                 outcome = _outcome(row, frame.stamp) if row is not None else None

@@ -128,13 +128,28 @@ def _planner_config(config: EpisodeConfig) -> PlannerConfig:
     return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
 
 
+def step_workspace(config: EpisodeConfig, percept: Percept) -> Workspace:
+    """The workspace hallucination uses at a step (nothing else reads it).
+
+    Simulated episodes use the sim's box; a session imported from a bag has no designed
+    workspace, so it is rebuilt from the step's own percept, which the recording holds: the live
+    loop, the importer and every replay therefore agree without recording it separately.
+    """
+    from objcomp_replay.bags.importer import is_real_session, real_workspace
+
+    return real_workspace(percept) if is_real_session(config) else Workspace()
+
+
 def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
-                       history: list[GraspRecord], workspace: Workspace,
+                       history: list[GraspRecord], workspace: Workspace | None = None,
                        ) -> tuple[Belief, Decision, dict[str, int], dict[str, float]]:
     """The belief and decision stages of one step, from recorded inputs and derived seeds.
 
-    Shared by the live loop and the replay, so `verify` re-runs exactly what the episode ran.
+    Shared by the live loop, the bag importer and the replay, so `verify` re-runs exactly what
+    the episode ran. ``workspace`` defaults to ``step_workspace(config, percept)``.
     """
+    if workspace is None:
+        workspace = step_workspace(config, percept)
     seeds = {"belief": stage_seed(config.seed, step, "belief"),
              "decide": stage_seed(config.seed, step, "decide")}
     timings: dict[str, float] = {}

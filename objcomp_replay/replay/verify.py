@@ -78,11 +78,10 @@ class VerifyResult:
 
 
 def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
-    """The workspace the live loop used: the sim's default box, or for a session imported from a
-    bag the box rebuilt from its recorded percept (only hallucination reads it)."""
-    from objcomp_replay.bags.importer import replay_workspace
+    """The workspace the live loop used at this step (see ``episode.runner.step_workspace``)."""
+    from objcomp_replay.episode.runner import step_workspace
 
-    return replay_workspace(config, record.percept) or Workspace()
+    return step_workspace(config, record.percept)
 
 
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
