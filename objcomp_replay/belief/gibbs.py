@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from . import memo
 from .ess import ess_from_updates
 
 
@@ -353,6 +354,10 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
     Returns (pruned states (n_samples, m), coalesced, CFTP T, min ESS, chain length, CFTP steps).
     """
     keys = hash_keys(m)
+    # the memoised path (memo.py) gives the same decisions; it hands a call back to run_steps
+    # on a near tie or a full table, and is then left off for the rest of the group
+    use_memo = m <= memo.MAX_EDGES
+    table = memo.new_table(m if use_memo else 0)
     init = np.empty((n_start, m), np.uint8)
     init[0, :] = 1
     init[1, :] = 0
@@ -378,17 +383,25 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
         w[n_drawn:T] = rng.integers(0, m, size=extra)
         q[n_drawn:T] = rng.random(extra)
         n_drawn = T
-        states = init.copy()
-        active = np.arange(n_start)
-        n_left, steps = run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
-                                  no_record, eu, ev, ptr, nbr, eid, lr, keys, dedup_every,
-                                  comp, LS)
+        done = False
+        if use_memo:
+            done, n_left, steps, first_key = memo.cftp_steps(init, T, w, q, dedup_every, eu, ev,
+                                                             lr, table)
+            use_memo = done
+            if done:
+                start = memo.state_of(first_key, m)
+        if not done:
+            states = init.copy()
+            active = np.arange(n_start)
+            n_left, steps = run_steps(states, active, n_start, w, q, np.arange(T - 1, -1, -1),
+                                      no_record, eu, ev, ptr, nbr, eid, lr, keys, dedup_every,
+                                      comp, LS)
+            start = states[active[0]].copy()
         spent += steps
         if n_left == 1 or T >= t_max:
             break
     coalesced = n_left == 1
     cftp_T = T
-    start = states[active[0]].copy()
     chain = start.reshape(1, m).copy()
     one = np.zeros(1, np.int64)
     w_all = np.empty(4096, np.int64)
@@ -404,8 +417,16 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
             vals = _grown(vals, T)
             w_all[t - 1:T - 1] = rng.integers(0, m, size=T - t)
             q_all[t - 1:T - 1] = rng.random(T - t)
-            run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, eu, ev, ptr,
-                      nbr, eid, lr, keys, 1, comp, LS)
+            done = False
+            if use_memo:
+                done, end_key = memo.chain_steps(memo.key_of(chain[0]), w_all, q_all, t - 1,
+                                                 T - 1, vals, eu, ev, lr, table)
+                use_memo = done
+                if done:
+                    chain[0, :] = memo.state_of(end_key, m)
+            if not done:
+                run_steps(chain, one, 1, w_all, q_all, np.arange(t - 1, T - 1), vals, eu, ev,
+                          ptr, nbr, eid, lr, keys, 1, comp, LS)
             t = T
         T *= 2
         # the last round (T_max reached) needs every connection's ESS for the stats; earlier
@@ -516,56 +537,52 @@ def _canonical_changed(labels, changed):
 
 
 @njit(cache=True, nogil=True)
-def sample_groups(rngs, n, n_samples, n_start, p_on_start, t_max, n_ess, dedup_every,
-                  patches, pptr, eu_all, ev_all, eptr, lr_flat, lptr):
-    """Algorithms 2-3 for every group of a scene in one compiled call, and the combined labels.
+def sample_group_into(rng, g, n_start, p_on_start, t_max, n_ess, dedup_every, patches, pptr,
+                      eu_all, ev_all, eptr, lr, labels, changed, states_flat, info, ess):
+    """Algorithms 2-3 for group g of a scene, written into the scene's output arrays.
 
     Group g holds patches ``patches[pptr[g]:pptr[g+1]]`` (sorted) and the local-numbered edges
-    ``eu_all/ev_all[eptr[g]:eptr[g+1]]``; its log-odds block (computed by numpy, row-major) is
-    ``lr_flat[lptr[g]:lptr[g+1]]``. Groups with edges take the next generator of ``rngs`` in
-    order. Per group the work is exactly ``algorithms_2_3``; only the Python around it (slicing,
-    adjacency, labellings, one dispatch per group) moved here, which was most of the cost of a
-    scene of many small groups.
-    Returns (canonical labels (n_samples, n) int32, states of all groups, group after group,
-    each (n_samples, m_g) row-major, int stats (G, 4): coalesced, cftp_T, n_steps, cftp_steps,
-    and min ESS per group).
+    ``eu_all/ev_all[eptr[g]:eptr[g+1]]`` (at least one); ``lr`` is its log-odds block (computed
+    by numpy, as it always was). The sampling is exactly ``algorithms_2_3``; the adjacency, the
+    labellings and the bookkeeping around it run here instead of in Python, which was most of
+    the cost of a scene of many small groups. Writes the group's pruned states (row-major at
+    ``n_samples * eptr[g]``), its labels (``_group_labels_into``), and info[g] = (coalesced,
+    cftp_T, n_steps, cftp_steps), ess[g] = min ESS.
     """
-    G = pptr.shape[0] - 1
-    labels = np.empty((n_samples, n), np.int64)
-    changed = np.zeros(n_samples, np.bool_)
+    n_samples = labels.shape[0]
+    p0 = pptr[g]
+    ng = pptr[g + 1] - p0
+    members = patches[p0:p0 + ng].copy()
+    e0 = eptr[g]
+    m = eptr[g + 1] - e0
+    eu = eu_all[e0:e0 + m].copy()
+    ev = ev_all[e0:e0 + m].copy()
+    ptr, nbr, eid = _csr(ng, eu, ev)
+    st, coalesced, cftp_T, ess_min, t, spent = algorithms_2_3(
+        rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_every,
+        eu, ev, ptr, nbr, eid, lr)
+    info[g, 0] = 1 if coalesced else 0
+    info[g, 1] = cftp_T
+    info[g, 2] = t
+    info[g, 3] = spent
+    ess[g] = ess_min
+    base = n_samples * e0
+    for r in range(n_samples):
+        for e in range(m):
+            states_flat[base + r * m + e] = st[r, e]
+    _group_labels_into(st, eu, ev, members, p0, labels, changed)
+
+
+@njit(cache=True, nogil=True)
+def finish_groups(patches, pptr, eptr, labels, changed, info):
+    """Labels of the groups without edges (each patch alone), then the canonical rows."""
+    n_samples = labels.shape[0]
     changed[0] = True
-    states_flat = np.empty(n_samples * eptr[G], np.uint8)
-    info = np.zeros((G, 4), np.int64)
-    ess = np.full(G, np.inf)
-    ri = 0
-    for g in range(G):
-        p0 = pptr[g]
-        ng = pptr[g + 1] - p0
-        members = patches[p0:p0 + ng].copy()
-        e0 = eptr[g]
-        m = eptr[g + 1] - e0
-        if m == 0:
-            for r in range(n_samples):
-                for k in range(ng):
-                    labels[r, members[k]] = p0 + k
-            info[g, 0] = 1
+    for g in range(pptr.shape[0] - 1):
+        if eptr[g + 1] > eptr[g]:
             continue
-        eu = eu_all[e0:e0 + m].copy()
-        ev = ev_all[e0:e0 + m].copy()
-        ptr, nbr, eid = _csr(ng, eu, ev)
-        lr = lr_flat[lptr[g]:lptr[g] + ng * ng].copy().reshape((ng, ng))
-        st, coalesced, cftp_T, ess_min, t, spent = algorithms_2_3(
-            rngs[ri], m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_every,
-            eu, ev, ptr, nbr, eid, lr)
-        ri += 1
-        info[g, 0] = 1 if coalesced else 0
-        info[g, 1] = cftp_T
-        info[g, 2] = t
-        info[g, 3] = spent
-        ess[g] = ess_min
-        base = n_samples * e0
+        info[g, 0] = 1
         for r in range(n_samples):
-            for e in range(m):
-                states_flat[base + r * m + e] = st[r, e]
-        _group_labels_into(st, eu, ev, members, p0, labels, changed)
-    return _canonical_changed(labels, changed), states_flat, info, ess
+            for k in range(pptr[g], pptr[g + 1]):
+                labels[r, patches[k]] = k
+    return _canonical_changed(labels, changed)

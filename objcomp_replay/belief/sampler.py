@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import typed
 
 from ..errors import InputError
 
@@ -97,9 +96,12 @@ def _check_params(params: MCMCParams) -> None:
         raise InputError("random_start_p_on must lie in [0, 1]")
 
 
+_MASK64 = 0xFFFFFFFFFFFFFFFF
+
+
 def group_seeds(seed: int, n_groups: int) -> list[np.random.Generator]:
     """One generator per group, derived from (seed, group index): groups do not share numbers."""
-    return [np.random.default_rng(np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFFFFFF, g]))
+    return [np.random.default_rng(np.random.SeedSequence([int(seed) & _MASK64, g]))
             for g in range(n_groups)]
 
 
@@ -124,9 +126,9 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
         n_groups = int(labels_of.max()) + 1 if n else 0
     else:
         n_groups = 1 if n else 0
-    # one flat layout of all groups (patches and edges in group order, local edge numbering),
-    # then a single compiled call runs every group: per-group Python plumbing and dispatch
-    # used to cost more than sampling a small group
+    # one flat layout of all groups (patches and edges in group order, local edge numbering)
+    # that the compiled code reads: per-group Python plumbing used to cost more than sampling
+    # a small group
     if params.factorise_groups:
         pptr = np.zeros(n_groups + 1, np.int64)
         np.cumsum(np.bincount(labels_of, minlength=n_groups), out=pptr[1:])
@@ -143,28 +145,28 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
     local = np.empty(n, np.int64)
     local[porder] = np.arange(n) - np.repeat(pptr[:-1], np.diff(pptr))
     ge = local[e[eorder]]
-    sizes = np.diff(pptr)
     m_of = np.diff(eptr)
-    lptr = np.zeros(n_groups + 1, np.int64)
-    np.cumsum(np.where(m_of > 0, sizes * sizes, 0), out=lptr[1:])
-    lr_flat = np.empty(lptr[-1])
-    rngs = typed.List()
+    labels = np.empty((params.n_samples, n), np.int64)
+    changed = np.zeros(params.n_samples, np.bool_)
+    states_flat = np.empty(params.n_samples * len(e), np.uint8)
+    info = np.zeros((n_groups, 4), np.int64)
+    ess = np.full(n_groups, np.inf)
+    eu, ev = np.ascontiguousarray(ge[:, 0]), np.ascontiguousarray(ge[:, 1])
     with np.errstate(divide="ignore", invalid="ignore"):
         for g in np.flatnonzero(m_of > 0).tolist():
             patches = porder[pptr[g]:pptr[g + 1]]
             sub = p[np.ix_(patches, patches)]
             lr = np.log1p(-sub) - np.log(sub)  # numpy's log, as the per-group kernels always had
             lr[~np.isfinite(lr)] = 0.0  # only the diagonal (never used) can be degenerate
-            lr_flat[lptr[g]:lptr[g + 1]] = lr.ravel()
-            rngs.append(np.random.default_rng(
-                np.random.SeedSequence([int(seed) & 0xFFFFFFFFFFFFFFFF, g])))
+            # as group_seeds(seed, n_groups)[g]; groups without connections need no generator.
+            # One compiled call per group: a numba typed list of generators costs more to build
+            # than these calls (each unboxes one generator)
+            rng = np.random.default_rng(np.random.SeedSequence([int(seed) & _MASK64, g]))
+            gibbs.sample_group_into(rng, g, params.n_start, params.random_start_p_on,
+                                    params.t_max, params.n_ess, params.dedup_every, porder, pptr,
+                                    eu, ev, eptr, lr, labels, changed, states_flat, info, ess)
     if n:
-        if not len(rngs):
-            rngs.append(np.random.default_rng(0))  # typed placeholder, never drawn from
-        labels, states_flat, info, ess = gibbs.sample_groups(
-            rngs, n, params.n_samples, params.n_start, params.random_start_p_on, params.t_max,
-            params.n_ess, params.dedup_every, porder, pptr,
-            np.ascontiguousarray(ge[:, 0]), np.ascontiguousarray(ge[:, 1]), eptr, lr_flat, lptr)
+        labels = gibbs.finish_groups(porder, pptr, eptr, labels, changed, info)
     else:
         labels = np.zeros((params.n_samples, 0), np.int32)
     per_group: list[dict[str, Any]] = []
