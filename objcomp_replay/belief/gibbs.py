@@ -19,19 +19,29 @@ from .ess import ess_from_updates
 
 
 @njit(cache=True, nogil=True)
-def _dedup(states, active, n_active, hrow):
+def _dedup(states, active, n_active, hrow, slots):
     """Drop chains identical to an earlier one: they stay identical under shared random numbers.
 
     ``hrow[r]`` is the XOR of the keys of row r's switched-on connections, kept up to date by
-    the step, so only chains with equal hashes are compared entry by entry.
+    the step. The kept chains sit in an open-addressing table on that hash (``slots``, work
+    space of at least 2 * n_active entries), so each chain is compared entry by entry only with
+    kept chains of equal hash: O(chains) per merge instead of O(chains^2), same survivors (the
+    first of each set of identical chains, in order).
     """
-    kept = 0
     m = states.shape[1]
+    size = 1
+    while size < 2 * n_active:
+        size *= 2
+    mask = np.uint64(size - 1)
+    for x in range(size):
+        slots[x] = -1
+    kept = 0
     for a in range(n_active):
         ra = active[a]
+        pos = np.int64(hrow[ra] & mask)
         dup = False
-        for b in range(kept):
-            rb = active[b]
+        while slots[pos] >= 0:
+            rb = active[slots[pos]]
             if hrow[rb] == hrow[ra]:
                 same = True
                 for e in range(m):
@@ -41,8 +51,10 @@ def _dedup(states, active, n_active, hrow):
                 if same:
                     dup = True
                     break
+            pos = (pos + 1) & (size - 1)
         if not dup:
             active[kept] = ra
+            slots[pos] = kept
             kept += 1
     return kept
 
@@ -112,6 +124,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     record = vals.shape[0] > 0
     hashing = n_active > 1
     hrow = np.zeros(n_rows, np.uint64)
+    slots = np.empty(4 * n_rows if hashing else 1, np.int64)
     if hashing:
         for a in range(n_active):
             for e in range(m):
@@ -128,7 +141,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     tag = 0
     steps = 0
     if n_active > 1:
-        n_active = _dedup(states, active, n_active, hrow)
+        n_active = _dedup(states, active, n_active, hrow, slots)
     r0 = 0
     while r0 < n_order:
         # chain-major blocks: each chain runs the whole block while its rows stay in cache;
@@ -233,7 +246,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
         steps += n_active * (r1 - r0)
         r0 = r1
         if n_active > 1:
-            n_active = _dedup(states, active, n_active, hrow)
+            n_active = _dedup(states, active, n_active, hrow, slots)
     return n_active, steps
 
 
