@@ -126,10 +126,13 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
     hrow = np.zeros(n_rows, np.uint64)
     slots = np.empty(4 * n_rows if hashing else 1, np.int64)
     if hashing:
+        zero = np.uint64(0)
         for a in range(n_active):
-            for e in range(m):
-                if states[active[a], e]:
-                    hrow[active[a]] ^= keys[e]
+            ra = active[a]
+            h = zero
+            for e in range(m):  # branch-free: random start states mispredict every other bit
+                h ^= keys[e] & (zero - np.uint64(states[ra, e]))
+            hrow[ra] = h
     _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, ubuf)
     n_order = order.shape[0]
     # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
