@@ -534,7 +534,8 @@ def _canonical_changed(labels, changed):
     """``canonical_rows`` of ``labels``, copying the previous output row where nothing changed."""
     n_rows, n = labels.shape
     out = np.empty((n_rows, n), np.int32)
-    relabel = np.full(max(n, 1), -1, np.int64)
+    relabel = np.empty(max(n, 1), np.int64)
+    stamp = np.full(max(n, 1), -1, np.int64)  # row that last gave the label its number
     for r in range(n_rows):
         if r > 0 and not changed[r]:
             for i in range(n):
@@ -543,12 +544,11 @@ def _canonical_changed(labels, changed):
         nxt = 0
         for i in range(n):
             lab = labels[r, i]
-            if relabel[lab] < 0:
+            if stamp[lab] != r:
+                stamp[lab] = r
                 relabel[lab] = nxt
                 nxt += 1
             out[r, i] = relabel[lab]
-        for i in range(n):
-            relabel[labels[r, i]] = -1
     return out
 
 
@@ -559,7 +559,7 @@ def sample_group_into(rng, g, n_start, p_on_start, t_max, n_ess, dedup_every, pa
 
     Group g holds patches ``patches[pptr[g]:pptr[g+1]]`` (sorted) and the local-numbered edges
     ``eu_all/ev_all[eptr[g]:eptr[g+1]]`` (at least one); ``lr`` is its log-odds block (computed
-    by numpy, as it always was). The sampling is exactly ``algorithms_2_3``; the adjacency, the
+    by numpy, as it always was; non-finite entries are set to 0 here). The sampling is exactly ``algorithms_2_3``; the adjacency, the
     labellings and the bookkeeping around it run here instead of in Python, which was most of
     the cost of a scene of many small groups. Writes the group's pruned states (row-major at
     ``n_samples * eptr[g]``), its labels (``_group_labels_into``), and info[g] = (coalesced,
@@ -571,6 +571,10 @@ def sample_group_into(rng, g, n_start, p_on_start, t_max, n_ess, dedup_every, pa
     members = patches[p0:p0 + ng].copy()
     e0 = eptr[g]
     m = eptr[g + 1] - e0
+    for a in range(ng):
+        for b in range(ng):
+            if not np.isfinite(lr[a, b]):
+                lr[a, b] = 0.0
     eu = eu_all[e0:e0 + m].copy()
     ev = ev_all[e0:e0 + m].copy()
     ptr, nbr, eid = _csr(ng, eu, ev)

@@ -155,9 +155,10 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
     with np.errstate(divide="ignore", invalid="ignore"):
         for g in np.flatnonzero(m_of > 0).tolist():
             patches = porder[pptr[g]:pptr[g + 1]]
-            sub = p[np.ix_(patches, patches)]
-            lr = np.log1p(-sub) - np.log(sub)  # numpy's log, as the per-group kernels always had
-            lr[~np.isfinite(lr)] = 0.0  # only the diagonal (never used) can be degenerate
+            sub = p[patches[:, None], patches]  # = p[np.ix_(patches, patches)], contiguous
+            # numpy's log, as the per-group kernels always had; non-finite entries (only the
+            # diagonal, never used, can be degenerate) are zeroed in the compiled call
+            lr = np.log1p(-sub) - np.log(sub)
             # as group_seeds(seed, n_groups)[g]; groups without connections need no generator.
             # One compiled call per group: a numba typed list of generators costs more to build
             # than these calls (each unboxes one generator)
