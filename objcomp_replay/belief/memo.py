@@ -25,11 +25,14 @@ from numba import njit
 MAX_EDGES = 12  # beyond, chains visit too many states for the memo to pay (measured)
 MAX_STATES = 1 << 14
 _ULP = 2.0 ** -53
+Q_SLACK = 1e-9
 
 
 @njit(cache=True, nogil=True)
 def new_table(m):
-    """Empty memo for a group of m connections: (keys, slots, D, margin, next, counter)."""
+    """Empty memo for a group of m connections: (keys, slots, D, margin, next, counter, q_on,
+    q_off): per (state, connection) D, its margin, the flipped state's index and the q bounds
+    of ``_q_bounds``."""
     cap = MAX_STATES
     if m < 14:
         cap = 1 << m
@@ -40,7 +43,9 @@ def new_table(m):
     marg = np.empty(cap * m)
     nxt = np.empty(cap * m, np.int64)
     count = np.zeros(1, np.int64)
-    return keys, slots, dval, marg, nxt, count
+    q_on = np.empty(cap * m)
+    q_off = np.empty(cap * m)
+    return keys, slots, dval, marg, nxt, count, q_on, q_off
 
 
 @njit(cache=True, nogil=True)
@@ -122,6 +127,24 @@ def _fill(key, e, m, eu, ev, lr, parent):
 
 
 @njit(cache=True, nogil=True)
+def _q_bounds(d, mg):
+    """(q_on, q_off): q < q_on certainly switches on, q > q_off certainly off, without a log.
+
+    The threshold log((1 - q) / q) is decreasing in q, so comparing D (plus its margin) with it
+    is comparing q with 1 / (1 + exp(D +- margin)). The bounds are moved by Q_SLACK in log-odds
+    (far above the rounding of exp, of the division and of the threshold's own log, about
+    1e-11 for |log-odds| < 10) and used only for |log-odds| < 10; in between, and beyond, the
+    step computes the threshold as ``run_steps`` does.
+    """
+    g = mg if mg > 0.0 else 0.0
+    c1 = d + g + Q_SLACK
+    c2 = d - g - Q_SLACK
+    q_on = 1.0 / (1.0 + np.exp(c1)) if -10.0 < c1 < 10.0 else -1.0
+    q_off = 1.0 / (1.0 + np.exp(c2)) if -10.0 < c2 < 10.0 else 2.0
+    return q_on, q_off
+
+
+@njit(cache=True, nogil=True)
 def key_of(state):
     key = np.uint64(0)
     for e in range(state.shape[0]):
@@ -144,7 +167,7 @@ def chain_steps(key0, w, q, lo, hi, vals, eu, ev, lr, table):
 
     Returns (ok, final key); ok False means the caller must run ``run_steps`` instead.
     """
-    keys, slots, dval, marg, nxt, count = table
+    keys, slots, dval, marg, nxt, count, q_on, q_off = table
     m = eu.shape[0]
     parent = np.empty(lr.shape[0], np.int64)
     s = _index(key0, m, keys, slots, dval, marg, nxt, count)
@@ -154,7 +177,6 @@ def chain_steps(key0, w, q, lo, hi, vals, eu, ev, lr, table):
     # with these arrays costs several times the step itself
     for t in range(lo, hi):
         qq = q[t]
-        thr = np.log((1.0 - qq) / qq)
         e = w[t]
         at = s * m + e
         d = dval[at]
@@ -162,10 +184,17 @@ def chain_steps(key0, w, q, lo, hi, vals, eu, ev, lr, table):
             d, mg = _fill(keys[s], e, m, eu, ev, lr, parent)
             dval[at] = d
             marg[at] = mg
-        mg = marg[at]
-        if mg >= 0.0 and abs(d - thr) <= mg:
-            return False, key0  # near tie: run_steps decides
-        on = d < thr
+            q_on[at], q_off[at] = _q_bounds(d, mg)
+        if qq < q_on[at]:
+            on = True
+        elif qq > q_off[at]:
+            on = False
+        else:
+            thr = np.log((1.0 - qq) / qq)
+            mg = marg[at]
+            if mg >= 0.0 and abs(d - thr) <= mg:
+                return False, key0  # near tie: run_steps decides
+            on = d < thr
         bit = (keys[s] >> np.uint64(e)) & np.uint64(1)
         if on != (bit == np.uint64(1)):
             s2 = nxt[at]
@@ -190,7 +219,7 @@ def cftp_steps(init, T, w, q, dedup_every, eu, ev, lr, table):
     start stays first), and chain-steps are counted per block as ``run_steps`` counts them.
     Returns (ok, chains left, chain-steps, key of the first chain).
     """
-    keys, slots, dval, marg, nxt, count = table
+    keys, slots, dval, marg, nxt, count, q_on, q_off = table
     m = eu.shape[0]
     n_start = init.shape[0]
     parent = np.empty(lr.shape[0], np.int64)
@@ -227,6 +256,7 @@ def cftp_steps(init, T, w, q, dedup_every, eu, ev, lr, table):
                     d, mg = _fill(keys[s], e, m, eu, ev, lr, parent)
                     dval[at] = d
                     marg[at] = mg
+                    q_on[at], q_off[at] = _q_bounds(d, mg)
                 mg = marg[at]
                 if mg >= 0.0 and abs(d - thr) <= mg:
                     return False, 0, 0, np.uint64(0)
