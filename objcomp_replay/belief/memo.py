@@ -146,6 +146,7 @@ def _q_bounds(d, mg):
 
 @njit(cache=True, nogil=True)
 def key_of(state):
+    """The 64-bit key of a connection state (bit e = delta_e)."""
     key = np.uint64(0)
     for e in range(state.shape[0]):
         if state[e]:
@@ -155,9 +156,11 @@ def key_of(state):
 
 @njit(cache=True, nogil=True)
 def state_of(key, m):
+    """The connection state (uint8 per connection) of a key."""
+    k = np.uint64(key)
     out = np.empty(m, np.uint8)
     for e in range(m):
-        out[e] = (key >> np.uint64(e)) & np.uint64(1)
+        out[e] = (k >> np.uint64(e)) & np.uint64(1)
     return out
 
 
