@@ -485,8 +485,10 @@ def _csr(n, eu, ev):
 
 
 @njit(cache=True, nogil=True)
-def _group_labels_into(states, eu, ev, patches, offset, labels, changed):
-    """Write one group's component labels (offset + a member's local index) into ``labels``.
+def _group_labels_into(states, eu, ev, patches, labels, changed):
+    """Write one group's component labels into ``labels``: each patch gets the smallest patch
+    index of its component (union-find keeps the smaller root), which is all the canonical
+    numbering needs (``_canonical_changed``).
 
     Consecutive pruned samples often hold the same state (the chain changes a connection on a
     minority of steps), so a row equal to the previous one copies its labels instead of running
@@ -526,29 +528,32 @@ def _group_labels_into(states, eu, ev, patches, offset, labels, changed):
             a = k
             while parent[a] != a:
                 a = parent[a]
-            labels[r, patches[k]] = offset + a
+            labels[r, patches[k]] = patches[a]
 
 
 @njit(cache=True, nogil=True)
 def _canonical_changed(labels, changed):
-    """``canonical_rows`` of ``labels``, copying the previous output row where nothing changed."""
+    """``canonical_rows`` of rows whose labels are each component's smallest patch index.
+
+    The canonical number of a component is the rank of its smallest patch among the components'
+    smallest patches (first appearance over patch index), so one prefix count per row gives
+    it without a relabelling table; a row where nothing changed copies the previous row.
+    """
     n_rows, n = labels.shape
     out = np.empty((n_rows, n), np.int32)
-    relabel = np.empty(max(n, 1), np.int64)
-    stamp = np.full(max(n, 1), -1, np.int64)  # row that last gave the label its number
+    rank = np.empty(max(n, 1), np.int64)
     for r in range(n_rows):
         if r > 0 and not changed[r]:
             for i in range(n):
                 out[r, i] = out[r - 1, i]
             continue
-        nxt = 0
+        c = -1
         for i in range(n):
-            lab = labels[r, i]
-            if stamp[lab] != r:
-                stamp[lab] = r
-                relabel[lab] = nxt
-                nxt += 1
-            out[r, i] = relabel[lab]
+            if labels[r, i] == i:
+                c += 1
+            rank[i] = c
+        for i in range(n):
+            out[r, i] = rank[labels[r, i]]
     return out
 
 
@@ -590,7 +595,7 @@ def sample_group_into(rng, g, n_start, p_on_start, t_max, n_ess, dedup_every, pa
     for r in range(n_samples):
         for e in range(m):
             states_flat[base + r * m + e] = st[r, e]
-    _group_labels_into(st, eu, ev, members, p0, labels, changed)
+    _group_labels_into(st, eu, ev, members, labels, changed)
 
 
 @njit(cache=True, nogil=True)
@@ -604,5 +609,5 @@ def finish_groups(patches, pptr, eptr, labels, changed, info):
         info[g, 0] = 1
         for r in range(n_samples):
             for k in range(pptr[g], pptr[g + 1]):
-                labels[r, patches[k]] = k
+                labels[r, patches[k]] = patches[k]
     return _canonical_changed(labels, changed)
