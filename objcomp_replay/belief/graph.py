@@ -7,6 +7,7 @@ wants patch labellings instead, so the conversions live in one place.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from ..errors import InputError
 
@@ -16,10 +17,16 @@ def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray
 
     Returns (pair_prob as float64, edges as (m, 2) int64).
     """
+    p, e, _ = validate_graph_groups(pair_prob, edges)
+    return p, e
+
+
+def validate_graph_groups(pair_prob: np.ndarray, edges: np.ndarray
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``validate_graph`` and the groups (``groups_of``) found on the way."""
     p = np.asarray(pair_prob, dtype=np.float64)
     if p.ndim != 2 or p.shape[0] != p.shape[1]:
         raise InputError(f"pair_prob must be a square n x n array, got shape {p.shape}")
-    n = p.shape[0]
     e = np.asarray(edges)
     if e.size == 0:
         e = np.zeros((0, 2), np.int64)
@@ -28,25 +35,87 @@ def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray
     if not np.issubdtype(e.dtype, np.integer):
         if not np.all(np.equal(np.mod(e, 1), 0)):
             raise InputError("edges must hold integer patch indices")
-    e = e.astype(np.int64)
+    return _checked(p, e.astype(np.int64))
+
+
+_PROBLEMS = {
+    2: "every edge (i, j) must have i < j",
+    3: "edges contain duplicates",
+    4: "pair_prob contains NaN or infinite values",
+    5: "pair_prob must be symmetric",
+    6: "pair_prob must lie strictly inside (0, 1) for every pair within a group "
+       "(clip to [eps, 1 - eps]; otherwise the chain is not ergodic)",
+}
+
+
+def _checked(p: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The value checks of ``validate_graph`` on square float64 p and (m, 2) int64 e, in one
+    compiled pass (numpy's separate passes cost more than a small scene's sampling of a group);
+    also returns the groups (``groups_of``), which the sampler needs next."""
+    n = p.shape[0]
     if len(e) and (e.min() < 0 or e.max() >= n):
         raise InputError(f"edges refer to patches outside 0..{n - 1}")
-    if len(e) and np.any(e[:, 0] >= e[:, 1]):
-        raise InputError("every edge (i, j) must have i < j")
-    if len(np.unique(e[:, 0] * n + e[:, 1])) != len(e):
-        raise InputError("edges contain duplicates")
-    if not np.all(np.isfinite(p)):
-        raise InputError("pair_prob contains NaN or infinite values")
-    if not np.allclose(p, p.T, rtol=0, atol=1e-12):
-        raise InputError("pair_prob must be symmetric")
-    labels = groups_of(n, e)
-    same = labels[:, None] == labels[None, :]
-    np.fill_diagonal(same, False)
-    inside = p[same]
-    if inside.size and (inside.min() <= 0.0 or inside.max() >= 1.0):
-        raise InputError("pair_prob must lie strictly inside (0, 1) for every pair within a group "
-                         "(clip to [eps, 1 - eps]; otherwise the chain is not ergodic)")
-    return p, e
+    labels, problem = _graph_problem(np.ascontiguousarray(p), np.ascontiguousarray(e))
+    if problem:
+        raise InputError(_PROBLEMS[problem])
+    return p, e, labels
+
+
+@njit(cache=True, nogil=True)
+def _graph_problem(p, e):
+    """First failing check (codes of ``_PROBLEMS``, 0 = none) in validate_graph's order, and the
+    groups of the candidate graph (valid only when no problem is found)."""
+    n = p.shape[0]
+    m = e.shape[0]
+    labels = np.zeros(n, np.int64)
+    for k in range(m):
+        if e[k, 0] >= e[k, 1]:
+            return labels, 2
+    if m > 1:
+        keys = np.empty(m, np.int64)
+        for k in range(m):
+            keys[k] = e[k, 0] * n + e[k, 1]
+        keys.sort()
+        for k in range(1, m):
+            if keys[k] == keys[k - 1]:
+                return labels, 3
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(p[i, j]):
+                return labels, 4
+    for i in range(n):
+        for j in range(n):
+            if not abs(p[i, j] - p[j, i]) <= 1e-12:
+                return labels, 5
+    # groups: union-find with the smaller root, numbered by first patch (as groups_of)
+    parent = np.arange(n)
+    for k in range(m):
+        a = e[k, 0]
+        while parent[a] != a:
+            a = parent[a]
+        b = e[k, 1]
+        while parent[b] != b:
+            b = parent[b]
+        if a != b:
+            if a < b:
+                parent[b] = a
+            else:
+                parent[a] = b
+    relabel = np.full(n, -1, np.int64)
+    nxt = 0
+    for i in range(n):
+        a = i
+        while parent[a] != a:
+            a = parent[a]
+        if relabel[a] < 0:
+            relabel[a] = nxt
+            nxt += 1
+        labels[i] = relabel[a]
+    for i in range(n):
+        for j in range(n):
+            if i != j and labels[i] == labels[j] and (p[i, j] <= 0.0 or p[i, j] >= 1.0):
+                return labels, 6
+    return labels, 0
 
 
 def groups_of(n: int, edges: np.ndarray) -> np.ndarray:

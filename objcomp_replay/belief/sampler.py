@@ -18,7 +18,7 @@ import numpy as np
 from ..errors import InputError
 
 from . import gibbs
-from .graph import adjacency, groups_of, validate_graph
+from .graph import adjacency, validate_graph_groups
 from .params import MCMCParams
 
 
@@ -119,9 +119,8 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
         params = MCMCParams(n_samples=int(n_samples), n_ess=int(n_ess), n_start=int(n_start),
                             t_max=int(t_max))
     _check_params(params)
-    p, e = validate_graph(pair_prob, edges)
+    p, e, labels_of = validate_graph_groups(pair_prob, edges)
     n = p.shape[0]
-    labels_of = groups_of(n, e)
     if params.factorise_groups:
         n_groups = int(labels_of.max()) + 1 if n else 0
     else:
