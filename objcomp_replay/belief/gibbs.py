@@ -515,9 +515,11 @@ def _group_labels_into(states, eu, ev, patches, labels, changed):
             if states[r, e]:
                 a = eu[e]
                 while parent[a] != a:
+                    parent[a] = parent[parent[a]]  # path halving keeps the roots
                     a = parent[a]
                 b = ev[e]
                 while parent[b] != b:
+                    parent[b] = parent[parent[b]]
                     b = parent[b]
                 if a != b:
                     if a < b:
