@@ -210,7 +210,10 @@ def scene(group_sizes: list[int], seed: int):
 def main() -> int:
     quick = "--quick" in sys.argv
     repeats = 2 if quick else 5
-    py_repeats = 1 if quick else 3
+    # the ratio's two timings: a few-millisecond call needs more repeats than a 0.1-0.6 s one
+    # for its minimum to shed the other processes' interruptions on a shared machine
+    lib_repeats = 3 if quick else 20
+    py_repeats = 1 if quick else 5
     # warm up (and compile or load the numba cache) outside the timings
     p0, e0, _ = scene([5, 5], 0)
     sample_compositions(p0, e0, n_samples=50, n_start=4, seed=0)
@@ -218,12 +221,13 @@ def main() -> int:
                                 "n_start": PAPER.n_start, "t_max": PAPER.t_max},
                      "target_s": TARGET_S, "target_ratio": TARGET_RATIO, "scenes": {}}
     print(f"paper parameters |H|={PAPER.n_samples} N_ESS={PAPER.n_ess} N_start={PAPER.n_start} "
-          f"T_max={PAPER.t_max}; CPU seconds, min over {repeats} runs, one thread")
+          f"T_max={PAPER.t_max}; CPU seconds, min over {repeats} runs ({lib_repeats} for the "
+          f"sampler, {py_repeats} for plain Python), one thread")
     print(f"{'scene':>9} {'groups':>6} {'edges':>5} {'sampler s':>9} {'estimate s':>10} "
           f"{'(wall s)':>9} {'python s':>9} {'ratio':>7} {'same':>5} {'ess_min':>8} {'steps':>7}")
     for name, sizes, seed in (("scene30", [6, 6, 6, 6, 6], 1), ("group15", [15], 2)):
         p, e, pc = scene(sizes, seed)
-        t_lib, res = best_time(lambda: sample_compositions(p, e, seed=seed), repeats)
+        t_lib, res = best_time(lambda: sample_compositions(p, e, seed=seed), lib_repeats)
         t_est, _ = best_time(lambda: estimate_belief(pc, seed=seed), repeats)
         w_est = best_wall(lambda: estimate_belief(pc, seed=seed), repeats)
         t_py, py_lab = best_time(lambda: py_sample_compositions(p, e, PAPER, seed), py_repeats)

@@ -189,34 +189,40 @@ def _ess_dense(x):
 
 
 @njit(cache=True, nogil=True)
-def ess_from_updates(init, w, vals, n, first, stop_below):
-    """ESS per connection of the chain record: state ``init`` at t = 0, then at step t (1..n-1)
-    connection w[t-1] was set to vals[t-1]. Returns (ess (m,), min, argmin over those computed).
+def changes_of(w, vals, lo, hi, cur, ch_t, ch_c, n_ch):
+    """Append the chain record's changes at steps lo..hi-1 to (ch_t, ch_c); returns the count.
 
-    Connection ``first`` is evaluated first, then the others in index order; with ``stop_below``
-    > 0 the evaluation stops at the first connection whose ESS is below it (the others are left
-    NaN): Algorithm 2 only asks whether the minimum reaches N_ESS, and the connection that held
-    it down last time (pass it as ``first``) usually answers at once.
+    ``cur`` is the state before step lo (updated in place); a change at step k is stored as time
+    k + 1 and its connection. The arrays need room for n_ch + (hi - lo) entries (the caller
+    grows them outside: a loop that may reallocate an array pays reference counting on every
+    iteration). The sampler extends the list round by round instead of rescanning the whole
+    record for every ESS test.
     """
+    for k in range(lo, hi):
+        c = w[k]
+        if vals[k] != cur[c]:
+            cur[c] = vals[k]
+            ch_t[n_ch] = k + 1
+            ch_c[n_ch] = c
+            n_ch += 1
+    return n_ch
+
+
+@njit(cache=True, nogil=True)
+def ess_from_changes(init, ch_t, ch_c, n_ch, n, first, stop_below):
+    """``ess_from_updates`` from the chain's list of changes (time order) instead of its record."""
     m = init.shape[0]
     out = np.full(m, np.nan)
     counts = np.zeros(m + 1, np.int64)
-    cur = init.copy()
-    for k in range(n - 1):
-        c = w[k]
-        if vals[k] != cur[c]:
-            cur[c] = vals[k]
-            counts[c + 1] += 1
+    for k in range(n_ch):
+        counts[ch_c[k] + 1] += 1
     ptr = np.cumsum(counts)
     times = np.empty(ptr[m], np.int64)
     fill = ptr[:m].copy()
-    cur[:] = init
-    for k in range(n - 1):
-        c = w[k]
-        if vals[k] != cur[c]:
-            cur[c] = vals[k]
-            times[fill[c]] = k + 1
-            fill[c] += 1
+    for k in range(n_ch):
+        c = ch_c[k]
+        times[fill[c]] = ch_t[k]
+        fill[c] += 1
     size = 1
     for c in range(m):
         if ptr[c + 1] - ptr[c] + 2 > size:
@@ -254,6 +260,23 @@ def ess_from_updates(init, w, vals, n, first, stop_below):
         if stop_below > 0 and out[c] < stop_below:
             break
     return out, best, arg
+
+
+@njit(cache=True, nogil=True)
+def ess_from_updates(init, w, vals, n, first, stop_below):
+    """ESS per connection of the chain record: state ``init`` at t = 0, then at step t (1..n-1)
+    connection w[t-1] was set to vals[t-1]. Returns (ess (m,), min, argmin over those computed).
+
+    Connection ``first`` is evaluated first, then the others in index order; with ``stop_below``
+    > 0 the evaluation stops at the first connection whose ESS is below it (the others are left
+    NaN): Algorithm 2 only asks whether the minimum reaches N_ESS, and the connection that held
+    it down last time (pass it as ``first``) usually answers at once.
+    """
+    size = max(n - 1, 0)
+    ch_t = np.empty(size, np.int64)
+    ch_c = np.empty(size, np.int64)
+    n_ch = changes_of(w, vals, 0, n - 1, init.copy(), ch_t, ch_c, 0)
+    return ess_from_changes(init, ch_t, ch_c, n_ch, n, first, stop_below)
 
 
 def ess_geyer(x: np.ndarray) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from . import memo
-from .ess import ess_from_updates
+from .ess import changes_of, ess_from_changes
 
 
 @njit(cache=True, nogil=True)
@@ -426,6 +426,11 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
     t = 1
     ess_min = 1.0
     first = 0
+    cur = start.copy()  # the chain's changes so far, extended round by round for the ESS tests
+    ch_t = np.empty(1024, np.int64)
+    ch_c = np.empty(1024, np.int64)
+    n_ch = 0
+    scanned = 0
     while ess_min < n_ess and (T < t_max or t == 1):
         if t < T:
             w_all = _grown(w_all, T)
@@ -448,7 +453,11 @@ def algorithms_2_3(rng, m, n_start, p_on_start, t_max, n_ess, n_samples, dedup_e
         # the last round (T_max reached) needs every connection's ESS for the stats; earlier
         # rounds only need to know whether some connection is still below N_ESS
         last = not (T < t_max or t == 1)
-        _, low, first = ess_from_updates(start, w_all, vals, t, first,
+        ch_t = _grown(ch_t, n_ch + t - 1 - scanned)
+        ch_c = _grown(ch_c, n_ch + t - 1 - scanned)
+        n_ch = changes_of(w_all, vals, scanned, t - 1, cur, ch_t, ch_c, n_ch)
+        scanned = t - 1
+        _, low, first = ess_from_changes(start, ch_t, ch_c, n_ch, t, first,
                                          0.0 if last else float(n_ess))
         ess_min = low
     pick = (np.arange(n_samples) * t) // n_samples
