@@ -60,27 +60,39 @@ def _dedup(states, active, n_active, hrow, slots):
 
 
 @njit(cache=True, nogil=True)
-def _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, stack):
-    """Component labels (a member's patch index) and log-odds row sums of each active chain."""
-    n = ptr.shape[0] - 1
+def _init_labels(states, active, n_active, eu, ev, lr, comp, LS, parent):
+    """Component labels (the smallest patch index of the component) and log-odds row sums of
+    each active chain.
+
+    Union-find over the switched-on connections (the smaller root wins, so a root is its
+    component's smallest patch, the label a flood fill in patch order would give); rows
+    LS[c, v] = sum over u in c of lr[u, v], summed in patch order.
+    """
+    n = lr.shape[0]
+    m = eu.shape[0]
     for a in range(n_active):
         ra = active[a]
         for v in range(n):
-            comp[ra, v] = -1
-        for r in range(n):
-            if comp[ra, r] >= 0:
-                continue
-            comp[ra, r] = r
-            stack[0] = r
-            top = 1
-            while top > 0:
-                top -= 1
-                u = stack[top]
-                for k in range(ptr[u], ptr[u + 1]):
-                    if states[ra, eid[k]] and comp[ra, nbr[k]] < 0:
-                        comp[ra, nbr[k]] = r
-                        stack[top] = nbr[k]
-                        top += 1
+            parent[v] = v
+        for e in range(m):
+            if states[ra, e]:
+                x = eu[e]
+                while parent[x] != x:
+                    parent[x] = parent[parent[x]]
+                    x = parent[x]
+                y = ev[e]
+                while parent[y] != y:
+                    parent[y] = parent[parent[y]]
+                    y = parent[y]
+                if x < y:
+                    parent[y] = x
+                elif y < x:
+                    parent[x] = y
+        for v in range(n):
+            x = v
+            while parent[x] != x:
+                x = parent[x]
+            comp[ra, v] = x
         for c in range(n):
             for v in range(n):
                 LS[ra, c, v] = 0.0
@@ -133,7 +145,7 @@ def run_steps(states, active, n_active, w, q, order, vals, eu, ev, ptr, nbr, eid
             for e in range(m):  # branch-free: random start states mispredict every other bit
                 h ^= keys[e] & (zero - np.uint64(states[ra, e]))
             hrow[ra] = h
-    _init_labels(states, active, n_active, ptr, nbr, eid, lr, comp, LS, ubuf)
+    _init_labels(states, active, n_active, eu, ev, lr, comp, LS, ubuf)
     n_order = order.shape[0]
     # P(delta = 1) = 1 / (1 + exp(D)) > q  <=>  D < log((1 - q) / q): one log per time step,
     # shared by every chain, instead of one exp per chain and step
