@@ -42,6 +42,13 @@ class TrainingSettings:
     subsample: float = 0.8
     n_seeds: int = 3  # boosted models averaged on the log-odds scale (real-data AUC varied +-0.03 by seed)
     seed: int = 0
+    # suites whose household boxes and cylinders get printed-packaging textures before rendering
+    # (objcomp_replay.sim.household_textures); only the training-only suite training-v1 is meant
+    textured_suites: tuple[str, ...] = ()
+    # relative total weight of each suite's pairs (empty: every pair weighs 1). The household
+    # suite yields ~5x the pairs of a toy-brick suite and would otherwise pull the trees away from
+    # the bricks the held-out scenes are made of
+    suite_weights: tuple[float, ...] = ()
 
 
 @dataclass
@@ -52,6 +59,34 @@ class PairDataset:
     y: np.ndarray
     scene: np.ndarray  # (p,) frame/scene id, for splits by scene
     info: dict = field(default_factory=dict)
+    suite: np.ndarray | None = None  # (p,) index into settings.suites, for suite balancing
+
+    def weights(self, suite_weights: tuple[float, ...]) -> np.ndarray | None:
+        """Per-pair sample weights (mean 1) giving suite k the total share suite_weights[k]."""
+        if not suite_weights or self.suite is None:
+            return None
+        share = np.asarray(suite_weights, dtype=np.float64)
+        counts = np.bincount(self.suite, minlength=len(share))
+        if len(share) != len(counts) or (share <= 0).any():
+            raise ValueError(f"suite_weights {suite_weights} must be one positive number per suite")
+        share = share / share[counts > 0].sum()
+        per = np.divide(share * len(self.suite), counts, out=np.zeros_like(share), where=counts > 0)
+        return per[self.suite]
+
+
+def load_training_suite(name: str) -> list:
+    """A published suite (``datasets/scenes``) or a training-only one (``datasets/scenes/training``).
+
+    Training-only suites sit in a sub-folder so that nothing iterating the published suites
+    (demo panels, benchmarks, episodes) picks them up.
+    """
+    from objcomp_replay.sim import load_suite
+    from objcomp_replay.sim.make_training_suite import TRAINING_SCENES_DIR
+    from objcomp_replay.sim.scene_spec import SCENES_DIR
+
+    if (SCENES_DIR / f"{name}.json").is_file():
+        return load_suite(name)
+    return load_suite(name, TRAINING_SCENES_DIR)
 
 
 def frame_pairs(frame, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
@@ -65,27 +100,33 @@ def frame_pairs(frame, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
 def collect_sim_pairs(settings: TrainingSettings, cfg: PerceptionConfig,
                       progress: bool = False) -> PairDataset:
     """Render the training scenes (noise-free and noisy) and collect their labelled pairs."""
-    from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
+    from objcomp_replay.seeding import stage_rng
+    from objcomp_replay.sim import CameraConfig, SimWorld
+    from objcomp_replay.sim.household_textures import apply_packaging_textures
 
-    Xs, ys, ss = [], [], []
+    Xs, ys, ss, us = [], [], [], []
     t0 = time.perf_counter()
     sid = 0
-    for suite in settings.suites:
+    for k_suite, suite in enumerate(settings.suites):
+        specs = load_training_suite(suite)
         for idx in range(settings.scenes_per_suite):
             for azimuth, elevation in settings.views:
                 cam = CameraConfig(width=settings.width, height=settings.height, noise=False,
                                    azimuth_deg=azimuth, elevation_deg=elevation)
-                with SimWorld(load_scene(suite, idx), camera=cam, seed=settings.seed) as world:
+                with SimWorld(specs[idx], camera=cam, seed=settings.seed) as world:
+                    if suite in settings.textured_suites:
+                        apply_packaging_textures(world, stage_rng(settings.seed, idx, f"texture:{suite}"))
                     for noise in settings.noise_modes:
                         X, y = frame_pairs(world.render(noise=noise), cfg)
                         Xs.append(X)
                         ys.append(y)
                         ss.append(np.full(len(y), sid))
+                        us.append(np.full(len(y), k_suite))
             sid += 1
             if progress:
                 print(f"  {suite} #{idx}: {sum(len(y) for y in ys)} pairs so far", flush=True)
     return PairDataset(np.concatenate(Xs), np.concatenate(ys), np.concatenate(ss),
-                       {"n_scenes": sid, "collect_s": time.perf_counter() - t0})
+                       {"n_scenes": sid, "collect_s": time.perf_counter() - t0}, np.concatenate(us))
 
 
 def _tree_json(tree) -> dict:
@@ -99,11 +140,12 @@ def _tree_json(tree) -> dict:
 
 
 def _boost(X: np.ndarray, y: np.ndarray, settings: TrainingSettings,
-           seed: int) -> GradientBoostingClassifier:
+           seed: int, weight: np.ndarray | None = None) -> GradientBoostingClassifier:
     return GradientBoostingClassifier(n_estimators=settings.n_estimators,
                                       max_depth=settings.max_depth,
                                       learning_rate=settings.learning_rate,
-                                      subsample=settings.subsample, random_state=seed).fit(X, y)
+                                      subsample=settings.subsample,
+                                      random_state=seed).fit(X, y, sample_weight=weight)
 
 
 def _init_raw(gb: GradientBoostingClassifier, X: np.ndarray, lr: float) -> float:
@@ -125,15 +167,17 @@ def fit_pair_model(data: PairDataset, settings: TrainingSettings) -> tuple[PairM
     fold_of_scene = dict(zip(rng.permutation(scenes).tolist(),
                              (np.arange(len(scenes)) % k_folds).tolist()))
     fold = np.array([fold_of_scene[s] for s in data.scene.tolist()])
+    w = data.weights(settings.suite_weights)
     oof = np.zeros(len(data.y))
     for k in range(k_folds):
         held = fold == k
         if held.any() and (~held).any():
-            gb = _boost(data.X[~held], data.y[~held], settings, settings.seed + 100 + k)
+            gb = _boost(data.X[~held], data.y[~held], settings, settings.seed + 100 + k,
+                        None if w is None else w[~held])
             oof[held] = gb.decision_function(data.X[held])
-    platt = LogisticRegression(C=1e6).fit(oof[:, None], data.y)
+    platt = LogisticRegression(C=1e6).fit(oof[:, None], data.y, sample_weight=w)
     a, b = float(platt.coef_[0, 0]), float(platt.intercept_[0])
-    fits = [_boost(data.X, data.y, settings, settings.seed + k) for k in range(settings.n_seeds)]
+    fits = [_boost(data.X, data.y, settings, settings.seed + k, w) for k in range(settings.n_seeds)]
     trees = [_tree_json(e[0]) for gb in fits for e in gb.estimators_]
     inits = [_init_raw(gb, data.X, settings.learning_rate) for gb in fits]
     # the mean of the models' log-odds is one model with all trees and learning_rate / n_seeds
@@ -158,14 +202,28 @@ def fit_pair_model(data: PairDataset, settings: TrainingSettings) -> tuple[PairM
     return model, metrics
 
 
+#: settings added after models had shipped: written only when set, so the command line that made
+#: an older model still reproduces it byte for byte
+_LATER_SETTINGS = ("textured_suites", "suite_weights")
+
+
+def _settings_doc(settings: TrainingSettings) -> dict:
+    doc = asdict(settings)
+    for key in _LATER_SETTINGS:
+        if not doc[key]:
+            del doc[key]
+    return doc
+
+
 def save_pair_model(model: PairModel, path: str | Path, settings: TrainingSettings,
                     metrics: dict, extra: dict | None = None) -> tuple[Path, Path]:
     """Write ``<name>.json`` (the model) and ``<name>.meta.json`` (settings and metrics)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    model.meta = {"trained_on": "simulation", "settings": asdict(settings)}
+    doc = _settings_doc(settings)
+    model.meta = {"trained_on": "simulation", "settings": doc}
     path.write_text(json.dumps(model.to_json(), separators=(",", ":")))
     meta_path = path.with_name(path.stem + ".meta.json")
-    meta = {"model": path.name, "settings": asdict(settings), "metrics": metrics, **(extra or {})}
+    meta = {"model": path.name, "settings": doc, "metrics": metrics, **(extra or {})}
     meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True))
     return path, meta_path

@@ -39,6 +39,11 @@ MESHES: dict[str, tuple[str, float]] = {
     "teddy": ("teddy_vhacd.urdf", 0.5),
     "lego": ("lego/lego.urdf", 1.0),
     "mug": ("objects/mug.urdf", 0.5),
+    # household-sized boxes for the training-only suite (objcomp_replay.sim.make_training_suite)
+    "box_6cm": ("cube.urdf", 0.06),
+    "box_9cm": ("cube.urdf", 0.09),
+    "box_12cm": ("cube.urdf", 0.12),
+    "bar_15cm": ("block.urdf", 1.5),
 }
 
 SCENES_DIR = Path(__file__).resolve().parents[2] / "datasets" / "scenes"
