@@ -16,6 +16,7 @@ from numba import njit
 
 from . import memo
 from .ess import changes_of, ess_from_changes
+from .unionfind import find_root, union_to_smaller
 
 
 @njit(cache=True, nogil=True)
@@ -76,23 +77,9 @@ def _init_labels(states, active, n_active, eu, ev, lr, comp, LS, parent):
             parent[v] = v
         for e in range(m):
             if states[ra, e]:
-                x = eu[e]
-                while parent[x] != x:
-                    parent[x] = parent[parent[x]]
-                    x = parent[x]
-                y = ev[e]
-                while parent[y] != y:
-                    parent[y] = parent[parent[y]]
-                    y = parent[y]
-                if x < y:
-                    parent[y] = x
-                elif y < x:
-                    parent[x] = y
+                union_to_smaller(parent, eu[e], ev[e])
         for v in range(n):
-            x = v
-            while parent[x] != x:
-                x = parent[x]
-            comp[ra, v] = x
+            comp[ra, v] = find_root(parent, v)
         for c in range(n):
             for v in range(n):
                 LS[ra, c, v] = 0.0
@@ -293,26 +280,12 @@ def components_batch(states, n, eu, ev):
             parent[i] = i
         for e in range(m):
             if states[r, e]:
-                a = eu[e]
-                while parent[a] != a:
-                    parent[a] = parent[parent[a]]
-                    a = parent[a]
-                b = ev[e]
-                while parent[b] != b:
-                    parent[b] = parent[parent[b]]
-                    b = parent[b]
-                if a != b:
-                    if a < b:
-                        parent[b] = a
-                    else:
-                        parent[a] = b
+                union_to_smaller(parent, eu[e], ev[e])
         for i in range(n):
             relabel[i] = -1
         nxt = 0
         for i in range(n):
-            a = i
-            while parent[a] != a:
-                a = parent[a]
+            a = find_root(parent, i)
             if relabel[a] < 0:
                 relabel[a] = nxt
                 nxt += 1
@@ -534,24 +507,9 @@ def _group_labels_into(states, eu, ev, patches, labels, changed):
             parent[k] = k
         for e in range(m):
             if states[r, e]:
-                a = eu[e]
-                while parent[a] != a:
-                    parent[a] = parent[parent[a]]  # path halving keeps the roots
-                    a = parent[a]
-                b = ev[e]
-                while parent[b] != b:
-                    parent[b] = parent[parent[b]]
-                    b = parent[b]
-                if a != b:
-                    if a < b:
-                        parent[b] = a
-                    else:
-                        parent[a] = b
+                union_to_smaller(parent, eu[e], ev[e])
         for k in range(ng):
-            a = k
-            while parent[a] != a:
-                a = parent[a]
-            labels[r, patches[k]] = patches[a]
+            labels[r, patches[k]] = patches[find_root(parent, k)]
 
 
 @njit(cache=True, nogil=True)

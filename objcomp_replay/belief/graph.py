@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
+from .unionfind import find_root, union_to_smaller
 
 
 def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -90,23 +91,11 @@ def _graph_problem(p, e):
     # groups: union-find with the smaller root, numbered by first patch (as groups_of)
     parent = np.arange(n)
     for k in range(m):
-        a = e[k, 0]
-        while parent[a] != a:
-            a = parent[a]
-        b = e[k, 1]
-        while parent[b] != b:
-            b = parent[b]
-        if a != b:
-            if a < b:
-                parent[b] = a
-            else:
-                parent[a] = b
+        union_to_smaller(parent, e[k, 0], e[k, 1])
     relabel = np.full(n, -1, np.int64)
     nxt = 0
     for i in range(n):
-        a = i
-        while parent[a] != a:
-            a = parent[a]
+        a = find_root(parent, i)
         if relabel[a] < 0:
             relabel[a] = nxt
             nxt += 1

@@ -22,6 +22,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .unionfind import find_root, union_to_smaller
+
 MAX_EDGES = 12  # beyond, chains visit too many states for the memo to pay (measured)
 MAX_STATES = 1 << 14
 _ULP = 2.0 ** -53
@@ -84,41 +86,21 @@ def _fill(key, e, m, eu, ev, lr, parent):
         parent[v] = v
     for f in range(m):
         if f != e and (key >> np.uint64(f)) & np.uint64(1):
-            a = eu[f]
-            while parent[a] != a:
-                a = parent[a]
-            b = ev[f]
-            while parent[b] != b:
-                b = parent[b]
-            if a != b:
-                if a < b:
-                    parent[b] = a
-                else:
-                    parent[a] = b
+            union_to_smaller(parent, eu[f], ev[f])
     i = eu[e]
     j = ev[e]
-    ri = i
-    while parent[ri] != ri:
-        ri = parent[ri]
-    rj = j
-    while parent[rj] != rj:
-        rj = parent[rj]
+    ri = find_root(parent, i)
+    rj = find_root(parent, j)
     if ri == rj:
         return lr[i, j], -1.0
     d = 0.0
     a_abs = 0.0
     k = 0
     for u in range(n):
-        ru = u
-        while parent[ru] != ru:
-            ru = parent[ru]
-        if ru != ri:
+        if find_root(parent, u) != ri:
             continue
         for v in range(n):
-            rv = v
-            while parent[rv] != rv:
-                rv = parent[rv]
-            if rv == rj:
+            if find_root(parent, v) == rj:
                 x = lr[u, v]
                 d += x
                 a_abs += abs(x)
