@@ -45,7 +45,7 @@ def test_both_bag_formats_import_into_the_same_episode(imported: dict[str, Path]
                                                        shared_data: Path) -> None:
     bag_frames = read_frames(shared_data / "rosbags" / BAGS["ros1"], TOPICS)
     by_kind = {k: _steps(p) for k, p in imported.items()}
-    (r1, s1), (r2, s2) = by_kind["ros1"], by_kind["ros2"]
+    (r1, s1), (_, s2) = by_kind["ros1"], by_kind["ros2"]
     assert r1.config.suite == "bag:osd_rgbd_2frames.bag" and r1.config.max_steps == 2
     assert r1.config.method == "max-utility" and r1.config.seed == 7
     assert len(s1) == len(s2) == 2

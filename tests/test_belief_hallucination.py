@@ -27,7 +27,6 @@ def test_ray_exit_distance_hits_floor_and_walls() -> None:
 
 def test_hidden_volume_of_a_flat_patch_seen_from_far_above_is_area_times_height() -> None:
     # camera 20 m up: rays are almost vertical, the shadow is a prism of the patch down to the floor
-    rng = np.random.default_rng(0)
     side, z = 0.04, 0.1
     xy = np.stack(np.meshgrid(np.linspace(-0.02, 0.0199, 40), np.linspace(-0.02, 0.0199, 40)), -1)
     pts = np.column_stack([xy.reshape(-1, 2), np.full(1600, z)])

@@ -62,8 +62,7 @@ def run(args: argparse.Namespace) -> int:
                        progress=not args.quiet)
     summary = summarise(result.table)
     if not summary.empty:
-        with_cols = summary.copy()
-        print(with_cols.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
+        print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"\n{len(result.table)} episode(s) in {args.out}/ (episodes table: "
               f"{args.out}/episodes.parquet); open one with: rerun {args.out}/"
               f"{result.table['rrd'].iloc[0] or result.table['mcap'].iloc[0]}")
