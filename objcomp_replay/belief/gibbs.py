@@ -16,7 +16,7 @@ from numba import njit
 
 from . import memo
 from .ess import changes_of, ess_from_changes
-from .unionfind import find_root, union_to_smaller
+from .unionfind import find_root, join_switched_on, number_by_first_patch
 
 
 @njit(cache=True, nogil=True)
@@ -70,14 +70,9 @@ def _init_labels(states, active, n_active, eu, ev, lr, comp, LS, parent):
     LS[c, v] = sum over u in c of lr[u, v], summed in patch order.
     """
     n = lr.shape[0]
-    m = eu.shape[0]
     for a in range(n_active):
         ra = active[a]
-        for v in range(n):
-            parent[v] = v
-        for e in range(m):
-            if states[ra, e]:
-                union_to_smaller(parent, eu[e], ev[e])
+        join_switched_on(parent, n, states[ra], eu, ev)
         for v in range(n):
             comp[ra, v] = find_root(parent, v)
         for c in range(n):
@@ -271,25 +266,12 @@ def states_at(init, w, vals, picks):
 def components_batch(states, n, eu, ev):
     """Canonical labellings (first appearance over patch index) of many connection states."""
     n_rows = states.shape[0]
-    m = states.shape[1]
     out = np.empty((n_rows, n), np.int32)
     parent = np.empty(n, np.int64)
     relabel = np.empty(n, np.int64)
     for r in range(n_rows):
-        for i in range(n):
-            parent[i] = i
-        for e in range(m):
-            if states[r, e]:
-                union_to_smaller(parent, eu[e], ev[e])
-        for i in range(n):
-            relabel[i] = -1
-        nxt = 0
-        for i in range(n):
-            a = find_root(parent, i)
-            if relabel[a] < 0:
-                relabel[a] = nxt
-                nxt += 1
-            out[r, i] = relabel[a]
+        join_switched_on(parent, n, states[r], eu, ev)
+        number_by_first_patch(parent, n, relabel, out[r])
     return out
 
 
@@ -503,11 +485,7 @@ def _group_labels_into(states, eu, ev, patches, labels, changed):
                 labels[r, patches[k]] = labels[r - 1, patches[k]]
             continue
         changed[r] = True
-        for k in range(ng):
-            parent[k] = k
-        for e in range(m):
-            if states[r, e]:
-                union_to_smaller(parent, eu[e], ev[e])
+        join_switched_on(parent, ng, states[r], eu, ev)
         for k in range(ng):
             labels[r, patches[k]] = patches[find_root(parent, k)]
 

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
-from .unionfind import find_root, union_to_smaller
+from .unionfind import number_by_first_patch, union_to_smaller
 
 
 def validate_graph(pair_prob: np.ndarray, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -92,14 +92,7 @@ def _graph_problem(p, e):
     parent = np.arange(n)
     for k in range(m):
         union_to_smaller(parent, e[k, 0], e[k, 1])
-    relabel = np.full(n, -1, np.int64)
-    nxt = 0
-    for i in range(n):
-        a = find_root(parent, i)
-        if relabel[a] < 0:
-            relabel[a] = nxt
-            nxt += 1
-        labels[i] = relabel[a]
+    number_by_first_patch(parent, n, np.empty(n, np.int64), labels)
     for i in range(n):
         for j in range(n):
             if i != j and labels[i] == labels[j] and (p[i, j] <= 0.0 or p[i, j] >= 1.0):
