@@ -2,7 +2,7 @@
 
 Every paired frame becomes one decision step: perception, belief and the configured method's
 decision run exactly as in a simulated episode (same seeds per step and stage, through
-``episode.runner.believe_and_decide``), so ``verify``, ``counterfactual``, ``compare`` and the
+``episode.step.run_step``, the sim-free step core), so ``verify``, ``counterfactual``, ``compare`` and the
 Rerun recorder work on the result. What the robot actually did comes from the optional outcomes
 sidecar: a step with a sidecar row gets its Outcome, and the grasp joins the history that later
 beliefs are conditioned on; a step without one has ``outcome=None`` (a decision point only).
@@ -24,12 +24,15 @@ from objcomp_replay.bags.frames import (DEFAULT_TOLERANCE_S, BagFrame, FrameTopi
 from objcomp_replay.bags.reader import BagSource
 from objcomp_replay.bags.sidecar import MOVED_AUTO, SidecarGrasp, assign_steps
 from objcomp_replay.depth_codec import quantise_depth
+from objcomp_replay.episode.step import (grasp_record, hypothesis_points, is_real_session,
+                                         moved_points, real_workspace, run_step)
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
-                                  Percept, StepRecord, Workspace)
+                                  Percept, StepRecord)
 
-WORKSPACE_MARGIN = 0.05  # m grown around the objects (and the table extent) for the workspace
-WORKSPACE_MIN_Z = 0.3  # m: the workspace is at least this high above the table
+__all__ = ["ImportOptions", "ImportResult", "import_bag", "is_real_session", "make_real_config",
+           "real_workspace"]  # is_real_session/real_workspace live in episode.step (re-exported)
+
 GRASP_PATCH_RADIUS = 0.02  # m beyond half the opening within which a grasp "is on" a patch
 
 
@@ -61,34 +64,6 @@ class ImportResult:
     total_reward: float = 0.0
     seconds: float = 0.0
     table: Path | None = None  # the episodes table the row went into
-
-
-def real_workspace(percept: Percept) -> Workspace:
-    """The workspace of a real frame: the box around the table perception found, grown to hold
-    every patch above it with a margin, at least WORKSPACE_MIN_Z high.
-
-    A real bag has no designed workspace; hallucination needs one (hidden volume ends at its
-    boundary), and taking it from the data keeps it reproducible from the recorded frame alone.
-    """
-    base = getattr(percept, "workspace", None)
-    pts = [p.points for p in percept.patches if len(p.points)]
-    if not pts:
-        return base or Workspace()
-    allp = np.concatenate(pts, axis=0)
-    lo = allp[:, :2].min(axis=0) - WORKSPACE_MARGIN
-    hi = allp[:, :2].max(axis=0) + WORKSPACE_MARGIN
-    z_max = max(WORKSPACE_MIN_Z, float(allp[:, 2].max()) + WORKSPACE_MARGIN)
-    if base is not None:
-        lo = np.minimum(lo, [base.x_min, base.y_min])
-        hi = np.maximum(hi, [base.x_max, base.y_max])
-        z_max = max(z_max, base.z_max)
-    return Workspace(x_min=float(lo[0]), x_max=float(hi[0]), y_min=float(lo[1]),
-                     y_max=float(hi[1]), z_max=float(z_max))
-
-
-def is_real_session(config: EpisodeConfig) -> bool:
-    """True for an episode imported from a bag (its suite is ``bag:<name>``)."""
-    return str(config.suite).startswith("bag:")
 
 
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
@@ -153,9 +128,6 @@ def pixel_patches(percept: Percept, pixels: np.ndarray, row: SidecarGrasp) -> li
 def history_record(step: int, row: SidecarGrasp, percept: Percept, belief: Belief,
                    frame: BagFrame, next_frame: BagFrame | None) -> GraspRecord:
     """The GraspRecord of an executed grasp, in world coordinates (survives re-segmentation)."""
-    from objcomp_replay.belief.occlusion import hypothesis_occlusion
-    from objcomp_replay.episode.runner import hypothesis_points, moved_points
-
     target = grasped_patches(percept, belief, row, step)
     moved = None
     if row.success:
@@ -167,9 +139,7 @@ def history_record(step: int, row: SidecarGrasp, percept: Percept, belief: Belie
             moved = hypothesis_points(percept, tuple(pixel_patches(percept, row.moved, row)))
     grasp = row.grasp()
     grasp.hypothesis = target
-    return GraspRecord(step=step, grasp=grasp, success=row.success,
-                       target_points=hypothesis_points(percept, target),
-                       occlusion=float(hypothesis_occlusion(percept, target)), moved_points=moved)
+    return grasp_record(step, grasp, row.success, percept, target, moved)
 
 
 def _outcome(row: SidecarGrasp, stamp: float) -> Outcome:
@@ -214,7 +184,6 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
     With ``table`` the episode's row goes into ``out``'s folder's episodes table, so ``compare``
     finds it next to simulated episodes.
     """
-    from objcomp_replay.episode.runner import believe_and_decide
     from objcomp_replay.perception import perceive
     from recorders import McapEpisodeWriter
 
@@ -260,9 +229,9 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                 t = time.perf_counter()
                 percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
                 times["perceive"] = time.perf_counter() - t
-                belief, decision, seeds, stage_times = believe_and_decide(
-                    config, step, percept, history)
-                times.update(stage_times)
+                out_step = run_step(config, step, percept, history)
+                belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
+                times.update(out_step.timings)
                 row = outcomes.get(step)
                 outcome = _outcome(row, frame.stamp) if row is not None else None
                 record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,

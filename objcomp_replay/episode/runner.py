@@ -15,22 +15,20 @@ from pathlib import Path
 import numpy as np
 
 from objcomp_replay import __version__
-from objcomp_replay.belief import MCMCParams, estimate_belief
-from objcomp_replay.belief.occlusion import hypothesis_occlusion
+from objcomp_replay.belief import MCMCParams
 from objcomp_replay.depth_codec import quantise_depth
+from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop's old names)
+    MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
+    moved_points, run_step, step_workspace)
 from objcomp_replay.errors import InputError
 from objcomp_replay.perception import perceive
-from objcomp_replay.planning.policies import PlannerConfig, decide
-from objcomp_replay.planning.success import HistorySuccessModel
-from objcomp_replay.seeding import stage_seed
+from objcomp_replay.planning.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, task_reward
 from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfig, Frame,
                                   GraspRecord, Outcome, Percept, StepRecord, Workspace)
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
 DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}
-MOVED_DEPTH_CHANGE_M = 0.01  # a pixel "moved" when its depth changed by more than this
-MOVED_PATCH_SHARE = 0.5  # a patch moved when more than this share of its pixels moved
 
 
 @dataclass
@@ -96,76 +94,6 @@ def capture(world: SimWorld) -> Frame:
     return frame
 
 
-def moved_points(percept: Percept, before: Frame, after: Frame) -> np.ndarray:
-    """World points of the patches whose depth changed between two frames: what the robot saw move.
-
-    Observed from the images rather than read from the simulator's ground truth, so the same rule
-    serves real recordings.
-    """
-    valid = (before.depth > 0) | (after.depth > 0)
-    changed = valid & (np.abs(after.depth - before.depth) > MOVED_DEPTH_CHANGE_M)
-    labels = percept.patch_labels
-    n = percept.n_patches
-    if n == 0:
-        return np.zeros((0, 3))
-    inside = labels >= 0
-    total = np.bincount(labels[inside], minlength=n)
-    moved = np.bincount(labels[inside & changed], minlength=n)
-    share = moved / np.maximum(total, 1)
-    chosen = [percept.patches[i].points for i in range(n) if share[i] > MOVED_PATCH_SHARE]
-    return np.concatenate(chosen, axis=0) if chosen else np.zeros((0, 3))
-
-
-def hypothesis_points(percept: Percept, patch_set: tuple[int, ...]) -> np.ndarray:
-    return np.concatenate([percept.patches[i].points for i in patch_set], axis=0)
-
-
-def _mcmc_params(config: EpisodeConfig) -> MCMCParams:
-    return MCMCParams(**config.mcmc) if config.mcmc else MCMCParams()
-
-
-def _planner_config(config: EpisodeConfig) -> PlannerConfig:
-    return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
-
-
-def step_workspace(config: EpisodeConfig, percept: Percept) -> Workspace:
-    """The workspace hallucination uses at a step (nothing else reads it).
-
-    Simulated episodes use the sim's box; a session imported from a bag has no designed
-    workspace, so it is rebuilt from the step's own percept, which the recording holds: the live
-    loop, the importer and every replay therefore agree without recording it separately.
-    """
-    from objcomp_replay.bags.importer import is_real_session, real_workspace
-
-    return real_workspace(percept) if is_real_session(config) else Workspace()
-
-
-def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
-                       history: list[GraspRecord], workspace: Workspace | None = None,
-                       ) -> tuple[Belief, Decision, dict[str, int], dict[str, float]]:
-    """The belief and decision stages of one step, from recorded inputs and derived seeds.
-
-    Shared by the live loop, the bag importer and the replay, so `verify` re-runs exactly what
-    the episode ran. ``workspace`` defaults to ``step_workspace(config, percept)``.
-    """
-    if workspace is None:
-        workspace = step_workspace(config, percept)
-    seeds = {"belief": stage_seed(config.seed, step, "belief"),
-             "decide": stage_seed(config.seed, step, "decide")}
-    timings: dict[str, float] = {}
-    t = time.perf_counter()
-    belief = estimate_belief(percept, history, success_model=HistorySuccessModel(),
-                             hallucinate=config.method == "pomdp-hallucination",
-                             workspace=workspace, params=_mcmc_params(config),
-                             seed=seeds["belief"])
-    timings["belief"] = time.perf_counter() - t
-    t = time.perf_counter()
-    decision = decide(config.method, belief, percept, history, config.task,
-                      config=_planner_config(config), seed=seeds["decide"])
-    timings["decide"] = time.perf_counter() - t
-    return belief, decision, seeds, timings
-
-
 def _stop_outcome(sim_time: float) -> Outcome:
     return Outcome(success=False, lifted_bodies=[], destination="", reward=0.0, stopped=True,
                    sim_time=sim_time)
@@ -216,9 +144,9 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             t = time.perf_counter()
             percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
             step_times["perceive"] = time.perf_counter() - t
-            belief, decision, seeds, stage_times = believe_and_decide(
-                config, step, percept, history, world.workspace)
-            step_times.update(stage_times)
+            out_step = run_step(config, step, percept, history, world.workspace)
+            belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
+            step_times.update(out_step.timings)
             history_before = list(history)
             if decision.stop or decision.grasp is None:
                 outcome = _stop_outcome(frame.stamp)
@@ -239,12 +167,9 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                                   destination=execution.destination, reward=float(reward),
                                   sim_time=next_frame.stamp)
                 patch_set = belief.hypotheses[decision.action.target]
-                history.append(GraspRecord(
-                    step=step, grasp=decision.grasp, success=execution.success,
-                    target_points=hypothesis_points(percept, patch_set),
-                    occlusion=hypothesis_occlusion(percept, patch_set),
-                    moved_points=(moved_points(percept, frame, next_frame)
-                                  if execution.success else None)))
+                history.append(grasp_record(
+                    step, decision.grasp, execution.success, percept, patch_set,
+                    moved_points(percept, frame, next_frame) if execution.success else None))
             record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,
                                 decision=decision, outcome=outcome, history=history_before,
                                 seeds=seeds, timings=step_times, sim_state=sim_state)

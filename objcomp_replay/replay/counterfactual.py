@@ -74,28 +74,26 @@ class BeliefSource:
         return self._cache[hallucinate], source
 
     def _estimate(self, hallucinate: bool) -> Belief:
-        from objcomp_replay.belief import MCMCParams, estimate_belief
-        from objcomp_replay.planning.success import HistorySuccessModel
+        from objcomp_replay.belief import MCMCParams
+        from objcomp_replay.episode.step import estimate_step_belief
 
         params = dict(self.config.mcmc or {})
         params.update(self.resample or {})
         seed = self.record.seeds.get("belief", stage_seed(self.config.seed, self.record.step,
                                                           "belief"))
-        return estimate_belief(self.record.percept, self.record.history,
-                               success_model=HistorySuccessModel(), hallucinate=hallucinate,
-                               workspace=self.workspace, params=MCMCParams(**params), seed=seed)
+        return estimate_step_belief(self.record.percept, self.record.history,
+                                    hallucinate=hallucinate, workspace=self.workspace,
+                                    params=MCMCParams(**params), seed=seed)
 
 
 def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig
                           ) -> tuple[Decision, float]:
     """One method's decision at a recorded step, with the live loop's decide seed and planner."""
-    from objcomp_replay.planning.policies import PlannerConfig, decide
+    from objcomp_replay.episode.step import decide_step
 
-    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
     seed = stage_seed(config.seed, record.step, "decide")
     t = time.perf_counter()
-    decision = decide(method, belief, record.percept, record.history, config.task,
-                      config=planner, seed=seed)
+    decision = decide_step(method, belief, record.percept, record.history, config, seed)
     return decision, time.perf_counter() - t
 
 

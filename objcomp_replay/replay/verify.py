@@ -14,6 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from objcomp_replay.episode.step import STEP_STAGES, believe_and_decide, step_workspace
 from objcomp_replay.errors import RecordingError, TruncatedRecordingError
 from objcomp_replay.replay.differences import (belief_differences, decision_differences,
                                                percept_differences, value_difference)
@@ -78,16 +79,13 @@ class VerifyResult:
 
 
 def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
-    """The workspace the live loop used at this step (see ``episode.runner.step_workspace``)."""
-    from objcomp_replay.episode.runner import step_workspace
-
+    """The workspace the live loop used at this step (see ``episode.step.step_workspace``)."""
     return step_workspace(config, record.percept)
 
 
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
                   perception: bool = True) -> StepVerdict:
     """Replay one recorded step and list every difference, stage by stage."""
-    from objcomp_replay.episode.runner import believe_and_decide
     from objcomp_replay.perception import perceive
 
     workspace = workspace or recorded_workspace(config, record)
@@ -96,7 +94,7 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
                                                  for s in COMPUTE_STAGES))
     t = time.perf_counter()
     by_stage: list[tuple[str, list[str]]] = []
-    expected_seeds = {s: stage_seed(config.seed, record.step, s) for s in ("belief", "decide")}
+    expected_seeds = {s: stage_seed(config.seed, record.step, s) for s in STEP_STAGES}
     by_stage.append(("seeds", [d for s, v in expected_seeds.items()
                                if (d := value_difference(f"seeds.{s}", record.seeds.get(s), v))]))
     if perception:

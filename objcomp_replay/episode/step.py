@@ -1,0 +1,182 @@
+"""The sim-free step core: what every path through one decision step shares.
+
+The live simulated loop (``episode.runner``), the bag importer (``bags.importer``) and every
+replay (``replay.verify``, ``replay.counterfactual``) call these functions, so a recorded step
+re-runs exactly what the episode ran. Nothing here imports the simulator: verifying or
+importing a real session never loads pybullet (``tests/test_import_layers.py`` checks it).
+
+Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.runner`` (sim
+loop), ``bags.importer`` (real sessions), ``replay``. See docs/architecture.md.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from objcomp_replay.belief import MCMCParams, estimate_belief
+from objcomp_replay.belief.occlusion import hypothesis_occlusion
+from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.policies import decide
+from objcomp_replay.planning.success import HistorySuccessModel
+from objcomp_replay.seeding import stage_seed
+from objcomp_replay.types import (Belief, Decision, EpisodeConfig, Frame, Grasp, GraspRecord,
+                                  Percept, Workspace)
+
+MOVED_DEPTH_CHANGE_M = 0.01  # a pixel "moved" when its depth changed by more than this
+MOVED_PATCH_SHARE = 0.5  # a patch moved when more than this share of its pixels moved
+WORKSPACE_MARGIN = 0.05  # m grown around the objects (and the table extent) for the workspace
+WORKSPACE_MIN_Z = 0.3  # m: the workspace is at least this high above the table
+STEP_STAGES = ("belief", "decide")  # the stages whose seeds derive from (episode seed, step)
+
+
+@dataclass(frozen=True)
+class StepOutput:
+    """The belief and decision of one step with the seeds they drew and their wall times (s)."""
+
+    belief: Belief
+    decision: Decision
+    seeds: dict[str, int]
+    timings: dict[str, float]
+
+
+def moved_points(percept: Percept, before: Frame, after: Frame) -> np.ndarray:
+    """World points (k, 3) of the patches whose depth changed between two frames.
+
+    Observed from the images rather than read from the simulator's ground truth, so the same rule
+    serves real recordings: a pixel moved when its depth changed by more than
+    MOVED_DEPTH_CHANGE_M, a patch when more than MOVED_PATCH_SHARE of its pixels moved.
+    """
+    valid = (before.depth > 0) | (after.depth > 0)
+    changed = valid & (np.abs(after.depth - before.depth) > MOVED_DEPTH_CHANGE_M)
+    labels = percept.patch_labels
+    n = percept.n_patches
+    if n == 0:
+        return np.zeros((0, 3))
+    inside = labels >= 0
+    total = np.bincount(labels[inside], minlength=n)
+    moved = np.bincount(labels[inside & changed], minlength=n)
+    share = moved / np.maximum(total, 1)
+    chosen = [percept.patches[i].points for i in range(n) if share[i] > MOVED_PATCH_SHARE]
+    return np.concatenate(chosen, axis=0) if chosen else np.zeros((0, 3))
+
+
+def hypothesis_points(percept: Percept, patch_set: tuple[int, ...]) -> np.ndarray:
+    """World points (k, 3) of an object hypothesis: its patches' points stacked in patch order."""
+    return np.concatenate([percept.patches[i].points for i in patch_set], axis=0)
+
+
+def grasp_record(step: int, grasp: Grasp, success: bool, percept: Percept,
+                 patch_set: tuple[int, ...], moved: np.ndarray | None) -> GraspRecord:
+    """The history entry of an executed grasp, in world coordinates (survives re-segmentation).
+
+    ``patch_set`` is the hypothesis the grasp was made for; ``moved`` the (k, 3) world points
+    seen to move (None on failure or when unknown).
+    """
+    return GraspRecord(step=step, grasp=grasp, success=success,
+                       target_points=hypothesis_points(percept, patch_set),
+                       occlusion=float(hypothesis_occlusion(percept, patch_set)),
+                       moved_points=moved)
+
+
+def is_real_session(config: EpisodeConfig) -> bool:
+    """True for an episode imported from a bag (its suite is ``bag:<name>``)."""
+    return str(config.suite).startswith("bag:")
+
+
+def real_workspace(percept: Percept) -> Workspace:
+    """The workspace of a real frame: the box around the table perception found, grown to hold
+    every patch above it with a margin, at least WORKSPACE_MIN_Z high.
+
+    A real bag has no designed workspace; hallucination needs one (hidden volume ends at its
+    boundary), and taking it from the data keeps it reproducible from the recorded frame alone.
+    """
+    base = getattr(percept, "workspace", None)
+    pts = [p.points for p in percept.patches if len(p.points)]
+    if not pts:
+        return base or Workspace()
+    allp = np.concatenate(pts, axis=0)
+    lo = allp[:, :2].min(axis=0) - WORKSPACE_MARGIN
+    hi = allp[:, :2].max(axis=0) + WORKSPACE_MARGIN
+    z_max = max(WORKSPACE_MIN_Z, float(allp[:, 2].max()) + WORKSPACE_MARGIN)
+    if base is not None:
+        lo = np.minimum(lo, [base.x_min, base.y_min])
+        hi = np.maximum(hi, [base.x_max, base.y_max])
+        z_max = max(z_max, base.z_max)
+    return Workspace(x_min=float(lo[0]), x_max=float(hi[0]), y_min=float(lo[1]),
+                     y_max=float(hi[1]), z_max=float(z_max))
+
+
+def step_workspace(config: EpisodeConfig, percept: Percept) -> Workspace:
+    """The workspace hallucination uses at a step (nothing else reads it).
+
+    Simulated episodes use the sim's box (``Workspace()``, the world's default); a session
+    imported from a bag has no designed workspace, so it is rebuilt from the step's own percept,
+    which the recording holds: the live loop, the importer and every replay therefore agree
+    without recording it separately.
+    """
+    return real_workspace(percept) if is_real_session(config) else Workspace()
+
+
+def mcmc_params(config: EpisodeConfig) -> MCMCParams:
+    """The episode's MCMC settings (the paper's when the config records none)."""
+    return MCMCParams(**config.mcmc) if config.mcmc else MCMCParams()
+
+
+def planner_config(config: EpisodeConfig) -> PlannerConfig:
+    """The episode's planner settings (the defaults when the config records none)."""
+    return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+
+
+def step_seeds(config: EpisodeConfig, step: int) -> dict[str, int]:
+    """Seeds of the belief and decision stages, derived from (episode seed, step, stage)."""
+    return {s: stage_seed(config.seed, step, s) for s in STEP_STAGES}
+
+
+def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
+                       history: list[GraspRecord], workspace: Workspace | None = None,
+                       ) -> tuple[Belief, Decision, dict[str, int], dict[str, float]]:
+    """The belief and decision stages of one step, from recorded inputs and derived seeds.
+
+    Returns (belief, decision, seeds, timings). ``workspace`` defaults to
+    ``step_workspace(config, percept)``.
+    """
+    out = run_step(config, step, percept, history, workspace)
+    return out.belief, out.decision, out.seeds, out.timings
+
+
+def estimate_step_belief(percept: Percept, history: list[GraspRecord], *, hallucinate: bool,
+                         workspace: Workspace, params: MCMCParams, seed: int) -> Belief:
+    """The belief stage: compositions sampled from the percept, reweighted by the grasp history
+    with the history success model, hidden objects hallucinated when asked."""
+    return estimate_belief(percept, history, success_model=HistorySuccessModel(),
+                           hallucinate=hallucinate, workspace=workspace, params=params, seed=seed)
+
+
+def decide_step(method: str, belief: Belief, percept: Percept, history: list[GraspRecord],
+                config: EpisodeConfig, seed: int) -> Decision:
+    """The decision stage: ``method`` on ``belief`` with the episode's task and planner settings
+    (the live loop decides with ``config.method``; a counterfactual with any method)."""
+    return decide(method, belief, percept, history, config.task, config=planner_config(config),
+                  seed=seed)
+
+
+def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[GraspRecord],
+             workspace: Workspace | None = None) -> StepOutput:
+    """``believe_and_decide`` as one frozen record."""
+    if workspace is None:
+        workspace = step_workspace(config, percept)
+    seeds = step_seeds(config, step)
+    timings: dict[str, float] = {}
+    t = time.perf_counter()
+    belief = estimate_step_belief(percept, history,
+                                  hallucinate=config.method == "pomdp-hallucination",
+                                  workspace=workspace, params=mcmc_params(config),
+                                  seed=seeds["belief"])
+    timings["belief"] = time.perf_counter() - t
+    t = time.perf_counter()
+    decision = decide_step(config.method, belief, percept, history, config, seeds["decide"])
+    timings["decide"] = time.perf_counter() - t
+    return StepOutput(belief=belief, decision=decision, seeds=seeds, timings=timings)

@@ -1,0 +1,49 @@
+"""The step core is sim-free: replaying or importing a real session never loads pybullet."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+SIM_MODULES = ("pybullet", "pybullet_data", "objcomp_replay.sim")
+
+
+def _loaded_after(code: str) -> list[str]:
+    """The simulator modules present in a fresh interpreter's sys.modules after running ``code``."""
+    probe = code + f"\nimport json, sys\nprint(json.dumps([m for m in {SIM_MODULES!r} if m in sys.modules]))"
+    out = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("module", ["objcomp_replay.replay.verify", "objcomp_replay.episode.step",
+                                    "objcomp_replay.bags.importer",
+                                    "objcomp_replay.replay.counterfactual"])
+def test_replay_and_import_modules_do_not_import_the_simulator(module: str) -> None:
+    assert _loaded_after(f"import {module}") == []
+
+
+def test_the_live_loop_does_import_the_simulator() -> None:
+    """The probe itself works: the sim loop is the one place that needs pybullet."""
+    assert "pybullet" in _loaded_after("import objcomp_replay.episode.runner")
+
+
+def test_import_bag_and_verify_of_a_real_session_load_no_simulator(shared_data: Path,
+                                                                   tmp_path: Path) -> None:
+    out = tmp_path / "real.mcap"
+    code = f"""
+from pathlib import Path
+from objcomp_replay.bags import FrameTopics, ImportOptions, import_bag
+from objcomp_replay.replay.verify import verify_episode
+topics = FrameTopics(rgb="/camera/rgb/image_raw", depth="/camera/depth_registered/image_raw",
+                     info="/camera/rgb/camera_info")
+import_bag(Path({str(shared_data / 'rosbags' / 'osd_rgbd_2frames.bag')!r}), Path({str(out)!r}),
+           ImportOptions(topics=topics, mcmc={{"n_samples": 200, "n_ess": 20, "n_start": 10}},
+                         max_frames=1), table=False)
+assert verify_episode(Path({str(out)!r})).ok
+"""
+    assert _loaded_after(code) == []
+    assert out.stat().st_size > 0
