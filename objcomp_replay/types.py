@@ -179,6 +179,10 @@ class Decision:
     timings: dict[str, float] = field(default_factory=dict)
     seed: int = 0
     info: dict[str, Any] = field(default_factory=dict)
+    # hypothesis index -> its planned grasp, for every grasp candidate the method valued, so the
+    # recorders can show them all; None when the maker of the decision did not say. Recorded
+    # under info_json's "hypothesis_grasps" key (where schema 1 kept it), so recordings read alike.
+    hypothesis_grasps: dict[int, Grasp] | None = None
 
 
 @dataclass

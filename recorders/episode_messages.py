@@ -405,25 +405,37 @@ def grasp_from_msg(m: Any) -> T.Grasp:
 
 
 def _hypothesis_grasps(decision: T.Decision, n_hyp: int) -> list[T.Grasp | None]:
-    """Per-hypothesis grasps if the planner left them in ``info['hypothesis_grasps']``.
-
-    The exact value stays in ``info_json``; this copy is for tools that read typed fields.
-    """
-    raw = decision.info.get("hypothesis_grasps") if isinstance(decision.info, dict) else None
+    """Per-hypothesis grasps (``Decision.hypothesis_grasps``), one slot per hypothesis; the chosen
+    grasp fills its slot when the decision's maker gave no table."""
     out: list[T.Grasp | None] = [None] * n_hyp
-    if isinstance(raw, dict):
-        items = raw.items()
-    elif isinstance(raw, (list, tuple)):
-        items = enumerate(raw)
-    else:
-        items = ()
-    for h, g in items:
-        if isinstance(g, T.Grasp) and isinstance(h, (int, np.integer)) and 0 <= h < n_hyp:
+    for h, g in (decision.hypothesis_grasps or {}).items():
+        if 0 <= h < n_hyp:
             out[int(h)] = g
     if decision.grasp is not None and 0 <= decision.action.target < n_hyp \
             and out[decision.action.target] is None:
         out[decision.action.target] = decision.grasp
     return out
+
+
+HYPOTHESIS_GRASPS_KEY = "hypothesis_grasps"  # where info_json carries Decision.hypothesis_grasps
+
+
+def _info_with_grasps(d: T.Decision) -> dict[str, Any]:
+    """``Decision.info`` as recorded: the per-hypothesis grasps ride last under their key."""
+    if d.hypothesis_grasps is None:
+        return d.info
+    return {**d.info, HYPOTHESIS_GRASPS_KEY: d.hypothesis_grasps}
+
+
+def _split_info(info: dict[str, Any]) -> tuple[dict[str, Any], dict[int, T.Grasp] | None]:
+    """The recorded info back into (info, hypothesis_grasps)."""
+    info = dict(info)
+    raw = info.pop(HYPOTHESIS_GRASPS_KEY, None)
+    if raw is None:
+        return info, None
+    if not isinstance(raw, dict) or not all(isinstance(g, T.Grasp) for g in raw.values()):
+        raise RecordingError("decision.info hypothesis_grasps is not a table of grasps")
+    return info, {int(h): g for h, g in raw.items()}
 
 
 def belief_messages(belief: T.Belief, decision: T.Decision,
@@ -492,7 +504,7 @@ def belief_from_messages(msgs: dict[str, Any]) -> T.Belief:
 # ---------------------------------------------------------------- decision and outcome
 
 _DECISION_FIELDS = _mapped(T.Decision, "method", "action", "value", "candidates", "values", "stop",
-                           "grasp", "timings", "seed", "info")
+                           "grasp", "timings", "seed", "info", "hypothesis_grasps")
 _OUTCOME_FIELDS = _mapped(T.Outcome, "success", "lifted_bodies", "destination", "reward",
                           "stopped", "sim_time")
 
@@ -521,20 +533,21 @@ def decision_messages(d: T.Decision, stamp: float) -> list[tuple[str, dict[str, 
             "value": float(d.value), "stop": bool(d.stop), "has_grasp": d.grasp is not None,
             "grasp": grasp_msg(d.grasp), "seed": _check_int64("decision.seed", d.seed),
             "timing_stages": stages, "timing_seconds": secs,
-            "info_json": tagged_json.dumps(d.info, "decision.info"), "extra_json": _extras(d, _DECISION_FIELDS),
+            "info_json": tagged_json.dumps(_info_with_grasps(d), "decision.info"), "extra_json": _extras(d, _DECISION_FIELDS),
         }),
     ]
 
 
 def decision_from_messages(msgs: dict[str, Any]) -> T.Decision:
     av, dm = msgs[TOPIC_ACTION_VALUES], msgs[TOPIC_DECISION]
+    info, grasps = _split_info(tagged_json.loads(dm.info_json) or {})
     return T.Decision(
         method=dm.method, action=_action_from(dm.action), value=float(dm.value),
         candidates=[_action_from(a) for a in av.candidates],
         values=np.array(av.values, dtype=np.float64), stop=bool(dm.stop),
         grasp=grasp_from_msg(dm.grasp) if dm.has_grasp else None,
         timings=dict(zip(dm.timing_stages, (float(s) for s in dm.timing_seconds))),
-        seed=int(dm.seed), info=tagged_json.loads(dm.info_json) or {},
+        seed=int(dm.seed), info=info, hypothesis_grasps=grasps,
         **_extra_kwargs(T.Decision, dm.extra_json))
 
 

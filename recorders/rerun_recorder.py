@@ -193,10 +193,7 @@ class RerunEpisodeWriter:
                                    n_objects=int(belief.labels[c].max()) + 1))
 
     def _log_grasps(self, decision: T.Decision) -> None:
-        info = decision.info if isinstance(decision.info, dict) else {}
-        raw = info.get("hypothesis_grasps", {})
-        items = raw.items() if isinstance(raw, dict) else enumerate(raw or [])
-        grasps = [(int(h), g) for h, g in items if isinstance(g, T.Grasp)]
+        grasps = sorted((decision.hypothesis_grasps or {}).items())
         if grasps:
             self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
                 [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,

@@ -154,8 +154,8 @@ def make_decision(rng: np.random.Generator, belief: T.Belief, method: str, seed:
     return T.Decision(method=method, action=action, value=float(values[best]), candidates=cands,
                       values=values, stop=action.kind == "stop", grasp=grasp,
                       timings={"grasps": 0.031, "solve": 1.7}, seed=seed,
-                      info={"hypothesis_grasps": grasps, "iterations": 20,
-                            "root_value_std": np.float64(0.42), "graph_nodes": (5, 25)})
+                      info={"iterations": 20, "root_value_std": np.float64(0.42),
+                            "graph_nodes": (5, 25)}, hypothesis_grasps=grasps)
 
 
 def make_step(step: int = 0, seed: int = 7, *, method: str = "pomdp", n_patches: int = 30,

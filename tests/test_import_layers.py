@@ -20,7 +20,7 @@ def _loaded_after(code: str) -> list[str]:
 
 
 @pytest.mark.parametrize("module", ["objcomp_replay.replay.verify", "objcomp_replay.episode.step",
-                                    "objcomp_replay.bags.importer",
+                                    "objcomp_replay.bags.importer", "objcomp_replay.tasks",
                                     "objcomp_replay.replay.counterfactual"])
 def test_replay_and_import_modules_do_not_import_the_simulator(module: str) -> None:
     assert _loaded_after(f"import {module}") == []

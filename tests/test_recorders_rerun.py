@@ -44,7 +44,7 @@ def _write(path: Path, steps: list) -> RerunEpisodeWriter:
 @pytest.fixture(scope="module")
 def steps() -> list:
     out = [make_step(s, seed=13) for s in range(N_STEPS)]
-    out[1].decision.info.pop("hypothesis_grasps")  # only the chosen grasp known
+    out[1].decision.hypothesis_grasps = None  # only the chosen grasp known
     out[2] = make_step(2, seed=13, with_outcome=False)  # a recorded session: nothing executed
     return out
 

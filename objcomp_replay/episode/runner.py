@@ -23,7 +23,8 @@ from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop'
 from objcomp_replay.errors import InputError
 from objcomp_replay.perception import perceive
 from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, task_reward
+from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
+from objcomp_replay.tasks import get_task
 from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfig, Frame,
                                   GraspRecord, Outcome, Percept, StepRecord, Workspace)
 
@@ -120,6 +121,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     result = EpisodeResult(name=name, config=config, mcap_path=out_dir / f"{name}.mcap",
                            rrd_path=(out_dir / f"{name}.rrd") if rrd else None)
     timings = result.timings
+    task = get_task(config.task)
     spec = load_scene(config.suite, config.scene_index)
     camera = CameraConfig(width=config.width, height=config.height, noise=config.camera_noise)
     history: list[GraspRecord] = list(start_history or [])
@@ -157,7 +159,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                 execution = world.execute_grasp(decision.grasp.position, decision.grasp.yaw,
                                                 decision.grasp.opening,
                                                 decision.action.destination)
-                reward = task_reward(config.task, execution, world)
+                reward = task.reward(execution, world)
                 step_times["execute"] = time.perf_counter() - t
                 t = time.perf_counter()
                 next_frame = capture(world)
@@ -183,7 +185,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             _account(result, decision, outcome)
             if on_step is not None:
                 on_step(record)
-            reason = _finished(config, decision, world)
+            reason = task.finished(decision, world)
             if reason:
                 result.stop_reason = reason
                 break
@@ -211,18 +213,6 @@ def _account(result: EpisodeResult, decision: Decision, outcome: Outcome) -> Non
                 result.multi_lifts += 1
         else:
             result.failures += 1
-
-
-def _finished(config: EpisodeConfig, decision: Decision, world: SimWorld) -> str:
-    """Why the episode ends after this step, or '' to go on."""
-    if decision.stop:
-        return "method stopped"
-    remaining = world.on_table()
-    if not remaining:
-        return "table empty"
-    if config.task == "search" and not any(world.objects[b].fully_red for b in remaining):
-        return "no red object left"
-    return ""
 
 
 def _summary(result: EpisodeResult) -> dict[str, object]:

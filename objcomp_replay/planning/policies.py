@@ -69,12 +69,12 @@ def _decision(method: str, table: HypothesisTable, candidates: list[Action], val
         grasp = g.grasp if g is not None else None
     # the grasp of every hypothesis the method valued, so recordings can show them all in 3D
     targets = sorted({a.target for a in candidates if a.kind == "grasp"})
-    info["hypothesis_grasps"] = {k: table.geometry[k].grasp for k in targets
-                                 if 0 <= k < len(table.geometry) and table.geometry[k] is not None}
+    grasps = {k: table.geometry[k].grasp for k in targets
+              if 0 <= k < len(table.geometry) and table.geometry[k] is not None}
     return Decision(method=method, action=action, value=float(values[chosen]),
                     candidates=candidates, values=np.asarray(values, dtype=np.float64),
                     stop=action.kind == "stop", grasp=grasp, timings=timings, seed=int(seed),
-                    info=info)
+                    info=info, hypothesis_grasps=grasps)
 
 
 def _greedy(method: str, table: HypothesisTable, success: np.ndarray, task: str,

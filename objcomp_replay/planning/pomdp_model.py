@@ -41,11 +41,12 @@ from objcomp_replay.planning.config import PlannerConfig
 from objcomp_replay.planning.hypotheses import HypothesisTable
 from objcomp_replay.planning.pomdp_kernel import ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, grasp_step
 from objcomp_replay.planning.success import occlusion_factor
-from objcomp_replay.types import TASKS, Action
+from objcomp_replay.tasks import TASK_OBJECTS, get_task
+from objcomp_replay.types import Action
 
 LOC_NONE, LOC_TABLE, LOC_RED, LOC_GREEN, LOC_OFF = -1, 0, 1, 2, 3
 DEST_CODE = {"red_box": LOC_RED, "green_box": LOC_GREEN, "off_table": LOC_OFF}
-TASK_DESTINATIONS = {"clearing": ("off_table",), "search": ("red_box", "green_box")}
+TASK_DESTINATIONS = {name: t.destinations for name, t in TASK_OBJECTS.items()}  # tasks.py owns them
 GRASP_REVEALED = "grasp-revealed"  # action kind: grasp the object revealed behind a moved one
 OBS_FAIL, OBS_STOP = -1, -3
 OCC_SCALE = 10_000
@@ -53,9 +54,8 @@ _DT = np.int16
 
 
 def task_destinations(task: str) -> tuple[str, ...]:
-    if task not in TASKS:
-        raise InputError(f"unknown task {task!r}; expected one of {', '.join(TASKS)}")
-    return TASK_DESTINATIONS[task]
+    """Where a grasp may carry an object in ``task`` (``tasks.Task.destinations``)."""
+    return get_task(task).destinations
 
 
 def pack_codes(loc: np.ndarray, attr: np.ndarray, hidden: np.ndarray, hidden_red: np.ndarray

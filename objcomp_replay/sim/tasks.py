@@ -1,15 +1,15 @@
-"""The paper's two task rewards, computed from what the gripper did and where bodies ended up.
+"""The paper's two task rewards for the simulator: ``objcomp_replay.tasks`` owns the rules.
 
-Rewards look at the world after the move, not at the intended destination: an object that was
-meant for the red box but bounced onto the table earns nothing, as on the real robot.
+Kept as the ``sim.task_reward`` entry point (tests and scripts call it); the reward itself is
+``get_task(task).reward``, the one place a task's rules live.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from objcomp_replay.errors import InputError
-from objcomp_replay.types import TASKS, GraspExecution
+from objcomp_replay.tasks import get_task
+from objcomp_replay.types import GraspExecution
 
 if TYPE_CHECKING:  # pragma: no cover
     from objcomp_replay.sim.world import SimWorld
@@ -17,16 +17,6 @@ if TYPE_CHECKING:  # pragma: no cover
 
 def task_reward(task: str, ex: GraspExecution, world: "SimWorld") -> float:
     """Clearing: +1 per lifted object now off the table. Search: +1 per fully red object in the red
-    box, -1 per other object in the red box, 0 for anything in the green box or elsewhere."""
-    if task not in TASKS:
-        raise InputError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
-    if not ex.success:
-        return 0.0
-    if task == "clearing":
-        remaining = set(world.on_table())
-        return float(sum(1 for b in ex.lifted_bodies if b not in remaining))
-    reward = 0.0
-    for b in ex.lifted_bodies:
-        if world.location(b) == "red_box":
-            reward += 1.0 if world.objects[b].fully_red else -1.0
-    return reward
+    box, -1 per other object in the red box, 0 for anything in the green box or elsewhere
+    (``objcomp_replay.tasks``); InputError for an unknown task."""
+    return get_task(task).reward(ex, world)
