@@ -70,7 +70,7 @@ def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: in
                      height: int) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
     from objcomp_replay.belief import MCMCParams
-    from objcomp_replay.planning.policies import PlannerConfig
+    from objcomp_replay.planning.manipulation.policies import PlannerConfig
 
     if options.task not in TASKS:
         raise InputError(f"unknown task {options.task!r}; choose one of {', '.join(TASKS)}")

@@ -22,7 +22,7 @@ from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop'
     moved_points, run_step, step_workspace)
 from objcomp_replay.errors import InputError
 from objcomp_replay.perception import perceive
-from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.tasks import get_task
 from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfig, Frame,

@@ -18,9 +18,9 @@ import numpy as np
 
 from objcomp_replay.belief import MCMCParams, estimate_belief
 from objcomp_replay.belief.occlusion import hypothesis_occlusion
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.policies import decide
-from objcomp_replay.planning.success import HistorySuccessModel
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.policies import decide
+from objcomp_replay.planning.manipulation.success import HistorySuccessModel
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import (Belief, Decision, EpisodeConfig, Frame, Grasp, GraspRecord,
                                   Percept, Workspace)

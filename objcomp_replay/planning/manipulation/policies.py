@@ -14,10 +14,10 @@ from collections.abc import Sequence
 import numpy as np
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import HypothesisTable, build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP, task_destinations
+from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable, build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP, task_destinations
 from objcomp_replay.types import METHODS, Action, Belief, Decision, GraspRecord, Percept
 
 __all__ = ["PlannerConfig", "decide", "immediate_values"]

@@ -14,12 +14,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.attributes import p_fully_red
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.grasps import (HypothesisGeometry, blocking_points, grasp_line,
+from objcomp_replay.planning.manipulation.attributes import p_fully_red
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.grasps import (HypothesisGeometry, blocking_points, grasp_line,
                                            top_down_grasp)
-from objcomp_replay.planning.quality import grasp_quality
-from objcomp_replay.planning.success import SuccessParams, occlusion_factor, repeats_failed_grasp
+from objcomp_replay.planning.manipulation.quality import grasp_quality
+from objcomp_replay.planning.manipulation.success import SuccessParams, occlusion_factor, repeats_failed_grasp
 from objcomp_replay.types import Belief, GraspRecord, Percept
 
 

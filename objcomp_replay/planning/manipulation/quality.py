@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from objcomp_replay.planning.grasps import HypothesisGeometry, grasp_line
+from objcomp_replay.planning.manipulation.grasps import HypothesisGeometry, grasp_line
 from objcomp_replay.types import Grasp
 
 DEFAULT_LINE_TOLERANCE = 0.004  # metres: footprint points this close to the grasp line lie "on" it

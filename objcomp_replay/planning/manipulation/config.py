@@ -10,9 +10,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.attributes import AttributeParams
-from objcomp_replay.planning.gripper import GripperSpec
-from objcomp_replay.planning.success import SuccessParams
+from objcomp_replay.planning.manipulation.attributes import AttributeParams
+from objcomp_replay.planning.manipulation.gripper import GripperSpec
+from objcomp_replay.planning.manipulation.success import SuccessParams
 
 
 @dataclass(frozen=True)

@@ -36,11 +36,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.attributes import reading_accuracy
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import HypothesisTable
-from objcomp_replay.planning.pomdp_kernel import ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, grasp_step
-from objcomp_replay.planning.success import occlusion_factor
+from objcomp_replay.planning.manipulation.attributes import reading_accuracy
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable
+from objcomp_replay.planning.manipulation.pomdp_kernel import ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, grasp_step
+from objcomp_replay.planning.manipulation.success import occlusion_factor
 from objcomp_replay.tasks import TASK_OBJECTS, get_task
 from objcomp_replay.types import Action
 

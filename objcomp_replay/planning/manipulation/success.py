@@ -19,8 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.grasps import DEFAULT_CELL, top_down_grasp
-from objcomp_replay.planning.quality import DEFAULT_LINE_TOLERANCE, grasp_quality
+from objcomp_replay.planning.manipulation.grasps import DEFAULT_CELL, top_down_grasp
+from objcomp_replay.planning.manipulation.quality import DEFAULT_LINE_TOLERANCE, grasp_quality
 from objcomp_replay.types import Grasp, GraspRecord
 
 

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.gripper import GripperSpec
+from objcomp_replay.planning.manipulation.gripper import GripperSpec
 from objcomp_replay.types import Grasp
 
 DEFAULT_CELL = 0.004  # metres; grid of the uniform wrist-plane projection
