@@ -4,9 +4,12 @@ counterfactual tables with one code tree, then compare two such output folders.
     python benchmarks/bit_identity.py record OUT [--bag BAG]   # with PYTHONPATH at the code tree
     python benchmarks/bit_identity.py compare BASE NEW          # exit 0 iff identical
 
-MCAP files must be byte-identical; counterfactual tables equal in every column except the
-wall-time ``decide_s``. Rerun .rrd files are not compared: they carry random chunk and
-recording ids. Writes benchmarks/results/bit_identity.json on ``compare``.
+MCAP files must hold the same messages (topic, log time, sequence) with byte-identical payloads,
+except for the wall-clock stage timings a recording carries by design (``timing_seconds``,
+``timings_json``, and the ``timings`` entries of the belief stats and the episode summary): those
+messages are decoded and compared with the timings masked. Counterfactual tables must be equal in
+every column except the wall-time ``decide_s``. Rerun .rrd files are not compared: they carry
+random chunk and recording ids. Writes benchmarks/results/bit_identity.json on ``compare``.
 """
 
 from __future__ import annotations
@@ -46,12 +49,59 @@ def record(out: Path, bag: Path | None) -> None:
              "--out", str(out / "counterfactual" / f"{ep.parent.name}_{ep.stem}.parquet"))
 
 
+TIMING_FIELDS = {"timing_seconds", "timings_json"}  # wall-clock seconds, different every run
+
+
+def _masked(msg: object) -> dict[str, object]:
+    """A decoded ROS 2 message as a dict, wall-clock timings dropped (JSON fields parsed)."""
+    out: dict[str, object] = {}
+    for name in msg.__slots__:
+        if name in TIMING_FIELDS:
+            continue
+        value = getattr(msg, name)
+        if name.endswith("_json") and value:
+            value = json.loads(value)
+            if isinstance(value, dict):
+                value.pop("timings", None)
+        elif hasattr(value, "__slots__"):
+            value = _masked(value)
+        elif isinstance(value, list) and value and hasattr(value[0], "__slots__"):
+            value = [_masked(v) for v in value]
+        out[name] = value
+    return out
+
+
+def same_episode(a: Path, b: Path) -> str:
+    """'bytes' if the files are identical, 'timings' if they differ only in wall-clock timings,
+    else a description of the first difference."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    if a.read_bytes() == b.read_bytes():
+        return "bytes"
+    with a.open("rb") as fa, b.open("rb") as fb:
+        ra = make_reader(fa, decoder_factories=[DecoderFactory()])
+        rb = make_reader(fb, decoder_factories=[DecoderFactory()])
+        ia = ra.iter_decoded_messages(log_time_order=False)
+        ib = rb.iter_decoded_messages(log_time_order=False)
+        n = 0
+        for (_, ca, ma, da), (_, cb, mb, db) in zip(ia, ib, strict=True):
+            n += 1
+            if (ca.topic, ma.log_time, ma.sequence) != (cb.topic, mb.log_time, mb.sequence):
+                return f"message {n}: {ca.topic}@{ma.log_time} vs {cb.topic}@{mb.log_time}"
+            if ma.data != mb.data and _masked(da) != _masked(db):
+                return f"message {n} on {ca.topic} differs beyond timings"
+    return "timings"
+
+
 def compare(base: Path, new: Path) -> dict[str, object]:
     """Every MCAP and counterfactual table under ``base`` against its twin under ``new``."""
     report: dict[str, object] = {"mcap": {}, "counterfactual": {}}
     for a in sorted(base.rglob("*.mcap")):
         b = new / a.relative_to(base)
-        report["mcap"][str(a.relative_to(base))] = b.exists() and a.read_bytes() == b.read_bytes()
+        verdict = same_episode(a, b) if b.exists() else "missing"
+        report["mcap"][str(a.relative_to(base))] = verdict
+        report.setdefault("mcap_ok", {})[str(a.relative_to(base))] = verdict in ("bytes", "timings")
     for a in sorted(base.rglob("*.parquet")):
         if a.name == "episodes.parquet":
             continue
@@ -62,7 +112,8 @@ def compare(base: Path, new: Path) -> dict[str, object]:
             cols = [c for c in ta.columns if c not in TIMING_COLUMNS]
             ok = list(ta.columns) == list(tb.columns) and ta[cols].equals(tb[cols])
         report["counterfactual"][str(a.relative_to(base))] = ok
-    report["identical"] = all(report["mcap"].values()) and all(report["counterfactual"].values())
+    report["identical"] = (all(report.get("mcap_ok", {}).values())
+                           and all(report["counterfactual"].values()))
     return report
 
 
@@ -80,12 +131,14 @@ def main() -> int:
         record(args.out, args.bag)
         return 0
     report = compare(args.base, args.new)
-    for kind in ("mcap", "counterfactual"):
-        for name, ok in report[kind].items():
-            print(f"{'same' if ok else 'DIFFERS'}  {kind:14s} {name}")
+    for name, verdict in report["mcap"].items():
+        label = {"bytes": "same bytes", "timings": "same except wall-clock timings"}.get(verdict)
+        print(f"{label or 'DIFFERS: ' + verdict}  mcap {name}")
+    for name, ok in report["counterfactual"].items():
+        print(f"{'same' if ok else 'DIFFERS'}  counterfactual {name}")
     n = len(report["mcap"]) + len(report["counterfactual"])
-    print(f"{sum(report['mcap'].values()) + sum(report['counterfactual'].values())}/{n} "
-          f"identical")
+    good = sum(report.get("mcap_ok", {}).values()) + sum(report["counterfactual"].values())
+    print(f"{good}/{n} identical")
     results = ROOT / "benchmarks" / "results"
     results.mkdir(parents=True, exist_ok=True)
     (results / "bit_identity.json").write_text(json.dumps(report, indent=2))
