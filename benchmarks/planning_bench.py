@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from objcomp_replay.belief import estimate_belief
+from objcomp_replay.perception.geometry import backproject
 from objcomp_replay.planning import HistorySuccessModel, PlannerConfig, decide
 from objcomp_replay.planning.action_set import restrict_action_set
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
@@ -53,9 +54,7 @@ class _PerStateOnly:
 
 def _backproject(frame, sel: np.ndarray) -> np.ndarray:
     v, u = np.nonzero(sel)
-    z = frame.depth[sel].astype(np.float64)
-    K = frame.K
-    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+    cam = backproject(u, v, frame.depth[sel].astype(np.float64), frame.K)
     T = frame.T_world_camera
     return cam @ T[:3, :3].T + T[:3, 3]
 

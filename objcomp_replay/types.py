@@ -13,6 +13,7 @@ to the world frame.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -87,6 +88,13 @@ class Percept:
     @property
     def groups(self) -> np.ndarray:
         return np.array([p.group for p in self.patches], dtype=np.int64)
+
+    def points_of(self, patch_set: Sequence[int]) -> np.ndarray:
+        """(k, 3) float64 world points of an object hypothesis: its patches' points stacked in
+        the order given; (0, 3) for an empty set. The one definition belief (history), planning
+        (grasps) and the step core (grasp records) use."""
+        parts = [np.asarray(self.patches[i].points, np.float64).reshape(-1, 3) for i in patch_set]
+        return np.concatenate(parts, axis=0) if parts else np.zeros((0, 3))
 
 
 @dataclass

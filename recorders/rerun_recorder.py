@@ -23,6 +23,7 @@ import rerun as rr
 from matplotlib.colors import hsv_to_rgb
 
 from objcomp_replay import types as T
+from objcomp_replay.perception.geometry import backproject
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
 from objcomp_replay.depth_codec import depth_to_mm
@@ -53,10 +54,8 @@ def camera_cloud(depth_m: np.ndarray, rgb: np.ndarray, K: np.ndarray,
     d = depth_m[::stride, ::stride].astype(np.float64)
     v, u = np.mgrid[0:depth_m.shape[0]:stride, 0:depth_m.shape[1]:stride]
     ok = np.isfinite(d) & (d > 0)
-    z = d[ok]
-    x = (u[ok] - K[0, 2]) * z / K[0, 0]
-    y = (v[ok] - K[1, 2]) * z / K[1, 1]
-    return np.stack([x, y, z], axis=1).astype(np.float32), rgb[::stride, ::stride][ok]
+    pts = backproject(u[ok], v[ok], d[ok], K)
+    return pts.astype(np.float32), rgb[::stride, ::stride][ok]
 
 
 def _recording_id(config: T.EpisodeConfig) -> str:

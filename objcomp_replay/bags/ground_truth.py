@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from objcomp_replay.belief.labelling import canonical_labels
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import Belief
 
@@ -76,14 +77,8 @@ def patch_truth(patch_labels: np.ndarray, gt_labels: np.ndarray, n_patches: int)
 
 
 def canonical(labels: np.ndarray) -> np.ndarray:
-    """Relabel each row in order of first appearance, so equal partitions compare equal."""
-    labels = np.atleast_2d(np.asarray(labels))
-    out = np.empty(labels.shape, dtype=np.int64)
-    for r, row in enumerate(labels):
-        _, first, inverse = np.unique(row, return_index=True, return_inverse=True)
-        rank = np.argsort(np.argsort(first))
-        out[r] = rank[inverse]
-    return out
+    """Relabel each row in order of first appearance (``belief.labelling.canonical_labels``)."""
+    return canonical_labels(labels)
 
 
 def same_object_matrix(labels: np.ndarray) -> np.ndarray:

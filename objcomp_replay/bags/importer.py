@@ -25,7 +25,8 @@ from objcomp_replay.bags.reader import BagSource
 from objcomp_replay.bags.sidecar import MOVED_AUTO, SidecarGrasp, assign_steps
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.episode.step import (grasp_record, hypothesis_points, is_real_session,
-                                         moved_points, real_workspace, run_step)
+                                         moved_points, perceive_frame, real_workspace,
+                                         record_step, run_step)
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
                                   Percept, StepRecord)
@@ -184,7 +185,6 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
     With ``table`` the episode's row goes into ``out``'s folder's episodes table, so ``compare``
     finds it next to simulated episodes.
     """
-    from objcomp_replay.perception import perceive
     from recorders import McapEpisodeWriter
 
     bag, out = Path(bag), Path(out)
@@ -226,9 +226,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                     pending = None
                 frame = current.frame
                 times: dict[str, float] = {}
-                t = time.perf_counter()
-                percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
-                times["perceive"] = time.perf_counter() - t
+                percept, times["perceive"] = perceive_frame(frame)
                 out_step = run_step(config, step, percept, history)
                 belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
                 times.update(out_step.timings)
@@ -237,13 +235,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                 record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,
                                     decision=decision, outcome=outcome, history=list(history),
                                     seeds=seeds, timings=times, sim_state=None)
-                t = time.perf_counter()
-                mcap.write_step(record)
-                if rerun is not None:
-                    rerun.write_step(record)
-                times["record"] = time.perf_counter() - t
-                for k, v in times.items():
-                    stage_totals[k] = stage_totals.get(k, 0.0) + v
+                record_step(record, (mcap, rerun), stage_totals)
                 if row is not None:
                     result.total_reward += outcome.reward
                     pending = (step, row, percept, belief, current)  # joins the history next step

@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import InputError
+from .labelling import canonical_labels, components_batch  # noqa: F401  (canonical_labels: old home)
 from .unionfind import number_by_first_patch, union_to_smaller
 
 
@@ -103,8 +104,6 @@ def _graph_problem(p, e):
 def groups_of(n: int, edges: np.ndarray) -> np.ndarray:
     """Connected components of the candidate graph, numbered by first patch; compositions factor
     over them (the labelling of the all-connected state)."""
-    from .gibbs import components_batch
-
     if n == 0:
         return np.zeros(0, np.int64)
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
@@ -114,34 +113,43 @@ def groups_of(n: int, edges: np.ndarray) -> np.ndarray:
 
 
 def adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR adjacency (ptr, neighbour, edge index) so the numba kernels walk only live neighbours."""
+    """CSR adjacency (ptr, neighbour, edge index) so the numba kernels walk only live neighbours
+    (``csr_adjacency``, the one builder)."""
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    m = len(e)
-    src = np.concatenate([e[:, 0], e[:, 1]])
-    dst = np.concatenate([e[:, 1], e[:, 0]])
-    eid = np.concatenate([np.arange(m), np.arange(m)])
-    order = np.lexsort((eid, src))
-    counts = np.bincount(src, minlength=n) if m else np.zeros(n, np.int64)
+    return csr_adjacency(int(n), np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]))
+
+
+@njit(cache=True, nogil=True)
+def csr_adjacency(n, eu, ev):
+    """CSR adjacency (ptr, neighbour, edge index): per patch its (neighbour, edge) pairs by edge index.
+
+    The order matters: Algorithm 1's flood fill visits neighbours in this order, and the order of
+    the visited set is the summation order of D, so every caller builds it here.
+    """
+    m = eu.shape[0]
     ptr = np.zeros(n + 1, np.int64)
-    ptr[1:] = np.cumsum(counts)
-    return ptr, dst[order].astype(np.int64), eid[order].astype(np.int64)
-
-
-def canonical_labels(labels: np.ndarray) -> np.ndarray:
-    """Renumber each row by first appearance over patch index, so equal partitions compare equal."""
-    from .gibbs import canonical_rows
-
-    lab = np.asarray(labels)
-    lab = lab.reshape(-1, lab.shape[-1]) if lab.ndim > 1 else lab.reshape(1, -1)
-    if lab.size and lab.min() < 0:
-        raise InputError("labels must be non-negative")
-    return canonical_rows(np.ascontiguousarray(lab, dtype=np.int64))
+    for k in range(m):
+        ptr[eu[k] + 1] += 1
+        ptr[ev[k] + 1] += 1
+    for u in range(n):
+        ptr[u + 1] += ptr[u]
+    fill = ptr[:n].copy()
+    nbr = np.empty(2 * m, np.int64)
+    eid = np.empty(2 * m, np.int64)
+    for k in range(m):  # increasing edge index, so each patch's list is sorted by edge
+        a = eu[k]
+        b = ev[k]
+        nbr[fill[a]] = b
+        eid[fill[a]] = k
+        fill[a] += 1
+        nbr[fill[b]] = a
+        eid[fill[b]] = k
+        fill[b] += 1
+    return ptr, nbr, eid
 
 
 def states_to_labels(states: np.ndarray, n: int, edges: np.ndarray) -> np.ndarray:
     """Canonical labellings of connection states: connected components of the switched-on edges."""
-    from .gibbs import components_batch
-
     st = np.ascontiguousarray(np.asarray(states, dtype=np.uint8).reshape(-1, len(edges)))
     e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     return components_batch(st, n, np.ascontiguousarray(e[:, 0]), np.ascontiguousarray(e[:, 1]))

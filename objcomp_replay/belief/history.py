@@ -82,9 +82,8 @@ def moved_patches(percept: Percept, moved_points: np.ndarray,
 
 
 def hypothesis_points(percept: Percept, hypothesis: Sequence[int]) -> np.ndarray:
-    """World points of a hypothesis: the union of its patches' points."""
-    parts = [np.asarray(percept.patches[i].points, np.float64).reshape(-1, 3) for i in hypothesis]
-    return np.concatenate(parts, axis=0) if parts else np.zeros((0, 3))
+    """World points (k, 3) of a patch set (``Percept.points_of``)."""
+    return percept.points_of(hypothesis)
 
 
 def consistent_with_move(belief: Belief, moved: np.ndarray,

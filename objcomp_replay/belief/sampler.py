@@ -17,7 +17,8 @@ import numpy as np
 
 from ..errors import InputError
 
-from . import gibbs
+from . import cftp
+from .labelling import canonical_rows
 from .graph import adjacency, validate_graph_groups
 from .params import MCMCParams
 
@@ -54,31 +55,6 @@ def _kernel(pair_prob: np.ndarray, edges: np.ndarray) -> _Kernel:
     lr[~np.isfinite(lr)] = 0.0  # only the diagonal (never used) can be degenerate
     return _Kernel(n, np.ascontiguousarray(edges[:, 0]), np.ascontiguousarray(edges[:, 1]),
                    ptr, nbr, eid, np.ascontiguousarray(lr))
-
-
-def sample_group(k: _Kernel, m: int, params: MCMCParams, rng: np.random.Generator
-                 ) -> tuple[np.ndarray, dict[str, Any]]:
-    """Algorithms 3 then 2 for one group (compiled as one call: ``gibbs.algorithms_2_3``).
-
-    CFTP: start states all connected, all disconnected and N_start - 2 random ones (each
-    connection on with ``random_start_p_on``), fixed across doublings; T = 2, 4, 8, ...; the
-    numbers of times -T/2..-1 are reused when T doubles, only the older half is drawn fresh, as
-    coupling from the past requires; it stops when every start has reached the same state at time
-    0, or at T_max (then the all-connected start's state is used and ``cftp_coalesced`` is False).
-
-    Sampling follows the pseudocode's counting: H starts as the CFTP state (t = 1); each round
-    fills H up to T samples and doubles T; the minimum ESS over connections is tested after each
-    round, so at most T_max / 2 samples are drawn unless CFTP itself ended at T_max, in which
-    case one round of T samples still runs (H would otherwise be the single CFTP state). H is
-    then pruned evenly to |H| by taking samples floor(k * len(H) / |H|), k = 0..|H|-1 (repeats
-    only when len(H) < |H|).
-    """
-    states, coalesced, cftp_T, ess_min, t, spent = gibbs.algorithms_2_3(
-        rng, m, params.n_start, params.random_start_p_on, params.t_max, params.n_ess,
-        params.n_samples, params.dedup_every, k.eu, k.ev, k.ptr, k.nbr, k.eid, k.lr)
-    stats = {"cftp_coalesced": bool(coalesced), "cftp_T": int(cftp_T), "ess_min": float(ess_min),
-             "n_steps": int(t), "cftp_steps": int(spent), "n_edges": int(m)}
-    return states, stats
 
 
 def _check_params(params: MCMCParams) -> None:
@@ -162,11 +138,11 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
             # One compiled call per group: a numba typed list of generators costs more to build
             # than these calls (each unboxes one generator)
             rng = np.random.default_rng(np.random.SeedSequence([int(seed) & _MASK64, g]))
-            gibbs.sample_group_into(rng, g, params.n_start, params.random_start_p_on,
+            cftp.sample_group_into(rng, g, params.n_start, params.random_start_p_on,
                                     params.t_max, params.n_ess, params.dedup_every, porder, pptr,
                                     eu, ev, eptr, lr, labels, changed, states_flat, info, ess)
     if n:
-        labels = gibbs.finish_groups(porder, pptr, eptr, labels, changed, info)
+        labels = cftp.finish_groups(porder, pptr, eptr, labels, changed, info)
     else:
         labels = np.zeros((params.n_samples, 0), np.int32)
     per_group: list[dict[str, Any]] = []
@@ -202,5 +178,5 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
 
 
 def _canonical_rows(labels: np.ndarray) -> np.ndarray:
-    """Renumber labels by first appearance per row (compiled; rows of any non-negative labels)."""
-    return gibbs.canonical_rows(np.ascontiguousarray(labels, dtype=np.int64))
+    """Renumber labels by first appearance per row (``labelling.canonical_rows``)."""
+    return canonical_rows(np.ascontiguousarray(labels, dtype=np.int64))

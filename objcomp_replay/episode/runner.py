@@ -19,9 +19,8 @@ from objcomp_replay.belief import MCMCParams
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop's old names)
     MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
-    moved_points, run_step, step_workspace)
+    moved_points, perceive_frame, record_step, run_step, step_workspace)
 from objcomp_replay.errors import InputError
-from objcomp_replay.perception import perceive
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.tasks import get_task
@@ -143,9 +142,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
         for step in range(start_step, config.max_steps):
             step_times: dict[str, float] = {"render": pending_render}
             sim_state = world.snapshot()
-            t = time.perf_counter()
-            percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
-            step_times["perceive"] = time.perf_counter() - t
+            percept, step_times["perceive"] = perceive_frame(frame)
             out_step = run_step(config, step, percept, history, world.workspace)
             belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
             step_times.update(out_step.timings)
@@ -175,13 +172,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,
                                 decision=decision, outcome=outcome, history=history_before,
                                 seeds=seeds, timings=step_times, sim_state=sim_state)
-            t = time.perf_counter()
-            mcap.write_step(record)
-            if rerun is not None:
-                rerun.write_step(record)
-            step_times["record"] = time.perf_counter() - t
-            for stage, seconds in step_times.items():
-                add(stage, seconds)
+            record_step(record, (mcap, rerun), timings)
             _account(result, decision, outcome)
             if on_step is not None:
                 on_step(record)

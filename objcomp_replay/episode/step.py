@@ -12,7 +12,9 @@ loop), ``bags.importer`` (real sessions), ``replay``. See docs/architecture.md.
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -23,7 +25,7 @@ from objcomp_replay.planning.manipulation.policies import decide
 from objcomp_replay.planning.manipulation.success import HistorySuccessModel
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import (Belief, Decision, EpisodeConfig, Frame, Grasp, GraspRecord,
-                                  Percept, Workspace)
+                                  Percept, StepRecord, Workspace)
 
 MOVED_DEPTH_CHANGE_M = 0.01  # a pixel "moved" when its depth changed by more than this
 MOVED_PATCH_SHARE = 0.5  # a patch moved when more than this share of its pixels moved
@@ -40,6 +42,34 @@ class StepOutput:
     decision: Decision
     seeds: dict[str, int]
     timings: dict[str, float]
+
+
+class StepWriter(Protocol):
+    """A recorder of steps (``recorders.McapEpisodeWriter``, ``recorders.RerunEpisodeWriter``)."""
+
+    def write_step(self, record: StepRecord) -> None: ...
+
+
+def perceive_frame(frame: Frame) -> tuple[Percept, float]:
+    """Perception of a recorded or rendered frame and its wall time (s)."""
+    from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
+
+    t = time.perf_counter()
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+    return percept, time.perf_counter() - t
+
+
+def record_step(record: StepRecord, writers: Sequence[StepWriter | None],
+                totals: dict[str, float]) -> None:
+    """Write one step to every recorder, time it as the step's ``record`` stage and add the
+    step's stage times to ``totals`` (stage -> seconds over the episode)."""
+    t = time.perf_counter()
+    for writer in writers:
+        if writer is not None:
+            writer.write_step(record)
+    record.timings["record"] = time.perf_counter() - t
+    for stage, seconds in record.timings.items():
+        totals[stage] = totals.get(stage, 0.0) + seconds
 
 
 def moved_points(percept: Percept, before: Frame, after: Frame) -> np.ndarray:
@@ -64,8 +94,8 @@ def moved_points(percept: Percept, before: Frame, after: Frame) -> np.ndarray:
 
 
 def hypothesis_points(percept: Percept, patch_set: tuple[int, ...]) -> np.ndarray:
-    """World points (k, 3) of an object hypothesis: its patches' points stacked in patch order."""
-    return np.concatenate([percept.patches[i].points for i in patch_set], axis=0)
+    """World points (k, 3) of a patch set (``Percept.points_of``)."""
+    return percept.points_of(patch_set)
 
 
 def grasp_record(step: int, grasp: Grasp, success: bool, percept: Percept,

@@ -46,17 +46,25 @@ def valid_depth_mask(depth: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     return (depth > cfg.min_depth) & (depth < cfg.max_depth)
 
 
+def backproject(u: np.ndarray, v: np.ndarray, z: np.ndarray, K: np.ndarray,
+                dtype: type = np.float64) -> np.ndarray:
+    """Pinhole back-projection, the one implementation: pixels (u right, v down) at range z (m)
+    -> camera-frame points (..., 3) in OpenCV axes, x = (u - cx) / fx * z, y = (v - cy) / fy * z.
+
+    ``u``, ``v`` and ``z`` broadcast against each other; the ray factors are computed in
+    ``dtype`` (float32 for whole images, as perception always did).
+    """
+    fx, fy, cx, cy = (dtype(K[0, 0]), dtype(K[1, 1]), dtype(K[0, 2]), dtype(K[1, 2]))
+    x = (np.asarray(u, dtype) - cx) / fx * z
+    y = (np.asarray(v, dtype) - cy) / fy * z
+    x, y, z = np.broadcast_arrays(x, y, z)
+    return np.stack([x, y, z], axis=-1).astype(dtype, copy=False)
+
+
 def point_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     """(H, W, 3) float32 camera-frame points (OpenCV axes); invalid pixels come out at z = 0."""
     h, w = depth.shape
-    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    u = (np.arange(w, dtype=np.float32) - np.float32(cx)) / np.float32(fx)
-    v = (np.arange(h, dtype=np.float32) - np.float32(cy)) / np.float32(fy)
-    pts = np.empty((h, w, 3), np.float32)
-    pts[..., 0] = depth * u[None, :]
-    pts[..., 1] = depth * v[:, None]
-    pts[..., 2] = depth
-    return pts
+    return backproject(np.arange(w)[None, :], np.arange(h)[:, None], depth, K, np.float32)
 
 
 def jump_threshold(z: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from objcomp_replay.errors import InputError
 from objcomp_replay.types import Frame, GraspExecution
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -68,28 +69,24 @@ def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, open
 
 
 def ground_truth_grasp(frame: Frame, body: int) -> tuple[np.ndarray, float, float]:
-    """The planner's top-down PCA grasp computed on one body's true visible points.
+    """The planner's top-down PCA grasp (``planning.manipulation.grasps.top_down_grasp``, the one
+    implementation) computed on one body's true visible points.
 
-    Returns (position, yaw, opening): centroid of the visible footprint at the mean visible height,
-    closing along the footprint's narrow axis (yaw of the closing direction), opening the extent
-    along it. Used to test the gripper on isolated objects and in demos; not by the planner.
+    Returns (position, yaw, opening) as the planner's Grasp holds them (world frame, z up; yaw of
+    the closing direction; opening between the contacts). Used to test the gripper on isolated
+    objects and in demos; not by the planner.
     """
+    from objcomp_replay.perception.geometry import backproject
+    from objcomp_replay.planning.manipulation.grasps import top_down_grasp
+
     if frame.gt_body is None or frame.T_world_camera is None:
-        raise ValueError("ground_truth_grasp needs a simulated frame with ground truth and a camera pose")
+        raise InputError("ground_truth_grasp needs a simulated frame with ground truth and a "
+                         "camera pose")
     sel = (frame.gt_body == body) & (frame.depth > 0)
     if sel.sum() < 3:
-        raise ValueError(f"body {body} is not visible in the frame")
+        raise InputError(f"body {body} is not visible in the frame")
     v, u = np.nonzero(sel)
-    z = frame.depth[sel].astype(np.float64)
-    K = frame.K
-    cam = np.stack([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z], axis=1)
+    cam = backproject(u, v, frame.depth[sel].astype(np.float64), frame.K)
     T = frame.T_world_camera
-    pts = cam @ T[:3, :3].T + T[:3, 3]
-    xy = pts[:, :2]
-    centre = xy.mean(axis=0)
-    _, vecs = np.linalg.eigh(np.cov((xy - centre).T))
-    axis = vecs[:, 0]
-    extent = (xy - centre) @ axis
-    opening = float(extent.max() - extent.min())
-    position = np.array([centre[0], centre[1], float(pts[:, 2].mean())])
-    return position, float(np.arctan2(axis[1], axis[0])), opening
+    grasp = top_down_grasp(cam @ T[:3, :3].T + T[:3, 3]).grasp
+    return grasp.position, float(grasp.yaw), float(grasp.opening)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from objcomp_replay.belief.occlusion import hypothesis_occlusion
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.attributes import p_fully_red
 from objcomp_replay.planning.manipulation.config import PlannerConfig
@@ -66,20 +67,19 @@ def hypothesis_occlusions(percept: Percept, hypotheses: Sequence[tuple[int, ...]
                           ) -> tuple[np.ndarray, np.ndarray]:
     """Occlusion of each hypothesis and its drop when another hypothesis is moved away.
 
-    Occlusion of a patch set = occluding boundary pixels towards outside the set / boundary pixels
-    towards outside the set (the belief module's definition). Moving hypothesis g away frees the
-    boundary pixels where g's patches were the nearer surface. Without boundary counts the
-    pixel-weighted mean of the patches' own occlusion stands in and nothing is freed by moves.
+    Occlusion of a patch set is the belief module's definition (``belief.occlusion``, the one
+    implementation: occluding boundary pixels towards outside the set / boundary pixels towards
+    outside the set). Moving hypothesis g away frees the boundary pixels where g's patches were
+    the nearer surface. Without boundary counts nothing is freed by moves.
     """
     n = percept.n_patches
     ind = _patch_indicator(hypotheses, n)
     H = len(hypotheses)
+    occ = np.clip(np.array([hypothesis_occlusion(percept, tuple(h)) for h in hypotheses],
+                           dtype=np.float64), 0.0, 1.0)
     bnd, occ_px = percept.boundary_pixels, percept.occluding_pixels
     if bnd is None or occ_px is None:
-        per_patch = np.array([p.occlusion for p in percept.patches], dtype=np.float64)
-        pix = np.array([max(p.n_pixels, 1) for p in percept.patches], dtype=np.float64)
-        occ = (ind * (per_patch * pix)).sum(1) / np.maximum((ind * pix).sum(1), 1.0)
-        return np.clip(occ, 0.0, 1.0), np.zeros((H, H))
+        return occ, np.zeros((H, H))
     bnd = np.asarray(bnd, dtype=np.float64)
     occ_px = np.asarray(occ_px, dtype=np.float64)
     if bnd.shape != (n, n + 1) or occ_px.shape != (n, n + 1):
@@ -89,22 +89,11 @@ def hypothesis_occlusions(percept: Percept, hypotheses: Sequence[tuple[int, ...]
     outside = np.concatenate([1.0 - fi, np.ones((H, 1))], axis=1)  # (H, n + 1)
     den = ((fi @ bnd) * outside).sum(1)
     occ_from = fi @ occ_px  # (H, n + 1): occluding pixels of the set, by neighbour
-    num = (occ_from * outside).sum(1)
     safe = np.maximum(den, 1.0)
-    occ = np.where(den > 0, num / safe, 0.0)
     drop_px = (occ_from[:, :n] * (1.0 - fi)) @ fi.T  # [x, g]: x's pixels occluded by g \ x
     drop = np.where(den[:, None] > 0, drop_px / safe[:, None], 0.0)
     np.fill_diagonal(drop, 0.0)
-    return np.clip(occ, 0.0, 1.0), drop
-
-
-def _belief_occlusion(percept: Percept, hypotheses: Sequence[tuple[int, ...]]) -> np.ndarray | None:
-    """The belief module's hypothesis_occlusion when it exists (one definition for both stages)."""
-    try:
-        from objcomp_replay.belief.occlusion import hypothesis_occlusion
-    except ImportError:
-        return None
-    return np.array([hypothesis_occlusion(percept, tuple(h)) for h in hypotheses], dtype=np.float64)
+    return occ, drop
 
 
 def _quality_matrix(geometry: Sequence[HypothesisGeometry | None], tol: float) -> np.ndarray:
@@ -128,9 +117,8 @@ def _quality_matrix(geometry: Sequence[HypothesisGeometry | None], tol: float) -
 
 
 def hypothesis_points(percept: Percept, patches: Sequence[int]) -> np.ndarray:
-    """World points of a patch set (empty (0, 3) when its patches carry no points)."""
-    parts = [np.asarray(percept.patches[p].points, dtype=np.float64).reshape(-1, 3) for p in patches]
-    return np.concatenate(parts, axis=0) if parts else np.zeros((0, 3))
+    """World points (k, 3) of a patch set (``Percept.points_of``)."""
+    return percept.points_of(patches)
 
 
 def build_hypothesis_table(percept: Percept, belief: Belief, history: Sequence[GraspRecord] = (),
@@ -146,9 +134,6 @@ def build_hypothesis_table(percept: Percept, belief: Belief, history: Sequence[G
         pts = hypothesis_points(percept, h)
         geometry.append(top_down_grasp(pts, h, cell=config.cell) if pts.shape[0] else None)
     occ, drop = hypothesis_occlusions(percept, hyps)
-    external = _belief_occlusion(percept, hyps)
-    if external is not None:
-        occ = np.clip(external, 0.0, 1.0)
     quality = _quality_matrix(geometry, config.line_tolerance)
     # blockers: patches in a finger's path, then every hypothesis holding such a patch
     all_pts = [np.asarray(p.points, dtype=np.float64).reshape(-1, 3) for p in percept.patches]

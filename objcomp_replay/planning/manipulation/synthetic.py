@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from objcomp_replay.belief.labelling import canonical_labels
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import Belief, Patch, Percept
 
@@ -152,9 +153,9 @@ def pile(n_x: int = 4, n_y: int = 3, *, seed: int = 0, cell: float = 0.035,
 
 
 def canonical(labels: Sequence[int]) -> np.ndarray:
-    """Relabel in order of first appearance (the Belief's canonical form)."""
-    seen: dict[int, int] = {}
-    return np.array([seen.setdefault(int(v), len(seen)) for v in labels], dtype=np.int32)
+    """Relabel in order of first appearance (the Belief's canonical form,
+    ``belief.labelling.canonical_labels``)."""
+    return canonical_labels(np.asarray(labels, dtype=np.int64))[0]
 
 
 def make_belief(labellings: Sequence[Sequence[int]], weights: Sequence[float] | None = None, *,
