@@ -27,13 +27,13 @@ from pathlib import Path
 import numpy as np
 
 from objcomp_replay.belief import estimate_belief
-from objcomp_replay.perception.geometry import backproject
 from objcomp_replay.planning import HistorySuccessModel, PlannerConfig, decide
 from objcomp_replay.planning.action_set import restrict_action_set
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
 from objcomp_replay.planning.synthetic import make_percept, pile
+from objcomp_replay.sim.grasp_trials import planner_grasp_trials
 from objcomp_replay.types import METHODS, TASKS, Workspace
 
 OUT = Path(__file__).resolve().parent / "results" / "planning_bench.json"
@@ -50,50 +50,6 @@ class _PerStateOnly:
 
     def step(self, state, action, rng):
         return self._m.step(state, action, rng)
-
-
-def _backproject(frame, sel: np.ndarray) -> np.ndarray:
-    v, u = np.nonzero(sel)
-    cam = backproject(u, v, frame.depth[sel].astype(np.float64), frame.K)
-    T = frame.T_world_camera
-    return cam @ T[:3, :3].T + T[:3, 3]
-
-
-def sim_grasps(n_scenes: int, config: PlannerConfig) -> dict:
-    """Execute the planner's grasp for every visible body of clearing scenes; count lifts."""
-    from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-
-    from objcomp_replay.planning.grasps import grasp_feasible, top_down_grasp
-
-    rows = []
-    for scene in range(n_scenes):
-        world = SimWorld(load_scene("clearing-v1", scene), camera=CameraConfig(width=320, height=240),
-                         seed=0)
-        try:
-            frame = world.render()
-            branch = world.save_branch()
-            valid = frame.depth > 0
-            for body in world.on_table():
-                sel = (frame.gt_body == body) & valid
-                if sel.sum() < 30:  # (nearly) hidden: the planner would not see it either
-                    continue
-                geo = top_down_grasp(_backproject(frame, sel), (), cell=config.cell)
-                others = _backproject(frame, valid & (frame.gt_body >= 0) & (frame.gt_body != body))
-                feasible = grasp_feasible(geo.grasp, others, config.gripper())
-                world.restore_branch(branch)
-                ex = world.execute_grasp(geo.grasp.position, geo.grasp.yaw, geo.grasp.opening,
-                                         "off_table")
-                rows.append({"scene": scene, "body": int(body), "feasible": bool(feasible),
-                             "lifted": body in ex.lifted_bodies,
-                             "lifted_alone": list(ex.lifted_bodies) == [body],
-                             "opening": geo.grasp.opening})
-        finally:
-            world.close()
-    out = {"rows": rows}
-    for key, want in (("feasible", True), ("infeasible", False)):
-        sel = [r for r in rows if r["feasible"] == want]
-        out[key] = {"n": len(sel), "lift_rate": (sum(r["lifted"] for r in sel) / len(sel)) if sel else None}
-    return out
 
 
 def scenes(n: int):
@@ -179,7 +135,7 @@ def main() -> None:
           f"(root actions equal: {same}; the two draw different random streams)")
     sim = None
     if not args.no_sim:
-        sim = sim_grasps(1 if args.quick else 2, config)
+        sim = planner_grasp_trials(1 if args.quick else 2, config)
         f, i = sim["feasible"], sim["infeasible"]
         fmt = lambda e: "n/a" if e["lift_rate"] is None else f"{e['lift_rate']:.0%}"  # noqa: E731
         print(f"simulator, PCA grasp on each visible body (clearing-v1): lifted {fmt(f)} of "

@@ -76,8 +76,8 @@ def ground_truth_grasp(frame: Frame, body: int) -> tuple[np.ndarray, float, floa
     the closing direction; opening between the contacts). Used to test the gripper on isolated
     objects and in demos; not by the planner.
     """
-    from objcomp_replay.perception.geometry import backproject
     from objcomp_replay.planning.manipulation.grasps import top_down_grasp
+    from objcomp_replay.sim.grasp_trials import visible_points
 
     if frame.gt_body is None or frame.T_world_camera is None:
         raise InputError("ground_truth_grasp needs a simulated frame with ground truth and a "
@@ -85,8 +85,5 @@ def ground_truth_grasp(frame: Frame, body: int) -> tuple[np.ndarray, float, floa
     sel = (frame.gt_body == body) & (frame.depth > 0)
     if sel.sum() < 3:
         raise InputError(f"body {body} is not visible in the frame")
-    v, u = np.nonzero(sel)
-    cam = backproject(u, v, frame.depth[sel].astype(np.float64), frame.K)
-    T = frame.T_world_camera
-    grasp = top_down_grasp(cam @ T[:3, :3].T + T[:3, 3]).grasp
+    grasp = top_down_grasp(visible_points(frame, sel)).grasp
     return grasp.position, float(grasp.yaw), float(grasp.opening)

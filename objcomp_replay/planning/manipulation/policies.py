@@ -69,8 +69,8 @@ def _decision(method: str, table: HypothesisTable, candidates: list[Action], val
         grasp = g.grasp if g is not None else None
     # the grasp of every hypothesis the method valued, so recordings can show them all in 3D
     targets = sorted({a.target for a in candidates if a.kind == "grasp"})
-    grasps = {k: table.geometry[k].grasp for k in targets
-              if 0 <= k < len(table.geometry) and table.geometry[k] is not None}
+    grasps = {k: geo.grasp for k in targets
+              if 0 <= k < len(table.geometry) and (geo := table.geometry[k]) is not None}
     return Decision(method=method, action=action, value=float(values[chosen]),
                     candidates=candidates, values=np.asarray(values, dtype=np.float64),
                     stop=action.kind == "stop", grasp=grasp, timings=timings, seed=int(seed),
@@ -164,11 +164,9 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
     rng = np.random.default_rng(_sub_seed(seed, _STREAM_PARTICLES))
     drawn = None
     if hidden_prob is not None:
-        try:  # one hallucination sampler for belief and planning, when the belief module has it
-            from objcomp_replay.belief.hallucination import sample_hidden
-        except ImportError:
-            sample_hidden = None
-        if sample_hidden is not None and belief.hidden_p_red is not None:
+        from objcomp_replay.belief.hallucination import sample_hidden  # one sampler for both stages
+
+        if belief.hidden_p_red is not None:
             drawn = sample_hidden(belief, rng, config.n_particles)
     particles = model.initial_particles(config.n_particles, rng, drawn=drawn)
     t = time.perf_counter()
