@@ -28,11 +28,14 @@ $(STAMP): pyproject.toml
 demo: setup
 	$(PY) -m objcomp_replay demo --out demo-output
 
+# lint, types, then the whole test suite (slow tests included): what CI runs (.ci/run)
 test: setup
+	$(PY) -m ruff check .
+	$(PY) -m mypy
 	$(PY) -m pytest -q
 
-test-all: setup
-	$(PY) -m pytest -q -m ''
+# kept for old habits: the same as `make test`
+test-all: test
 
 bench: setup
 	$(PY) -m pip install -q -e '.[dev,bench]'

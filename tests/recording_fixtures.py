@@ -8,10 +8,14 @@ they are irregular (not all zeros) so a codec that drops or reorders anything sh
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from objcomp_replay import types as T
+from objcomp_replay.belief import MCMCParams
+from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.seeding import stage_rng, stage_seed
 from objcomp_replay.depth_codec import quantise_depth
 
@@ -236,3 +240,20 @@ def assert_same(a: object, b: object, path: str = "record") -> None:
             f"{path}: {a!r} vs {b!r}"
     else:
         assert a == b, f"{path}: {a!r} vs {b!r}"
+
+
+# --- small simulated episodes the replay tests share (recorded by the episode loop itself) ---
+# Small MCMC and planner settings keep a step well under a second on a loaded two-core machine;
+# they are recorded in the episode config, so replays use them too.
+SMALL_MCMC = MCMCParams(n_samples=300, n_ess=50, n_start=10, t_max=8192)
+SMALL_PLANNER = PlannerConfig(horizon=3, width=3, n_particles=60, iterations=4)
+
+
+def record_episode(out_dir: Path, task: str, method: str, *, max_steps: int = 3, scene: int = 0,
+                   seed: int = 0, rrd: bool = False) -> Path:
+    """Simulate and record one small episode (320x240); returns its MCAP path."""
+    from objcomp_replay.episode.runner import make_config, run_episode
+
+    config = make_config(task, method, scene, seed, max_steps=max_steps, width=320, height=240,
+                         mcmc=SMALL_MCMC, planner=SMALL_PLANNER)
+    return run_episode(config, out_dir, rrd=rrd).mcap_path

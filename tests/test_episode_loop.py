@@ -29,7 +29,8 @@ def test_episode_records_every_step(search_episode) -> None:
     from objcomp_replay.replay.reader import EpisodeReader
 
     result, out = search_episode
-    assert 1 <= result.steps <= 2
+    # seed 3: a grasp, then max-utility stops (deterministic: the same seed gives the same episode)
+    assert result.steps == 2 and result.stop_reason == "method stopped"
     assert result.mcap_path.is_file() and result.rrd_path.is_file()
     assert result.stop_reason
     assert result.timings["record"] > 0  # measured after the write, so only in the result
@@ -48,8 +49,8 @@ def test_episode_records_every_step(search_episode) -> None:
         assert s.sim_state is not None
     # the history grows by exactly the executed grasps
     executed = [s for s in steps if not s.outcome.stopped]
-    if len(steps) == 2:
-        assert len(steps[1].history) == (1 if not steps[0].outcome.stopped else 0)
+    for i, s in enumerate(steps):
+        assert len(s.history) == sum(1 for p in steps[:i] if not p.outcome.stopped)
     assert sum(1 for s in executed) == result.successes + result.failures
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from objcomp_replay.types import Workspace
 from recording_fixtures import assert_same, make_config, make_empty_step, make_step
 
 from objcomp_replay.errors import InputError
@@ -66,9 +67,9 @@ def test_hallucination_belief_and_extra_fields_round_trip(tmp_path):
     step = make_step(1, seed=3, method="pomdp-hallucination")
     assert step.belief.hidden_prob is not None
     extra = {f.name for f in dataclasses.fields(type(step.percept))} - em._PERCEPT_FIELDS
-    if "workspace" in extra:  # a field added to Percept after schema v1 travels in extra_json
-        from objcomp_replay.types import Workspace
-        step.percept.workspace = Workspace(x_min=-0.25)
+    # a field added to Percept after schema v1 travels in extra_json
+    assert "workspace" in extra
+    step.percept.workspace = Workspace(x_min=-0.25)
     path = tmp_path / "h.mcap"
     _write(path, [step])
     (got,) = list(EpisodeReader(path).steps())

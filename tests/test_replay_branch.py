@@ -8,7 +8,6 @@ import pandas as pd
 from objcomp_replay.cli import main
 from objcomp_replay.replay.branch import branch_episode, branch_seed
 from objcomp_replay.replay.reader import EpisodeReader
-from tests.test_replay_fixtures import episode_dir, search_episode  # noqa: F401
 
 
 def test_branch_with_recorded_method_reproduces_continuation(search_episode, tmp_path):

@@ -14,8 +14,6 @@ from objcomp_replay.cli import main
 from objcomp_replay.replay.counterfactual import TABLE_COLUMNS, counterfactual_episode
 from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.types import METHODS
-from tests.test_replay_fixtures import (clearing_episode, episode_dir,  # noqa: F401
-                                        search_episode)
 
 
 @pytest.fixture(scope="module")

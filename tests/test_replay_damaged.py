@@ -9,7 +9,6 @@ import pytest
 
 from objcomp_replay.cli import main
 from objcomp_replay.replay.reader import EpisodeReader
-from tests.test_replay_fixtures import episode_dir, search_episode  # noqa: F401
 
 
 def step_end_offsets(path: Path) -> list[int]:

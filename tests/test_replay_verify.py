@@ -13,8 +13,7 @@ from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.replay.verify import verify_episode
 from objcomp_replay.types import METHODS, TASKS
 from recorders import McapEpisodeWriter
-from tests.test_replay_fixtures import (clearing_episode, episode_dir,  # noqa: F401
-                                        record_episode, search_episode)
+from recording_fixtures import record_episode
 
 
 def rewrite_with(src: Path, dst: Path, change) -> Path:
@@ -134,7 +133,8 @@ def test_verify_every_method_and_task(task, method, tmp_path):
 def test_sample_episode_still_verifies():
     """The committed sample was made by this code; a failure means perception, belief or planning
     changed since: regenerate it (commands in datasets/episodes/README.md) if that was intended."""
-    samples = Path(__file__).resolve().parents[1] / "datasets" / "episodes"
-    for path in sorted(samples.glob("*.mcap")):
+    samples = sorted((Path(__file__).resolve().parents[1] / "datasets" / "episodes").glob("*.mcap"))
+    assert samples, "no sample episode in datasets/episodes/ (see its README)"
+    for path in samples:
         result = verify_episode(path)
         assert result.ok, result.summary_line()

@@ -137,7 +137,8 @@ def history_record(step: int, row: SidecarGrasp, percept: Percept, belief: Belie
                 pts = moved_points(percept, frame.frame, next_frame.frame)
                 moved = pts if len(pts) else None
         elif row.moved is not None:
-            moved = hypothesis_points(percept, tuple(pixel_patches(percept, row.moved, row)))
+            moved = hypothesis_points(percept,
+                                      tuple(pixel_patches(percept, np.asarray(row.moved), row)))
     grasp = row.grasp()
     grasp.hypothesis = target
     return grasp_record(step, grasp, row.success, percept, target, moved)
@@ -236,7 +237,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                                     decision=decision, outcome=outcome, history=list(history),
                                     seeds=seeds, timings=times, sim_state=None)
                 record_step(record, (mcap, rerun), stage_totals)
-                if row is not None:
+                if row is not None and outcome is not None:
                     result.total_reward += outcome.reward
                     pending = (step, row, percept, belief, current)  # joins the history next step
                 result.rows.append(_step_row(record, row))
@@ -249,7 +250,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                                         outcomes, stage_totals))
         except BaseException:  # leave no half-written episode behind
             mcap.close()
-            if rerun is not None:
+            if rerun is not None and rrd is not None:
                 rerun.close()
                 Path(rrd).unlink(missing_ok=True)
             tmp.unlink(missing_ok=True)

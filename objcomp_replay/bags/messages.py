@@ -167,7 +167,7 @@ def camera_model(msg: object) -> CameraModel:
     """Intrinsics from a ROS 1 (``K``, ``D``) or ROS 2 (``k``, ``d``) CameraInfo."""
     k = getattr(msg, "k", None)
     if k is None:
-        k = getattr(msg, "K")
+        k = msg.K
     d = getattr(msg, "d", None)
     if d is None:
         d = getattr(msg, "D", np.zeros(0))

@@ -24,8 +24,8 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.tasks import get_task
-from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfig, Frame,
-                                  GraspRecord, Outcome, Percept, StepRecord, Workspace)
+from objcomp_replay.types import (METHODS, TASKS, Decision, EpisodeConfig, Frame,
+                                  GraspRecord, Outcome, StepRecord)
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
 DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}

@@ -15,6 +15,7 @@ import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,7 @@ class BeliefSource:
     record: StepRecord
     config: EpisodeConfig
     workspace: Workspace
-    resample: dict | None = None  # MCMC params to re-sample with; None: the recorded belief
+    resample: dict[str, Any] | None = None  # MCMC params to re-sample with; None: the recorded belief
     _cache: dict[bool, Belief] = field(default_factory=dict, repr=False)
 
     def get(self, method: str) -> tuple[Belief, str]:
@@ -98,7 +99,7 @@ def decide_counterfactual(method: str, belief: Belief, record: StepRecord, confi
 
 
 def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str], *,
-              episode: str = "", resample: dict | None = None,
+              episode: str = "", resample: dict[str, Any] | None = None,
               workspace: Workspace | None = None) -> list[dict[str, object]]:
     """The table rows of one recorded step: one per method."""
     from objcomp_replay.replay.verify import recorded_workspace
@@ -143,8 +144,8 @@ class CounterfactualResult:
 
 
 def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
-                           resample: dict | None = None, workspace: Workspace | None = None,
-                           on_step: Callable[[StepRecord, list[dict]], None] | None = None
+                           resample: dict[str, Any] | None = None, workspace: Workspace | None = None,
+                           on_step: Callable[[StepRecord, list[dict[str, object]]], None] | None = None
                            ) -> CounterfactualResult:
     """Every complete step of a recording, every method: the counterfactual table.
 
@@ -197,11 +198,11 @@ def check_table_path(path: Path) -> None:
         raise InputError(f"--out {path}: the table must end in .parquet or .csv")
 
 
-def mcmc_overrides(**given: object) -> dict | None:
+def mcmc_overrides(**given: object) -> dict[str, Any] | None:
     """The MCMC fields a user set (None values dropped), validated against MCMCParams."""
     from objcomp_replay.belief import MCMCParams
 
-    chosen = {k: v for k, v in given.items() if v is not None}
+    chosen: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
     known = set(asdict(MCMCParams()))
     unknown = sorted(set(chosen) - known)
     if unknown:

@@ -11,6 +11,7 @@ import json
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -47,7 +48,7 @@ class CounterfactualRrdWriter:
             colour = METHOD_COLOURS.get(m, (200, 200, 200))
             self.rec.log(f"value/{m}", rr.SeriesLines(colors=[colour], names=[m]), static=True)
 
-    def log_step(self, record: StepRecord, rows: list[dict]) -> None:
+    def log_step(self, record: StepRecord, rows: list[dict[str, Any]]) -> None:
         rec = self.rec
         rec.set_time("step", sequence=int(record.step))
         rec.log("frame/rgb", rr.Image(record.frame.rgb))

@@ -36,7 +36,7 @@ def _one_line(exc: BaseException) -> str:
     return traceback.format_exception_only(type(exc), exc)[-1].strip()
 
 
-def _guarded(func: Callable[..., Any], path: Path, kwargs: dict) -> tuple[Path, Any, str]:
+def _guarded(func: Callable[..., Any], path: Path, kwargs: dict[str, Any]) -> tuple[Path, Any, str]:
     """Worker entry: never raises, so one broken recording cannot stop the others."""
     try:
         return path, func(path, **kwargs), ""
@@ -65,7 +65,7 @@ def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = T
 
 
 def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, workers: int = 1,
-                        resample: dict | None = None) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
+                        resample: dict[str, Any] | None = None) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
     """One table over many recordings (rows keep their ``episode``), and each recording's result."""
     from objcomp_replay.replay.counterfactual import counterfactual_episode
 
