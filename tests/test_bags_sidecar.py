@@ -166,7 +166,7 @@ def test_canonical_labels_compare_partitions() -> None:
 
 def test_score_of_a_belief_against_known_truth() -> None:
     # patches 0,1 form one object, 2 another; patch 3 is unlabelled and ignored
-    truth = PatchTruth(object_of=np.array([4, 4, 2, -1]), purity=np.ones(4))
+    truth = PatchTruth(majority=np.array([4, 4, 2, -1]), share=np.ones(4))
     belief = _belief([[0, 1, 2, 3], [0, 0, 1, 1], [0, 0, 1, 2]], [0.5, 0.3, 0.2])
     s = score_belief(belief, truth)
     # compositions 2 and 3 both read {0,1},{2} on the evaluated patches
@@ -184,7 +184,7 @@ def test_group_scores_and_reliability() -> None:
     from objcomp_replay.bags.ground_truth import evaluated_pairs, reliability
 
     # groups {0,1,2} and {3,4}; truth: {0,1},{2} and {3,4}
-    truth = PatchTruth(object_of=np.array([4, 4, 2, 7, 7]), purity=np.ones(5))
+    truth = PatchTruth(majority=np.array([4, 4, 2, 7, 7]), share=np.ones(5))
     groups = np.array([0, 0, 0, 1, 1])
     belief = _belief([[0, 0, 1, 2, 2], [0, 0, 1, 2, 3], [0, 1, 2, 3, 3]], [0.5, 0.3, 0.2])
     s = score_belief(belief, truth, groups=groups)

@@ -16,21 +16,11 @@ import numpy as np
 
 from objcomp_replay.belief.labelling import canonical_labels
 from objcomp_replay.errors import InputError
+from objcomp_replay.perception.metrics import PatchTruth
+from objcomp_replay.perception.metrics import patch_truth as metrics_patch_truth
 from objcomp_replay.types import Belief
 
 UNLABELLED = 0  # label value of pixels with no ground truth (OSD label_obj, the bags' label topic)
-
-
-@dataclass(frozen=True)
-class PatchTruth:
-    """Majority ground-truth object of every patch (-1: most of its pixels are unlabelled)."""
-
-    object_of: np.ndarray  # (n,) int64 ground-truth label per patch, -1 when excluded
-    purity: np.ndarray  # (n,) share of the patch's pixels carrying that majority label
-
-    @property
-    def evaluated(self) -> np.ndarray:
-        return np.flatnonzero(self.object_of >= 0)
 
 
 @dataclass(frozen=True)
@@ -57,23 +47,15 @@ class BeliefScore:
 
 
 def patch_truth(patch_labels: np.ndarray, gt_labels: np.ndarray, n_patches: int) -> PatchTruth:
-    """Majority ground-truth label per patch; patches whose majority is unlabelled are excluded."""
+    """Majority ground-truth label per patch; patches whose majority is unlabelled are excluded
+    (``perception.metrics.patch_truth`` with unlabelled pixels voting)."""
     patch_labels = np.asarray(patch_labels)
     gt = np.asarray(gt_labels)
     if patch_labels.shape != gt.shape:
         raise InputError(f"patch labels {patch_labels.shape} and ground truth {gt.shape} differ")
     if gt.size and gt.min() < 0:
         raise InputError("ground-truth labels must be >= 0 (0 = unlabelled)")
-    inside = patch_labels >= 0
-    p = patch_labels[inside].astype(np.int64)
-    g = gt[inside].astype(np.int64)
-    n_gt = int(gt.max()) + 1 if gt.size else 1
-    counts = np.bincount(p * n_gt + g, minlength=n_patches * n_gt).reshape(n_patches, n_gt)
-    total = counts.sum(axis=1)
-    best = counts.argmax(axis=1)
-    share = counts[np.arange(n_patches), best] / np.maximum(total, 1)
-    object_of = np.where((total > 0) & (best != UNLABELLED), best, -1).astype(np.int64)
-    return PatchTruth(object_of=object_of, purity=share.astype(np.float64))
+    return metrics_patch_truth(patch_labels, gt, n_patches, UNLABELLED, unlabelled_votes=True)
 
 
 def canonical(labels: np.ndarray) -> np.ndarray:

@@ -3,7 +3,7 @@
 A hypothesis's image boundary is the boundary of its patches towards everything outside the
 set; boundary between two of its own patches is interior and does not count. Its occlusion is the
 share of that outer boundary where the neighbour is nearer to the camera (the project's reading
-of the paper's occlusion term, see method-notes).
+of the paper's occlusion term, see docs/method-notes.md).
 """
 
 from __future__ import annotations

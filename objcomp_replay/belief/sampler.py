@@ -1,6 +1,6 @@
 """Algorithms 2 and 3: exact start by coupling from the past, then ESS-controlled sampling.
 
-``sample_compositions`` is the stable interface of ARCHITECTURE.md. Independent groups of the
+``sample_compositions`` is the stable interface of docs/architecture.md. Independent groups of the
 candidate graph are sampled by separate chains with separate seeds and combined sample by sample:
 under the prior the whole-graph chain's stationary law is the product of the groups' laws (each
 step touches one group only), so the combination has the same distribution and each group's
@@ -84,7 +84,7 @@ def group_seeds(seed: int, n_groups: int) -> list[np.random.Generator]:
 def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: int = 2000,
                         n_ess: int = 200, n_start: int = 100, t_max: int = 131072, seed: int = 0,
                         params: MCMCParams | None = None) -> CompositionSamples:
-    """Sample object compositions by Algorithms 1-3 (stable interface, see ARCHITECTURE.md).
+    """Sample object compositions by Algorithms 1-3 (stable interface, see docs/architecture.md).
 
     ``params`` (optional) overrides the keyword figures and sets the less common knobs
     (``factorise_groups=False`` runs one chain over the whole graph, for checking).

@@ -1,6 +1,6 @@
 """Perception: RGB-D frame -> surface patches, candidate connections, P(same object) per pair.
 
-``perceive`` is the stable entry point (ARCHITECTURE.md); ``segment_frame`` is the same without
+``perceive`` is the stable entry point (docs/architecture.md); ``segment_frame`` is the same without
 the pair model (training and evaluation use it).
 """
 

@@ -1,4 +1,4 @@
-"""The candidate direct-connection graph and its groups (paper §6.1, method notes).
+"""The candidate direct-connection graph and its groups (paper §6.1, docs/method-notes.md).
 
 Two patches may be directly connected when they touch in 3D (a depth-continuous shared boundary)
 or when both border a patch lying in front of them: the object may continue behind that occluder,

@@ -1,6 +1,6 @@
 """Every tunable number of perception in one frozen dataclass.
 
-The thresholds trade over- against under-segmentation; the method notes ask for over-segmentation
+The thresholds trade over- against under-segmentation; the docs/method-notes.md ask for over-segmentation
 (an under-segmented patch can never be split by the belief), so the defaults cut eagerly and let
 the pair model join patches again. Keeping them in one place makes a replay with other perception
 settings a one-argument change and records exactly what produced a percept.

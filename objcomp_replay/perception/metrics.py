@@ -10,20 +10,47 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.metrics import roc_auc_score
 
 
-@dataclass
+@dataclass(frozen=True)
 class PatchTruth:
-    """Majority object and the share of pixels it holds, per patch."""
+    """Majority ground-truth object of every patch and the share of the patch's pixels it holds
+    (the one implementation: pair-model training and evaluation, and belief scoring on labelled
+    real frames, ``bags.ground_truth``).
 
-    majority: np.ndarray  # (n,) int64, -1 when no labelled pixel
-    share: np.ndarray  # (n,) float64
+    ``object_of``, ``purity`` and ``evaluated`` are the names the belief scoring reads.
+    """
+
+    majority: np.ndarray  # (n,) int64 majority object, -1 when the patch has none (excluded)
+    share: np.ndarray  # (n,) float64 share of the counted pixels carrying that object
+
+    @property
+    def object_of(self) -> np.ndarray:
+        return self.majority
+
+    @property
+    def purity(self) -> np.ndarray:
+        return self.share
+
+    @property
+    def evaluated(self) -> np.ndarray:
+        """Indices of the patches with a majority object."""
+        return np.flatnonzero(self.majority >= 0)
 
 
-def patch_truth(labels: np.ndarray, gt: np.ndarray, n: int, ignore_at_or_below: int) -> PatchTruth:
-    """Majority ground-truth object of each of ``n`` patches (one sparse count, no loops over pixels)."""
-    m = (labels >= 0) & (gt > ignore_at_or_below)
+def patch_truth(labels: np.ndarray, gt: np.ndarray, n: int, ignore_at_or_below: int, *,
+                unlabelled_votes: bool = False) -> PatchTruth:
+    """Majority ground-truth object of each of ``n`` patches (one sparse count, no loops over pixels).
+
+    Pixels with an id at or below ``ignore_at_or_below`` carry no truth. By default they are left
+    out, so a patch's majority is taken among its labelled pixels (pair-model training and
+    evaluation). With ``unlabelled_votes`` they count as one more "object": a patch mostly
+    outside the labelled objects then has no majority and is excluded, and ``share`` is over all
+    its pixels (the stricter rule for scoring beliefs on real frames).
+    """
+    m = labels >= 0
+    if not unlabelled_votes:
+        m = m & (gt > ignore_at_or_below)
     if n == 0 or not m.any():
         return PatchTruth(np.full(n, -1, np.int64), np.zeros(n))
     lab = labels[m].astype(np.int64)
@@ -33,7 +60,8 @@ def patch_truth(labels: np.ndarray, gt: np.ndarray, n: int, ignore_at_or_below: 
     tot = counts.sum(axis=1)
     best = counts.argmax(axis=1)
     share = np.where(tot > 0, counts.max(axis=1) / np.maximum(tot, 1), 0.0)
-    return PatchTruth(np.where(tot > 0, ids[best], -1), share)
+    has = (tot > 0) & (ids[best] > ignore_at_or_below)
+    return PatchTruth(np.where(has, ids[best], -1).astype(np.int64), share.astype(np.float64))
 
 
 def segmentation_quality(truth: PatchTruth, purity_share: float = 0.95) -> dict[str, float]:
@@ -69,6 +97,8 @@ def probability_quality(y: np.ndarray, p: np.ndarray) -> dict[str, float]:
     """ROC AUC, Brier score and ECE of probabilities ``p`` for binary outcomes ``y``."""
     y = np.asarray(y, bool)
     p = np.asarray(p, np.float64)
+    from sklearn.metrics import roc_auc_score  # heavy; only the evaluation needs it
+
     auc = float(roc_auc_score(y, p)) if 0 < y.sum() < len(y) else float("nan")
     return {"n_pairs": int(len(y)), "positive_share": float(y.mean()) if len(y) else float("nan"),
             "auc": auc, "brier": float(np.mean((p - y) ** 2)) if len(y) else float("nan"),

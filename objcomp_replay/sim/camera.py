@@ -1,7 +1,7 @@
 """A Kinect-like pinhole RGB-D camera for pybullet's TinyRenderer, with exact intrinsics.
 
 The intrinsics are what perception back-projects with, so they must match what TinyRenderer
-actually samples: pixel (u, v) is rendered at cx = w/2, cy = h/2 - 1 in OpenCV terms (field notes;
+actually samples: pixel (u, v) is rendered at cx = w/2, cy = h/2 - 1 in OpenCV terms (docs/field-notes.md;
 the usual +0.5 convention biases back-projected depth). Metric depth comes from linearising the
 OpenGL depth buffer with the same near/far planes the projection used.
 """

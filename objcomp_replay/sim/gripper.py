@@ -2,7 +2,7 @@
 
 No arm: the paper's planner only needs where a top-down grasp closes and what it lifts, and a
 floating hand driven by a constraint is fast and deterministic. Fingers are prismatic links closed
-with a small force (5 N holds bricks; 30 N pushes fingers through light objects, field notes).
+with a small force (5 N holds bricks; 30 N pushes fingers through light objects, docs/field-notes.md).
 The gripper frame's origin is the grasp point between the finger pads; its y axis is the closing
 direction, so ``yaw`` is the rotation of the closing direction about world z.
 """
@@ -93,7 +93,7 @@ class FloatingGripper:
 
     # --- low-level control -------------------------------------------------------------------
     def reissue_targets(self) -> None:
-        """Send the constraint and finger targets again (needed after restoreState, field notes)."""
+        """Send the constraint and finger targets again (needed after restoreState, docs/field-notes.md)."""
         p.changeConstraint(self.constraint, jointChildPivot=self.target_pos.tolist(),
                            jointChildFrameOrientation=yaw_quaternion(self.target_yaw),
                            maxForce=self.cfg.hold_force, physicsClientId=self.cid)

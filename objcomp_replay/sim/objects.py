@@ -18,7 +18,7 @@ from objcomp_replay.sim.scene_spec import BRICK_HEIGHT, BRICK_SIZES, COLORS, MES
 BRICK_MASS = 0.02  # kg per brick (a Duplo 2x1 weighs a few grams; heavier settles more calmly)
 CYLINDER_DENSITY = 500.0  # kg/m^3, wood-like
 LATERAL_FRICTION = 0.9
-ROLLING_FRICTION = 0.002  # below ~1e-3 cylinders roll off forever (field notes)
+ROLLING_FRICTION = 0.002  # below ~1e-3 cylinders roll off forever (docs/field-notes.md)
 SPINNING_FRICTION = 0.002
 
 

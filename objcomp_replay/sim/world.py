@@ -174,7 +174,7 @@ class SimWorld:
         for b in self._object_ids:
             lin, ang = p.getBaseVelocity(int(b), physicsClientId=self.cid)
             pos = p.getBasePositionAndOrientation(int(b), physicsClientId=self.cid)[0]
-            if pos[2] < FLOOR_Z + 0.2:  # on the floor: ignore (field notes: cylinders roll forever)
+            if pos[2] < FLOOR_Z + 0.2:  # on the floor: ignore (docs/field-notes.md: cylinders roll forever)
                 continue
             if np.linalg.norm(lin) > REST_LIN or np.linalg.norm(ang) > REST_ANG:
                 return False
@@ -348,7 +348,7 @@ class SimWorld:
 
     def save_branch(self) -> BranchPoint:
         """Save a branch point (pybullet saveState) and restore it at once, so that the first
-        continuation takes the same path as every later one (field notes)."""
+        continuation takes the same path as every later one (docs/field-notes.md)."""
         sid = p.saveState(physicsClientId=self.cid)
         g = self.gripper
         bp = BranchPoint(state_id=sid, sim_time=self.sim_time, n_steps=self.n_steps,

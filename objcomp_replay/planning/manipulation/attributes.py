@@ -3,7 +3,7 @@
 "Fully red" needs every part of the object red, visible or not: the visible patches' colour
 probabilities multiply, and the occluded fraction of the hypothesis contributes a prior for the
 unseen part, ``hidden_part_red ** occlusion`` (1 when nothing is hidden). The reading accuracy is
-the paper's two colour-observation parameters (−0.5, −0.02) in the form method-notes fits to them:
+the paper's two colour-observation parameters (−0.5, −0.02) in the form docs/method-notes.md fits to them:
 P(correct | v) = 1 − 0.5·exp(a + b·v), v the visible percentage (0.70 hidden, 0.96 fully visible).
 """
 

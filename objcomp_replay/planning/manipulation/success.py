@@ -1,7 +1,7 @@
 """Grasp success probability: grasp quality times an occlusion factor, with the history rule.
 
 The paper takes its occlusion model from the authors' AIJ 2017 paper, whose formulas are not in
-our sources; the project's reading (method-notes "Planning") is a smooth decreasing function of the
+our sources; the project's reading (docs/method-notes.md "Planning") is a smooth decreasing function of the
 hypothesis's occlusion, here ``p_max * exp(-occlusion_decay * occlusion)``: 0.95 for a fully visible
 hypothesis, 0.21 for a fully occluded one with the defaults. Grasps on a well-seen object rarely
 fail for reasons the model knows about; occlusion hides both shape and supports, so it discounts.
