@@ -19,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from objcomp_replay.errors import InputError
+
 TASKS = ("clearing", "search")
 METHODS = ("best-segmentation", "max-utility", "pomdp", "pomdp-hallucination")
 DESTINATIONS = ("off_table", "red_box", "green_box")
@@ -38,7 +40,7 @@ class Frame:
 
     def __post_init__(self) -> None:
         if self.rgb.shape[:2] != self.depth.shape[:2]:
-            raise ValueError(
+            raise InputError(
                 f"rgb shape {self.rgb.shape[:2]} and depth shape {self.depth.shape[:2]} differ"
             )
 
