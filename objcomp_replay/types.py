@@ -13,10 +13,13 @@ to the world frame.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
+from objcomp_replay.errors import InputError
 
 TASKS = ("clearing", "search")
 METHODS = ("best-segmentation", "max-utility", "pomdp", "pomdp-hallucination")
@@ -37,7 +40,7 @@ class Frame:
 
     def __post_init__(self) -> None:
         if self.rgb.shape[:2] != self.depth.shape[:2]:
-            raise ValueError(
+            raise InputError(
                 f"rgb shape {self.rgb.shape[:2]} and depth shape {self.depth.shape[:2]} differ"
             )
 
@@ -87,6 +90,13 @@ class Percept:
     @property
     def groups(self) -> np.ndarray:
         return np.array([p.group for p in self.patches], dtype=np.int64)
+
+    def points_of(self, patch_set: Sequence[int]) -> np.ndarray:
+        """(k, 3) float64 world points of an object hypothesis: its patches' points stacked in
+        the order given; (0, 3) for an empty set. The one definition belief (history), planning
+        (grasps) and the step core (grasp records) use."""
+        parts = [np.asarray(self.patches[i].points, np.float64).reshape(-1, 3) for i in patch_set]
+        return np.concatenate(parts, axis=0) if parts else np.zeros((0, 3))
 
 
 @dataclass
@@ -179,6 +189,10 @@ class Decision:
     timings: dict[str, float] = field(default_factory=dict)
     seed: int = 0
     info: dict[str, Any] = field(default_factory=dict)
+    # hypothesis index -> its planned grasp, for every grasp candidate the method valued, so the
+    # recorders can show them all; None when the maker of the decision did not say. Recorded
+    # under info_json's "hypothesis_grasps" key (where schema 1 kept it), so recordings read alike.
+    hypothesis_grasps: dict[int, Grasp] | None = None
 
 
 @dataclass

@@ -15,6 +15,7 @@ import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +61,7 @@ class BeliefSource:
     record: StepRecord
     config: EpisodeConfig
     workspace: Workspace
-    resample: dict | None = None  # MCMC params to re-sample with; None: the recorded belief
+    resample: dict[str, Any] | None = None  # MCMC params to re-sample with; None: the recorded belief
     _cache: dict[bool, Belief] = field(default_factory=dict, repr=False)
 
     def get(self, method: str) -> tuple[Belief, str]:
@@ -74,33 +75,31 @@ class BeliefSource:
         return self._cache[hallucinate], source
 
     def _estimate(self, hallucinate: bool) -> Belief:
-        from objcomp_replay.belief import MCMCParams, estimate_belief
-        from objcomp_replay.planning.success import HistorySuccessModel
+        from objcomp_replay.belief import MCMCParams
+        from objcomp_replay.episode.step import estimate_step_belief
 
         params = dict(self.config.mcmc or {})
         params.update(self.resample or {})
         seed = self.record.seeds.get("belief", stage_seed(self.config.seed, self.record.step,
                                                           "belief"))
-        return estimate_belief(self.record.percept, self.record.history,
-                               success_model=HistorySuccessModel(), hallucinate=hallucinate,
-                               workspace=self.workspace, params=MCMCParams(**params), seed=seed)
+        return estimate_step_belief(self.record.percept, self.record.history,
+                                    hallucinate=hallucinate, workspace=self.workspace,
+                                    params=MCMCParams(**params), seed=seed)
 
 
 def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig
                           ) -> tuple[Decision, float]:
     """One method's decision at a recorded step, with the live loop's decide seed and planner."""
-    from objcomp_replay.planning.policies import PlannerConfig, decide
+    from objcomp_replay.episode.step import decide_step
 
-    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
     seed = stage_seed(config.seed, record.step, "decide")
     t = time.perf_counter()
-    decision = decide(method, belief, record.percept, record.history, config.task,
-                      config=planner, seed=seed)
+    decision = decide_step(method, belief, record.percept, record.history, config, seed)
     return decision, time.perf_counter() - t
 
 
 def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str], *,
-              episode: str = "", resample: dict | None = None,
+              episode: str = "", resample: dict[str, Any] | None = None,
               workspace: Workspace | None = None) -> list[dict[str, object]]:
     """The table rows of one recorded step: one per method."""
     from objcomp_replay.replay.verify import recorded_workspace
@@ -145,8 +144,8 @@ class CounterfactualResult:
 
 
 def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
-                           resample: dict | None = None, workspace: Workspace | None = None,
-                           on_step: Callable[[StepRecord, list[dict]], None] | None = None
+                           resample: dict[str, Any] | None = None, workspace: Workspace | None = None,
+                           on_step: Callable[[StepRecord, list[dict[str, object]]], None] | None = None
                            ) -> CounterfactualResult:
     """Every complete step of a recording, every method: the counterfactual table.
 
@@ -199,11 +198,11 @@ def check_table_path(path: Path) -> None:
         raise InputError(f"--out {path}: the table must end in .parquet or .csv")
 
 
-def mcmc_overrides(**given: object) -> dict | None:
+def mcmc_overrides(**given: object) -> dict[str, Any] | None:
     """The MCMC fields a user set (None values dropped), validated against MCMCParams."""
     from objcomp_replay.belief import MCMCParams
 
-    chosen = {k: v for k, v in given.items() if v is not None}
+    chosen: dict[str, Any] = {k: v for k, v in given.items() if v is not None}
     known = set(asdict(MCMCParams()))
     unknown = sorted(set(chosen) - known)
     if unknown:
