@@ -8,7 +8,7 @@ settings a one-argument change and records exactly what produced a percept.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from objcomp_replay.types import Workspace
@@ -51,6 +51,23 @@ class PerceptionConfig:
     grow_px: int = 4  # how far fragments and edge pixels are absorbed into patches
     grow_dist: float = 0.008  # ... and only when that close in 3D to the patch pixel they join
     grow_colour: float = 30.0  # ... and that close in colour (CIELAB delta E, unblurred)
+    # --- surface patches (perception/surfaces.py) ------------------------------------------
+    # "colour": the edge segmentation above (depth jumps, creases and colour edges), "surface":
+    # surface patches, "auto": surface patches on frames without a camera pose (real frames,
+    # where the table is estimated), colour edges on simulated frames. Why auto: on the 45 OSD
+    # learn frames the colour segmentation made 12.8 patches per object (surface: see
+    # datasets/models/README.md); on simulated toy bricks, whose composites are told apart by
+    # colour alone, the colour edges are what keeps patches pure
+    segmenter: str = "auto"
+    surface_smooth_px: int = 5  # wider normal stencil than the colour segmentation (Kinect noise)
+    surface_normal_step_px: int = 3
+    surface_crease_step_px: int = 3
+    surface_crease_deg: float = 25.0
+    surface_fit_abs: float = 0.002  # RMS residual a surface model may leave: abs + rel * z^2 (m);
+    surface_fit_rel: float = 0.002  # Kinect v1 depth noise is ~1.5 mm at 1 m, 6 mm at 2 m
+    surface_merge_deg: float = 40.0  # normals on both sides of a merged boundary at most this apart
+    # (OSD learn frames: 20 deg 3.9 patches per object, 30: 3.3, 40: 3.1, 50: 3.0; purity 0.99 throughout)
+    surface_fill_px: int = 8  # leftover support pixels join a patch at most this far away
     # --- neighbourhood and candidates --------------------------------------------------------
     gap_px: int = 4  # look across this many unlabelled, non-table pixels for the neighbour
     min_touch_px: int = 4  # shared depth-continuous boundary needed to "touch in 3D"
@@ -60,6 +77,19 @@ class PerceptionConfig:
     max_points: int = 400  # per patch, for grasp planning
     eps: float = 1e-3  # pair probabilities are clipped to [eps, 1 - eps]
     pair_model_path: Path = DEFAULT_PAIR_MODEL
+
+    def surface_normal_config(self) -> PerceptionConfig:
+        """These settings with the surface segmenter's normal stencil and crease angle."""
+        return replace(self, smooth_px=self.surface_smooth_px,
+                       normal_step_px=self.surface_normal_step_px,
+                       crease_step_px=self.surface_crease_step_px,
+                       crease_deg=self.surface_crease_deg)
+
+    def uses_surfaces(self, has_pose: bool) -> bool:
+        """Whether a frame (with or without a known camera pose) gets surface patches."""
+        if self.segmenter not in ("auto", "surface", "colour"):
+            raise ValueError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
+        return self.segmenter == "surface" or (self.segmenter == "auto" and not has_pose)
 
     def scaled_px(self, value: int, height: int, width: int) -> int:
         """A pixel-count setting scaled from 640x480 to the actual image area (at least 1)."""

@@ -35,12 +35,13 @@ def colour_edge_pixels(lab: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def oversegment(points_cam: np.ndarray, support: np.ndarray, edges: np.ndarray,
-                lab_raw: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+                lab_raw: np.ndarray | None, cfg: PerceptionConfig) -> np.ndarray:
     """Patch labels (H, W) int32, -1 outside patches, numbered 0.. in raster order of first pixel.
 
     ``support`` marks the pixels that may belong to a patch (valid, above the table, inside the
     workspace); ``edges`` the pixels on a discontinuity; ``lab_raw`` the unblurred CIELAB image
-    that decides whether an edge pixel's colour fits the patch it would join.
+    that decides whether an edge pixel's colour fits the patch it would join (None: colour does
+    not decide, as for surface patches).
     """
     h, w = support.shape
     seeds = (support & ~edges).astype(np.uint8)
@@ -53,11 +54,11 @@ def oversegment(points_cam: np.ndarray, support: np.ndarray, edges: np.ndarray,
     labels = remap[cc]
     labels[~support] = -1
     labels = _absorb(labels, points_cam, support, lab_raw, cfg)
-    return _renumber(labels)
+    return renumber(labels)
 
 
 def _absorb(labels: np.ndarray, points_cam: np.ndarray, support: np.ndarray,
-            lab_raw: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
+            lab_raw: np.ndarray | None, cfg: PerceptionConfig) -> np.ndarray:
     """Give unlabelled support pixels to the nearest patch pixel within reach in image, 3D and colour.
 
     Without the colour test the pixels along the seam of two touching objects went to whichever
@@ -72,13 +73,14 @@ def _absorb(labels: np.ndarray, points_cam: np.ndarray, support: np.ndarray,
     ny, nx = iy[fy, fx], ix[fy, fx]
     d3 = np.linalg.norm(points_cam[fy, fx] - points_cam[ny, nx], axis=1)
     ok = d3 <= cfg.grow_dist + 0.004 * dist[fy, fx]
-    ok &= np.linalg.norm(lab_raw[fy, fx] - lab_raw[ny, nx], axis=1) <= cfg.grow_colour
+    if lab_raw is not None:
+        ok &= np.linalg.norm(lab_raw[fy, fx] - lab_raw[ny, nx], axis=1) <= cfg.grow_colour
     out = labels.copy()
     out[fy[ok], fx[ok]] = labels[ny[ok], nx[ok]]
     return out
 
 
-def _renumber(labels: np.ndarray) -> np.ndarray:
+def renumber(labels: np.ndarray) -> np.ndarray:
     """Consecutive labels ordered by each patch's first pixel in raster order (deterministic)."""
     flat = labels.ravel()
     sel = flat >= 0

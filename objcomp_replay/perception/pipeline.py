@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay.perception import boundaries, candidates, geometry, oversegment, table_plane
+from objcomp_replay.perception import (boundaries, candidates, geometry, oversegment, surfaces,
+                                       table_plane)
 from objcomp_replay.perception.colour import red_membership
 from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.perception.pair_features import FEATURE_NAMES, pair_features, pairs_in_groups
@@ -98,12 +99,17 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
 
     t1 = time.perf_counter()
     jump = geometry.depth_jump_pixels(depth, valid, cfg)
-    normals_cam, has_normal = geometry.smoothed_normals(pts_cam, valid, jump, cfg)
-    crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
     lab = oversegment.lab_image(rgb, cfg.colour_blur_sigma)
-    colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
-    lab_raw = oversegment.lab_image(rgb, 0.0)
-    labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw, cfg)
+    if cfg.uses_surfaces(T_world_camera is not None):
+        labels, normals_cam, has_normal = surfaces.surface_patches(pts_cam, depth, valid, support,
+                                                                   jump, cfg)
+    else:
+        normals_cam, has_normal = geometry.smoothed_normals(pts_cam, valid, jump, cfg)
+        crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
+        colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
+        lab_raw = oversegment.lab_image(rgb, 0.0)
+        labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw,
+                                         cfg)
     n = int(labels.max()) + 1 if labels.size and labels.max() >= 0 else 0
     timings["segment"] = time.perf_counter() - t1
     if n == 0:
