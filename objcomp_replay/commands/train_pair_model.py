@@ -1,4 +1,5 @@
-"""``objcomp-replay train-pair-model``: regenerate the shipped pair model from simulated scenes."""
+"""``objcomp-replay train-pair-model``: regenerate a shipped pair model from simulated scenes
+and/or real labelled frames (OSD learn split)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,11 @@ def register(subparsers) -> None:
     p.add_argument("--suite-weights", default="",
                    help="comma-separated relative total weight of each suite's pairs in training "
                         "and calibration, e.g. 1,1,0.35 (default: every pair weighs 1)")
+    p.add_argument("--real-frames", type=Path, default=None,
+                   help="also train on every labelled OSD learn frame in this folder (surface "
+                        "patches; a folder holding test frames is refused); --suites '' for a "
+                        "real-only model")
+    p.add_argument("--learning-rate", type=float, default=0.08)
     p.add_argument("--max-depth", type=int, default=3,
                    help="depth of each boosted tree")
     p.add_argument("--n-estimators", type=int, default=200,
@@ -39,13 +45,50 @@ def settings_textured(args: argparse.Namespace) -> tuple[str, ...]:
     return tuple(s for s in args.textured_suites.split(",") if s)
 
 
+def _real_frames(folder: Path | None) -> tuple[str, ...]:
+    """Names of the labelled frames in ``folder``; OSD test frames are evaluation data, refused."""
+    if folder is None:
+        return ()
+    from objcomp_replay.perception.osd import osd_frame_names
+
+    if not folder.is_dir():
+        raise InputError(f"--real-frames folder not found: {folder}")
+    names = tuple(osd_frame_names(folder))
+    if not names:
+        raise InputError(f"--real-frames {folder} holds no labelled frames (<n>_rgb.png, ...)")
+    test = [n for n in names if n.startswith("test")]
+    if test:
+        raise InputError(f"--real-frames {folder} holds OSD test frames ({', '.join(test)}), "
+                         "which are for evaluation only")
+    return names
+
+
+def real_frame_cross_validation(data, settings, real_suite: int, n_folds: int = 5) -> dict:
+    """AUC/Brier/ECE and the reliability table of the real frames' pairs, each predicted by a
+    model trained without its frame's fold (folds grouped by frame; simulated scenes, when mixed
+    in, are dealt to the folds too and only add training data)."""
+    from objcomp_replay.bags.ground_truth import reliability
+    from objcomp_replay.perception.metrics import probability_quality
+    from objcomp_replay.perception.training import cross_validated_predictions
+
+    p, _ = cross_validated_predictions(data, settings, n_folds)
+    sel = data.suite == real_suite
+    table, ece = reliability(p[sel], data.y[sel].astype(float))
+    return {**probability_quality(data.y[sel], p[sel]), "folds": n_folds,
+            "grouped_by": "frame", "reliability": table, "reliability_ece": ece}
+
+
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.perception.config import PerceptionConfig
-    from objcomp_replay.perception.training import (TrainingSettings, collect_sim_pairs,
+    from objcomp_replay.perception.training import (TrainingSettings, collect_real_pairs,
+                                                   collect_sim_pairs, concat_datasets,
                                                    fit_pair_model, load_training_suite,
                                                    save_pair_model)
 
     suites = tuple(s for s in args.suites.split(",") if s)
+    real = _real_frames(args.real_frames)
+    if not suites and not real:
+        raise InputError("nothing to train on: give --suites and/or --real-frames")
     if args.scenes < 2:
         raise InputError(f"--scenes must be at least 2, got {args.scenes}")
     for s in suites:
@@ -60,8 +103,10 @@ def run(args: argparse.Namespace) -> int:
         weights = tuple(float(w) for w in args.suite_weights.split(",") if w)
     except ValueError:
         raise InputError(f"--suite-weights must be numbers, got {args.suite_weights!r}") from None
-    if weights and (len(weights) != len(suites) or min(weights) <= 0):
-        raise InputError(f"--suite-weights needs one positive weight per suite ({len(suites)}), "
+    n_sources = len(suites) + (1 if real else 0)
+    if weights and (len(weights) != n_sources or min(weights) <= 0):
+        raise InputError(f"--suite-weights needs one positive weight per suite ({len(suites)}, "
+                         "plus one for --real-frames), "
                          f"got {args.suite_weights!r}")
     if args.max_depth < 1 or args.n_estimators < 1:
         raise InputError(f"--max-depth and --n-estimators must be at least 1, "
@@ -74,15 +119,25 @@ def run(args: argparse.Namespace) -> int:
                                 seed=args.seed,
                                 textured_suites=settings_textured(args),
                                 suite_weights=weights, max_depth=args.max_depth,
-                                n_estimators=args.n_estimators)
+                                n_estimators=args.n_estimators, learning_rate=args.learning_rate,
+                                real_frames=real,
+                                real_dataset=args.real_frames.name if real else "")
     t0 = time.perf_counter()
-    data = collect_sim_pairs(settings, PerceptionConfig(), progress=not args.quiet)
+    parts = [collect_sim_pairs(settings, PerceptionConfig(), progress=not args.quiet)] if suites else []
+    if real:
+        first = parts[0].info["n_scenes"] if parts else 0
+        parts.append(collect_real_pairs(args.real_frames, real, PerceptionConfig(),
+                                        first_scene=first, suite_index=len(suites)))
+    data = concat_datasets(parts)
     model, metrics = fit_pair_model(data, settings)
+    if real:
+        metrics["real_frames_cv"] = real_frame_cross_validation(data, settings, len(suites))
     metrics["collect_s"] = data.info["collect_s"]
     metrics["total_s"] = time.perf_counter() - t0
     path, meta = save_pair_model(model, args.out, settings, metrics)
-    cal = metrics["out_of_fold_calibrated"]
-    print(f"wrote {path} and {meta}: {len(data.y)} pairs from {data.info['n_scenes']} scenes; "
-          f"out-of-fold (by scene) AUC {cal['auc']:.3f}, Brier {cal['brier']:.3f}, "
+    cal = metrics.get("real_frames_cv", metrics["out_of_fold_calibrated"])
+    print(f"wrote {path} and {meta}: {len(data.y)} pairs from {data.info['n_scenes']} scenes/frames; "
+          f"out-of-fold ({'real frames, by frame' if real else 'by scene'}) AUC {cal['auc']:.3f}, "
+          f"Brier {cal['brier']:.3f}, "
           f"ECE {cal['ece']:.3f}")
     return 0

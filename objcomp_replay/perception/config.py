@@ -15,6 +15,8 @@ from objcomp_replay.types import Workspace
 
 #: Where the shipped pair model lives (a data folder beside the package, never imported as code).
 DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[2] / "datasets" / "models" / "pair_model.json"
+#: the pair model of surface patches, trained on the real OSD learn frames (datasets/models)
+DEFAULT_REAL_PAIR_MODEL = DEFAULT_PAIR_MODEL.with_name("pair_model_real.json")
 
 
 @dataclass(frozen=True)
@@ -76,7 +78,10 @@ class PerceptionConfig:
     # --- patch attributes and pair model -------------------------------------------------
     max_points: int = 400  # per patch, for grasp planning
     eps: float = 1e-3  # pair probabilities are clipped to [eps, 1 - eps]
-    pair_model_path: Path = DEFAULT_PAIR_MODEL
+    pair_model_path: Path = DEFAULT_PAIR_MODEL  # scores colour-edge patches (simulated episodes)
+    # scores surface patches (real frames): features of surface patches differ in distribution
+    # from colour-edge patches, so each segmenter has the model trained on its own patches
+    surface_pair_model_path: Path = DEFAULT_REAL_PAIR_MODEL
 
     def surface_normal_config(self) -> PerceptionConfig:
         """These settings with the surface segmenter's normal stencil and crease angle."""
@@ -90,6 +95,10 @@ class PerceptionConfig:
         if self.segmenter not in ("auto", "surface", "colour"):
             raise ValueError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
         return self.segmenter == "surface" or (self.segmenter == "auto" and not has_pose)
+
+    def pair_model_for(self, has_pose: bool) -> Path:
+        """The pair model file scoring the patches a frame gets (see ``uses_surfaces``)."""
+        return self.surface_pair_model_path if self.uses_surfaces(has_pose) else self.pair_model_path
 
     def scaled_px(self, value: int, height: int, width: int) -> int:
         """A pixel-count setting scaled from 640x480 to the actual image area (at least 1)."""

@@ -169,8 +169,11 @@ def perceive(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
 
     Without ``T_world_camera`` the dominant plane is taken as the table (raises
     ``NoTablePlaneError`` when there is none) and the workspace is the table's visible extent
-    above it. All patch geometry is in the world frame of ``Percept.T_world_camera``.
+    above it. Under the default ``segmenter="auto"`` such frames (real sensors) get surface
+    patches scored by the model trained on real frames, frames with a pose (simulation)
+    colour-edge patches scored by the simulation-trained model (``PerceptionConfig``). All patch geometry is in the world frame of ``Percept.T_world_camera``.
     """
     cfg = config or PerceptionConfig()
-    model = get_pair_model(cfg.pair_model_path)  # fail before the work when it is missing
+    # fail before the work when it is missing
+    model = get_pair_model(cfg.pair_model_for(T_world_camera is not None))
     return apply_pair_model(segment_frame(rgb, depth_m, K, T_world_camera, cfg), model, cfg.eps)

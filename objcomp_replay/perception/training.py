@@ -1,8 +1,8 @@
-"""Training the pair model on simulated scenes and exporting it as JSON.
+"""Training the pair model on simulated scenes and/or real labelled frames, exporting it as JSON.
 
-Labels come from the simulator's body masks: a patch belongs to its majority body and a pair is
-positive when both belong to the same body (multi-colour composites make colour alone
-insufficient, which is the point of the paper). Calibration is cross-fitted by scene (see
+Labels come from the simulator's body masks or, on real OSD frames, from ``label_obj``: a patch
+belongs to its majority object and a pair is positive when both belong to the same object
+(multi-colour composites make colour alone insufficient, which is the point of the paper). Calibration is cross-fitted by scene (see
 ``fit_pair_model``), so the Platt map is fitted on scores of pairs the trees never saw.
 """
 
@@ -49,6 +49,11 @@ class TrainingSettings:
     # suite yields ~5x the pairs of a toy-brick suite and would otherwise pull the trees away from
     # the bricks the held-out scenes are made of
     suite_weights: tuple[float, ...] = ()
+    # real labelled frames (OSD PNG form) trained on, by name, and the data set they come from
+    # (a folder name under the shared data, never a machine path); their pairs form one more
+    # "suite" after ``suites`` for ``suite_weights``
+    real_frames: tuple[str, ...] = ()
+    real_dataset: str = ""
 
 
 @dataclass
@@ -129,6 +134,71 @@ def collect_sim_pairs(settings: TrainingSettings, cfg: PerceptionConfig,
                        {"n_scenes": sid, "collect_s": time.perf_counter() - t0}, np.concatenate(us))
 
 
+def collect_real_pairs(directory: str | Path, names: tuple[str, ...], cfg: PerceptionConfig,
+                       first_scene: int = 0, suite_index: int = 0) -> PairDataset:
+    """Labelled in-group pairs of real OSD frames, one scene id per frame (for splits by frame).
+
+    Frames have no camera pose, so they are segmented as ``perceive`` segments real frames
+    (table estimated; surface patches under ``segmenter="auto"``). The table (label 1) counts as
+    an object of its own and unlabelled pixels (0) as no truth, as in ``bags.ground_truth``.
+    """
+    from objcomp_replay.perception.osd import load_osd_frame
+
+    Xs, ys, ss = [], [], []
+    t0 = time.perf_counter()
+    for k, name in enumerate(names):
+        frame, labels = load_osd_frame(directory, name)
+        seg = segment_frame(frame.rgb, frame.depth, frame.K, None, cfg)
+        truth = patch_truth(seg.percept.patch_labels, labels, seg.percept.n_patches, 0)
+        y, usable = pair_labels(seg.pairs, truth)
+        Xs.append(seg.features[usable])
+        ys.append(y[usable])
+        ss.append(np.full(int(usable.sum()), first_scene + k))
+    X = np.concatenate(Xs) if Xs else np.zeros((0, len(FEATURE_NAMES)))
+    y = np.concatenate(ys) if ys else np.zeros(0, bool)
+    scene = np.concatenate(ss) if ss else np.zeros(0, np.int64)
+    return PairDataset(X, y, scene, {"n_scenes": len(names), "collect_s": time.perf_counter() - t0},
+                       np.full(len(y), suite_index))
+
+
+def concat_datasets(parts: list[PairDataset]) -> PairDataset:
+    """One data set of several (scene ids must already be disjoint)."""
+    return PairDataset(np.concatenate([p.X for p in parts]), np.concatenate([p.y for p in parts]),
+                       np.concatenate([p.scene for p in parts]),
+                       {"n_scenes": sum(p.info.get("n_scenes", 0) for p in parts),
+                        "collect_s": sum(p.info.get("collect_s", 0.0) for p in parts)},
+                       np.concatenate([p.suite for p in parts]))
+
+
+def subset(data: PairDataset, keep: np.ndarray) -> PairDataset:
+    return PairDataset(data.X[keep], data.y[keep], data.scene[keep], dict(data.info),
+                       None if data.suite is None else data.suite[keep])
+
+
+def frame_folds(scenes: np.ndarray, n_folds: int) -> dict[int, int]:
+    """Fold of each scene id: sorted ids dealt round-robin (deterministic, no tuning on order)."""
+    ids = np.unique(scenes)
+    return {int(s): int(k % n_folds) for k, s in enumerate(ids)}
+
+
+def cross_validated_predictions(data: PairDataset, settings: TrainingSettings, n_folds: int = 5,
+                                ) -> tuple[np.ndarray, dict[int, PairModel]]:
+    """Out-of-fold calibrated P(same) of every pair, folds grouped by scene (frame), and the fold
+    models (fold k never saw a pair of its held-out frames, not even for its Platt map)."""
+    fold_of = frame_folds(data.scene, n_folds)
+    fold = np.array([fold_of[int(s)] for s in data.scene])
+    p = np.zeros(len(data.y))
+    models = {}
+    for k in range(n_folds):
+        held = fold == k
+        if not held.any():
+            continue
+        model, _ = fit_pair_model(subset(data, ~held), settings)
+        p[held] = model.predict(data.X[held], 1e-3)
+        models[k] = model
+    return p, models
+
+
 def _tree_json(tree) -> dict:
     t = tree.tree_
     leaf = t.children_left < 0
@@ -204,7 +274,7 @@ def fit_pair_model(data: PairDataset, settings: TrainingSettings) -> tuple[PairM
 
 #: settings added after models had shipped: written only when set, so the command line that made
 #: an older model still reproduces it byte for byte
-_LATER_SETTINGS = ("textured_suites", "suite_weights")
+_LATER_SETTINGS = ("textured_suites", "suite_weights", "real_frames", "real_dataset")
 
 
 def _settings_doc(settings: TrainingSettings) -> dict:
@@ -221,7 +291,8 @@ def save_pair_model(model: PairModel, path: str | Path, settings: TrainingSettin
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     doc = _settings_doc(settings)
-    model.meta = {"trained_on": "simulation", "settings": doc}
+    sources = (["simulation"] if settings.suites else []) + (["real"] if settings.real_frames else [])
+    model.meta = {"trained_on": "+".join(sources), "settings": doc}
     path.write_text(json.dumps(model.to_json(), separators=(",", ":")))
     meta_path = path.with_name(path.stem + ".meta.json")
     meta = {"model": path.name, "settings": doc, "metrics": metrics, **(extra or {})}
