@@ -3,8 +3,12 @@
 Prints, per data set: mean patches per frame, patch purity (share of patches with >= 95% of their
 pixels from one object), under-segmentation (share spanning two objects), pair-model ROC AUC, Brier
 score and expected calibration error over all in-group pairs, and perceive() wall time at 640x480
-on one thread. The pair model is the shipped one (trained on simulation only); the held-out sim
-scenes are the last 10 of each suite, disjoint from training. JSON goes to
+on one thread. Sim frames (camera pose known) get colour-edge patches and the shipped
+simulation-trained model, the OSD frames surface patches and the model trained on the OSD learn
+split (``PerceptionConfig.segmenter="auto"``): four of the six frames in ``osd/`` (learn6, 20, 28,
+36) are among that model's training frames, so the "osd" row is not a held-out figure for it;
+benchmarks/real_eval.py has the held-out real figures (test frames, learn frames by
+cross-validation). The held-out sim scenes are the last 10 of each suite, disjoint from training. JSON goes to
 benchmarks/results/perception_eval.json.
 
     .venv/bin/python benchmarks/perception_eval.py [--sim-scenes 10] [--noise]
@@ -39,12 +43,12 @@ def evaluate(frames, cfg: PerceptionConfig, per_frame: list | None = None) -> di
 
     ``per_frame`` (if given) receives (name, model log-odds, labels) of each frame's usable pairs.
     """
-    model = get_pair_model(cfg.pair_model_path)
     warm = np.zeros((48, 64), np.float32)
     segment_frame(np.zeros((48, 64, 3), np.uint8), warm, np.eye(3), np.eye(4), cfg)  # first-call costs
     n_patches, purity, under, ys, ps, times = [], [], [], [], [], []
     for name, rgb, depth, K, T, gt, ignore in frames:
         t = time.perf_counter()
+        model = get_pair_model(cfg.pair_model_for(T is not None))
         seg = segment_frame(rgb, depth, K, T, cfg)
         pc = apply_pair_model(seg, model, cfg.eps)
         times.append(time.perf_counter() - t)
@@ -99,7 +103,7 @@ def recalibration_study(per_frame: list, cfg: PerceptionConfig) -> dict | None:
     if yl.all() or not yl.any():
         return None
     lr = LogisticRegression(C=1e6).fit(rl[:, None], yl)
-    model = get_pair_model(cfg.pair_model_path)
+    model = get_pair_model(cfg.pair_model_for(False))
     shipped = 1.0 / (1.0 + np.exp(-(model.calib_a * rt + model.calib_b)))
     refit = lr.predict_proba(rt[:, None])[:, 1]
     clip = lambda p: np.clip(p, cfg.eps, 1 - cfg.eps)  # noqa: E731
@@ -113,10 +117,15 @@ def main() -> int:
     ap.add_argument("--sim-scenes", type=int, default=10, help="last N scenes of each suite")
     ap.add_argument("--noise", action="store_true", help="also evaluate noisy sim frames")
     ap.add_argument("--osd", type=Path, default=REPO.parent / "shared" / "data" / "osd")
-    ap.add_argument("--model", type=Path, default=None, help="pair model JSON (default: shipped)")
+    ap.add_argument("--model", type=Path, default=None,
+                    help="pair model JSON for the sim frames (default: shipped)")
+    ap.add_argument("--segmenter", default="auto", choices=("auto", "colour", "surface"),
+                    help="colour: today's main pipeline on every frame (sim model throughout)")
     args = ap.parse_args()
     cv2.setNumThreads(1)
-    cfg = PerceptionConfig() if args.model is None else PerceptionConfig(pair_model_path=args.model)
+    cfg = PerceptionConfig(segmenter=args.segmenter)
+    if args.model is not None:
+        cfg = PerceptionConfig(segmenter=args.segmenter, pair_model_path=args.model)
     results: dict = {"model": cfg.pair_model_path.name}
     results["sim"] = evaluate(sim_frames(args.sim_scenes, False), cfg)
     if args.noise:

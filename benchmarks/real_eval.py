@@ -1,215 +1,221 @@
-"""The belief against real ground truth: OSD Kinect frames and the bags' label topic.
+"""Real-frame perception and belief against ground truth: the OSD figures, today's pipeline beside the new.
 
-The paper's thesis, measured on real data: the distribution over compositions should be better
-calibrated than its best single segmentation. Every patch gets the ground-truth object covering
-most of its pixels; per frame and overall we report the probability mass the belief puts on the
-true composition, the Brier score of its pairwise same-object marginals, and the same two figures
-for the single most likely composition taken as certain (mass 1 if right, else 0). The pair
-model's own P(c_ij = 1) as pairwise predictions is the baseline the MCMC must not lose against.
+Two pipelines, both through ``perceive``'s stages:
+  * ``main`` -- colour-edge patches scored by the simulation-trained pair model (today's main);
+  * ``new``  -- surface patches scored by the pair model trained on the OSD learn split
+    (``PerceptionConfig(segmenter="auto")`` on frames without a pose, the default).
+Two evaluation sets:
+  * ``test``  -- the OSD test frames in ``<data>/osd`` (test18, test42): looked at, never trained
+    or tuned on; ``new`` uses the shipped real model, trained on all learn frames;
+  * ``learn-cv`` -- the 45 frames of ``<data>/osd-learn``, each scored by a model trained (with
+    the shipped recipe, read from the model's meta) on the other folds: 5 folds by frame.
+    ``main``'s model never saw a real frame, so it is used as shipped.
+
+Per frame and pooled: the standard unseen-object metrics (overlap and boundary P/R/F with
+Hungarian matching, share of objects at F > 0.75; ``perception.metrics``) of the belief's most
+likely composition and their expectation over the belief's compositions; pair ROC AUC inside
+candidate groups; Brier of the belief's same-object marginals and of the pair model's raw
+P(c_ij = 1) over all evaluated patch pairs; patches per true object; patch purity (share of
+patches with >= 95% of their pixels on one label); perceive + belief seconds on one thread.
+"Pooled" figures are means over frames as the OSD/OCID papers average them, the share at 0.75 also
+over all objects, AUC and Brier over all pairs.
 
     .venv/bin/python benchmarks/real_eval.py [--quick] [--seed S] [--data ../shared/data]
-                                             [--episode IMPORTED.mcap ...]
+                                             [--pipelines main,new] [--sets test,learn-cv]
 
 Writes benchmarks/results/real_eval.json.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import sys
-import time
-from dataclasses import asdict
-from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OMP_NUM_THREADS", "1")  # "on one core": before numpy starts its pools
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from dataclasses import asdict  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = Path(os.environ.get("OBJCOMP_SHARED_DATA", REPO.parent / "shared" / "data"))
-BAGS = ("osd_rgbd_2frames.bag", "osd_rgbd_2frames_ros2")
-BAG_FRAMES = ("learn6", "test42")
-BAG_TOPICS = dict(rgb="/camera/rgb/image_raw", depth="/camera/depth_registered/image_raw",
-                  info="/camera/rgb/camera_info", labels="/ground_truth/instance_labels")
+N_FOLDS = 5
+PIPELINES = ("main", "new")
+SETS = ("test", "learn-cv")
+TARGETS = {"overlap_f": 0.85, "detected_share": 0.80, "pair_auc": 0.97, "time_s": 0.5}
 
 
-def labelled_frames(data: Path) -> list[tuple[str, str, object, np.ndarray]]:
-    """(source, name, Frame, labels) of every OSD PNG frame and every frame of both bags."""
-    from objcomp_replay.bags import FrameTopics, read_frames
-    from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names
+def pipeline_config(pipeline: str):
+    from objcomp_replay.perception import PerceptionConfig
 
-    out = []
-    for name in osd_frame_names(data / "osd"):
-        frame, labels = load_osd_frame(data / "osd", name)
-        out.append(("osd", name, frame, labels))
-    for bag in BAGS:
-        for bf, name in zip(read_frames(data / "rosbags" / bag, FrameTopics(**BAG_TOPICS)),
-                            BAG_FRAMES):
-            out.append((f"bag:{'ros1' if bag.endswith('.bag') else 'ros2'}", name, bf.frame,
-                        bf.labels))
-    return out
+    return PerceptionConfig(segmenter="colour" if pipeline == "main" else "auto")
 
 
-def pair_model_brier(pair_prob: np.ndarray, truth) -> float:
-    """Brier score of the pair model's raw P(c_ij = 1) taken as same-object predictions."""
+def shipped_real_settings(cfg):
+    """The training recipe of the shipped real-frame model (its meta), for the fold models."""
+    from objcomp_replay.perception.training import TrainingSettings
+
+    meta_path = cfg.surface_pair_model_path.with_name(cfg.surface_pair_model_path.stem + ".meta.json")
+    doc = json.loads(meta_path.read_text())["settings"]
+    fields = TrainingSettings.__dataclass_fields__
+    kw = {k: (tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v)
+          for k, v in doc.items() if k in fields}
+    return TrainingSettings(**kw)
+
+
+def fold_models(learn_dir: Path, names: tuple[str, ...], cfg) -> dict[str, object]:
+    """Model for each learn frame, trained without that frame's fold."""
+    from objcomp_replay.perception.training import (collect_real_pairs, cross_validated_predictions,
+                                                   frame_folds)
+
+    data = collect_real_pairs(learn_dir, names, cfg)
+    _, models = cross_validated_predictions(data, shipped_real_settings(cfg), N_FOLDS)
+    fold_of = frame_folds(data.scene, N_FOLDS)
+    return {name: models[fold_of.get(k, 0)] for k, name in enumerate(names)}
+
+
+def frame_row(percept, seg, belief, labels: np.ndarray) -> tuple[dict, dict]:
+    """(figures of one frame, its pairs for pooling)."""
+    from objcomp_replay.bags import patch_truth as bag_truth
+    from objcomp_replay.bags import score_belief
+    from objcomp_replay.bags.ground_truth import evaluated_pairs
+    from objcomp_replay.perception.metrics import (composition_label_image, expected_osd_scores,
+                                                   osd_scores, pair_labels, patch_truth)
+
+    truth = bag_truth(percept.patch_labels, labels, percept.n_patches)
+    sizes = np.array([p.n_pixels for p in percept.patches], dtype=np.float64)
+    bscore = score_belief(belief, truth, sizes, groups=percept.groups)
+    marg, _, same = evaluated_pairs(belief, truth)
     idx = truth.evaluated
-    if idx.size < 2:
-        return float("nan")
     iu = np.triu_indices(idx.size, k=1)
-    t = truth.object_of[idx]
-    same = (t[:, None] == t[None, :]).astype(float)[iu]
-    return float(np.mean((pair_prob[np.ix_(idx, idx)][iu] - same) ** 2))
+    raw = percept.pair_prob[np.ix_(idx, idx)][iu]
+    if belief.labels.shape[0]:
+        ml = osd_scores(composition_label_image(percept.patch_labels,
+                                                belief.labels[belief.most_likely()]), labels)
+    else:
+        ml = osd_scores(np.zeros_like(labels), labels)
+    exp = expected_osd_scores(percept.patch_labels, belief.labels, belief.weights, labels)
+    t = patch_truth(percept.patch_labels, labels, percept.n_patches, 0)
+    y, ok = pair_labels(seg.pairs, t)
+    in_group_p = percept.pair_prob[seg.pairs[ok, 0], seg.pairs[ok, 1]]
+    objects = np.unique(labels[labels >= 2])
+    on_objects = np.isin(truth.object_of, objects)
+    row = {**{f"ml_{k}": v for k, v in ml.as_dict().items()},
+           **{f"exp_{k}": v for k, v in exp.items()},
+           "n_patches": int(percept.n_patches), "n_objects": int(objects.size),
+           "patches_per_object": float(on_objects.sum() / max(objects.size, 1)),
+           "purity": float(np.mean(truth.purity[idx] >= 0.95)) if idx.size else float("nan"),
+           "belief_brier": bscore.brier,
+           "pair_brier": float(np.mean((raw - same) ** 2)) if same.size else float("nan"),
+           "n_pairs": int(same.size), "n_group_pairs": int(ok.sum()),
+           "true_mass": bscore.true_mass, "n_compositions": bscore.n_compositions}
+    return row, {"belief": marg, "pair": raw, "truth": same, "group_p": in_group_p,
+                 "group_y": y[ok]}
 
 
-def graph_recall(groups: np.ndarray, truth) -> float:
-    """Share of truly same-object patch pairs that perception put in one group (the belief can
-    only join patches of one group, so this bounds what the MCMC can get right)."""
-    idx = truth.evaluated
-    iu = np.triu_indices(idx.size, k=1)
-    t = truth.object_of[idx]
-    same = (t[:, None] == t[None, :])[iu]
-    g = groups[idx]
-    together = (g[:, None] == g[None, :])[iu]
-    return float(together[same].mean()) if same.any() else float("nan")
-
-
-class Collector:
-    """Scores of every frame plus all evaluated pairs, pooled for the reliability tables."""
-
-    def __init__(self) -> None:
-        self.rows: list[dict] = []
-        self.pairs: dict[str, list[np.ndarray]] = {"belief": [], "ml": [], "pair_model": [],
-                                                   "truth": []}
-
-    def add(self, source: str, name: str, percept, belief, labels: np.ndarray,
-            timings: dict[str, float]) -> None:
-        from objcomp_replay.bags import patch_truth, score_belief
-        from objcomp_replay.bags.ground_truth import evaluated_pairs
-
-        truth = patch_truth(percept.patch_labels, labels, percept.n_patches)
-        sizes = np.array([p.n_pixels for p in percept.patches], dtype=np.float64)
-        score = score_belief(belief, truth, sizes, groups=percept.groups)
-        marg, ml, same = evaluated_pairs(belief, truth)
-        idx = truth.evaluated
-        iu = np.triu_indices(idx.size, k=1)
-        for key, val in (("belief", marg), ("ml", ml), ("truth", same),
-                         ("pair_model", percept.pair_prob[np.ix_(idx, idx)][iu])):
-            self.pairs[key].append(val)
-        self.rows.append({"source": source, "frame": name, **score.as_dict(),
-                          "pair_model_brier": pair_model_brier(percept.pair_prob, truth),
-                          "graph_recall": graph_recall(percept.groups, truth),
-                          "cftp_coalesced": bool(belief.stats.get("cftp_coalesced", False)),
-                          **timings})
-
-    def calibration(self) -> dict:
-        from objcomp_replay.bags.ground_truth import reliability
-
-        pooled = {k: np.concatenate(v) if v else np.zeros(0) for k, v in self.pairs.items()}
-        out = {}
-        for key in ("belief", "ml", "pair_model"):
-            table, ece = reliability(pooled[key], pooled["truth"])
-            out[key] = {"ece": ece, "bins": table}
-        return out
-
-
-def evaluate(data: Path, seed: int, quick: bool, collector: Collector) -> dict:
-    """Perceive and believe on every labelled frame (no history: a first look at each scene)."""
-    from objcomp_replay.belief import MCMCParams, estimate_belief
-    from objcomp_replay.perception import perceive
+def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
+            models: dict | None) -> tuple[list[dict], dict]:
+    """Every frame of one evaluation set through one pipeline."""
+    from objcomp_replay.belief import estimate_belief
+    from objcomp_replay.perception import apply_pair_model, segment_frame
+    from objcomp_replay.perception.pipeline import get_pair_model
     from objcomp_replay.seeding import stage_seed
 
-    params = MCMCParams(n_samples=500, n_ess=50, n_start=20) if quick else MCMCParams()
-    for source, name, frame, labels in labelled_frames(data):
+    cfg = pipeline_config(pipeline)
+    rows, pooled = [], {k: [] for k in ("belief", "pair", "truth", "group_p", "group_y")}
+    for name, frame, labels in frames:
+        model = (models[name] if models is not None
+                 else get_pair_model(cfg.pair_model_for(frame.T_world_camera is not None)))
         t0 = time.perf_counter()
-        percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+        seg = segment_frame(frame.rgb, frame.depth, frame.K, frame.T_world_camera, cfg)
+        percept = apply_pair_model(seg, model, cfg.eps)
         t1 = time.perf_counter()
-        # seeded by frame name, not position: the same frame from the PNGs and both bags gets the
-        # same seed, so any difference between sources comes from the data alone
         belief = estimate_belief(percept, [], params=params,
                                  seed=stage_seed(seed, 0, f"belief:{name}"))
         t2 = time.perf_counter()
-        collector.add(source, name, percept, belief, labels,
-                      {"perceive_s": t1 - t0, "belief_s": t2 - t1})
-    return {"params": asdict(params), "seed": seed, "quick": quick}
+        row, pairs = frame_row(percept, seg, belief, labels)
+        rows.append({"set": set_name, "pipeline": pipeline, "frame": name, **row,
+                     "perceive_s": t1 - t0, "belief_s": t2 - t1, "time_s": t2 - t0})
+        for k, v in pairs.items():
+            pooled[k].append(v)
+    return rows, {k: np.concatenate(v) if v else np.zeros(0) for k, v in pooled.items()}
 
 
-def evaluate_episodes(paths: list[Path], collector: Collector) -> None:
-    """Score the recorded beliefs of episodes imported with ``--labels`` (gt_body per frame)."""
-    from objcomp_replay.replay.reader import EpisodeReader
+def summarise(rows: list[dict], pooled: dict) -> dict:
+    from objcomp_replay.bags.ground_truth import reliability
+    from objcomp_replay.perception.metrics import probability_quality
 
-    for path in paths:
-        for rec in EpisodeReader(path).steps():
-            if rec.frame.gt_body is None:
-                continue
-            labels = np.where(rec.frame.gt_body > 0, rec.frame.gt_body, 0)
-            collector.add(f"mcap:{path.stem}", f"step{rec.step}", rec.percept, rec.belief,
-                          labels, {"perceive_s": rec.timings.get("perceive", 0.0),
-                                   "belief_s": rec.timings.get("belief", 0.0)})
-
-
-def overall(rows: list[dict]) -> dict:
-    """Means over frames, and Brier scores pooled over all evaluated pairs of all frames."""
     def mean(key: str) -> float:
-        vals = np.array([r[key] for r in rows], dtype=np.float64)
-        vals = vals[np.isfinite(vals)]
-        return float(vals.mean()) if vals.size else float("nan")
+        v = np.array([r[key] for r in rows], dtype=np.float64)
+        v = v[np.isfinite(v)]
+        return float(v.mean()) if v.size else float("nan")
 
-    def pooled(key: str) -> float:
-        num = sum(r[key] * r["n_pairs"] for r in rows if r["n_pairs"])
-        den = sum(r["n_pairs"] for r in rows)
-        return float(num / den) if den else float("nan")
-
-    return {"frames": len(rows), "true_mass_mean": mean("true_mass"),
-            "ml_correct_rate": float(np.mean([r["ml_correct"] for r in rows])),
-            "ml_weight_mean": mean("ml_weight"),
-            "brier_mean": mean("brier"), "ml_brier_mean": mean("ml_brier"),
-            "pair_model_brier_mean": mean("pair_model_brier"),
-            "graph_recall_mean": mean("graph_recall"),
-            "group_true_mass_mean": mean("group_true_mass"),
-            "group_ml_correct_mean": mean("group_ml_correct"),
-            "brier_pooled": pooled("brier"), "ml_brier_pooled": pooled("ml_brier"),
-            "pair_model_brier_pooled": pooled("pair_model_brier"),
-            "ml_over_belief_brier_ratio": pooled("ml_brier") / pooled("brier")
-            if pooled("brier") > 0 else float("nan")}
+    out = {k: mean(k) for k in rows[0] if isinstance(rows[0][k], float)} if rows else {}
+    n_obj = sum(r["ml_n_true"] for r in rows)
+    out["ml_detected_share_objects"] = sum(r["ml_n_detected"] for r in rows) / max(n_obj, 1)
+    out["frames"] = len(rows)
+    out["time_s_median"] = float(np.median([r["time_s"] for r in rows])) if rows else float("nan")
+    q = probability_quality(pooled["group_y"], pooled["group_p"])
+    out["pair_auc"], out["pair_ece_in_group"] = q["auc"], q["ece"]
+    for key in ("belief", "pair"):
+        y, p = pooled["truth"], pooled[key]
+        out[f"{key}_brier_pooled"] = float(np.mean((p - y) ** 2)) if y.size else float("nan")
+        table, ece = reliability(p, y)
+        out[f"{key}_ece"] = ece
+        out[f"{key}_reliability"] = table
+    return out
 
 
-def print_calibration(calibration: dict) -> None:
-    """Expected calibration error of each pairwise predictor, and the belief's reliability bins."""
-    print("pairwise calibration (ECE, lower is better): " + ", ".join(
-        f"{k.replace('_', ' ')} {v['ece']:.4f}" for k, v in calibration.items()))
-    print("belief reliability: " + "  ".join(
-        f"[{b['lo']:.1f},{b['hi']:.1f}) n={b['n']} p={b['mean_pred']:.2f} obs={b['freq']:.2f}"
-        for b in calibration["belief"]["bins"]))
+LINES = [("overlap P / R / F (most likely)", ("ml_overlap_precision", "ml_overlap_recall",
+                                              "ml_overlap_f")),
+         ("boundary P / R / F (most likely)", ("ml_boundary_precision", "ml_boundary_recall",
+                                               "ml_boundary_f")),
+         ("objects at F > 0.75 (frame mean)", ("ml_detected_share",)),
+         ("objects at F > 0.75 (all objects)", ("ml_detected_share_objects",)),
+         ("expected overlap F over the belief", ("exp_overlap_f",)),
+         ("expected boundary F over the belief", ("exp_boundary_f",)),
+         ("pair AUC inside candidate groups", ("pair_auc",)),
+         ("Brier: belief marginals / pair model", ("belief_brier_pooled", "pair_brier_pooled")),
+         ("ECE: belief marginals / pair model", ("belief_ece", "pair_ece")),
+         ("patches per true object", ("patches_per_object",)),
+         ("patch purity (share >= 0.95)", ("purity",)),
+         ("perceive + belief s (mean / median)", ("time_s", "time_s_median"))]
 
 
-def print_table(rows: list[dict], summary: dict) -> None:
-    head = (f"{'source':<9} {'frame':<8} {'patch':>5} {'eval':>4} {'obj':>3} {'comps':>6} "
-            f"{'P(true)':>8} {'grp':>3} {'P(grp)':>6} {'ML grp':>6} {'Brier':>7} {'ML ok':>5} "
-            f"{'P(ML)':>6} {'ML Brier':>8} "
-            f"{'pair Brier':>10} {'grp rec':>7} {'purity':>6} {'time s':>6}")
+def print_frames(rows: list[dict]) -> None:
+    head = (f"{'set':<8} {'pipe':<4} {'frame':<8} {'patch':>5} {'obj':>3} {'p/obj':>5} "
+            f"{'pur':>5} {'ov P':>5} {'ov R':>5} {'ov F':>5} {'bd F':>5} {'%75':>5} {'E[F]':>5} "
+            f"{'Br bel':>6} {'Br pair':>7} {'time':>5}")
     print(head)
     print("-" * len(head))
     for r in rows:
-        print(f"{r['source']:<9} {r['frame']:<8} {r['n_patches']:>5} {r['n_evaluated']:>4} "
-              f"{r['n_objects']:>3} {r['n_compositions']:>6} {r['true_mass']:>8.4f} {r['n_groups']:>3} "
-              f"{r['group_true_mass']:>6.3f} {r['group_ml_correct']:>6.2f} "
-              f"{r['brier']:>7.4f} {'yes' if r['ml_correct'] else 'no':>5} {r['ml_weight']:>6.3f} "
-              f"{r['ml_brier']:>8.4f} {r['pair_model_brier']:>10.4f} {r['graph_recall']:>7.3f} "
-              f"{r['mean_purity']:>6.3f} "
-              f"{r['perceive_s'] + r['belief_s']:>6.2f}")
-    s = summary
-    print("-" * len(head))
-    print(f"overall ({s['frames']} frames): mass on the true composition {s['true_mass_mean']:.4f} "
-          f"(mean) vs most likely composition right in {s['ml_correct_rate']:.0%} of frames "
-          f"(its own claimed probability {s['ml_weight_mean']:.4f})")
-    print(f"Brier of pairwise same-object marginals: belief {s['brier_pooled']:.4f}, most likely "
-          f"composition {s['ml_brier_pooled']:.4f}, pair model alone "
-          f"{s['pair_model_brier_pooled']:.4f} (pooled over pairs); ML / belief = "
-          f"{s['ml_over_belief_brier_ratio']:.2f}x")
-    print(f"per group: mass on the true composition {s['group_true_mass_mean']:.3f} (mean) vs "
-          f"most likely composition right in {s['group_ml_correct_mean']:.1%} of groups")
-    print(f"same-object pairs that perception put in one group: {s['graph_recall_mean']:.1%} "
-          "(mean); patch purity and this bound what the belief can get right")
+        print(f"{r['set']:<8} {r['pipeline']:<4} {r['frame']:<8} {r['n_patches']:>5} "
+              f"{r['n_objects']:>3} {r['patches_per_object']:>5.1f} {r['purity']:>5.2f} "
+              f"{r['ml_overlap_precision']:>5.3f} {r['ml_overlap_recall']:>5.3f} "
+              f"{r['ml_overlap_f']:>5.3f} {r['ml_boundary_f']:>5.3f} {r['ml_detected_share']:>5.2f} "
+              f"{r['exp_overlap_f']:>5.3f} {r['belief_brier']:>6.3f} {r['pair_brier']:>7.3f} "
+              f"{r['time_s']:>5.2f}")
+
+
+def print_summary(summary: dict) -> None:
+    cols = [(s, p) for s in SETS for p in PIPELINES if f"{s}/{p}" in summary]
+    print()
+    print(f"{'measure':<38}" + "".join(f"{s + ' ' + p:>22}" for s, p in cols))
+    for label, keys in LINES:
+        cells = []
+        for s, p in cols:
+            d = summary[f"{s}/{p}"]
+            cells.append(" / ".join(f"{d[k]:.3f}" for k in keys))
+        print(f"{label:<38}" + "".join(f"{c:>22}" for c in cells))
+    for s, p in cols:
+        d = summary[f"{s}/{p}"]
+        print(f"{s} {p} belief reliability: " + "  ".join(
+            f"[{b['lo']:.1f},{b['hi']:.1f}) n={b['n']} p={b['mean_pred']:.2f} obs={b['freq']:.2f}"
+            for b in d["belief_reliability"]))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -217,30 +223,68 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the shared data folder")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="smaller MCMC settings (smoke run)")
-    ap.add_argument("--episode", type=Path, action="append", default=[],
-                    help="also score the recorded beliefs of an episode imported with --labels")
+    ap.add_argument("--pipelines", default=",".join(PIPELINES))
+    ap.add_argument("--sets", default=",".join(SETS))
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "real_eval.json")
     args = ap.parse_args(argv)
-    if not (args.data / "osd").is_dir() or not (args.data / "rosbags").is_dir():
-        print(f"real_eval: error: shared data not found under {args.data} (needs osd/ and "
-              "rosbags/)", file=sys.stderr)
+    pipelines = [p for p in args.pipelines.split(",") if p]
+    sets = [s for s in args.sets.split(",") if s]
+    if set(pipelines) - set(PIPELINES) or set(sets) - set(SETS):
+        print(f"real_eval: error: pipelines are {PIPELINES}, sets {SETS}", file=sys.stderr)
         return 2
-    from objcomp_replay.errors import ObjcompError
+    if not (args.data / "osd").is_dir() or ("learn-cv" in sets and not (args.data / "osd-learn").is_dir()):
+        print(f"real_eval: error: shared data not found under {args.data} (needs osd/ and "
+              "osd-learn/)", file=sys.stderr)
+        return 2
+    import cv2
 
+    from objcomp_replay.belief import MCMCParams
+    from objcomp_replay.errors import ObjcompError
+    from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names
+
+    cv2.setNumThreads(1)
+    params = MCMCParams(n_samples=500, n_ess=50, n_start=20) if args.quick else MCMCParams()
     t = time.perf_counter()
-    collector = Collector()
+    frames = {
+        "test": [(n, *load_osd_frame(args.data / "osd", n))
+                 for n in osd_frame_names(args.data / "osd") if n.startswith("test")],
+        "learn-cv": [(n, *load_osd_frame(args.data / "osd-learn", n))
+                     for n in osd_frame_names(args.data / "osd-learn")] if "learn-cv" in sets else [],
+    }
+    rows, summary = [], {}
     try:
-        result = evaluate(args.data, args.seed, args.quick, collector)
-        evaluate_episodes(args.episode, collector)
+        for p in pipelines:  # first calls compile the belief's numba kernels: not timed
+            warm = frames["test"][:1] or frames["learn-cv"][:1]
+            run_set("warm-up", p, warm, params, args.seed, None)
+        for s in sets:
+            for p in pipelines:
+                models = None
+                if s == "learn-cv" and p == "new":
+                    names = tuple(n for n, _, _ in frames[s])
+                    models = fold_models(args.data / "osd-learn", names, pipeline_config(p))
+                r, pooled = run_set(s, p, frames[s], params, args.seed, models)
+                rows += r
+                summary[f"{s}/{p}"] = summarise(r, pooled)
     except (ObjcompError, FileNotFoundError) as exc:
         print(f"real_eval: error: {exc}", file=sys.stderr)
         return 2
-    result["rows"] = collector.rows
-    result["calibration"] = collector.calibration()
-    result["overall"] = overall(result["rows"])
-    result["seconds"] = time.perf_counter() - t
-    print_table(result["rows"], result["overall"])
-    print_calibration(result["calibration"])
+    print_frames(rows)
+    print_summary(summary)
+    verdict = {}
+    for key, d in summary.items():
+        if key.endswith("/new"):
+            m = {"overlap_f": d["ml_overlap_f"], "detected_share": d["ml_detected_share"],
+                 "pair_auc": d["pair_auc"], "time_s": d["time_s"]}
+            verdict[key] = {k: {"target": TARGETS[k], "measured": v,
+                                "met": bool(v <= TARGETS[k] if k == "time_s" else v >= TARGETS[k])}
+                            for k, v in m.items()}
+            verdict[key]["belief_brier_le_pair"] = {
+                "measured": [d["belief_brier_pooled"], d["pair_brier_pooled"]],
+                "met": bool(d["belief_brier_pooled"] <= d["pair_brier_pooled"])}
+            print(f"targets {key}: " + ", ".join(
+                f"{k} {'met' if v['met'] else 'NOT met'}" for k, v in verdict[key].items()))
+    result = {"params": asdict(params), "seed": args.seed, "quick": args.quick, "rows": rows,
+              "summary": summary, "targets": verdict, "seconds": time.perf_counter() - t}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, default=float))
     print(f"wrote {args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out} "

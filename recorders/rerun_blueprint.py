@@ -17,6 +17,7 @@ IMAGE = "world/camera/image"
 RGB = f"{IMAGE}/rgb"
 DEPTH = f"{IMAGE}/depth"
 PATCHES = f"{IMAGE}/patches"
+PAIRS = f"{IMAGE}/pairs"  # candidate connections between patch centroids, labelled P(c_ij = 1)
 CLOUD = f"{CAMERA}/cloud"
 PATCH_POINTS = "world/patch_points"
 GRASPS = "world/grasps"
@@ -55,7 +56,8 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Horizontal(
                     rrb.Spatial2DView(origin=IMAGE, name="RGB + patches",
-                                      contents=["+ $origin/rgb", "+ $origin/patches"]),
+                                      contents=["+ $origin/rgb", "+ $origin/patches",
+                                                "+ $origin/pairs"]),
                     rrb.Spatial2DView(origin=IMAGE, name="Depth", contents=["+ $origin/depth"]),
                 ),
                 rrb.Grid(*compositions, name="Top compositions"),

@@ -26,6 +26,7 @@ from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
 from objcomp_replay.depth_codec import depth_to_mm
+from objcomp_replay.perception.overlay import pixel_centroids
 
 APPLICATION_ID = "objcomp-replay"
 CHOSEN_COLOUR = (255, 40, 200)
@@ -167,12 +168,28 @@ class RerunEpisodeWriter:
         self._log(bp.PATCH_POINTS, _annotation(n, "patch"))
         labels = np.asarray(percept.patch_labels)
         self._log(bp.PATCHES, rr.SegmentationImage((labels + 1).astype(np.uint16), opacity=0.5))
+        self._log_pairs(percept)
         if n:
             pts = np.concatenate([np.asarray(p.points, dtype=np.float64).reshape(-1, 3)
                                   for p in percept.patches])
             ids = np.concatenate([np.full(len(np.asarray(p.points).reshape(-1, 3)), p.index + 1)
                                   for p in percept.patches]).astype(np.uint16)
             self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
+
+    def _log_pairs(self, percept: T.Percept) -> None:
+        """Candidate connections as image-space lines between patch centroids, red (P = 0) to
+        green (P = 1), each labelled with the pair model's P(c_ij = 1)."""
+        edges = np.asarray(percept.edges, dtype=np.int64).reshape(-1, 2)
+        if percept.n_patches == 0 or len(edges) == 0:
+            self._log(bp.PAIRS, rr.Clear(recursive=False))
+            return
+        c = pixel_centroids(np.asarray(percept.patch_labels), percept.n_patches)
+        p = np.asarray(percept.pair_prob, dtype=np.float64)[edges[:, 0], edges[:, 1]]
+        colours = np.stack([255 * (1 - p), 255 * p, np.zeros_like(p)], axis=1).astype(np.uint8)
+        self._log(bp.PAIRS, rr.LineStrips2D(np.stack([c[edges[:, 0]], c[edges[:, 1]]], axis=1),
+                                            colors=colours, radii=1.0,
+                                            labels=[f"{i}-{j}: {q:.2f}" for (i, j), q
+                                                    in zip(edges.tolist(), p.tolist())]))
 
     def _log_compositions(self, percept: T.Percept, belief: T.Belief) -> None:
         labels = np.asarray(percept.patch_labels)

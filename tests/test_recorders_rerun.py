@@ -20,7 +20,7 @@ from recorders import RerunEpisodeWriter
 from recorders import rerun_blueprint as bp
 
 N_STEPS = 3
-PER_STEP = [bp.CAMERA, bp.RGB, bp.DEPTH, bp.PATCHES, bp.CLOUD, bp.CHOSEN_GRASP,
+PER_STEP = [bp.CAMERA, bp.RGB, bp.DEPTH, bp.PATCHES, bp.PAIRS, bp.CLOUD, bp.CHOSEN_GRASP,
             bp.HYPOTHESIS_GRASPS, bp.ACTION_VALUES, bp.CANDIDATES, bp.COMPOSITIONS,
             *[bp.composition_path(k) for k in range(bp.N_TOP_COMPOSITIONS)]]
 

@@ -25,6 +25,9 @@ def register(subparsers) -> None:
     p.add_argument("--index", type=int, default=0, help="scene index in --suite")
     p.add_argument("--noise", action="store_true", help="sim: Kinect-like camera noise")
     p.add_argument("--png", type=Path, required=True, help="overlay to write")
+    p.add_argument("--no-belief", action="store_true",
+                   help="patches and pair probabilities only (no MCMC, no composition panel)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the belief's MCMC")
     p.set_defaults(func=run)
 
 
@@ -60,8 +63,18 @@ def run(args: argparse.Namespace) -> int:
         rgb, depth, K = _read_pair(args)
         T = None
     pc = perceive(rgb, depth, K, T)
-    write_overlay(args.png, rgb, pc)
+    belief = None
+    if not args.no_belief:
+        from objcomp_replay.belief import estimate_belief
+
+        belief = estimate_belief(pc, [], seed=args.seed)
+    write_overlay(args.png, rgb, pc, belief)
+    composition = ""
+    if belief is not None and belief.labels.shape[0]:
+        ml = belief.most_likely()
+        composition = (f"; most likely composition {int(belief.labels[ml].max()) + 1} objects "
+                       f"(P = {belief.weights[ml]:.3f})")
     print(f"{pc.n_patches} patches, {len(pc.edges)} candidate connections "
           f"({len(pc.occluded_edges)} behind occluders), {len(set(pc.groups.tolist()))} groups, "
-          f"{pc.timings['total'] * 1000:.0f} ms; wrote {args.png}")
+          f"{pc.timings['total'] * 1000:.0f} ms{composition}; wrote {args.png}")
     return 0

@@ -2,7 +2,9 @@
 
 Solid lines join the image centroids of patches that touch, dashed ones patches joined only behind
 an occluder; line colour goes from red (P = 0) to green (P = 1) so a glance shows where the pair
-model is sure. Patch colours come from a fixed palette indexed by patch id (deterministic).
+model is sure, and each line carries its P(c_ij = 1) as a number. Patch colours come from a fixed
+palette indexed by patch id (deterministic). ``render_panel`` puts the most likely composition of
+a belief beside it (objects tinted, patches of one object outlined together).
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from objcomp_replay.types import Percept
+from objcomp_replay.types import Belief, Percept
 
 
 def _palette(n: int) -> np.ndarray:
@@ -22,7 +24,8 @@ def _palette(n: int) -> np.ndarray:
     return cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0]
 
 
-def _pixel_centroids(labels: np.ndarray, n: int) -> np.ndarray:
+def pixel_centroids(labels: np.ndarray, n: int) -> np.ndarray:
+    """(n, 2) mean (u, v) image position of each patch's pixels."""
     v, u = np.nonzero(labels >= 0)
     lab = labels[v, u]
     cnt = np.maximum(np.bincount(lab, minlength=n), 1)
@@ -43,7 +46,7 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
     contours[:, 1:] |= labels[:, 1:] != labels[:, :-1]
     contours[1:, :] |= labels[1:, :] != labels[:-1, :]
     out[contours & m] = 255
-    c = _pixel_centroids(labels, n)
+    c = pixel_centroids(labels, n)
     occluded = {tuple(e) for e in percept.occluded_edges.tolist()}
     for i, j in percept.edges.tolist():
         p = float(percept.pair_prob[i, j])
@@ -57,6 +60,9 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
                 cv2.line(out, tuple(pts[s]), tuple(pts[s + 1]), col, 2, cv2.LINE_AA)
         else:
             cv2.line(out, a, b, col, 2, cv2.LINE_AA)
+        mid = ((a[0] + b[0]) // 2 + 3, (a[1] + b[1]) // 2 + 3)
+        cv2.putText(out, f"{p:.2f}", mid, cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 2, cv2.LINE_AA)
+        cv2.putText(out, f"{p:.2f}", mid, cv2.FONT_HERSHEY_SIMPLEX, 0.35, col, 1, cv2.LINE_AA)
     for i in range(n):
         org = tuple(int(x) for x in c[i].round())
         cv2.circle(out, org, 3, (255, 255, 255), -1)
@@ -65,10 +71,43 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
     return out
 
 
-def write_overlay(path: str | Path, rgb: np.ndarray, percept: Percept) -> Path:
-    """Write the overlay as PNG (folders created); returns the path."""
+def render_composition(rgb: np.ndarray, percept: Percept, composition: np.ndarray,
+                       weight: float | None = None, alpha: float = 0.6) -> np.ndarray:
+    """(H, W, 3) uint8: each object of one composition (patch -> object labels) in one colour,
+    object outlines in white, its probability in the corner."""
+    labels = percept.patch_labels
+    out = (rgb.astype(np.float32) * 0.6).astype(np.uint8)
+    if percept.n_patches:
+        comp = np.asarray(composition, np.int64)
+        obj = np.where(labels >= 0, comp[np.maximum(labels, 0)], -1)
+        pal = _palette(int(comp.max()) + 1)
+        m = obj >= 0
+        out[m] = (alpha * pal[obj[m]] + (1 - alpha) * rgb[m]).astype(np.uint8)
+        edge = np.zeros(obj.shape, bool)
+        edge[:, 1:] |= obj[:, 1:] != obj[:, :-1]
+        edge[1:, :] |= obj[1:, :] != obj[:-1, :]
+        out[edge & m] = 255
+    text = "most likely composition" + ("" if weight is None else f"  P = {weight:.3f}")
+    cv2.putText(out, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def render_panel(rgb: np.ndarray, percept: Percept, belief: Belief | None = None) -> np.ndarray:
+    """Patches and pair probabilities, beside the belief's most likely composition when given."""
+    left = render_overlay(rgb, percept)
+    if belief is None or belief.labels.shape[0] == 0:
+        return left
+    ml = belief.most_likely()
+    right = render_composition(rgb, percept, belief.labels[ml], float(belief.weights[ml]))
+    return np.concatenate([left, right], axis=1)
+
+
+def write_overlay(path: str | Path, rgb: np.ndarray, percept: Percept,
+                  belief: Belief | None = None) -> Path:
+    """Write the overlay (and the most likely composition, with a belief) as PNG; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), cv2.cvtColor(render_overlay(rgb, percept), cv2.COLOR_RGB2BGR)):
+    image = render_panel(rgb, percept, belief)
+    if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write {path}")
     return path
