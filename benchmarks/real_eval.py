@@ -15,8 +15,10 @@ Per frame and pooled: the standard unseen-object metrics (overlap and boundary P
 Hungarian matching, share of objects at F > 0.75; ``perception.metrics``) of the belief's most
 likely composition and their expectation over the belief's compositions; pair ROC AUC inside
 candidate groups; Brier of the belief's same-object marginals and of the pair model's raw
-P(c_ij = 1) over all evaluated patch pairs; patches per true object; patch purity (share of
-patches with >= 95% of their pixels on one label); perceive + belief seconds on one thread.
+P(c_ij = 1) over all evaluated patch pairs, split by where the pairs lie (different candidate
+groups, a candidate connection, joined only through other patches); patches per true object;
+patch purity (share of patches with >= 95% of their pixels on one label); perceive + belief
+seconds on one thread (CPU seconds, which the time target is checked on, and wall seconds).
 "Pooled" figures are means over frames as the OSD/OCID papers average them, the share at 0.75 also
 over all objects, AUC and Brier over all pairs.
 
@@ -46,6 +48,7 @@ DEFAULT_DATA = Path(os.environ.get("OBJCOMP_SHARED_DATA", REPO.parent / "shared"
 N_FOLDS = 5
 PIPELINES = ("main", "new")
 SETS = ("test", "learn-cv")
+KINDS = ("cross_group", "direct", "transitive")  # evaluated pair kinds (see frame_row)
 TARGETS = {"overlap_f": 0.85, "detected_share": 0.80, "pair_auc": 0.97, "time_s": 0.5}
 
 
@@ -104,6 +107,14 @@ def frame_row(percept, seg, belief, labels: np.ndarray) -> tuple[dict, dict]:
     in_group_p = percept.pair_prob[seg.pairs[ok, 0], seg.pairs[ok, 1]]
     objects = np.unique(labels[labels >= 2])
     on_objects = np.isin(truth.object_of, objects)
+    g = percept.groups[idx]
+    direct = np.zeros((percept.n_patches, percept.n_patches), bool)
+    e = np.asarray(percept.edges, np.int64).reshape(-1, 2)
+    direct[e[:, 0], e[:, 1]] = direct[e[:, 1], e[:, 0]] = True
+    # 0: different candidate groups (no composition joins them), 1: a candidate connection,
+    # 2: same group, joined only through other patches
+    kind = np.where((g[:, None] != g[None, :])[iu], 0,
+                    np.where(direct[np.ix_(idx, idx)][iu], 1, 2))
     row = {**{f"ml_{k}": v for k, v in ml.as_dict().items()},
            **{f"exp_{k}": v for k, v in exp.items()},
            "n_patches": int(percept.n_patches), "n_objects": int(objects.size),
@@ -114,7 +125,7 @@ def frame_row(percept, seg, belief, labels: np.ndarray) -> tuple[dict, dict]:
            "n_pairs": int(same.size), "n_group_pairs": int(ok.sum()),
            "true_mass": bscore.true_mass, "n_compositions": bscore.n_compositions}
     return row, {"belief": marg, "pair": raw, "truth": same, "group_p": in_group_p,
-                 "group_y": y[ok]}
+                 "group_y": y[ok], "kind": kind}
 
 
 def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
@@ -126,20 +137,21 @@ def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
     from objcomp_replay.seeding import stage_seed
 
     cfg = pipeline_config(pipeline)
-    rows, pooled = [], {k: [] for k in ("belief", "pair", "truth", "group_p", "group_y")}
+    rows, pooled = [], {k: [] for k in ("belief", "pair", "truth", "group_p", "group_y", "kind")}
     for name, frame, labels in frames:
         model = (models[name] if models is not None
                  else get_pair_model(cfg.pair_model_for(frame.T_world_camera is not None)))
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         seg = segment_frame(frame.rgb, frame.depth, frame.K, frame.T_world_camera, cfg)
         percept = apply_pair_model(seg, model, cfg.eps)
         t1 = time.perf_counter()
         belief = estimate_belief(percept, [], params=params,
                                  seed=stage_seed(seed, 0, f"belief:{name}"))
-        t2 = time.perf_counter()
+        t2, c2 = time.perf_counter(), time.process_time()
         row, pairs = frame_row(percept, seg, belief, labels)
         rows.append({"set": set_name, "pipeline": pipeline, "frame": name, **row,
-                     "perceive_s": t1 - t0, "belief_s": t2 - t1, "time_s": t2 - t0})
+                     "perceive_s": t1 - t0, "belief_s": t2 - t1, "time_s": t2 - t0,
+                     "cpu_s": c2 - c0})
         for k, v in pairs.items():
             pooled[k].append(v)
     return rows, {k: np.concatenate(v) if v else np.zeros(0) for k, v in pooled.items()}
@@ -159,11 +171,18 @@ def summarise(rows: list[dict], pooled: dict) -> dict:
     out["ml_detected_share_objects"] = sum(r["ml_n_detected"] for r in rows) / max(n_obj, 1)
     out["frames"] = len(rows)
     out["time_s_median"] = float(np.median([r["time_s"] for r in rows])) if rows else float("nan")
+    out["cpu_s_max"] = float(np.max([r["cpu_s"] for r in rows])) if rows else float("nan")
     q = probability_quality(pooled["group_y"], pooled["group_p"])
     out["pair_auc"], out["pair_ece_in_group"] = q["auc"], q["ece"]
     for key in ("belief", "pair"):
         y, p = pooled["truth"], pooled[key]
         out[f"{key}_brier_pooled"] = float(np.mean((p - y) ** 2)) if y.size else float("nan")
+        # where the Brier comes from: (sum of squared errors of a kind) / all evaluated pairs
+        for k, name in enumerate(KINDS):
+            sel = pooled["kind"] == k
+            out[f"{key}_brier_{name}"] = float(np.sum((p[sel] - y[sel]) ** 2) / max(y.size, 1))
+            out[f"n_pairs_{name}"] = int(sel.sum())
+            out[f"same_share_{name}"] = float(y[sel].mean()) if sel.any() else float("nan")
         table, ece = reliability(p, y)
         out[f"{key}_ece"] = ece
         out[f"{key}_reliability"] = table
@@ -181,9 +200,17 @@ LINES = [("overlap P / R / F (most likely)", ("ml_overlap_precision", "ml_overla
          ("pair AUC inside candidate groups", ("pair_auc",)),
          ("Brier: belief marginals / pair model", ("belief_brier_pooled", "pair_brier_pooled")),
          ("ECE: belief marginals / pair model", ("belief_ece", "pair_ece")),
+         ("Brier part, pairs in other groups b/p", ("belief_brier_cross_group",
+                                                  "pair_brier_cross_group")),
+         ("Brier part, candidate connections b/p", ("belief_brier_direct", "pair_brier_direct")),
+         ("Brier part, joined via others b/p", ("belief_brier_transitive",
+                                                "pair_brier_transitive")),
+         ("pairs: other group / direct / via others", ("n_pairs_cross_group", "n_pairs_direct",
+                                                        "n_pairs_transitive")),
          ("patches per true object", ("patches_per_object",)),
          ("patch purity (share >= 0.95)", ("purity",)),
-         ("perceive + belief s (mean / median)", ("time_s", "time_s_median"))]
+         ("perceive + belief s, wall mean / median", ("time_s", "time_s_median")),
+         ("perceive + belief s, CPU mean / max", ("cpu_s", "cpu_s_max"))]
 
 
 def print_frames(rows: list[dict]) -> None:
@@ -209,7 +236,8 @@ def print_summary(summary: dict) -> None:
         cells = []
         for s, p in cols:
             d = summary[f"{s}/{p}"]
-            cells.append(" / ".join(f"{d[k]:.3f}" for k in keys))
+            cells.append(" / ".join(f"{d[k]:.3f}" if isinstance(d[k], float) else str(d[k])
+                                    for k in keys))
         print(f"{label:<38}" + "".join(f"{c:>22}" for c in cells))
     for s, p in cols:
         d = summary[f"{s}/{p}"]
@@ -273,8 +301,10 @@ def main(argv: list[str] | None = None) -> int:
     verdict = {}
     for key, d in summary.items():
         if key.endswith("/new"):
+            # one core: the process is single-threaded (OMP, OpenCV), so its CPU seconds are the
+            # time on one core; wall time is printed too but counts other users of the machine
             m = {"overlap_f": d["ml_overlap_f"], "detected_share": d["ml_detected_share"],
-                 "pair_auc": d["pair_auc"], "time_s": d["time_s"]}
+                 "pair_auc": d["pair_auc"], "time_s": d["cpu_s"]}
             verdict[key] = {k: {"target": TARGETS[k], "measured": v,
                                 "met": bool(v <= TARGETS[k] if k == "time_s" else v >= TARGETS[k])}
                             for k, v in m.items()}

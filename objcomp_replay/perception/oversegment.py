@@ -35,18 +35,20 @@ def colour_edge_pixels(lab: np.ndarray, threshold: float) -> np.ndarray:
 
 
 def oversegment(points_cam: np.ndarray, support: np.ndarray, edges: np.ndarray,
-                lab_raw: np.ndarray | None, cfg: PerceptionConfig) -> np.ndarray:
+                lab_raw: np.ndarray | None, cfg: PerceptionConfig,
+                image_shape: tuple[int, int] | None = None) -> np.ndarray:
     """Patch labels (H, W) int32, -1 outside patches, numbered 0.. in raster order of first pixel.
 
     ``support`` marks the pixels that may belong to a patch (valid, above the table, inside the
     workspace); ``edges`` the pixels on a discontinuity; ``lab_raw`` the unblurred CIELAB image
     that decides whether an edge pixel's colour fits the patch it would join (None: colour does
-    not decide, as for surface patches).
+    not decide, as for surface patches). ``image_shape`` is the full image's (H, W) when the
+    arrays are a crop of it (pixel-count settings scale with the full image).
     """
     h, w = support.shape
     seeds = (support & ~edges).astype(np.uint8)
     n_cc, cc, stats, _ = cv2.connectedComponentsWithStats(seeds, connectivity=4, ltype=cv2.CV_32S)
-    min_px = cfg.scaled_px(cfg.min_patch_px, h, w)
+    min_px = cfg.scaled_px(cfg.min_patch_px, *(image_shape or (h, w)))
     keep = stats[:, cv2.CC_STAT_AREA] >= min_px
     keep[0] = False
     remap = np.full(n_cc, -1, np.int32)

@@ -94,7 +94,7 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
         ws, footprint = cfg.workspace, None
     support = _support(pts_world, depth, valid, ws, cfg)
     if footprint is not None:  # real frame: only what stands on the table, not beside it
-        support &= footprint.contains(pts_world[..., :2])
+        support[support] = footprint.contains(pts_world[support][:, :2])  # (tested where needed)
     timings["table"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()

@@ -110,8 +110,10 @@ def _boundary_normal_cos(labels: np.ndarray, normals: np.ndarray, has_normal: np
 
 def merge_by_surface_model(labels: np.ndarray, points_cam: np.ndarray, depth: np.ndarray,
                            normals: np.ndarray, has_normal: np.ndarray,
-                           cfg: PerceptionConfig) -> np.ndarray:
-    """Greedy best-first merging of adjacent patches whose union one smooth surface explains."""
+                           cfg: PerceptionConfig,
+                           image_shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Greedy best-first merging of adjacent patches whose union one smooth surface explains
+    (``image_shape``: the full image's (H, W) when the arrays are a crop of it)."""
     n = int(labels.max()) + 1
     if n < 2:
         return labels
@@ -122,7 +124,7 @@ def merge_by_surface_model(labels: np.ndarray, points_cam: np.ndarray, depth: np
     members: dict[int, np.ndarray] = {i: order[starts[i]:starts[i + 1]] for i in range(n)}
     P = points_cam.reshape(-1, 3).astype(np.float64)
     adj = _adjacency(labels, depth, cfg)
-    min_touch = cfg.scaled_px(cfg.min_touch_px, *labels.shape)
+    min_touch = cfg.scaled_px(cfg.min_touch_px, *(image_shape or labels.shape))
     cos_merge = np.cos(np.deg2rad(cfg.surface_merge_deg))
     parent = np.arange(n)
     cur = labels.copy()
@@ -177,13 +179,42 @@ def fill_leftovers(labels: np.ndarray, points_cam: np.ndarray, support: np.ndarr
     return out
 
 
+def _support_box(support: np.ndarray, margin: int) -> tuple[slice, slice] | None:
+    """Bounding box of the support pixels grown by ``margin`` (None when there are none)."""
+    rows = np.flatnonzero(support.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(support.any(axis=0))
+    h, w = support.shape
+    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)),
+            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)))
+
+
 def surface_patches(points_cam: np.ndarray, depth: np.ndarray, valid: np.ndarray,
                     support: np.ndarray, jump: np.ndarray,
                     cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(labels (H, W) int32 numbered in raster order, -1 outside; wide normals; has_normal)."""
-    normals, has_normal = surface_normals(points_cam, valid, jump, cfg)
-    edges = surface_edges(normals, has_normal, jump, cfg)
-    labels = oversegment.oversegment(points_cam, support, edges, None, cfg)
-    labels = merge_by_surface_model(labels, points_cam, depth, normals, has_normal, cfg)
-    labels = fill_leftovers(labels, points_cam, support, cfg)
+    """(labels (H, W) int32 numbered in raster order, -1 outside; wide normals; has_normal).
+
+    All work happens in the support's bounding box grown by the normal and crease stencils
+    (objects cover a fifth of a 640x480 OSD frame): every stencil reaching a support pixel lies
+    inside it, so the result equals the full-image computation; normals outside are zero.
+    """
+    h, w = support.shape
+    labels = np.full((h, w), -1, np.int32)
+    normals = np.zeros((h, w, 3), np.float32)
+    has_normal = np.zeros((h, w), bool)
+    margin = (cfg.surface_smooth_px + 2 * cfg.surface_normal_step_px
+              + 2 * cfg.surface_crease_step_px + 4)
+    box = _support_box(support, margin)
+    if box is None:
+        return labels, normals, has_normal
+    pts, dep, val, sup, jmp = (a[box] for a in (points_cam, depth, valid, support, jump))
+    n_box, hn_box = surface_normals(pts, val, jmp, cfg)
+    edges = surface_edges(n_box, hn_box, jmp, cfg)
+    lab = oversegment.oversegment(pts, sup, edges, None, cfg, (h, w))
+    lab = merge_by_surface_model(lab, pts, dep, n_box, hn_box, cfg, (h, w))
+    lab = fill_leftovers(lab, pts, sup, cfg)
+    labels[box] = lab
+    normals[box] = n_box
+    has_normal[box] = hn_box
     return oversegment.renumber(labels), normals, has_normal
