@@ -93,7 +93,9 @@ class PerceptionConfig:
     def uses_surfaces(self, has_pose: bool) -> bool:
         """Whether a frame (with or without a known camera pose) gets surface patches."""
         if self.segmenter not in ("auto", "surface", "colour"):
-            raise ValueError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
+            from objcomp_replay.errors import InputError
+
+            raise InputError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
         return self.segmenter == "surface" or (self.segmenter == "auto" and not has_pose)
 
     def pair_model_for(self, has_pose: bool) -> Path:
