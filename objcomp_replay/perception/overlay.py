@@ -32,6 +32,17 @@ def pixel_centroids(labels: np.ndarray, n: int) -> np.ndarray:
     return np.stack([np.bincount(lab, u, n) / cnt, np.bincount(lab, v, n) / cnt], axis=1)
 
 
+def _tint(out: np.ndarray, rgb: np.ndarray, labels: np.ndarray, palette: np.ndarray,
+          alpha: float) -> None:
+    """In place: pixels with label k >= 0 blended with palette[k], region outlines in white."""
+    m = labels >= 0
+    out[m] = (alpha * palette[labels[m]] + (1 - alpha) * rgb[m]).astype(np.uint8)
+    contours = np.zeros(labels.shape, bool)
+    contours[:, 1:] |= labels[:, 1:] != labels[:, :-1]
+    contours[1:, :] |= labels[1:, :] != labels[:-1, :]
+    out[contours & m] = 255
+
+
 def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np.ndarray:
     """(H, W, 3) uint8 RGB overlay."""
     labels = percept.patch_labels
@@ -39,13 +50,7 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
     out = (rgb.astype(np.float32) * 0.6).astype(np.uint8)
     if n == 0:
         return out
-    pal = _palette(n)
-    m = labels >= 0
-    out[m] = (alpha * pal[labels[m]] + (1 - alpha) * rgb[m]).astype(np.uint8)
-    contours = np.zeros(labels.shape, bool)
-    contours[:, 1:] |= labels[:, 1:] != labels[:, :-1]
-    contours[1:, :] |= labels[1:, :] != labels[:-1, :]
-    out[contours & m] = 255
+    _tint(out, rgb, labels, _palette(n), alpha)
     c = pixel_centroids(labels, n)
     occluded = {tuple(e) for e in percept.occluded_edges.tolist()}
     for i, j in percept.edges.tolist():
@@ -80,13 +85,7 @@ def render_composition(rgb: np.ndarray, percept: Percept, composition: np.ndarra
     if percept.n_patches:
         comp = np.asarray(composition, np.int64)
         obj = np.where(labels >= 0, comp[np.maximum(labels, 0)], -1)
-        pal = _palette(int(comp.max()) + 1)
-        m = obj >= 0
-        out[m] = (alpha * pal[obj[m]] + (1 - alpha) * rgb[m]).astype(np.uint8)
-        edge = np.zeros(obj.shape, bool)
-        edge[:, 1:] |= obj[:, 1:] != obj[:, :-1]
-        edge[1:, :] |= obj[1:, :] != obj[:-1, :]
-        out[edge & m] = 255
+        _tint(out, rgb, obj, _palette(int(comp.max()) + 1), alpha)
     text = "most likely composition" + ("" if weight is None else f"  P = {weight:.3f}")
     cv2.putText(out, text, (8, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     return out
