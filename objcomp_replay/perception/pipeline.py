@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay.perception import boundaries, candidates, geometry, oversegment, table_plane
+from objcomp_replay.perception import (boundaries, candidates, geometry, oversegment, surfaces,
+                                       table_plane)
 from objcomp_replay.perception.colour import red_membership
 from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.perception.pair_features import FEATURE_NAMES, pair_features, pairs_in_groups
@@ -93,17 +94,22 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
         ws, footprint = cfg.workspace, None
     support = _support(pts_world, depth, valid, ws, cfg)
     if footprint is not None:  # real frame: only what stands on the table, not beside it
-        support &= footprint.contains(pts_world[..., :2])
+        support[support] = footprint.contains(pts_world[support][:, :2])  # (tested where needed)
     timings["table"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
     jump = geometry.depth_jump_pixels(depth, valid, cfg)
-    normals_cam, has_normal = geometry.smoothed_normals(pts_cam, valid, jump, cfg)
-    crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
     lab = oversegment.lab_image(rgb, cfg.colour_blur_sigma)
-    colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
-    lab_raw = oversegment.lab_image(rgb, 0.0)
-    labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw, cfg)
+    if cfg.uses_surfaces(T_world_camera is not None):
+        labels, normals_cam, has_normal = surfaces.surface_patches(pts_cam, depth, valid, support,
+                                                                   jump, cfg)
+    else:
+        normals_cam, has_normal = geometry.smoothed_normals(pts_cam, valid, jump, cfg)
+        crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
+        colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
+        lab_raw = oversegment.lab_image(rgb, 0.0)
+        labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw,
+                                         cfg)
     n = int(labels.max()) + 1 if labels.size and labels.max() >= 0 else 0
     timings["segment"] = time.perf_counter() - t1
     if n == 0:
@@ -163,8 +169,11 @@ def perceive(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
 
     Without ``T_world_camera`` the dominant plane is taken as the table (raises
     ``NoTablePlaneError`` when there is none) and the workspace is the table's visible extent
-    above it. All patch geometry is in the world frame of ``Percept.T_world_camera``.
+    above it. Under the default ``segmenter="auto"`` such frames (real sensors) get surface
+    patches scored by the model trained on real frames, frames with a pose (simulation)
+    colour-edge patches scored by the simulation-trained model (``PerceptionConfig``). All patch geometry is in the world frame of ``Percept.T_world_camera``.
     """
     cfg = config or PerceptionConfig()
-    model = get_pair_model(cfg.pair_model_path)  # fail before the work when it is missing
+    # fail before the work when it is missing
+    model = get_pair_model(cfg.pair_model_for(T_world_camera is not None))
     return apply_pair_model(segment_frame(rgb, depth_m, K, T_world_camera, cfg), model, cfg.eps)
