@@ -21,6 +21,7 @@ from mcap_ros2.writer import Writer as Ros2Writer
 from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
 from recorders import episode_messages as em
+from recorders.lineage import LINEAGE_METADATA, Lineage
 from recorders.msgs import SCHEMA_VERSION, msgdef
 
 NS_PER_STEP = 1_000_000_000
@@ -30,12 +31,12 @@ DEFAULT_CHUNK_SIZE = 4 * 1024 * 1024
 class McapEpisodeWriter:
     """Write one episode: ``EpisodeConfig`` on open, ``write_step`` per step, ``write_summary`` last.
 
-    Use as a context manager; closing finishes the MCAP summary section and footer (a file that
+    ``lineage`` names the parent of a derived recording (a branch). Use as a context manager; closing finishes the MCAP summary section and footer (a file that
     was never closed is still readable up to its last complete step).
     """
 
     def __init__(self, path: str | Path, config: T.EpisodeConfig, *,
-                 chunk_size: int = DEFAULT_CHUNK_SIZE) -> None:
+                 chunk_size: int = DEFAULT_CHUNK_SIZE, lineage: Lineage | None = None) -> None:
         if not isinstance(config, T.EpisodeConfig):
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         self.path = Path(path)
@@ -51,6 +52,8 @@ class McapEpisodeWriter:
         self._writer.add_metadata("objcomp_episode", {
             "schema_version": str(SCHEMA_VERSION), "task": config.task, "method": config.method,
             "software_version": config.software_version})
+        if lineage is not None:  # a branch: its parent, before any chunk (see recorders.lineage)
+            self._writer.add_metadata(LINEAGE_METADATA, lineage.metadata())
         self._write(em.TOPIC_CONFIG, em.config_msg(config), log_time=0, sequence=0)
         self._flush()
 

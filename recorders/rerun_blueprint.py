@@ -23,7 +23,8 @@ GRASPS = "world/grasps"
 CHOSEN_GRASP = "world/grasps/chosen"
 HYPOTHESIS_GRASPS = "world/grasps/hypotheses"
 COMPOSITIONS = f"{IMAGE}/compositions"  # in image space, drawn over the RGB frame
-ACTION_VALUES = "decision/action_values"
+ACTION_VALUES = "decision/action_values"  # raw BarChart over candidate index (for data access)
+ACTION_VALUE_BARS = "decision/action_value_bars"  # the labelled bars the layout shows
 CANDIDATES = "decision/candidates"
 SERIES = "series"
 LOG = "log"
@@ -38,8 +39,10 @@ def composition_path(rank: int) -> str:
 
 def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
     """Scene and decision on the left, camera, compositions and series on the right."""
-    compositions = [rrb.Spatial2DView(origin=IMAGE, name=f"Composition #{k + 1}",
-                                      contents=["+ $origin/rgb", f"+ {composition_path(k)}"])
+    # short titles (a grid cell cuts long ones); the weight is a caption inside each view
+    compositions = [rrb.Spatial2DView(origin=IMAGE, name=f"Top {k + 1}",
+                                      contents=["+ $origin/rgb", f"+ {composition_path(k)}/**",
+                                                f"+ {composition_path(k)}"])
                     for k in range(n_top)]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -47,7 +50,8 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
                 rrb.Spatial3DView(origin=WORLD, name="Scene, cloud and grasps",
                                   contents=["+ $origin/**", f"- {DEPTH}", f"- {COMPOSITIONS}/**"]),
                 rrb.Horizontal(
-                    rrb.BarChartView(origin=ACTION_VALUES, name="Action values"),
+                    rrb.Spatial2DView(origin=ACTION_VALUE_BARS,
+                                      name="Action values (chosen in magenta)"),
                     rrb.TextDocumentView(origin=CANDIDATES, name="Candidates"),
                 ),
                 row_shares=[3, 2],
@@ -58,7 +62,7 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
                                       contents=["+ $origin/rgb", "+ $origin/patches"]),
                     rrb.Spatial2DView(origin=IMAGE, name="Depth", contents=["+ $origin/depth"]),
                 ),
-                rrb.Grid(*compositions, name="Top compositions"),
+                rrb.Grid(*compositions, name="Top compositions (weight in each view)"),
                 rrb.Tabs(
                     rrb.TimeSeriesView(origin=f"{SERIES}/reward", name="Reward"),
                     rrb.TimeSeriesView(origin=f"{SERIES}/belief", name="ESS and entropy"),

@@ -11,9 +11,7 @@ and a text log. Replays never read this file; the MCAP is the record of truth.
 
 from __future__ import annotations
 
-import json
 import time
-import uuid
 from datetime import timedelta
 from pathlib import Path
 from typing import Any
@@ -25,10 +23,12 @@ from matplotlib.colors import hsv_to_rgb
 from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
+from recorders import rerun_panels as panels
+from recorders.lineage import Lineage, recording_id
 from objcomp_replay.depth_codec import depth_to_mm
 
 APPLICATION_ID = "objcomp-replay"
-CHOSEN_COLOUR = (255, 40, 200)
+CHOSEN_COLOUR = panels.CHOSEN_COLOUR
 HYPOTHESIS_COLOUR = (90, 200, 255)
 
 
@@ -59,12 +59,6 @@ def camera_cloud(depth_m: np.ndarray, rgb: np.ndarray, K: np.ndarray,
     return np.stack([x, y, z], axis=1).astype(np.float32), rgb[::stride, ::stride][ok]
 
 
-def _recording_id(config: T.EpisodeConfig) -> str:
-    key = json.dumps([config.task, config.method, config.suite, config.scene_index, config.seed,
-                      config.software_version])
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/{key}"))
-
-
 def _grasp_strip(g: T.Grasp) -> np.ndarray:
     """Closing line between the contacts, plus the approach from the hypothesis top."""
     c = np.asarray(g.contacts, dtype=np.float64).reshape(2, 3)
@@ -87,7 +81,7 @@ class RerunEpisodeWriter:
 
     def __init__(self, path: str | Path, config: T.EpisodeConfig, *, cloud_stride: int = 4,
                  n_top_compositions: int = bp.N_TOP_COMPOSITIONS,
-                 jpeg_quality: int | None = None) -> None:
+                 jpeg_quality: int | None = None, lineage: Lineage | None = None) -> None:
         if not isinstance(config, T.EpisodeConfig):
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         if cloud_stride < 1:
@@ -105,13 +99,17 @@ class RerunEpisodeWriter:
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
-        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(config),
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(config, lineage),
                                        send_properties=False, batcher_config=batching)
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
         self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
         self._rec.send_recording_name(f"{config.task} {config.method} {config.suite} "
-                                      f"#{config.scene_index} seed {config.seed}")
+                                      f"#{config.scene_index} seed {config.seed}"
+                                      + (f" ({lineage.kind} of {lineage.parent_file} at step "
+                                         f"{lineage.parent_step})" if lineage else ""))
+        if lineage is not None:
+            self._rec.send_property("lineage", rr.AnyValues(**lineage.metadata()))
         self._log_static()
 
     def _log(self, path: str, *entity: Any, static: bool = False) -> None:
@@ -175,22 +173,37 @@ class RerunEpisodeWriter:
             self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
 
     def _log_compositions(self, percept: T.Percept, belief: T.Belief) -> None:
+        """The top compositions over the RGB frame, each captioned with its weight.
+
+        An object is coloured (and its class id set) by its lowest patch index, with the patches'
+        own colours: the same object has the same colour in every composition and step view,
+        and a single-patch object has its patch's colour. Labels of the canonical labelling
+        (``belief.labels``) would recolour an object whenever an earlier one merges or splits.
+        """
         labels = np.asarray(percept.patch_labels)
         C = len(belief.weights)
         order = np.argsort(-np.asarray(belief.weights), kind="stable")[:self.n_top]
-        n_objects = int(belief.labels.max()) + 1 if belief.labels.size else 0
-        self._log(bp.COMPOSITIONS, _annotation(n_objects, "object"))
+        self._log(bp.COMPOSITIONS, _annotation(percept.n_patches, "object from patch"))
         for rank in range(self.n_top):
             path = bp.composition_path(rank)
             if rank >= C:
-                self._log(path, rr.Clear(recursive=False))
+                self._log(path, rr.Clear(recursive=True))
                 continue
             c = int(order[rank])
-            lut = np.concatenate([[0], np.asarray(belief.labels[c], dtype=np.int64) + 1])
+            object_of_patch = np.asarray(belief.labels[c], dtype=np.int64)
+            n_objects = int(object_of_patch.max()) + 1 if object_of_patch.size else 0
+            first_patch = np.full(max(n_objects, 1), -1, np.int64)
+            for patch in range(object_of_patch.size - 1, -1, -1):  # lowest patch wins
+                first_patch[object_of_patch[patch]] = patch
+            lut = np.concatenate([[0], first_patch[object_of_patch] + 1]) if n_objects else \
+                np.zeros(1, np.int64)
             seg = lut[np.clip(labels + 1, 0, len(lut) - 1)] * (labels >= 0)
+            weight = float(belief.weights[c])
             self._log(path, rr.SegmentationImage(seg.astype(np.uint16), opacity=0.6),
-                      rr.AnyValues(weight=float(belief.weights[c]), composition=c, rank=rank + 1,
-                                   n_objects=int(belief.labels[c].max()) + 1))
+                      rr.AnyValues(weight=weight, composition=c, rank=rank + 1,
+                                   n_objects=n_objects))
+            self._log(f"{path}/caption", panels.caption(
+                f"#{rank + 1}: weight {weight:.2f}, {n_objects} objects (composition {c})"))
 
     def _log_grasps(self, decision: T.Decision) -> None:
         info = decision.info if isinstance(decision.info, dict) else {}
@@ -200,7 +213,8 @@ class RerunEpisodeWriter:
         if grasps:
             self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
                 [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
-                labels=[f"h{h}" for h, _ in grasps]))
+                labels=[f"h{h}" for h, _ in grasps], show_labels=False))  # labels on hover only:
+            # a dozen grasps in clutter print their names on top of each other
         else:
             self._log(bp.HYPOTHESIS_GRASPS, rr.Clear(recursive=False))
         if decision.grasp is not None:
@@ -214,6 +228,9 @@ class RerunEpisodeWriter:
         d = record.decision
         values = np.asarray(d.values, dtype=np.float64)
         self._log(bp.ACTION_VALUES, rr.BarChart(values if len(values) else np.zeros(1)))
+        chosen = next((i for i, a in enumerate(d.candidates) if a == d.action), None)
+        self._log(bp.ACTION_VALUE_BARS, panels.value_bars(
+            [a.label for a in d.candidates], values, chosen))
         rows = [f"| {i} | {a.label} | {v:+.4f} | {'**chosen**' if a == d.action else ''} |"
                 for i, (a, v) in enumerate(zip(d.candidates, values))]
         self._log(bp.CANDIDATES, rr.TextDocument(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -29,7 +30,7 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, ObjcompError
     from objcomp_replay.replay.branch import branch_episode
-    from objcomp_replay.replay.parallel import branch_many, episode_paths
+    from objcomp_replay.replay.parallel import branch_many, episode_paths, print_progress
     from objcomp_replay.types import METHODS
 
     if args.method not in METHODS:
@@ -39,11 +40,13 @@ def run(args: argparse.Namespace) -> int:
         out = args.out.resolve()
         paths = [p for p in paths if out not in p.resolve().parents]  # not our own branches
         table, results = branch_many(paths, args.at, args.method, args.out, runs=args.runs,
-                                     workers=args.workers, rrd=args.rrd)
+                                     workers=args.workers, rrd=args.rrd,
+                                     progress=print_progress("branch"))
         errors = [f"{p.name}: {e}" for p, r, e in results if r is None]
     else:
         table = branch_episode(paths[0], args.at, args.method, args.out, runs=args.runs,
-                               rrd=args.rrd)
+                               rrd=args.rrd, progress=lambda line: print(line, file=sys.stderr,
+                                                                         flush=True))
         errors = []
     if not table.empty:
         print(table[COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3f}"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 
@@ -34,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, parse_methods, write_table)
-    from objcomp_replay.replay.parallel import counterfactual_many, episode_paths
+    from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
     methods = parse_methods(args.methods)
     check_table_path(args.out)
@@ -53,10 +54,17 @@ def run(args: argparse.Namespace) -> int:
         if args.rrd:
             from objcomp_replay.replay.counterfactual_rrd import CounterfactualRrdWriter
 
-            writer = CounterfactualRrdWriter(args.rrd, paths[0].stem, methods)
+            writer = CounterfactualRrdWriter(args.rrd, paths[0], methods)
+
+        def on_step(record, rows) -> None:
+            if writer is not None:
+                writer.log_step(record, rows)
+            print(f"counterfactual {paths[0].name}: step {record.step} decided by "
+                  f"{len(rows)} method(s)", file=sys.stderr, flush=True)
+
         try:
             result = counterfactual_episode(paths[0], methods, resample=resample,
-                                            on_step=writer.log_step if writer else None)
+                                            on_step=on_step)
         finally:
             if writer is not None:
                 writer.close()
@@ -65,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
             errors.append(str(result.read_error))
     else:
         table, results = counterfactual_many(paths, methods, workers=args.workers,
-                                             resample=resample)
+                                             resample=resample,
+                                             progress=print_progress("counterfactual"))
         for path, res, err in results:
             if res is None:
                 errors.append(f"{path.name}: {err}")

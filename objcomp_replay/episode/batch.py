@@ -74,7 +74,7 @@ def _progress(total: int, enabled: bool):
         return None
     from tqdm import tqdm
 
-    return tqdm(total=total, unit="episode", file=sys.stderr, dynamic_ncols=True)
+    return tqdm(total=total, desc="episodes", unit="episode", file=sys.stderr, dynamic_ncols=True)
 
 
 def _collect(name: str, row: dict | None, err: str, rows: list, errors: list, bar) -> None:
@@ -84,7 +84,7 @@ def _collect(name: str, row: dict | None, err: str, rows: list, errors: list, ba
         errors.append((name, err))
     if bar is not None:
         bar.update(1)
-        bar.set_postfix_str(name[-40:])
+        bar.set_postfix_str(f"last finished: {name}")  # tqdm trims the line end, not its start
 
 
 def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

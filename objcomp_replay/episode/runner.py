@@ -11,6 +11,7 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -26,6 +27,9 @@ from objcomp_replay.seeding import stage_seed
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, task_reward
 from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfig, Frame,
                                   GraspRecord, Outcome, Percept, StepRecord, Workspace)
+
+if TYPE_CHECKING:
+    from recorders.lineage import Lineage
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
 DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}
@@ -175,14 +179,14 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                 on_step: Callable[[StepRecord], None] | None = None,
                 start_step: int = 0, start_state: np.ndarray | None = None,
                 start_history: list[GraspRecord] | None = None,
-                name: str | None = None) -> EpisodeResult:
+                name: str | None = None, lineage: Lineage | None = None) -> EpisodeResult:
     """Run one episode in a fresh simulated world and record it to ``out_dir``.
 
     Ends when the method stops, the table holds nothing the task can still gain from, or at
     ``config.max_steps``. A branch (counterfactual rollout) starts at ``start_step`` from a
     recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
     every seed derives from (episode seed, step, stage), a branch with the recorded method
-    continues exactly as the recording did.
+    continues exactly as the recording did. ``lineage`` (a branch's parent) goes into both files.
     """
     from recorders import McapEpisodeWriter, RerunEpisodeWriter  # heavy imports, loop only
 
@@ -204,8 +208,8 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     if start_state is not None:
         world.restore_snapshot(start_state)
     add("build", time.perf_counter() - t)
-    mcap = McapEpisodeWriter(result.mcap_path, config)
-    rerun = RerunEpisodeWriter(result.rrd_path, config) if result.rrd_path else None
+    mcap = McapEpisodeWriter(result.mcap_path, config, lineage=lineage)
+    rerun = RerunEpisodeWriter(result.rrd_path, config, lineage=lineage) if result.rrd_path else None
     try:
         t = time.perf_counter()
         frame = capture(world)

@@ -10,6 +10,7 @@ exactly as the recording did, and the outcome difference of another method is it
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -34,6 +35,7 @@ class RecordedEpisode:
     rewards: dict[int, float]  # step -> recorded reward
     actions: dict[int, str]  # step -> recorded action label
     complete: bool  # False when the recording was cut (the recorded outcome is partial)
+    recording_id: str = ""  # the source's own recording id (recorders.lineage.recording_id)
 
 
 def branch_seed(config: EpisodeConfig, at_step: int, run: int) -> int:
@@ -47,6 +49,7 @@ def branch_seed(config: EpisodeConfig, at_step: int, run: int) -> int:
 def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
     """Read a recording up to its end, keeping the record of ``at_step`` (sim state, history)."""
     from objcomp_replay.replay.reader import EpisodeReader
+    from recorders.lineage import read_lineage, recording_id
 
     path = Path(path)
     reader = EpisodeReader(path)
@@ -64,7 +67,7 @@ def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
         complete = False
         if start is None:
             raise
-    if getattr(reader, "truncated", False):
+    if reader.truncated:
         complete = False
     if start is None:
         have = f"{min(rewards)}..{max(rewards)}" if rewards else "none"
@@ -73,7 +76,8 @@ def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
         raise InputError(f"{path}: step {at_step} has no recorded simulator state "
                          "(not a simulated episode); only simulated episodes can be branched")
     return RecordedEpisode(path=path, config=reader.config, start=start, rewards=rewards,
-                           actions=actions, complete=complete)
+                           actions=actions, complete=complete,
+                           recording_id=recording_id(reader.config, read_lineage(path)))
 
 
 def branch_name(source: Path, at_step: int, method: str, run: int) -> str:
@@ -81,15 +85,19 @@ def branch_name(source: Path, at_step: int, method: str, run: int) -> str:
 
 
 def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | Path, *,
-                   runs: int = 1, rrd: bool = False, write_tables: bool = True) -> pd.DataFrame:
+                   runs: int = 1, rrd: bool = False, write_tables: bool = True,
+                   progress: Callable[[str], None] | None = None) -> pd.DataFrame:
     """Branch a recording ``runs`` times at ``at_step`` with ``method``; one table row per run.
 
     Each branch is recorded as ``out_dir/<source>__branchSS_<method>_rR.mcap``; the rows (also
     merged into ``out_dir/branches.parquet`` and ``episodes.parquet`` unless ``write_tables`` is
     off, as for parallel workers) hold the branch's reward from
-    the step on, the recording's, and their difference ``effect``.
+    the step on, the recording's, and their difference ``effect``. Every branch records its
+    parent (``recorders.lineage``) in its MCAP metadata and .rrd properties. ``progress`` is told
+    one line per finished run (the CLI prints it; a run takes seconds to minutes).
     """
     from objcomp_replay.episode.runner import run_episode
+    from recorders.lineage import Lineage
 
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
@@ -101,6 +109,9 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
     out_dir = Path(out_dir)
     prefix = sum(r for s, r in src.rewards.items() if s < at_step)
     recorded_after = sum(r for s, r in src.rewards.items() if s >= at_step)
+    lineage = Lineage(kind="branch", parent_recording_id=src.recording_id,
+                      parent_file=src.path.name, parent_step=at_step,
+                      parent_method=src.config.method)
     rows = []
     for run in range(runs):
         config = replace(src.config, method=method, seed=branch_seed(src.config, at_step, run),
@@ -108,10 +119,15 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
         name = branch_name(src.path, at_step, method, run)
         result = run_episode(config, out_dir, rrd=rrd, start_step=at_step,
                              start_state=src.start.sim_state,
-                             start_history=list(src.start.history), name=name)
+                             start_history=list(src.start.history), name=name,
+                             lineage=lineage)
+        if progress is not None:
+            progress(f"branch {run + 1}/{runs} of {src.path.name} at step {at_step} "
+                     f"({method}): reward {result.total_reward:+.3f} over {len(result.actions)} "
+                     "step(s)")
         row = result.row()
         row.update({
-            "source": src.path.name, "source_method": src.config.method, "at_step": at_step,
+            "source": src.path.name, "parent_recording_id": src.recording_id, "source_method": src.config.method, "at_step": at_step,
             "run": run, "branch_reward": result.total_reward,
             "recorded_reward_after": recorded_after, "prefix_reward": prefix,
             "effect": result.total_reward - recorded_after,

@@ -1,8 +1,12 @@
 """Counterfactual choices in a Rerun recording, next to the executed one, for the viewer.
 
 Its own ``RecordingStream`` (never the global one), a deterministic recording id and no log-time
-columns, so the same table gives the same .rrd; the blueprint is saved in the file so
-``rerun OUT.rrd`` opens frame, values and decisions side by side.
+columns, so the same table gives the same .rrd. The recording is named after its episode and
+carries its parent as the ``lineage`` property (``recorders.lineage``). Every method has one
+colour in every view (``recorders.rerun_panels.METHOD_COLOURS``, the figures' colours too); each
+method's candidate values are labelled bars with its choice marked. The layout is sent when the
+file is closed, when the value range is known, so the plot's y range leaves the top free for the
+legend (Rerun draws legends inside the plot).
 """
 
 from __future__ import annotations
@@ -17,35 +21,65 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from objcomp_replay.types import StepRecord
+from recorders import rerun_panels as panels
+from recorders.lineage import Lineage, read_lineage, recording_id
 
-METHOD_COLOURS = {"best-segmentation": (140, 140, 140), "max-utility": (76, 114, 176),
-                  "pomdp": (221, 132, 82), "pomdp-hallucination": (196, 78, 82)}
+LEGEND_HEADROOM = 0.45  # share of the value range added above the data for the legend
 
 
-def _blueprint(methods: Sequence[str]) -> rrb.Blueprint:
-    bars = [rrb.BarChartView(origin=f"values/{m}", name=f"{m} values") for m in methods]
+def value_axis(lo: float, hi: float) -> rrb.ScalarAxis | None:
+    """A y range around [lo, hi] with free space on top for the legend (None when unknown)."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return None
+    span = max(hi - lo, 1e-3)
+    return rrb.ScalarAxis(range=(lo - 0.1 * span, hi + LEGEND_HEADROOM * span))
+
+
+def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None) -> rrb.Blueprint:
+    bars = [rrb.Spatial2DView(origin=f"values/{m}", name=f"{m}: candidate values")
+            for m in methods]
     return rrb.Blueprint(rrb.Horizontal(
         rrb.Vertical(rrb.Spatial2DView(origin="frame", name="frame and patches"),
                      rrb.TextLogView(origin="decisions", name="decisions")),
-        rrb.Vertical(rrb.TimeSeriesView(origin="value", name="value of the chosen action"),
-                     *bars)))
+        rrb.Vertical(rrb.TimeSeriesView(origin="value", name="value of the chosen action",
+                                        axis_y=axis,
+                                        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)),
+                     *bars)),
+        rrb.TimePanel(state="collapsed", timeline="step"))
 
 
 class CounterfactualRrdWriter:
     """Log one recorded step and its counterfactual rows at a time; ``close`` finishes the file."""
 
-    def __init__(self, path: str | Path, episode: str, methods: Sequence[str]) -> None:
+    def __init__(self, path: str | Path, episode: str | Path, methods: Sequence[str]) -> None:
+        """``episode``: the source recording (its lineage goes into the file) or just its name."""
+        from objcomp_replay.replay.reader import EpisodeReader
+
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.methods = list(methods)
-        rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/counterfactual/{episode}")
+        source = Path(episode)
+        lineage = None
+        if source.suffix == ".mcap" and source.exists():
+            reader = EpisodeReader(source)
+            lineage = Lineage(kind="counterfactual",
+                              parent_recording_id=recording_id(reader.config, read_lineage(source)),
+                              parent_file=source.name, parent_step=0,
+                              parent_method=reader.config.method)
+        name = source.stem
+        rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/counterfactual/{name}")
         self.rec = rr.RecordingStream("objcomp-replay-counterfactual", recording_id=rec_id,
                                       send_properties=False)
         self.rec.set_log_time_enabled(False)
-        self.rec.save(self.path, default_blueprint=_blueprint(self.methods))
+        self.rec.save(self.path)
+        self.rec.send_recording_name(f"counterfactual of {name}: {', '.join(self.methods)}")
+        if lineage is not None:
+            self.rec.send_property("lineage", rr.AnyValues(**lineage.metadata()))
+        self._lo, self._hi = np.inf, -np.inf
+        self._first_step: int | None = None
         for m in self.methods:
-            colour = METHOD_COLOURS.get(m, (200, 200, 200))
-            self.rec.log(f"value/{m}", rr.SeriesLines(colors=[colour], names=[m]), static=True)
+            self.rec.log(f"value/{m}", rr.SeriesLines(colors=[panels.method_colour(m)], names=[m]),
+                         static=True)
 
     def log_step(self, record: StepRecord, rows: list[dict]) -> None:
         rec = self.rec
@@ -63,11 +97,18 @@ class CounterfactualRrdWriter:
                 f"step {record.step} {row['method']}: {row['action']} ({row['action_key']}) "
                 f"value {row['value']:.3f} [{mark}]",
                 level=rr.TextLogLevel.INFO if row["agrees"] else rr.TextLogLevel.WARN))
-            rec.log(f"value/{row['method']}", rr.Scalars([float(row["value"])]))
+            value = float(row["value"])
+            rec.log(f"value/{row['method']}", rr.Scalars([value]))
+            if np.isfinite(value):
+                self._lo, self._hi = min(self._lo, value), max(self._hi, value)
             values = np.asarray(json.loads(row["values"]), dtype=np.float64)
-            if values.size:
-                rec.log(f"values/{row['method']}", rr.BarChart(values))
+            candidates = json.loads(row["candidates"])
+            chosen = candidates.index(row["action"]) if row["action"] in candidates else None
+            rec.log(f"values/{row['method']}", panels.value_bars(
+                candidates, values, chosen, colour=panels.method_colour(row["method"])))
 
     def close(self) -> None:
+        self.rec.send_blueprint(_blueprint(self.methods, value_axis(self._lo, self._hi)),
+                                make_active=True, make_default=True)
         self.rec.flush()
         self.rec.disconnect()
