@@ -1,6 +1,6 @@
 """``objcomp-replay info FILE.mcap``: what an episode recording holds, and whether it is whole.
 
-Prints the config, every step's action, outcome and reward, and the channels. A damaged file
+Prints the config, the lineage (the parent of a branch), every step's action, outcome and reward, and the channels. A damaged file
 prints everything readable first and then fails with one line (exit 2), so scripts notice.
 """
 
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 
 from objcomp_replay.replay.reader import EpisodeReader
+from recorders.lineage import read_lineage, recording_id
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -37,6 +38,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"config   task={c.task} method={c.method} suite={c.suite} scene={c.scene_index} "
           f"seed={c.seed} max_steps={c.max_steps} {c.width}x{c.height} "
           f"camera_noise={c.camera_noise}")
+    lineage = read_lineage(reader.path)
+    print(f"id       {recording_id(c, lineage)}")
+    print(f"lineage  {lineage.describe() if lineage else 'none (an original episode)'}")
     if c.mcmc:
         print(f"mcmc     {c.mcmc}")
     if c.planner:

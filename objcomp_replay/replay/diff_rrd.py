@@ -1,0 +1,142 @@
+"""Two episodes side by side in one Rerun recording, on one step timeline, the divergence marked.
+
+Left column episode A, right column B: the frame with its patches, then each method's candidate
+values as labelled bars (the chosen one marked). Below, per quantity one plot with A's and B's
+line in their methods' colours (belief entropy, top-composition probability, value of the chosen
+action, reward), and a text log that says per step which stages differ. At the divergence step
+both frames get a red caption naming the stage, the log an error-level line and every plot a
+cross. The layout is sent when the file closes; deterministic recording id, no log-time columns.
+"""
+
+from __future__ import annotations
+
+import uuid
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import rerun.blueprint as rrb
+
+from objcomp_replay.replay.diff import STAGES, Divergence
+from objcomp_replay.types import StepRecord
+from recorders import rerun_panels as panels
+
+SERIES = ("entropy", "top_prob", "value", "reward")
+SERIES_NAMES = {"entropy": "belief entropy (nats)", "top_prob": "top composition probability",
+                "value": "value of the chosen action", "reward": "reward"}
+DIVERGENCE_COLOUR = (230, 30, 30)
+SECOND_COLOUR = (60, 160, 90)  # B's colour when both episodes ran the same method
+
+
+def _series_values(rec: StepRecord) -> dict[str, float]:
+    w = np.asarray(rec.belief.weights, dtype=np.float64)
+    return {"entropy": rec.belief.entropy(), "top_prob": float(w.max()) if w.size else np.nan,
+            "value": float(rec.decision.value),
+            "reward": float(rec.outcome.reward) if rec.outcome is not None else 0.0}
+
+
+class DiffRrdWriter:
+    """``log_step(step, rec_a, rec_b, diffs)`` per aligned step (diff_episodes' ``on_step``)."""
+
+    def __init__(self, path: str | Path, a: str | Path, b: str | Path) -> None:
+        from objcomp_replay.replay.reader import EpisodeReader
+
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.a, self.b = Path(a), Path(b)
+        ma, mb = EpisodeReader(self.a).config.method, EpisodeReader(self.b).config.method
+        self.names = {"a": f"A {self.a.stem} ({ma})", "b": f"B {self.b.stem} ({mb})"}
+        self.colours = {"a": panels.method_colour(ma),
+                        "b": panels.method_colour(mb) if mb != ma else SECOND_COLOUR}
+        rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/diff/{self.a.name}/{self.b.name}")
+        self.rec = rr.RecordingStream("objcomp-replay-diff", recording_id=rec_id,
+                                      send_properties=False)
+        self.rec.set_log_time_enabled(False)
+        self.rec.save(self.path)
+        self.rec.send_recording_name(f"diff {self.a.stem} vs {self.b.stem}")
+        self.rec.send_property("compared", rr.AnyValues(a=self.a.name, b=self.b.name))
+        self._marked = False
+        for q in SERIES:
+            for side in ("a", "b"):
+                self.rec.log(f"series/{q}/{side}", rr.SeriesLines(
+                    colors=[self.colours[side]], names=[f"{side.upper()} ({self.names[side].split('(')[-1]}"]),
+                    static=True)
+            self.rec.log(f"series/{q}/divergence", rr.SeriesPoints(
+                colors=[DIVERGENCE_COLOUR], markers=["cross"], marker_sizes=[8.0],
+                names=["divergence"]), static=True)
+
+    def _side(self, side: str, rec: StepRecord | None) -> None:
+        root = f"{side}/frame"
+        if rec is None:
+            self.rec.log(side, rr.Clear(recursive=True))
+            self.rec.log(f"{root}/caption", panels.caption("episode ended before this step"))
+            return
+        self.rec.log(f"{root}/rgb", rr.Image(rec.frame.rgb))
+        labels = np.asarray(rec.percept.patch_labels, dtype=np.int32)
+        self.rec.log(f"{root}/patches", rr.SegmentationImage((labels + 1).astype(np.uint16),
+                                                             opacity=0.35))
+        d = rec.decision
+        chosen = next((i for i, c in enumerate(d.candidates) if c == d.action), None)
+        self.rec.log(f"{side}/values", panels.value_bars(
+            [c.label for c in d.candidates], d.values, chosen, colour=self.colours[side]))
+        values = _series_values(rec)
+        for q in SERIES:
+            self.rec.log(f"series/{q}/{side}", rr.Scalars(values[q]))
+
+    def log_step(self, step: int, rec_a: StepRecord | None, rec_b: StepRecord | None,
+                 diffs: dict) -> None:
+        self.rec.set_time("step", sequence=int(step))
+        self._side("a", rec_a)
+        self._side("b", rec_b)
+        for side, rec in (("a", rec_a), ("b", rec_b)):
+            if rec is not None:
+                text = f"step {step}: {rec.decision.action.label}"
+                if diffs and not self._marked:
+                    stage = next(s for s in STAGES if s in diffs)
+                    text = f"DIVERGES HERE ({stage}) - " + text
+                self.rec.log(f"{side}/frame/caption", panels.caption(
+                    text, colour=DIVERGENCE_COLOUR if diffs and not self._marked else
+                    (255, 255, 255)))
+        if not diffs:
+            self.rec.log("log", rr.TextLog(f"step {step}: identical in every stage",
+                                           level=rr.TextLogLevel.INFO))
+            return
+        for stage in STAGES:
+            if stage in diffs:
+                self.rec.log("log", rr.TextLog(f"step {step} {stage}: {diffs[stage][0]}",
+                                               level=rr.TextLogLevel.WARN))
+        if not self._marked:
+            self._marked = True
+            stage = next(s for s in STAGES if s in diffs)
+            self.rec.log("log", rr.TextLog(f"first divergence at step {step} ({stage})",
+                                           level=rr.TextLogLevel.ERROR))
+            ref = rec_a if rec_a is not None else rec_b
+            values = _series_values(ref)  # type: ignore[arg-type]
+            for q in SERIES:
+                self.rec.log(f"series/{q}/divergence", rr.Scalars(values[q]))
+
+    def close(self, divergence: Divergence | None) -> None:
+        text = (f"**First divergence:** {divergence.headline}" if divergence is not None
+                else "**No divergence**: identical in every compared step.")
+        self.rec.log("summary", rr.TextDocument(
+            f"# {self.names['a']}\n# vs {self.names['b']}\n\n{text}",
+            media_type=rr.MediaType.MARKDOWN), static=True)
+        plots = [rrb.TimeSeriesView(origin=f"series/{q}", name=SERIES_NAMES[q],
+                                    plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop))
+                 for q in SERIES]
+        blueprint = rrb.Blueprint(
+            rrb.Vertical(
+                rrb.Horizontal(*[rrb.Vertical(
+                    rrb.Spatial2DView(origin=f"{side}/frame", name=self.names[side]),
+                    rrb.Spatial2DView(origin=f"{side}/values",
+                                      name=f"{side.upper()}: candidate values"),
+                    row_shares=[3, 2]) for side in ("a", "b")]),
+                rrb.Horizontal(rrb.Grid(*plots), rrb.Vertical(
+                    rrb.TextDocumentView(origin="summary", name="summary"),
+                    rrb.TextLogView(origin="log", name="stages that differ, per step")),
+                    column_shares=[3, 2]),
+                row_shares=[3, 2]),
+            rrb.TimePanel(state="collapsed", timeline="step"))
+        self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
+        self.rec.flush()
+        self.rec.disconnect()
