@@ -6,6 +6,7 @@ keeping the computation free of printing is what lets all three share it.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -14,11 +15,12 @@ import pandas as pd
 from analyzers.decisions import (agreement_matrix, agreement_with_executed, branch_effects,
                                  finished_early)
 from analyzers.loading import (load_branch_tables, load_counterfactual_tables,
-                               load_episode_tables, load_step_timings)
+                               load_episode_tables)
 from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
 from analyzers.timing import COMPUTE_STAGES, mean_step_timings
+from objcomp_replay.replay.query import Recordings
 
 
 @dataclass
@@ -58,13 +60,31 @@ def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
         effects=branch_effects(branches) if branches is not None else None)
 
 
-def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm"
-                      ) -> CompareReport:
-    """Load every table under ``folder`` and build the report (timings read from the MCAPs)."""
+def episode_recordings(folder: Path, episodes: pd.DataFrame, *, workers: int = 1) -> Recordings:
+    """The recordings an episodes table names (``run``/``mcap`` under ``folder``), for queries."""
+    paths = [Path(folder) / str(ep.get("run", ".")) / ep["mcap"] for _, ep in episodes.iterrows()
+             if isinstance(ep.get("mcap"), str) and ep["mcap"]]
+    return Recordings(paths, workers=workers)
+
+
+def step_timings(recordings: Recordings) -> pd.DataFrame:
+    """Per-step stage timings (long form) of the recordings; unreadable parts are warned about
+    by name (the rest of a comparison stays useful, a cut recording gives its complete steps)."""
+    table = recordings.timings
+    for problem in recordings.problems:
+        warnings.warn(f"timings: {problem}", stacklevel=2)
+    return table
+
+
+def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm",
+                      workers: int = 1) -> CompareReport:
+    """Load every table under ``folder`` and build the report (timings read from the MCAPs
+    through the query API, ``workers`` recordings at a time)."""
     folder = Path(folder)
     episodes = load_episode_tables(folder)
     cf = load_counterfactual_tables(folder)
-    step_times = load_step_timings(folder, episodes) if timings else None
+    step_times = step_timings(episode_recordings(folder, episodes, workers=workers)) \
+        if timings else None
     return build_report(episodes, cf, step_times, p_adjust=p_adjust,
                         branches=load_branch_tables(folder))
 

@@ -17,6 +17,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", type=Path, metavar="FIG.png", help="write the comparison figure")
     p.add_argument("--no-timings", action="store_true",
                    help="do not read the MCAPs for per-step running times")
+    p.add_argument("--workers", type=int, default=1,
+                   help="processes reading the recordings for timings")
     p.add_argument("--p-adjust", default="holm",
                    help="multiple-test correction of the Conover tests (scikit-posthocs names)")
     p.set_defaults(func=run)
@@ -28,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        report = compare_directory(args.dir, timings=not args.no_timings, p_adjust=args.p_adjust)
+        report = compare_directory(args.dir, timings=not args.no_timings, p_adjust=args.p_adjust,
+                                   workers=args.workers)
     print(format_report(report))
     for w in caught:
         if issubclass(w.category, UserWarning):
