@@ -1,5 +1,9 @@
 """The comparison figures: reward bars with CIs, stacked running times per step, agreement matrix.
 
+Made to be read by someone who did not write them: every bar carries its number, legends sit
+outside the data, each method has one colour everywhere (``objcomp_replay.colours``) and stages
+have colours no method uses.
+
 Figures are built as ``matplotlib.figure.Figure`` objects with the Agg canvas, never through
 pyplot's global figure registry, so batch jobs and tests do not leak state or need a display.
 """
@@ -15,11 +19,16 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from analyzers.rewards import method_order
+from objcomp_replay.colours import method_hex
 
-STAGE_COLOURS = {"render": "#bbbbbb", "perceive": "#4c72b0", "belief": "#55a868",
-                 "decide": "#c44e52", "execute": "#8172b2", "record": "#937860"}
-METHOD_COLOURS = {"best-segmentation": "#8c8c8c", "max-utility": "#4c72b0",
-                  "pomdp": "#dd8452", "pomdp-hallucination": "#c44e52"}
+# stages in greens (compute) and purples (simulator, recorder): never a method's colour, which are
+# grey, blue, orange, red (objcomp_replay.colours) on every figure and viewer panel
+STAGE_COLOURS = {"perceive": "#c7e9c0", "belief": "#74c476", "decide": "#238b45",
+                 "render": "#dadaeb", "execute": "#9e9ac8", "record": "#6a51a3"}
+
+
+def method_colour(method: str) -> str:
+    return method_hex(method)
 
 
 def new_figure(width: float, height: float) -> Figure:
@@ -28,8 +37,20 @@ def new_figure(width: float, height: float) -> Figure:
     return fig
 
 
+def legend_below(ax: Axes, ncol: int = 2, **kwargs) -> None:
+    """The legend under the axes' (sub)figure, outside the data and the axis labels
+    (constrained layout makes room for it)."""
+    handles, labels = ax.get_legend_handles_labels()
+    if handles:
+        ax.figure.legend(handles, labels, loc="outside lower center", ncol=ncol,
+                         fontsize="small", frameon=False, **kwargs)
+
+
 def plot_rewards(summary: pd.DataFrame, ax: Axes) -> Axes:
-    """Mean reward per method with 95% CI error bars, one group of bars per task."""
+    """Mean reward per method with 95% CI error bars, one group of bars per task.
+
+    Every bar carries its mean as text and a marker at its top, so a zero mean is still seen.
+    """
     tasks = sorted(summary["task"].unique())
     methods = method_order(summary["method"].unique())
     width = 0.8 / max(len(methods), 1)
@@ -39,67 +60,97 @@ def plot_rewards(summary: pd.DataFrame, ax: Axes) -> Axes:
         mean = rows["reward_mean"].to_numpy(dtype=float)
         low = np.nan_to_num(mean - rows["reward_ci_low"].to_numpy(dtype=float))
         high = np.nan_to_num(rows["reward_ci_high"].to_numpy(dtype=float) - mean)
+        colour = method_colour(method)
         ax.bar(x, mean, width, yerr=np.vstack([low, high]), capsize=3, label=method,
-               color=METHOD_COLOURS.get(method))
+               color=colour, edgecolor="black", linewidth=0.5, error_kw={"linewidth": 1})
+        ax.plot(x, mean, "_", color="black", markersize=width * 40, markeredgewidth=1.5)
+        for xi, m in zip(x, mean):
+            if np.isfinite(m):
+                ax.annotate(f"{m:.2f}", (xi, 0.0), xytext=(0, 3), textcoords="offset points",
+                            ha="center", va="bottom", fontsize="x-small", rotation=90)
     ax.set_xticks(np.arange(len(tasks)), tasks)
     ax.set_ylabel("mean reward per episode (95% CI)")
     ax.axhline(0.0, color="black", linewidth=0.6)
-    ax.legend(fontsize="small")
+    legend_below(ax)
     return ax
 
 
-def plot_running_times(mean_timings: pd.DataFrame, ax: Axes) -> Axes:
-    """Stacked seconds per stage; per time step one bar per method, methods left to right."""
+def plot_running_times(mean_timings: pd.DataFrame, ax: Axes,
+                       method: str | None = None) -> Axes:
+    """Stacked seconds per stage and time step, for one method (the first when not given).
+
+    One method per axes: bars of several methods side by side at each step were unreadable
+    (which bar is which method?); draw one axes per method (``plot_running_times_by_method``).
+    """
     if mean_timings.empty:
         ax.text(0.5, 0.5, "no step timings", ha="center", va="center", transform=ax.transAxes)
         return ax
     methods = method_order(mean_timings.index.get_level_values("method").unique())
+    method = method or methods[0]
     steps = sorted(mean_timings.index.get_level_values("step").unique())
-    width = 0.8 / max(len(methods), 1)
-    for j, method in enumerate(methods):
-        rows = mean_timings.xs(method, level="method").reindex(steps, fill_value=0.0)
-        x = np.arange(len(steps)) + (j - (len(methods) - 1) / 2) * width
-        bottom = np.zeros(len(steps))
-        for stage in mean_timings.columns:
-            seconds = rows[stage].to_numpy(dtype=float)
-            ax.bar(x, seconds, width, bottom=bottom, color=STAGE_COLOURS.get(stage),
-                   edgecolor="white", linewidth=0.4, label=stage if j == 0 else None)
-            bottom += seconds
+    rows = mean_timings.xs(method, level="method").reindex(steps, fill_value=0.0)
+    bottom = np.zeros(len(steps))
+    for stage in mean_timings.columns:
+        seconds = rows[stage].to_numpy(dtype=float)
+        ax.bar(np.arange(len(steps)), seconds, 0.7, bottom=bottom,
+               color=STAGE_COLOURS.get(stage, "#cccccc"), edgecolor="black", linewidth=0.4,
+               label=stage)
+        bottom += seconds
     ax.set_xticks(np.arange(len(steps)), [str(s) for s in steps])
-    ax.set_xlabel("time step (bars: " + ", ".join(methods) + ")")
+    ax.set_title(method, fontsize="medium", color=method_colour(method))
     ax.set_ylabel("seconds")
-    ax.legend(fontsize="small", title="stage")
     return ax
+
+
+def plot_running_times_by_method(mean_timings: pd.DataFrame, fig) -> list[Axes]:
+    """One stacked-bar axes per method in ``fig`` (a Figure or SubFigure), shared y, stage legend
+    below the last; x is the time step."""
+    methods = method_order(mean_timings.index.get_level_values("method").unique()) \
+        if not mean_timings.empty else [None]
+    axes = fig.subplots(len(methods), 1, sharex=True, sharey=True, squeeze=False)[:, 0]
+    for ax, method in zip(axes, methods):
+        plot_running_times(mean_timings, ax, method)
+    axes[-1].set_xlabel("time step")
+    legend_below(axes[-1], ncol=len(mean_timings.columns) or 1, title="stage")
+    return list(axes)
 
 
 def plot_agreement(matrix: pd.DataFrame, ax: Axes) -> Axes:
     """Decision-agreement matrix as a heat map with the shares written in."""
     values = matrix.to_numpy(dtype=float)
-    ax.imshow(values, vmin=0.0, vmax=1.0, cmap="viridis")
+    image = ax.imshow(values, vmin=0.0, vmax=1.0, cmap="viridis")
     ax.set_xticks(range(len(matrix.columns)), matrix.columns, rotation=30, ha="right")
     ax.set_yticks(range(len(matrix.index)), matrix.index)
     for (i, j), v in np.ndenumerate(values):
         ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center",
                 color="white" if (np.isnan(v) or v < 0.6) else "black")
-    ax.set_title("same action as")
+    ax.set_title("same action as (share of steps)")
+    ax.figure.colorbar(image, ax=ax, shrink=0.5, label="share of steps")
     return ax
 
 
 def comparison_figure(summary: pd.DataFrame, mean_timings: pd.DataFrame | None = None,
                       agreement: pd.DataFrame | None = None) -> Figure:
-    """The figure `compare --plot` writes: rewards, and running times / agreement when available."""
-    panels = 1 + (mean_timings is not None) + (agreement is not None and not agreement.empty)
-    fig = new_figure(5.0 * panels, 4.2)
-    axes = fig.subplots(1, panels, squeeze=False)[0]
-    plot_rewards(summary, axes[0])
-    axes[0].set_title("reward")
+    """The figure `compare --plot` writes: rewards, and running times / agreement when available.
+
+    Panels are sub-figures side by side; running times are one small panel per method.
+    """
+    has_agreement = agreement is not None and not agreement.empty
+    widths = [4.6] + ([4.2] if mean_timings is not None else []) + ([5.0] if has_agreement else [])
+    n_methods = (len(mean_timings.index.get_level_values("method").unique())
+                 if mean_timings is not None and not mean_timings.empty else 1)
+    fig = new_figure(sum(widths), max(4.6, 1.6 * n_methods + 1.2))
+    subs = np.atleast_1d(fig.subfigures(1, len(widths), width_ratios=widths))
+    ax = subs[0].subplots()
+    plot_rewards(summary, ax)
+    ax.set_title("reward")
     k = 1
     if mean_timings is not None:
-        plot_running_times(mean_timings, axes[k])
-        axes[k].set_title("running time per step")
+        subs[k].suptitle("running time per step", fontsize="large")
+        plot_running_times_by_method(mean_timings, subs[k])
         k += 1
-    if agreement is not None and not agreement.empty:
-        plot_agreement(agreement, axes[k])
+    if has_agreement:
+        plot_agreement(agreement, subs[k].subplots())
     return fig
 
 
@@ -107,5 +158,5 @@ def save_figure(fig: Figure, path: Path) -> Path:
     """Write a figure; the format follows the suffix (png, pdf, svg)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")
     return path

@@ -4,8 +4,8 @@ Rerun 0.41's ``BarChart`` draws bars over an index axis without names: a reader 
 tallest" and must look up what bar 3 was. Here action values are drawn as horizontal bars in a 2D
 space, one row per candidate, each labelled with the action's name and value, the chosen one in
 the highlight colour and marked "chosen". Also: a caption for image panels (the weight of a
-composition, shown in the view itself because view titles are static and get cut in grids), and
-one colour per method shared by every view and figure.
+composition, shown in the view itself because view titles are static and get cut in grids), using
+the one colour per method of every view and figure (objcomp_replay.colours).
 """
 
 from __future__ import annotations
@@ -15,20 +15,13 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 
-# one colour per method, for every view and figure (analyzers.plots uses the same)
-METHOD_COLOURS: dict[str, tuple[int, int, int]] = {
-    "best-segmentation": (140, 140, 140), "max-utility": (76, 114, 176),
-    "pomdp": (221, 132, 82), "pomdp-hallucination": (196, 78, 82)}
-OTHER_METHOD_COLOUR = (60, 160, 90)
+from objcomp_replay.colours import method_colour
+
 CHOSEN_COLOUR = (255, 40, 200)
 BAR_COLOUR = (150, 170, 190)
 BAR_WIDTH = 100.0  # 2D units of the longest bar
 ROW = 12.0  # 2D units per candidate row
 MIN_BAR = 0.6  # a zero value still draws a visible stub (units)
-
-
-def method_colour(method: str) -> tuple[int, int, int]:
-    return METHOD_COLOURS.get(method, OTHER_METHOD_COLOUR)
 
 
 def value_bars(labels: Sequence[str], values: Sequence[float], chosen: int | None, *,

@@ -3,7 +3,7 @@
 Its own ``RecordingStream`` (never the global one), a deterministic recording id and no log-time
 columns, so the same table gives the same .rrd. The recording is named after its episode and
 carries its parent as the ``lineage`` property (``recorders.lineage``). Every method has one
-colour in every view (``recorders.rerun_panels.METHOD_COLOURS``, the figures' colours too); each
+colour in every view (``objcomp_replay.colours``, the figures' colours too); each
 method's candidate values are labelled bars with its choice marked. The layout is sent when the
 file is closed, when the value range is known, so the plot's y range leaves the top free for the
 legend (Rerun draws legends inside the plot).
