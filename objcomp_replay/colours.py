@@ -1,7 +1,10 @@
-"""One colour per method for every figure and viewer panel, so a method is recognised by colour
-in the comparison plots, the notebook and the Rerun recordings alike (RGB 0-255)."""
+"""Colours that mean the same thing in every figure and viewer panel (RGB 0-255): one per method,
+so a method is recognised by colour in the comparison plots, the notebook and the Rerun
+recordings alike; and one per object that does not change between compositions."""
 
 from __future__ import annotations
+
+import numpy as np
 
 METHOD_COLOURS: dict[str, tuple[int, int, int]] = {
     "best-segmentation": (140, 140, 140), "max-utility": (76, 114, 176),
@@ -16,3 +19,19 @@ def method_colour(method: str) -> tuple[int, int, int]:
 def method_hex(method: str) -> str:
     """The method's colour as "#rrggbb" (matplotlib)."""
     return "#{:02x}{:02x}{:02x}".format(*method_colour(method))
+
+
+def stable_object_ids(object_of_patch: np.ndarray) -> np.ndarray:
+    """Per patch, the lowest patch index of its object in one composition.
+
+    ``Belief.labels`` numbers objects by first appearance, so object 2 of one composition is
+    another object in the next one when an earlier object splits; colouring objects by their
+    lowest patch instead keeps the same object in the same colour across compositions (and a
+    single-patch object in its patch's colour).
+    """
+    labels = np.asarray(object_of_patch, dtype=np.int64).reshape(-1)
+    if labels.size == 0:
+        return labels
+    first = np.full(int(labels.max()) + 1, labels.size, np.int64)
+    np.minimum.at(first, labels, np.arange(labels.size))
+    return first[labels]

@@ -21,6 +21,7 @@ import rerun as rr
 from matplotlib.colors import hsv_to_rgb
 
 from objcomp_replay import types as T
+from objcomp_replay.colours import stable_object_ids
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
 from recorders import rerun_panels as panels
@@ -192,11 +193,7 @@ class RerunEpisodeWriter:
             c = int(order[rank])
             object_of_patch = np.asarray(belief.labels[c], dtype=np.int64)
             n_objects = int(object_of_patch.max()) + 1 if object_of_patch.size else 0
-            first_patch = np.full(max(n_objects, 1), -1, np.int64)
-            for patch in range(object_of_patch.size - 1, -1, -1):  # lowest patch wins
-                first_patch[object_of_patch[patch]] = patch
-            lut = np.concatenate([[0], first_patch[object_of_patch] + 1]) if n_objects else \
-                np.zeros(1, np.int64)
+            lut = np.concatenate([[0], stable_object_ids(object_of_patch) + 1])
             seg = lut[np.clip(labels + 1, 0, len(lut) - 1)] * (labels >= 0)
             weight = float(belief.weights[c])
             self._log(path, rr.SegmentationImage(seg.astype(np.uint16), opacity=0.6),

@@ -20,17 +20,53 @@ def _label_colours(n: int) -> np.ndarray:
     return cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB)[0]
 
 
+def depth_range(depth: np.ndarray, near: float | None = None, far: float | None = None
+                ) -> tuple[float, float]:
+    """The depth range (metres) the colour map spans: given, or the 1st-99th percentile."""
+    valid = depth > 0
+    if not valid.any():
+        return (near or 0.0, far or 1.0)
+    lo = float(np.percentile(depth[valid], 1)) if near is None else near
+    hi = float(np.percentile(depth[valid], 99)) if far is None else far
+    return lo, max(hi, lo + 1e-6)
+
+
 def depth_image(depth: np.ndarray, near: float | None = None, far: float | None = None) -> np.ndarray:
     """Depth as a turbo colour map (RGB uint8), invalid pixels black."""
     valid = depth > 0
     if not valid.any():
         return np.zeros((*depth.shape, 3), np.uint8)
-    lo = float(np.percentile(depth[valid], 1)) if near is None else near
-    hi = float(np.percentile(depth[valid], 99)) if far is None else far
-    scaled = np.clip((depth - lo) / max(hi - lo, 1e-6), 0, 1)
+    lo, hi = depth_range(depth, near, far)
+    scaled = np.clip((depth - lo) / (hi - lo), 0, 1)
     img = cv2.applyColorMap((scaled * 255).astype(np.uint8), cv2.COLORMAP_TURBO)[:, :, ::-1]
     img[~valid] = 0
     return img
+
+
+def depth_scale(height: int, near: float, far: float, scale: float) -> np.ndarray:
+    """A vertical colour bar (RGB uint8) for ``depth_image``: near at the top, far at the bottom,
+    both ends and the middle labelled in metres; black below says "no depth"."""
+    width = int(130 * scale + 30)
+    bar = np.full((height, width, 3), 20, np.uint8)
+    top, bottom = int(34 * scale + 10), height - int(60 * scale + 16)
+    ramp = np.linspace(0, 255, max(bottom - top, 2)).astype(np.uint8)[:, None]
+    colours = cv2.applyColorMap(ramp, cv2.COLORMAP_TURBO)[:, :, ::-1]
+    x0, x1 = 8, 8 + int(18 * scale + 8)
+    bar[top:top + len(colours), x0:x1] = colours
+    font, thick = cv2.FONT_HERSHEY_SIMPLEX, 1
+    for frac in (0.0, 0.5, 1.0):
+        y = int(top + frac * (len(colours) - 1))
+        metres = near + frac * (far - near)
+        cv2.line(bar, (x1, y), (x1 + 5, y), (255, 255, 255), 1)
+        cv2.putText(bar, f"{metres:.2f} m", (x1 + 8, y + int(6 * scale)), font, 0.6 * scale,
+                    (255, 255, 255), thick, cv2.LINE_AA)
+    cv2.putText(bar, "depth", (x0, top - int(10 * scale)), font, 0.65 * scale, (255, 255, 255),
+                thick, cv2.LINE_AA)
+    y = bottom + int(20 * scale + 6)
+    cv2.rectangle(bar, (x0, y - int(12 * scale)), (x1, y), (0, 0, 0), -1)
+    cv2.rectangle(bar, (x0, y - int(12 * scale)), (x1, y), (120, 120, 120), 1)
+    cv2.putText(bar, "none", (x1 + 8, y), font, 0.6 * scale, (255, 255, 255), thick, cv2.LINE_AA)
+    return bar
 
 
 def ground_truth_image(frame: Frame) -> np.ndarray:
@@ -64,10 +100,13 @@ def _object_depth_range(frame: Frame) -> tuple[float | None, float | None]:
 
 def panel_image(frame: Frame, title: str = "") -> np.ndarray:
     """The three images side by side (RGB uint8), with an optional title bar."""
-    tiles = [frame.rgb, depth_image(frame.depth, *_object_depth_range(frame)), ground_truth_image(frame)]
-    names = ["RGB", "depth", "ground truth (objects, part borders)"]
     h = frame.rgb.shape[0]
     scale = max(0.4, h / 600)
+    near, far = depth_range(frame.depth, *_object_depth_range(frame))
+    depth_tile = np.concatenate([depth_image(frame.depth, near, far),
+                                 depth_scale(h, near, far, scale)], axis=1)
+    tiles = [frame.rgb, depth_tile, ground_truth_image(frame)]
+    names = ["RGB", "depth", "ground truth (objects, part borders)"]
     labelled = []
     for tile, name in zip(tiles, names):
         t = np.ascontiguousarray(tile.copy())
