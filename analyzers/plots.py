@@ -97,6 +97,7 @@ def plot_running_times(mean_timings: pd.DataFrame, ax: Axes,
                label=stage)
         bottom += seconds
     ax.set_xticks(np.arange(len(steps)), [str(s) for s in steps])
+    ax.margins(y=0.08)
     ax.set_title(method, fontsize="medium", color=method_colour(method))
     ax.set_ylabel("seconds")
     return ax

@@ -35,3 +35,13 @@ def stable_object_ids(object_of_patch: np.ndarray) -> np.ndarray:
     first = np.full(int(labels.max()) + 1, labels.size, np.int64)
     np.minimum.at(first, labels, np.arange(labels.size))
     return first[labels]
+
+
+def palette(n: int) -> np.ndarray:
+    """``n`` distinct, stable RGB colours (golden-ratio hues), for patches and objects: the
+    Rerun recordings and the notebook figures colour patch ``i`` with ``palette(n)[i]``."""
+    from matplotlib.colors import hsv_to_rgb
+
+    hsv = np.stack([(np.arange(n) * 0.618033988749895) % 1.0, np.full(n, 0.65), np.full(n, 0.95)],
+                   axis=1)
+    return np.rint(hsv_to_rgb(hsv) * 255).astype(np.uint8).reshape(n, 3)

@@ -18,10 +18,9 @@ from typing import Any
 
 import numpy as np
 import rerun as rr
-from matplotlib.colors import hsv_to_rgb
 
 from objcomp_replay import types as T
-from objcomp_replay.colours import stable_object_ids
+from objcomp_replay.colours import palette, stable_object_ids
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
 from recorders import rerun_panels as panels
@@ -31,13 +30,6 @@ from objcomp_replay.depth_codec import depth_to_mm
 APPLICATION_ID = "objcomp-replay"
 CHOSEN_COLOUR = panels.CHOSEN_COLOUR
 HYPOTHESIS_COLOUR = (90, 200, 255)
-
-
-def palette(n: int) -> np.ndarray:
-    """``n`` distinct, stable RGB colours (golden-ratio hues), for patches and objects."""
-    hsv = np.stack([(np.arange(n) * 0.618033988749895) % 1.0, np.full(n, 0.65), np.full(n, 0.95)],
-                   axis=1)
-    return np.rint(hsv_to_rgb(hsv) * 255).astype(np.uint8).reshape(n, 3)
 
 
 def _annotation(n: int, prefix: str) -> rr.AnnotationContext:

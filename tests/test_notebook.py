@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import base64
+import io
 import json
 import os
 import sys
 from pathlib import Path
 
 import nbformat
+import numpy as np
 import pytest
+from matplotlib.image import imread
 from nbclient import NotebookClient
 
 REPO = Path(__file__).resolve().parents[1]
@@ -33,17 +37,24 @@ def test_notebook_executes_on_sample_episode(tmp_path, monkeypatch):
         "display_name": "objcomp test", "language": "python"}))
     monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
     monkeypatch.setenv("MPLBACKEND", "Agg")
-    monkeypatch.setenv("OBJCOMP_SAMPLE_DIR", str(SAMPLES))
+    monkeypatch.delenv("OBJCOMP_SAMPLE_DIR", raising=False)  # it must find the samples itself
+    monkeypatch.delenv("OBJCOMP_EPISODE", raising=False)
     monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     for name in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "IPYTHONDIR"):
         monkeypatch.setenv(name, str(tmp_path / name.lower()))
     nb = nbformat.read(NOTEBOOK, as_version=4)
+    elsewhere = tmp_path / "elsewhere"  # run from a folder unrelated to the checkout
+    elsewhere.mkdir()
     client = NotebookClient(nb, kernel_name="objcomp-test", timeout=300,
-                            resources={"metadata": {"path": str(NOTEBOOK.parent)}})
+                            resources={"metadata": {"path": str(elsewhere)}})
     client.execute()
     outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
     assert not [o for o in outputs if o.output_type == "error"]
     images = [o for o in outputs if "image/png" in o.get("data", {})]
     assert len(images) >= 3  # per-step figures and the summary plots
+    for o in images:  # looked at: every figure has content, not a blank canvas
+        pixels = imread(io.BytesIO(base64.b64decode(o["data"]["image/png"])), format="png")
+        assert pixels.std() > 0.05 and len(np.unique(pixels.reshape(-1, pixels.shape[-1]),
+                                                     axis=0)) > 50
     text = "".join(o.get("text", "") for o in outputs)
     assert "executed method" in text
