@@ -24,8 +24,7 @@ CHOSEN_GRASP = "world/grasps/chosen"
 HYPOTHESIS_GRASPS = "world/grasps/hypotheses"
 COMPOSITIONS = f"{IMAGE}/compositions"  # in image space, drawn over the RGB frame
 ACTION_VALUES = "decision/action_values"  # raw BarChart over candidate index (for data access)
-ACTION_VALUE_BARS = "decision/action_value_bars"  # the labelled bars the layout shows
-CANDIDATES = "decision/candidates"
+CANDIDATES = "decision/candidates"  # the labelled value bars the layout shows
 SERIES = "series"
 LOG = "log"
 CONFIG = "episode/config"
@@ -49,11 +48,8 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Spatial3DView(origin=WORLD, name="Scene, cloud and grasps",
                                   contents=["+ $origin/**", f"- {DEPTH}", f"- {COMPOSITIONS}/**"]),
-                rrb.Horizontal(
-                    rrb.Spatial2DView(origin=ACTION_VALUE_BARS,
-                                      name="Action values (chosen in magenta)"),
-                    rrb.TextDocumentView(origin=CANDIDATES, name="Candidates"),
-                ),
+                rrb.TextDocumentView(origin=CANDIDATES,
+                                     name="Action values (best first, chosen in bold)"),
                 row_shares=[3, 2],
             ),
             rrb.Vertical(
@@ -62,7 +58,8 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
                                       contents=["+ $origin/rgb", "+ $origin/patches"]),
                     rrb.Spatial2DView(origin=IMAGE, name="Depth", contents=["+ $origin/depth"]),
                 ),
-                rrb.Grid(*compositions, name="Top compositions (weight in each view)"),
+                rrb.Grid(*compositions, grid_columns=2,
+                         name="Top compositions (weight in each view)"),
                 rrb.Tabs(
                     rrb.TimeSeriesView(origin=f"{SERIES}/reward", name="Reward"),
                     rrb.TimeSeriesView(origin=f"{SERIES}/belief", name="ESS and entropy"),

@@ -1,11 +1,10 @@
-"""Labelled pictures for the Rerun viewer that its stock views cannot draw legibly.
+"""Labelled panels for the Rerun viewer where its stock views are not legible.
 
 Rerun 0.41's ``BarChart`` draws bars over an index axis without names: a reader sees "bar 3 is
-tallest" and must look up what bar 3 was. Here action values are drawn as horizontal bars in a 2D
-space, one row per candidate, each labelled with the action's name and value, the chosen one in
-the highlight colour and marked "chosen". Also: a caption for image panels (the weight of a
-composition, shown in the view itself because view titles are static and get cut in grids), using
-the one colour per method of every view and figure (objcomp_replay.colours).
+tallest" and must look up what bar 3 was. Here action values are a table of bars, one row per
+candidate with the action's name, value and a bar, the chosen one bold and marked. Also a caption
+for image views (a composition's weight, shown in the view itself because view titles are static
+and get cut in grids).
 """
 
 from __future__ import annotations
@@ -15,42 +14,45 @@ from collections.abc import Sequence
 import numpy as np
 import rerun as rr
 
-from objcomp_replay.colours import method_colour
-
 CHOSEN_COLOUR = (255, 40, 200)
-BAR_COLOUR = (150, 170, 190)
-BAR_WIDTH = 100.0  # 2D units of the longest bar
-ROW = 12.0  # 2D units per candidate row
-MIN_BAR = 0.6  # a zero value still draws a visible stub (units)
+BAR_CELLS = 20  # characters of the longest bar
+BAR_GLYPH, NEGATIVE_GLYPH = "\u2588", "\u2591"  # full block; light shade for values below zero
 
 
-def value_bars(labels: Sequence[str], values: Sequence[float], chosen: int | None, *,
-               colour: tuple[int, int, int] = BAR_COLOUR) -> rr.Boxes2D:
-    """Horizontal bars, row ``i`` for candidate ``i``, labelled "name  +value" (chosen marked).
+def value_table(labels: Sequence[str], values: Sequence[float], chosen: int | None, *,
+                title: str = "") -> rr.TextDocument:
+    """Action values as a markdown table of bars: one row per candidate with its name, value and
+    a bar of block characters (light shade when negative), the chosen row bold and marked.
 
-    Lengths are scaled so the largest |value| spans ``BAR_WIDTH`` units; negative values extend
-    left of zero. An empty candidate list gives an empty archetype (clears the view's bars).
+    Why not a 2D bar drawing: the viewer draws labels at a fixed pixel size, so a dozen labelled
+    bars in a small view pile their names on top of each other; a table scrolls and stays legible.
+    Rows are sorted by value (best first); ``#`` is the position in the method's candidate list.
     """
     v = np.asarray(values, dtype=np.float64).reshape(-1)
-    if v.size == 0:
-        return rr.Boxes2D(mins=np.zeros((0, 2)), sizes=np.zeros((0, 2)))
+    lines = [f"**{title}**\n" if title else "",
+             "| # | action | value | |", "|---:|---|---:|---|"]
     finite = np.where(np.isfinite(v), v, 0.0)
-    scale = BAR_WIDTH / max(float(np.abs(finite).max()), 1e-12)
-    length = finite * scale
-    x0 = np.minimum(length, 0.0)
-    width = np.maximum(np.abs(length), MIN_BAR)
-    rows = np.arange(v.size, dtype=np.float64) * ROW
-    mins = np.stack([x0, rows], axis=1)
-    sizes = np.stack([width, np.full(v.size, ROW * 0.7)], axis=1)
-    texts = [f"{name}  {val:+.3f}" + ("  <- chosen" if i == chosen else "")
-             for i, (name, val) in enumerate(zip(labels, v))]
-    colours = [CHOSEN_COLOUR if i == chosen else colour for i in range(v.size)]
-    radii = [1.2 if i == chosen else 0.5 for i in range(v.size)]
-    return rr.Boxes2D(mins=mins, sizes=sizes, labels=texts, colors=colours, radii=radii,
-                      show_labels=True)
+    top = max(float(np.abs(finite).max()), 1e-12) if v.size else 1.0
+    for i in np.argsort(-finite, kind="stable"):
+        cells = int(round(abs(finite[i]) / top * BAR_CELLS))
+        bar = (BAR_GLYPH if finite[i] >= 0 else NEGATIVE_GLYPH) * max(cells, 1 if v[i] else 0)
+        name, value = labels[i], f"{v[i]:+.3f}"
+        if i == chosen:
+            lines.append(f"| {i} | **{name}** (chosen) | **{value}** | {bar} |")
+        else:
+            lines.append(f"| {i} | {name} | {value} | {bar} |")
+    if not v.size:
+        lines.append("| | no candidates | | |")
+    return rr.TextDocument("\n".join(lines), media_type=rr.MediaType.MARKDOWN)
 
 
-def caption(text: str, *, at: tuple[float, float] = (6.0, 14.0),
+def caption(text: str, at: tuple[float, float], *,
             colour: tuple[int, int, int] = (255, 255, 255)) -> rr.Points2D:
-    """A text label pinned at pixel ``at`` of an image view (e.g. a composition's weight)."""
+    """A text label pinned at pixel ``at`` of an image view (e.g. a composition's weight); the
+    viewer centres the label on the point, so ``at`` is usually the top centre of the image."""
     return rr.Points2D([at], radii=0.5, colors=[colour], labels=[text], show_labels=True)
+
+
+def caption_point(width: int) -> tuple[float, float]:
+    """Top centre of an image ``width`` pixels wide, where a caption is fully inside the view."""
+    return (width / 2.0, 10.0)

@@ -192,7 +192,8 @@ class RerunEpisodeWriter:
                       rr.AnyValues(weight=weight, composition=c, rank=rank + 1,
                                    n_objects=n_objects))
             self._log(f"{path}/caption", panels.caption(
-                f"#{rank + 1}: weight {weight:.2f}, {n_objects} objects (composition {c})"))
+                f"top {rank + 1}: weight {weight:.2f}, {n_objects} objects",
+                panels.caption_point(labels.shape[1])))
 
     def _log_grasps(self, decision: T.Decision) -> None:
         info = decision.info if isinstance(decision.info, dict) else {}
@@ -218,13 +219,9 @@ class RerunEpisodeWriter:
         values = np.asarray(d.values, dtype=np.float64)
         self._log(bp.ACTION_VALUES, rr.BarChart(values if len(values) else np.zeros(1)))
         chosen = next((i for i, a in enumerate(d.candidates) if a == d.action), None)
-        self._log(bp.ACTION_VALUE_BARS, panels.value_bars(
-            [a.label for a in d.candidates], values, chosen))
-        rows = [f"| {i} | {a.label} | {v:+.4f} | {'**chosen**' if a == d.action else ''} |"
-                for i, (a, v) in enumerate(zip(d.candidates, values))]
-        self._log(bp.CANDIDATES, rr.TextDocument(
-            f"**{d.method}**, step {record.step}\n\n| # | action | value | |\n|---|---|---|---|\n"
-            + "\n".join(rows), media_type=rr.MediaType.MARKDOWN))
+        self._log(bp.CANDIDATES, panels.value_table(
+            [a.label for a in d.candidates], values, chosen,
+            title=f"{d.method}, step {record.step}: {d.action.label}"))
         self._log(bp.LOG, rr.TextLog(
             f"step {record.step}: {d.method} chose {d.action.label} (value {d.value:+.3f}, "
             f"{len(d.candidates)} candidates)", level=rr.TextLogLevel.INFO))

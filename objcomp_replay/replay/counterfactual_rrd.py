@@ -4,7 +4,7 @@ Its own ``RecordingStream`` (never the global one), a deterministic recording id
 columns, so the same table gives the same .rrd. The recording is named after its episode and
 carries its parent as the ``lineage`` property (``recorders.lineage``). Every method has one
 colour in every view (``objcomp_replay.colours``, the figures' colours too); each
-method's candidate values are labelled bars with its choice marked. The layout is sent when the
+method's candidate values are a table of labelled bars with its choice marked. The layout is sent when the
 file is closed, when the value range is known, so the plot's y range leaves the top free for the
 legend (Rerun draws legends inside the plot).
 """
@@ -20,23 +20,25 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from objcomp_replay.colours import method_colour
 from objcomp_replay.types import StepRecord
 from recorders import rerun_panels as panels
 from recorders.lineage import Lineage, read_lineage, recording_id
 
-LEGEND_HEADROOM = 0.45  # share of the value range added above the data for the legend
+LEGEND_HEADROOM = 1.0  # share of the value range added above the data: a legend of three
+# entries fills about the top 40% of a plot of the default height (seen in the web viewer)
 
 
 def value_axis(lo: float, hi: float) -> rrb.ScalarAxis | None:
     """A y range around [lo, hi] with free space on top for the legend (None when unknown)."""
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return None
-    span = max(hi - lo, 1e-3)
+    span = max(hi - lo, 0.05 * max(abs(lo), abs(hi)), 1e-3)  # a constant series gets a sane range
     return rrb.ScalarAxis(range=(lo - 0.1 * span, hi + LEGEND_HEADROOM * span))
 
 
 def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None) -> rrb.Blueprint:
-    bars = [rrb.Spatial2DView(origin=f"values/{m}", name=f"{m}: candidate values")
+    bars = [rrb.TextDocumentView(origin=f"values/{m}", name=f"{m}: value of every action")
             for m in methods]
     return rrb.Blueprint(rrb.Horizontal(
         rrb.Vertical(rrb.Spatial2DView(origin="frame", name="frame and patches"),
@@ -45,7 +47,8 @@ def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None) -> rrb.Bluep
                                         axis_y=axis,
                                         plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)),
                      *bars)),
-        rrb.TimePanel(state="collapsed", timeline="step"))
+        rrb.TimePanel(state="collapsed", timeline="step"),
+        rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
 
 class CounterfactualRrdWriter:
@@ -78,7 +81,7 @@ class CounterfactualRrdWriter:
         self._lo, self._hi = np.inf, -np.inf
         self._first_step: int | None = None
         for m in self.methods:
-            self.rec.log(f"value/{m}", rr.SeriesLines(colors=[panels.method_colour(m)], names=[m]),
+            self.rec.log(f"value/{m}", rr.SeriesLines(colors=[method_colour(m)], names=[m]),
                          static=True)
 
     def log_step(self, record: StepRecord, rows: list[dict]) -> None:
@@ -104,8 +107,9 @@ class CounterfactualRrdWriter:
             values = np.asarray(json.loads(row["values"]), dtype=np.float64)
             candidates = json.loads(row["candidates"])
             chosen = candidates.index(row["action"]) if row["action"] in candidates else None
-            rec.log(f"values/{row['method']}", panels.value_bars(
-                candidates, values, chosen, colour=panels.method_colour(row["method"])))
+            rec.log(f"values/{row['method']}", panels.value_table(
+                candidates, values, chosen,
+                title=f"{row['method']}, step {record.step}: {row['action']}"))
 
     def close(self) -> None:
         self.rec.send_blueprint(_blueprint(self.methods, value_axis(self._lo, self._hi)),

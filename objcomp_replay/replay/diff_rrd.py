@@ -1,11 +1,13 @@
 """Two episodes side by side in one Rerun recording, on one step timeline, the divergence marked.
 
 Left column episode A, right column B: the frame with its patches, then each method's candidate
-values as labelled bars (the chosen one marked). Below, per quantity one plot with A's and B's
+values as a table of labelled bars (the chosen one marked). Below, per quantity one plot with A's and B's
 line in their methods' colours (belief entropy, top-composition probability, value of the chosen
 action, reward), and a text log that says per step which stages differ. At the divergence step
 both frames get a red caption naming the stage, the log an error-level line and every plot a
-cross. The layout is sent when the file closes; deterministic recording id, no log-time columns.
+cross. The layout is sent when the file closes, when the value ranges are known, so each plot's
+y range leaves room at the top for its legend (Rerun draws legends inside the plot);
+deterministic recording id, no log-time columns.
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from objcomp_replay.colours import method_colour
+from objcomp_replay.replay.counterfactual_rrd import value_axis
 from objcomp_replay.replay.diff import STAGES, Divergence
 from objcomp_replay.types import StepRecord
 from recorders import rerun_panels as panels
@@ -46,8 +50,9 @@ class DiffRrdWriter:
         self.a, self.b = Path(a), Path(b)
         ma, mb = EpisodeReader(self.a).config.method, EpisodeReader(self.b).config.method
         self.names = {"a": f"A {self.a.stem} ({ma})", "b": f"B {self.b.stem} ({mb})"}
-        self.colours = {"a": panels.method_colour(ma),
-                        "b": panels.method_colour(mb) if mb != ma else SECOND_COLOUR}
+        self.colours = {"a": method_colour(ma),
+                        "b": method_colour(mb) if mb != ma else SECOND_COLOUR}
+        self._range = {q: [np.inf, -np.inf] for q in SERIES}
         rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/diff/{self.a.name}/{self.b.name}")
         self.rec = rr.RecordingStream("objcomp-replay-diff", recording_id=rec_id,
                                       send_properties=False)
@@ -69,7 +74,8 @@ class DiffRrdWriter:
         root = f"{side}/frame"
         if rec is None:
             self.rec.log(side, rr.Clear(recursive=True))
-            self.rec.log(f"{root}/caption", panels.caption("episode ended before this step"))
+            self.rec.log(f"{root}/caption", panels.caption("episode ended before this step",
+                                                           (160.0, 10.0)))
             return
         self.rec.log(f"{root}/rgb", rr.Image(rec.frame.rgb))
         labels = np.asarray(rec.percept.patch_labels, dtype=np.int32)
@@ -77,11 +83,15 @@ class DiffRrdWriter:
                                                              opacity=0.35))
         d = rec.decision
         chosen = next((i for i, c in enumerate(d.candidates) if c == d.action), None)
-        self.rec.log(f"{side}/values", panels.value_bars(
-            [c.label for c in d.candidates], d.values, chosen, colour=self.colours[side]))
+        self.rec.log(f"{side}/values", panels.value_table(
+            [c.label for c in d.candidates], d.values, chosen,
+            title=f"{side.upper()} step {rec.step}: {d.action.label}"))
         values = _series_values(rec)
         for q in SERIES:
             self.rec.log(f"series/{q}/{side}", rr.Scalars(values[q]))
+            if np.isfinite(values[q]):
+                lo, hi = self._range[q]
+                self._range[q] = [min(lo, values[q]), max(hi, values[q])]
 
     def log_step(self, step: int, rec_a: StepRecord | None, rec_b: StepRecord | None,
                  diffs: dict) -> None:
@@ -95,8 +105,8 @@ class DiffRrdWriter:
                     stage = next(s for s in STAGES if s in diffs)
                     text = f"DIVERGES HERE ({stage}) - " + text
                 self.rec.log(f"{side}/frame/caption", panels.caption(
-                    text, colour=DIVERGENCE_COLOUR if diffs and not self._marked else
-                    (255, 255, 255)))
+                    text, panels.caption_point(rec.frame.rgb.shape[1]),
+                    colour=DIVERGENCE_COLOUR if diffs and not self._marked else (255, 255, 255)))
         if not diffs:
             self.rec.log("log", rr.TextLog(f"step {step}: identical in every stage",
                                            level=rr.TextLogLevel.INFO))
@@ -119,24 +129,26 @@ class DiffRrdWriter:
         text = (f"**First divergence:** {divergence.headline}" if divergence is not None
                 else "**No divergence**: identical in every compared step.")
         self.rec.log("summary", rr.TextDocument(
-            f"# {self.names['a']}\n# vs {self.names['b']}\n\n{text}",
+            f"**A** {self.names['a'][2:]}\n\n**B** {self.names['b'][2:]}\n\n{text}",
             media_type=rr.MediaType.MARKDOWN), static=True)
         plots = [rrb.TimeSeriesView(origin=f"series/{q}", name=SERIES_NAMES[q],
+                                    axis_y=value_axis(*self._range[q]),
                                     plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop))
                  for q in SERIES]
         blueprint = rrb.Blueprint(
             rrb.Vertical(
                 rrb.Horizontal(*[rrb.Vertical(
                     rrb.Spatial2DView(origin=f"{side}/frame", name=self.names[side]),
-                    rrb.Spatial2DView(origin=f"{side}/values",
-                                      name=f"{side.upper()}: candidate values"),
+                    rrb.TextDocumentView(origin=f"{side}/values",
+                                         name=f"{side.upper()}: value of every action"),
                     row_shares=[3, 2]) for side in ("a", "b")]),
-                rrb.Horizontal(rrb.Grid(*plots), rrb.Vertical(
+                rrb.Horizontal(rrb.Grid(*plots, grid_columns=2), rrb.Vertical(
                     rrb.TextDocumentView(origin="summary", name="summary"),
                     rrb.TextLogView(origin="log", name="stages that differ, per step")),
                     column_shares=[3, 2]),
                 row_shares=[3, 2]),
-            rrb.TimePanel(state="collapsed", timeline="step"))
+            rrb.TimePanel(state="collapsed", timeline="step"),
+            rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
         self.rec.send_blueprint(blueprint, make_active=True, make_default=True)
         self.rec.flush()
         self.rec.disconnect()
