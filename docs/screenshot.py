@@ -58,7 +58,31 @@ def wait_for_port(port: int, timeout: float) -> None:
     raise SystemExit(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
-def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float) -> Path:
+def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None:
+    """Screenshot until two in a row agree below the top bar (whose latency counter always
+    ticks): with a software rasteriser on a busy machine the viewer can take a minute to ingest
+    a file, and an early picture shows a half-loaded recording."""
+    from io import BytesIO
+
+    from PIL import Image, ImageChops
+
+    def body(data: bytes) -> Image.Image:
+        image = Image.open(BytesIO(data)).convert("RGB")
+        return image.crop((0, 40, image.width, image.height))
+
+    previous = page.screenshot()
+    end = time.monotonic() + max_wait_s
+    while time.monotonic() < end:
+        time.sleep(every_s)
+        current = page.screenshot()
+        if ImageChops.difference(body(previous), body(current)).getbbox() is None:
+            break
+        previous = current
+    png.write_bytes(current if "current" in locals() else previous)
+
+
+def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float,
+               max_wait_s: float = 120.0) -> Path:
     from playwright.sync_api import sync_playwright
 
     web, grpc = free_port(), free_port()
@@ -79,7 +103,7 @@ def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float) 
             page.goto(url)
             time.sleep(wait_s)  # the wasm viewer starts, streams the file and lays it out
             png.parent.mkdir(parents=True, exist_ok=True)
-            page.screenshot(path=str(png))
+            settled(page, png, max_wait_s=max_wait_s)
             browser.close()
     finally:
         try:
@@ -112,14 +136,17 @@ def main() -> int:
     parser.add_argument("png", type=Path)
     parser.add_argument("--width", type=int, default=1600)
     parser.add_argument("--height", type=int, default=1000)
-    parser.add_argument("--wait", type=float, default=15.0, help="seconds for the viewer to load")
+    parser.add_argument("--wait", type=float, default=15.0,
+                        help="seconds before the first look (then until the view is still)")
+    parser.add_argument("--max-wait", type=float, default=120.0)
     parser.add_argument("--max-kb", type=int, default=450, help="shrink the PNG below this size")
     args = parser.parse_args()
     if not args.rrd.is_file():
         raise SystemExit(f"{args.rrd}: no such recording")
     if not Path(CHROMIUM).exists():
         raise SystemExit(f"{CHROMIUM} not found (Debian package `chromium`)")
-    png = screenshot(args.rrd, args.png, width=args.width, height=args.height, wait_s=args.wait)
+    png = screenshot(args.rrd, args.png, width=args.width, height=args.height, wait_s=args.wait,
+                     max_wait_s=args.max_wait)
     shrink(png, args.max_kb * 1024)
     print(f"{png}: {png.stat().st_size // 1024} KB")
     return 0

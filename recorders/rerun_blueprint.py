@@ -36,12 +36,28 @@ def composition_path(rank: int) -> str:
     return f"{COMPOSITIONS}/top{rank + 1}"
 
 
-def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
-    """Scene and decision on the left, camera, compositions and series on the right."""
+def focus_bounds(focus: tuple[float, float, float, float] | None) -> rrb.VisualBounds2D | None:
+    """Image-space bounds (u0, v0, u1, v1) pixels as the 2D views' initial zoom (None: whole)."""
+    if focus is None:
+        return None
+    u0, v0, u1, v1 = focus
+    return rrb.VisualBounds2D(x_range=(u0, u1), y_range=(v0, v1))
+
+
+def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS,
+                      focus: tuple[float, float, float, float] | None = None) -> rrb.Blueprint:
+    """Scene and decision on the left, camera, compositions and series on the right.
+
+    ``focus`` (pixels u0, v0, u1, v1): where the patches are; the patch and composition views
+    open zoomed onto it, since the objects fill a small part of the frame and their colours are
+    unreadable at full-frame scale.
+    """
+    bounds = focus_bounds(focus)
     # short titles (a grid cell cuts long ones); the weight is a caption inside each view
     compositions = [rrb.Spatial2DView(origin=IMAGE, name=f"Top {k + 1}",
                                       contents=["+ $origin/rgb", f"+ {composition_path(k)}/**",
-                                                f"+ {composition_path(k)}"])
+                                                f"+ {composition_path(k)}"],
+                                      visual_bounds=bounds)
                     for k in range(n_top)]
     return rrb.Blueprint(
         rrb.Horizontal(
@@ -55,7 +71,8 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
             rrb.Vertical(
                 rrb.Horizontal(
                     rrb.Spatial2DView(origin=IMAGE, name="RGB + patches",
-                                      contents=["+ $origin/rgb", "+ $origin/patches"]),
+                                      contents=["+ $origin/rgb", "+ $origin/patches"],
+                                      visual_bounds=bounds),
                     rrb.Spatial2DView(origin=IMAGE, name="Depth", contents=["+ $origin/depth"]),
                 ),
                 rrb.Grid(*compositions, grid_columns=2,
@@ -69,7 +86,7 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS) -> rrb.Blueprint:
                     rrb.TextLogView(origin=LOG, name="Decisions and outcomes"),
                     rrb.TextDocumentView(origin=CONFIG, name="Episode config"),
                 ),
-                row_shares=[3, 3, 2, 2],
+                row_shares=[3, 4, 2, 2],
             ),
             column_shares=[1, 1],
         ),

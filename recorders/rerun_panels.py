@@ -56,3 +56,12 @@ def caption(text: str, at: tuple[float, float], *,
 def caption_point(width: int) -> tuple[float, float]:
     """Top centre of an image ``width`` pixels wide, where a caption is fully inside the view."""
     return (width / 2.0, 10.0)
+
+
+def caption_above(labels: np.ndarray) -> tuple[float, float]:
+    """Just above the patches (label image, -1 = none): inside a view zoomed onto them, and off
+    the objects; the image's top centre when there are no patches."""
+    vs, us = np.nonzero(np.asarray(labels) >= 0)
+    if vs.size == 0:
+        return caption_point(labels.shape[1])
+    return (float(us.min() + us.max()) / 2.0, max(float(vs.min()) - 12.0, 8.0))

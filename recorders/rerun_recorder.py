@@ -89,6 +89,7 @@ class RerunEpisodeWriter:
         self.write_seconds: list[float] = []
         self._closed = False
         self._timing_stages: set[str] = set()
+        self._focus: list[float] | None = None  # union of the patches' pixel bounds, all steps
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
@@ -158,12 +159,33 @@ class RerunEpisodeWriter:
         self._log(bp.PATCH_POINTS, _annotation(n, "patch"))
         labels = np.asarray(percept.patch_labels)
         self._log(bp.PATCHES, rr.SegmentationImage((labels + 1).astype(np.uint16), opacity=0.5))
+        self._grow_focus(labels)
         if n:
             pts = np.concatenate([np.asarray(p.points, dtype=np.float64).reshape(-1, 3)
                                   for p in percept.patches])
             ids = np.concatenate([np.full(len(np.asarray(p.points).reshape(-1, 3)), p.index + 1)
                                   for p in percept.patches]).astype(np.uint16)
             self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
+
+    def _grow_focus(self, labels: np.ndarray) -> None:
+        vs, us = np.nonzero(labels >= 0)
+        if vs.size == 0:
+            return
+        box = [float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1)]
+        f = self._focus
+        self._focus = box if f is None else [min(f[0], box[0]), min(f[1], box[1]),
+                                             max(f[2], box[2]), max(f[3], box[3])]
+
+    def _focus_box(self) -> tuple[float, float, float, float] | None:
+        """The patches' bounds with a margin, widened to the frame's aspect ratio."""
+        if self._focus is None:
+            return None
+        u0, v0, u1, v1 = self._focus
+        w, h = float(self.config.width), float(self.config.height)
+        cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
+        half_w = max((u1 - u0) * 0.6, (v1 - v0) * 0.6 * w / h, 0.1 * w)
+        half_h = half_w * h / w
+        return (cu - half_w, cv - half_h, cu + half_w, cv + half_h)
 
     def _log_compositions(self, percept: T.Percept, belief: T.Belief) -> None:
         """The top compositions over the RGB frame, each captioned with its weight.
@@ -176,6 +198,7 @@ class RerunEpisodeWriter:
         labels = np.asarray(percept.patch_labels)
         C = len(belief.weights)
         order = np.argsort(-np.asarray(belief.weights), kind="stable")[:self.n_top]
+        caption_at = panels.caption_above(labels)
         self._log(bp.COMPOSITIONS, _annotation(percept.n_patches, "object from patch"))
         for rank in range(self.n_top):
             path = bp.composition_path(rank)
@@ -192,8 +215,8 @@ class RerunEpisodeWriter:
                       rr.AnyValues(weight=weight, composition=c, rank=rank + 1,
                                    n_objects=n_objects))
             self._log(f"{path}/caption", panels.caption(
-                f"top {rank + 1}: weight {weight:.2f}, {n_objects} objects",
-                panels.caption_point(labels.shape[1])))
+                f"weight {weight:.2f}, {n_objects} obj.",
+                caption_at))
 
     def _log_grasps(self, decision: T.Decision) -> None:
         info = decision.info if isinstance(decision.info, dict) else {}
@@ -269,6 +292,10 @@ class RerunEpisodeWriter:
         if self._closed:
             return
         self._closed = True
+        focus = self._focus_box()
+        if focus is not None:  # the layout again, zoomed onto where the patches were
+            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus), make_active=True,
+                                     make_default=True)
         self._rec.flush()
         self._rec.disconnect()
 

@@ -45,8 +45,8 @@ def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None) -> rrb.Bluep
                      rrb.TextLogView(origin="decisions", name="decisions")),
         rrb.Vertical(rrb.TimeSeriesView(origin="value", name="value of the chosen action",
                                         axis_y=axis,
-                                        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)),
-                     *bars)),
+                                        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop)),
+                     *bars, row_shares=[2.0] + [1.0] * len(bars))),
         rrb.TimePanel(state="collapsed", timeline="step"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
