@@ -87,7 +87,9 @@ def test_entities_and_row_counts(rrd):
 def test_blueprint_is_saved_and_recording_is_private(rrd):
     path, _ = rrd
     reader = RrdReader(path)
-    assert [b.application_id for b in reader.blueprints()] == ["objcomp-replay"]
+    # saved when the file opens (a crashed recording keeps a layout) and again, zoomed onto the
+    # patches, when it closes
+    assert [b.application_id for b in reader.blueprints()] == ["objcomp-replay"] * 2
     assert len(reader.recordings()) == 1
     assert rr.get_global_data_recording() is None  # the writer never touched the global stream
 
