@@ -90,7 +90,9 @@ def test_folders_pair_by_scene_and_seed(runs) -> None:
 def test_branch_lineage_round_trips_through_branch_info_and_diff(runs, tmp_path, capsys) -> None:
     parent = runs["mu"]
     out = tmp_path / "branches"
-    table = branch_episode(parent, 1, "max-utility", out, rrd=True)
+    lines: list[str] = []
+    table = branch_episode(parent, 1, "max-utility", out, rrd=True, progress=lines.append)
+    assert len(lines) == 1 and lines[0].startswith(f"branch 1/1 of {parent.name} at step 1")
     child = out / table["mcap"].iloc[0]
     lineage = read_lineage(child)
     assert lineage is not None and lineage.kind == "branch"

@@ -1,0 +1,39 @@
+"""Long commands say they are alive, and the counterfactual .rrd is named and knows its parent."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import rerun as rr
+from rerun.chunk import RrdReader
+
+from objcomp_replay.cli import main
+from objcomp_replay.replay.reader import EpisodeReader
+from recorders.lineage import recording_id
+
+SAMPLES = Path(__file__).resolve().parents[1] / "datasets" / "episodes"
+
+
+def test_counterfactual_prints_progress_and_names_its_recording(tmp_path, capsys) -> None:
+    episode = sorted(SAMPLES.glob("*.mcap"))[0]
+    rrd = tmp_path / "cf.rrd"
+    rr.set_strict_mode(True)
+    assert main(["counterfactual", str(episode), "--methods", "best-segmentation,max-utility",
+                 "--out", str(tmp_path / "cf.parquet"), "--rrd", str(rrd)]) == 0
+    err = capsys.readouterr().err
+    n = EpisodeReader(episode).n_steps
+    assert err.count(f"counterfactual {episode.name}: step ") == n  # one line per step
+    chunks = list(RrdReader(rrd).stream())
+    name = [c for c in chunks if c.entity_path == "/__properties"][0].to_record_batch()
+    assert name.column("RecordingInfo:name").to_pylist()[0] == [
+        f"counterfactual of {episode.stem}: best-segmentation, max-utility"]
+    lineage = [c for c in chunks if c.entity_path == "/__properties/lineage"][0].to_record_batch()
+    assert lineage.column("kind").to_pylist()[0] == ["counterfactual"]
+    assert lineage.column("parent_file").to_pylist()[0] == [episode.name]
+    assert lineage.column("parent_recording_id").to_pylist()[0] == [
+        recording_id(EpisodeReader(episode).config)]
+    for method in ("best-segmentation", "max-utility"):  # labelled value tables per method
+        docs = [c for c in chunks if c.entity_path == f"/values/{method}"]
+        text = "".join(str(v) for c in docs for v in c.to_record_batch().column(
+            "TextDocument:text").to_pylist())
+        assert "(chosen)" in text and "stop" in text
