@@ -9,7 +9,9 @@ and get cut in grids).
 
 from __future__ import annotations
 
+import uuid
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import rerun as rr
@@ -65,3 +67,14 @@ def caption_above(labels: np.ndarray) -> tuple[float, float]:
     if vs.size == 0:
         return caption_point(labels.shape[1])
     return (float(us.min() + us.max()) / 2.0, max(float(vs.min()) - 12.0, 8.0))
+
+
+def open_stream(application_id: str, key: str, path: str | Path) -> rr.RecordingStream:
+    """A private recording stream saving to ``path``: recording id uuid5(``key``), no automatic
+    properties and no log-time column, so the same input gives the same data."""
+    rec = rr.RecordingStream(application_id,
+                             recording_id=uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/{key}"),
+                             send_properties=False)
+    rec.set_log_time_enabled(False)
+    rec.save(Path(path))
+    return rec

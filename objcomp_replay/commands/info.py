@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from objcomp_replay.replay.differences import outcome_text
 from objcomp_replay.replay.reader import EpisodeReader
 from recorders.lineage import read_lineage, recording_id
 
@@ -18,16 +19,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               "and whether it was cut off.")
     p.add_argument("file", metavar="FILE.mcap", help="episode recording written by simulate")
     p.set_defaults(func=run)
-
-
-def _outcome_text(summary) -> str:
-    o = summary.outcome
-    if o is None:
-        return "not executed"
-    if o.stopped:
-        return "stopped"
-    lifted = ",".join(str(b) for b in o.lifted_bodies) or "-"
-    return f"{'success' if o.success else 'failure'} lifted={lifted} to={o.destination or '-'}"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     for s in summaries:
         total += s.reward
         print(f"  step {s.step:>3}  {s.action:<28} value={s.value:+.3f}  "
-              f"{_outcome_text(s):<36} reward={s.reward:+.3f}  total={total:+.3f}")
+              f"{outcome_text(s.outcome):<36} reward={s.reward:+.3f}  total={total:+.3f}")
     if reader.summary is not None:
         print(f"summary  {reader.summary}")
     else:

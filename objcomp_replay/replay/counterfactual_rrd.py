@@ -12,7 +12,6 @@ legend (Rerun draws legends inside the plot).
 from __future__ import annotations
 
 import json
-import uuid
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -70,11 +69,8 @@ class CounterfactualRrdWriter:
                               parent_file=source.name, parent_step=0,
                               parent_method=reader.config.method)
         name = source.stem
-        rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/counterfactual/{name}")
-        self.rec = rr.RecordingStream("objcomp-replay-counterfactual", recording_id=rec_id,
-                                      send_properties=False)
-        self.rec.set_log_time_enabled(False)
-        self.rec.save(self.path)
+        self.rec = panels.open_stream("objcomp-replay-counterfactual", f"counterfactual/{name}",
+                                      self.path)
         self.rec.send_recording_name(f"counterfactual of {name}: {', '.join(self.methods)}")
         if lineage is not None:
             self.rec.send_property("lineage", rr.AnyValues(**lineage.metadata()))

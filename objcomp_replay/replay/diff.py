@@ -28,9 +28,9 @@ import pandas as pd
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.replay.differences import (array_difference, belief_differences,
-                                               decision_differences, percept_differences,
-                                               value_difference)
-from objcomp_replay.types import Belief, EpisodeConfig, Outcome, StepRecord
+                                               decision_differences, outcome_text,
+                                               percept_differences, value_difference)
+from objcomp_replay.types import Belief, EpisodeConfig, StepRecord
 from recorders.lineage import Lineage, read_lineage, recording_id
 
 STAGES = ("frame", "percept", "belief", "decision", "outcome")
@@ -81,15 +81,6 @@ def _top(belief: Belief) -> float:
     return float(w.max()) if w.size else float("nan")
 
 
-def _outcome_text(o: Outcome | None) -> str:
-    if o is None:
-        return "not executed"
-    if o.stopped:
-        return "stopped"
-    lifted = ",".join(str(b) for b in o.lifted_bodies) or "nothing"
-    return f"{'success' if o.success else 'failure'} (lifted body {lifted})"
-
-
 def _reward(rec: StepRecord) -> float:
     return float(rec.outcome.reward) if rec.outcome is not None else 0.0
 
@@ -125,14 +116,14 @@ def stage_differences(a: StepRecord, b: StepRecord) -> dict[str, tuple[str, list
                     f"{a.decision.value:.3f} vs {b.decision.value:.3f}")
         out["decision"] = (text, decision)
     outcome = [d for d in (
-        value_difference("outcome", _outcome_text(a.outcome), _outcome_text(b.outcome)),
+        value_difference("outcome", outcome_text(a.outcome), outcome_text(b.outcome)),
         value_difference("outcome.reward", _reward(a), _reward(b)),
         value_difference("outcome.lifted_bodies",
                          None if a.outcome is None else list(a.outcome.lifted_bodies),
                          None if b.outcome is None else list(b.outcome.lifted_bodies))) if d]
     if outcome:
-        out["outcome"] = (f"outcome {_outcome_text(a.outcome)} reward {_reward(a):+.2f} vs "
-                          f"{_outcome_text(b.outcome)} reward {_reward(b):+.2f}", outcome)
+        out["outcome"] = (f"outcome {outcome_text(a.outcome)} reward {_reward(a):+.2f} vs "
+                          f"{outcome_text(b.outcome)} reward {_reward(b):+.2f}", outcome)
     return out
 
 

@@ -12,7 +12,6 @@ deterministic recording id, no log-time columns.
 
 from __future__ import annotations
 
-import uuid
 from pathlib import Path
 
 import numpy as np
@@ -53,11 +52,8 @@ class DiffRrdWriter:
         self.colours = {"a": method_colour(ma),
                         "b": method_colour(mb) if mb != ma else SECOND_COLOUR}
         self._range = {q: [np.inf, -np.inf] for q in SERIES}
-        rec_id = uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/diff/{self.a.name}/{self.b.name}")
-        self.rec = rr.RecordingStream("objcomp-replay-diff", recording_id=rec_id,
-                                      send_properties=False)
-        self.rec.set_log_time_enabled(False)
-        self.rec.save(self.path)
+        self.rec = panels.open_stream("objcomp-replay-diff", f"diff/{self.a.name}/{self.b.name}",
+                                      self.path)
         self.rec.send_recording_name(f"diff {self.a.stem} vs {self.b.stem}")
         self.rec.send_property("compared", rr.AnyValues(a=self.a.name, b=self.b.name))
         self._marked = False

@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from objcomp_replay.types import Belief, Decision, Grasp, Percept
+from objcomp_replay.types import Belief, Decision, Grasp, Outcome, Percept
 
 
 def array_difference(name: str, recorded: Any, replayed: Any) -> str | None:
@@ -117,3 +117,13 @@ def decision_differences(recorded: Decision, replayed: Decision) -> list[str]:
                          [a.label for a in replayed.candidates]),
         array_difference("decision.values", recorded.values, replayed.values),
         _grasp_difference(recorded.grasp, replayed.grasp))
+
+
+def outcome_text(o: Outcome | None) -> str:
+    """An outcome in one phrase, as ``info`` and ``diff`` print it."""
+    if o is None:
+        return "not executed"
+    if o.stopped:
+        return "stopped"
+    lifted = ",".join(str(b) for b in o.lifted_bodies) or "-"
+    return f"{'success' if o.success else 'failure'} lifted={lifted} to={o.destination or '-'}"

@@ -163,6 +163,16 @@ def load_recording(item: tuple[Path, str]) -> tuple[dict[str, pd.DataFrame], str
 
 # ------------------------------------------------------------------ the folder
 
+class _StepTable:
+    """``Recordings.<name>``: the per-step table ``name`` (see ``COLUMNS``), loaded lazily."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, obj: "Recordings | None", objtype: type | None = None):
+        return self if obj is None else obj._load_steps()[self.name]
+
+
 @dataclass
 class Recordings:
     """Recordings under a folder (any depth), a single file, or an explicit list of files."""
@@ -221,29 +231,13 @@ class Recordings:
                 for name in STEP_TABLES}
         return self._tables
 
-    @property
-    def steps(self) -> pd.DataFrame:
-        return self._load_steps()["steps"]
-
-    @property
-    def decisions(self) -> pd.DataFrame:
-        return self._load_steps()["decisions"]
-
-    @property
-    def candidates(self) -> pd.DataFrame:
-        return self._load_steps()["candidates"]
-
-    @property
-    def beliefs(self) -> pd.DataFrame:
-        return self._load_steps()["beliefs"]
-
-    @property
-    def outcomes(self) -> pd.DataFrame:
-        return self._load_steps()["outcomes"]
-
-    @property
-    def timings(self) -> pd.DataFrame:
-        return self._load_steps()["timings"]
+    # the per-step tables, each built on first access (all from one pass over the files)
+    steps = _StepTable()
+    decisions = _StepTable()
+    candidates = _StepTable()
+    beliefs = _StepTable()
+    outcomes = _StepTable()
+    timings = _StepTable()
 
     def table(self, name: str) -> pd.DataFrame:
         """A table by name (one of ``COLUMNS``)."""
