@@ -12,10 +12,17 @@ from pathlib import Path
 
 import pandas as pd
 
-from analyzers.decisions import (agreement_matrix, agreement_with_executed, branch_effects,
-                                 finished_early)
-from analyzers.loading import (load_branch_tables, load_counterfactual_tables,
-                               load_episode_tables)
+from analyzers.decisions import (
+    agreement_matrix,
+    agreement_with_executed,
+    branch_effects,
+    finished_early,
+)
+from analyzers.loading import (
+    load_branch_tables,
+    load_counterfactual_tables,
+    load_episode_tables,
+)
 from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests

@@ -49,7 +49,7 @@ class Lineage:
         return {k: str(v) for k, v in asdict(self).items()}
 
     @classmethod
-    def from_metadata(cls, data: dict[str, str]) -> "Lineage":
+    def from_metadata(cls, data: dict[str, str]) -> Lineage:
         return cls(kind=data.get("kind", ""), parent_recording_id=data.get("parent_recording_id", ""),
                    parent_file=data.get("parent_file", ""),
                    parent_step=int(data.get("parent_step", "0") or 0),

@@ -21,7 +21,7 @@ BAR_CELLS = 20  # characters of the longest bar
 BAR_GLYPH, NEGATIVE_GLYPH = "\u2588", "\u2591"  # full block; light shade for values below zero
 
 
-def value_table(labels: Sequence[str], values: Sequence[float], chosen: int | None, *,
+def value_table(labels: Sequence[str], values: Sequence[float] | np.ndarray, chosen: int | None, *,
                 title: str = "") -> rr.TextDocument:
     """Action values as a markdown table of bars: one row per candidate with its name, value and
     a bar of block characters (light shade when negative), the chosen row bold and marked.
@@ -36,7 +36,7 @@ def value_table(labels: Sequence[str], values: Sequence[float], chosen: int | No
     finite = np.where(np.isfinite(v), v, 0.0)
     top = max(float(np.abs(finite).max()), 1e-12) if v.size else 1.0
     for i in np.argsort(-finite, kind="stable"):
-        cells = int(round(abs(finite[i]) / top * BAR_CELLS))
+        cells = round(abs(finite[i]) / top * BAR_CELLS)
         bar = (BAR_GLYPH if finite[i] >= 0 else NEGATIVE_GLYPH) * max(cells, 1 if v[i] else 0)
         name, value = labels[i], f"{v[i]:+.3f}"
         if i == chosen:

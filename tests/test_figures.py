@@ -3,7 +3,6 @@ inside the canvas (matplotlib's tight bounding boxes), legends off the data."""
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +88,7 @@ def test_compare_figure_rewards_only(tmp_path) -> None:
 
 
 def test_notebook_step_figure_one_action_per_position(tmp_path) -> None:
-    episode = sorted(SAMPLES.glob("*.mcap"))[0]
+    episode = min(SAMPLES.glob("*.mcap"))
     table = pd.read_parquet(episode.with_suffix(".counterfactual.parquet"))
     rec = next(EpisodeReader(episode).steps())
     rows = table[table["step"] == rec.step]

@@ -15,7 +15,7 @@ SAMPLES = Path(__file__).resolve().parents[1] / "datasets" / "episodes"
 
 
 def test_counterfactual_prints_progress_and_names_its_recording(tmp_path, capsys) -> None:
-    episode = sorted(SAMPLES.glob("*.mcap"))[0]
+    episode = min(SAMPLES.glob("*.mcap"))
     rrd = tmp_path / "cf.rrd"
     rr.set_strict_mode(True)
     assert main(["counterfactual", str(episode), "--methods", "best-segmentation,max-utility",
@@ -24,10 +24,11 @@ def test_counterfactual_prints_progress_and_names_its_recording(tmp_path, capsys
     n = EpisodeReader(episode).n_steps
     assert err.count(f"counterfactual {episode.name}: step ") == n  # one line per step
     chunks = list(RrdReader(rrd).stream())
-    name = [c for c in chunks if c.entity_path == "/__properties"][0].to_record_batch()
+    name = next(c for c in chunks if c.entity_path == "/__properties").to_record_batch()
     assert name.column("RecordingInfo:name").to_pylist()[0] == [
         f"counterfactual of {episode.stem}: best-segmentation, max-utility"]
-    lineage = [c for c in chunks if c.entity_path == "/__properties/lineage"][0].to_record_batch()
+    lineage = next(c for c in chunks
+                   if c.entity_path == "/__properties/lineage").to_record_batch()
     assert lineage.column("kind").to_pylist()[0] == ["counterfactual"]
     assert lineage.column("parent_file").to_pylist()[0] == [episode.name]
     assert lineage.column("parent_recording_id").to_pylist()[0] == [

@@ -19,7 +19,7 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "query.md"
 
 @pytest.fixture(scope="module")
 def folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    sample = sorted(SAMPLES.glob("*.mcap"))[0]
+    sample = min(SAMPLES.glob("*.mcap"))
     root = tmp_path_factory.mktemp("query")
     shutil.copy(sample, root / sample.name)
     data = sample.read_bytes()
@@ -42,7 +42,7 @@ def test_tables_have_the_documented_columns(folder: Path) -> None:
 
 def test_tables_agree_with_the_reader(folder: Path) -> None:
     recs = Recordings(folder)
-    sample = sorted(folder.glob("*.mcap"))[0]
+    sample = min(folder.glob("*.mcap"))
     reader = EpisodeReader(sample)
     records = list(reader.steps())
     steps = recs.steps[recs.steps["episode"] == sample.stem]

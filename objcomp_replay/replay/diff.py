@@ -27,9 +27,14 @@ import numpy as np
 import pandas as pd
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.replay.differences import (array_difference, belief_differences,
-                                               decision_differences, outcome_text,
-                                               percept_differences, value_difference)
+from objcomp_replay.replay.differences import (
+    array_difference,
+    belief_differences,
+    decision_differences,
+    outcome_text,
+    percept_differences,
+    value_difference,
+)
 from objcomp_replay.types import Belief, EpisodeConfig, StepRecord
 from recorders.lineage import Lineage, read_lineage, recording_id
 
@@ -103,10 +108,10 @@ def stage_differences(a: StepRecord, b: StepRecord) -> dict[str, tuple[str, list
                              f" ({percept[0].split(':')[0]} differs)"), percept)
     belief = belief_differences(a.belief, b.belief)
     if belief:
-        out["belief"] = (f"belief top composition {_top(a.belief):.2f} vs {_top(b.belief):.2f}, "
-                         f"entropy {a.belief.entropy():.2f} vs {b.belief.entropy():.2f} nats, "
-                         f"{len(a.belief.weights)} vs {len(b.belief.weights)} compositions",
-                         belief)
+        text = (f"belief top composition {_top(a.belief):.2f} vs {_top(b.belief):.2f}, "
+                f"entropy {a.belief.entropy():.2f} vs {b.belief.entropy():.2f} nats, "
+                f"{len(a.belief.weights)} vs {len(b.belief.weights)} compositions")
+        out["belief"] = (text, belief)
     decision = decision_differences(a.decision, b.decision)
     if decision:
         if a.decision.action.label != b.decision.action.label:
@@ -122,8 +127,9 @@ def stage_differences(a: StepRecord, b: StepRecord) -> dict[str, tuple[str, list
                          None if a.outcome is None else list(a.outcome.lifted_bodies),
                          None if b.outcome is None else list(b.outcome.lifted_bodies))) if d]
     if outcome:
-        out["outcome"] = (f"outcome {outcome_text(a.outcome)} reward {_reward(a):+.2f} vs "
-                          f"{outcome_text(b.outcome)} reward {_reward(b):+.2f}", outcome)
+        text = (f"outcome {outcome_text(a.outcome)} reward {_reward(a):+.2f} vs "
+                f"{outcome_text(b.outcome)} reward {_reward(b):+.2f}")
+        out["outcome"] = (text, outcome)
     return out
 
 
@@ -160,6 +166,21 @@ def step_row(step: int, a: StepRecord | None, b: StepRecord | None
 
 
 # ------------------------------------------------------------------ alignment
+
+def config_differences(a: EpisodeConfig, b: EpisodeConfig) -> list[str]:
+    """What the two episodes were run with differently (method, seed, resolution, MCMC, ...),
+    so a divergence can be read against its likely cause."""
+    out = []
+    for name in a.__dataclass_fields__:
+        va, vb = getattr(a, name), getattr(b, name)
+        if isinstance(va, dict) and isinstance(vb, dict):
+            keys = sorted(set(va) | set(vb))
+            out += [f"{name}.{k} {va.get(k)!r} vs {vb.get(k)!r}" for k in keys
+                    if va.get(k) != vb.get(k)]
+        elif va != vb:
+            out.append(f"{name} {va!r} vs {vb!r}")
+    return out
+
 
 def _relation(a: Path, b: Path, config_a: EpisodeConfig, config_b: EpisodeConfig,
               lin_a: Lineage | None, lin_b: Lineage | None) -> tuple[str, int | None]:
@@ -206,6 +227,9 @@ def diff_episodes(a: str | Path, b: str | Path, *,
     ra, rb = EpisodeReader(a), EpisodeReader(b)
     ca, cb = ra.config, rb.config
     notes = []
+    settings = config_differences(ca, cb)
+    if settings:
+        notes.append("settings differ: " + "; ".join(settings))
     if (ca.task, ca.suite, ca.scene_index) != (cb.task, cb.suite, cb.scene_index):
         notes.append(f"different scenes: {ca.task}/{ca.suite}#{ca.scene_index} vs "
                      f"{cb.task}/{cb.suite}#{cb.scene_index} (every stage will differ)")

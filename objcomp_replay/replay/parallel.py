@@ -113,7 +113,7 @@ def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path,
     Workers write the branch recordings only; the shared tables are written once here, so no
     two processes ever write the same file.
     """
-    from objcomp_replay.replay.branch import (BRANCHES_TABLE, EPISODES_TABLE, merge_table)
+    from objcomp_replay.replay.branch import BRANCHES_TABLE, EPISODES_TABLE, merge_table
 
     results = map_recordings(_branch_no_tables, list(paths), workers=workers, progress=progress,
                              at_step=at_step,

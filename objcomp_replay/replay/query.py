@@ -99,7 +99,7 @@ def step_table_rows(rec: StepRecord, episode: str, method: str, cumulative: floa
     key = {"episode": episode, "method": method, "step": int(rec.step)}
     ess = stats.get("ess_min")
     steps = {**key, "sim_time": float(rec.frame.stamp), "n_patches": rec.percept.n_patches,
-             "n_edges": int(len(rec.percept.edges)), "n_compositions": int(w.size),
+             "n_edges": len(rec.percept.edges), "n_compositions": int(w.size),
              "n_hypotheses": len(b.hypotheses), "entropy": b.entropy() if w.size else np.nan,
              "top_prob": float(w.max()) if w.size else np.nan,
              "ess_min": float(ess) if isinstance(ess, (int, float)) else np.nan,
@@ -169,7 +169,7 @@ class _StepTable:
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
 
-    def __get__(self, obj: "Recordings | None", objtype: type | None = None):
+    def __get__(self, obj: Recordings | None, objtype: type | None = None):
         return self if obj is None else obj._load_steps()[self.name]
 
 
