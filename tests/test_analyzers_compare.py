@@ -58,7 +58,8 @@ def test_report_with_timings_builds_three_panel_figure():
                          for st in ("perceive", "belief", "decide")])
     rep = build_report(episodes_table(), cf_table(), long)
     fig = rep.figure()
-    assert len(fig.axes) == 3
+    # rewards, one running-time panel per method (one here), agreement (+ its colour bar)
+    assert len([ax for ax in fig.axes if ax.get_label() != "<colorbar>"]) == 3
     assert rep.mean_timings.shape == (3, 3)
 
 
