@@ -20,9 +20,10 @@ def test_counterfactual_prints_progress_and_names_its_recording(tmp_path, capsys
     rr.set_strict_mode(True)
     assert main(["counterfactual", str(episode), "--methods", "best-segmentation,max-utility",
                  "--out", str(tmp_path / "cf.parquet"), "--rrd", str(rrd)]) == 0
-    err = capsys.readouterr().err
+    out = capsys.readouterr()
     n = EpisodeReader(episode).n_steps
-    assert err.count(f"counterfactual {episode.name}: step ") == n  # one line per step
+    assert out.out.count(f"counterfactual {episode.name}: step ") == n  # one line per step
+    assert not out.err  # stderr is for the one-line error only
     chunks = list(RrdReader(rrd).stream())
     name = next(c for c in chunks if c.entity_path == "/__properties").to_record_batch()
     assert name.column("RecordingInfo:name").to_pylist()[0] == [

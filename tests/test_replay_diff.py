@@ -117,3 +117,16 @@ def test_branch_lineage_round_trips_through_branch_info_and_diff(runs, tmp_path,
     other = branch_episode(parent, 1, "best-segmentation", out)
     d2 = diff_episodes(parent, out / other["mcap"].iloc[0])
     assert d2.start_step == 1 and d2.divergence is not None and d2.divergence.step == 1
+
+
+def test_diff_bad_input_is_one_line(tmp_path, capsys) -> None:
+    sample = min((Path(__file__).resolve().parents[1] / "datasets" / "episodes").glob("*.mcap"))
+    for argv, needle in ((["diff", str(tmp_path / "nope.mcap"), str(sample)], "no such file"),
+                         (["diff", str(sample), str(tmp_path)], "two recordings or two folders"),
+                         (["diff", str(sample), str(sample), "--out", str(tmp_path / "t.txt")],
+                          ".parquet or .csv"),
+                         (["diff", str(sample), str(sample), "--rrd", str(tmp_path / "d.png")],
+                          "must end in .rrd")):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and needle in err[0], err

@@ -12,7 +12,8 @@ def test_scene_command_writes_a_three_tile_panel(tmp_path, capsys):
     assert main(["scene", "--suite", "search-v1", "--index", "3", "--png", str(out),
                  "--width", "320", "--height", "240", "--noise"]) == 0
     img = cv2.imread(str(out))
-    assert img is not None and img.shape[1] == 3 * 320 and img.shape[0] > 240
+    # three 320-px tiles plus the depth tile's colour scale
+    assert img is not None and 3 * 320 < img.shape[1] < 4 * 320 and img.shape[0] > 240
     assert "search-v1[3]" in capsys.readouterr().out
 
 

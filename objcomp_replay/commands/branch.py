@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 
@@ -45,8 +44,7 @@ def run(args: argparse.Namespace) -> int:
         errors = [f"{p.name}: {e}" for p, r, e in results if r is None]
     else:
         table = branch_episode(paths[0], args.at, args.method, args.out, runs=args.runs,
-                               rrd=args.rrd, progress=lambda line: print(line, file=sys.stderr,
-                                                                         flush=True))
+                               rrd=args.rrd, progress=lambda line: print(line, flush=True))
         errors = []
     if not table.empty:
         print(table[COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3f}"))

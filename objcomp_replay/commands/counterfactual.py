@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 
@@ -60,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
             if writer is not None:
                 writer.log_step(record, rows)
             print(f"counterfactual {paths[0].name}: step {record.step} decided by "
-                  f"{len(rows)} method(s)", file=sys.stderr, flush=True)
+                  f"{len(rows)} method(s)", flush=True)
 
         try:
             result = counterfactual_episode(paths[0], methods, resample=resample,

@@ -8,7 +8,6 @@ top-composition probability, chosen action and value, and reward.
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 SHOWN = ["step", "stage", "a_action", "b_action", "a_value", "b_value", "entropy_delta",
@@ -89,7 +88,7 @@ def _folders(args: argparse.Namespace, write_table) -> int:
     pairs, steps, notes = diff_folders(args.a, args.b, workers=args.workers,
                                        progress=print_progress("diff"))
     for note in notes:
-        print(f"note: {note}", file=sys.stderr)
+        print(f"note: {note}")
     if not pairs.empty:
         diverged = pairs["divergence_step"].notna()
         print(pairs[["a", "b", "divergence_step", "stage", "headline"]].to_string(

@@ -8,7 +8,6 @@ A recording that fails is reported by name with one line, and the others still r
 from __future__ import annotations
 
 import multiprocessing
-import sys
 import traceback
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -75,11 +74,12 @@ def map_recordings(func: Callable[..., Any], paths: Sequence[Any], *, workers: i
 
 
 def print_progress(what: str) -> Callable[[int, int, Any, str], None]:
-    """A ``map_recordings`` progress callback printing one line per recording to stderr."""
+    """A ``map_recordings`` progress callback printing one line per recording (stdout:
+    stderr is kept for the one-line error of the CLI contract)."""
     def report(done: int, total: int, path: Any, error: str) -> None:
         name = " vs ".join(Path(p).name for p in path) if isinstance(path, tuple) else Path(path).name
         status = f"failed: {error}" if error else "done"
-        print(f"{what} [{done}/{total}] {name}: {status}", file=sys.stderr, flush=True)
+        print(f"{what} [{done}/{total}] {name}: {status}", flush=True)
     return report
 
 
