@@ -50,6 +50,10 @@ def test_two_methods_on_one_scene_part_at_their_first_different_decision(runs) -
         or f"{first['a_action']} vs {first['b_action']}" in d.divergence.headline
     assert set(d.table["stage"]) <= {"", *STAGES}
     assert list(d.table["step"]) == sorted(recorded)
+    k = d.first_different_action
+    if k is not None:  # first step where the chosen labels differ, as the table says
+        assert not d.table.set_index("step").loc[k, "same_action"]
+        assert d.table[d.table["step"] < k]["same_action"].all()
 
 
 def test_identical_runs_have_no_divergence(runs, capsys) -> None:

@@ -68,6 +68,13 @@ class EpisodeDiff:
     relation: str = ""  # "b is a branch of a at step 2", or ""
     notes: list[str] = field(default_factory=list)
 
+    @property
+    def first_different_action(self) -> int | None:
+        """The first step both episodes have where they chose different actions (the divergence
+        may come earlier: same action, different value or belief)."""
+        both = self.table[self.table["in_a"] & self.table["in_b"] & ~self.table["same_action"]]
+        return int(both["step"].iloc[0]) if len(both) else None
+
     def summary(self) -> str:
         """One line: where they part, or that they do not."""
         head = f"{self.a.name} ({self.config_a.method}) vs {self.b.name} ({self.config_b.method})"
@@ -76,7 +83,10 @@ class EpisodeDiff:
         if self.divergence is None:
             n = int((self.table["in_a"] & self.table["in_b"]).sum())
             return f"{head}: no divergence over {n} common step(s) from step {self.start_step}"
-        return f"{head}: first divergence at {self.divergence.headline}"
+        k = self.first_different_action
+        actions = "" if k is None or k == self.divergence.step else \
+            f" (first different action at step {k})"
+        return f"{head}: first divergence at {self.divergence.headline}{actions}"
 
 
 # ------------------------------------------------------------------ per-stage comparison
@@ -319,6 +329,7 @@ def diff_folders(a: Path, b: Path, *, workers: int = 1,
                      "seed": res.config_a.seed, "relation": res.relation,
                      "divergence_step": d.step if d else None, "stage": d.stage if d else "",
                      "headline": d.headline if d else "no divergence",
+                     "first_different_action": res.first_different_action,
                      "reward_a": float(res.table["a_reward"].sum()),
                      "reward_b": float(res.table["b_reward"].sum())})
         steps.append(res.table.assign(a=pa.name, b=pb.name))
