@@ -141,7 +141,7 @@ def comparison_figure(summary: pd.DataFrame, mean_timings: pd.DataFrame | None =
     n_methods = (len(mean_timings.index.get_level_values("method").unique())
                  if mean_timings is not None and not mean_timings.empty else 1)
     fig = new_figure(sum(widths), max(4.6, 1.6 * n_methods + 1.2))
-    subs = np.atleast_1d(fig.subfigures(1, len(widths), width_ratios=widths))
+    subs = fig.subfigures(1, len(widths), width_ratios=widths, squeeze=False)[0]
     ax = subs[0].subplots()
     plot_rewards(summary, ax)
     ax.set_title("reward")

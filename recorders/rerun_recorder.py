@@ -103,7 +103,9 @@ class RerunEpisodeWriter:
                                       + (f" ({lineage.kind} of {lineage.parent_file} at step "
                                          f"{lineage.parent_step})" if lineage else ""))
         if lineage is not None:
-            self._rec.send_property("lineage", rr.AnyValues(**lineage.metadata()))
+            # AnyValues(**fields): rerun types the keyword catch-all as its bool flag
+            props = rr.AnyValues(**lineage.metadata())  # type: ignore[arg-type]
+            self._rec.send_property("lineage", props)
         self._log_static()
 
     def _log(self, path: str, *entity: Any, static: bool = False) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -73,14 +74,16 @@ class CounterfactualRrdWriter:
                                       self.path)
         self.rec.send_recording_name(f"counterfactual of {name}: {', '.join(self.methods)}")
         if lineage is not None:
-            self.rec.send_property("lineage", rr.AnyValues(**lineage.metadata()))
+            # AnyValues(**fields): rerun types the keyword catch-all as its bool flag
+            props = rr.AnyValues(**lineage.metadata())  # type: ignore[arg-type]
+            self.rec.send_property("lineage", props)
         self._lo, self._hi = np.inf, -np.inf
         self._first_step: int | None = None
         for m in self.methods:
             self.rec.log(f"value/{m}", rr.SeriesLines(colors=[method_colour(m)], names=[m]),
                          static=True)
 
-    def log_step(self, record: StepRecord, rows: list[dict]) -> None:
+    def log_step(self, record: StepRecord, rows: list[dict[str, Any]]) -> None:
         rec = self.rec
         rec.set_time("step", sequence=int(record.step))
         rec.log("frame/rgb", rr.Image(record.frame.rgb))

@@ -39,6 +39,8 @@ from objcomp_replay.types import Belief, EpisodeConfig, StepRecord
 from recorders.lineage import Lineage, read_lineage, recording_id
 
 STAGES = ("frame", "percept", "belief", "decision", "outcome")
+StageDiffs = dict[str, tuple[str, list[str]]]  # stage -> (headline phrase, exact differences)
+PairKey = tuple[object, ...]
 
 STEP_COLUMNS = (
     "step", "in_a", "in_b", "stage", "differences",
@@ -100,9 +102,9 @@ def _reward(rec: StepRecord) -> float:
     return float(rec.outcome.reward) if rec.outcome is not None else 0.0
 
 
-def stage_differences(a: StepRecord, b: StepRecord) -> dict[str, tuple[str, list[str]]]:
+def stage_differences(a: StepRecord, b: StepRecord) -> StageDiffs:
     """Per differing stage: (headline phrase, exact differences). Equal stages are absent."""
-    out: dict[str, tuple[str, list[str]]] = {}
+    out: StageDiffs = {}
     frame = [d for d in (array_difference("frame.rgb", a.frame.rgb, b.frame.rgb),
                          array_difference("frame.depth", a.frame.depth, b.frame.depth)) if d]
     if frame:
@@ -155,7 +157,7 @@ def _side(rec: StepRecord | None, prefix: str) -> dict[str, object]:
 
 
 def step_row(step: int, a: StepRecord | None, b: StepRecord | None
-             ) -> tuple[dict[str, object], dict[str, tuple[str, list[str]]]]:
+             ) -> tuple[dict[str, object], StageDiffs]:
     """The table row of one aligned step and its stage differences."""
     row: dict[str, object] = {"step": step, "in_a": a is not None, "in_b": b is not None}
     row.update(_side(a, "a"))
@@ -228,7 +230,7 @@ def _aligned(a: Iterator[StepRecord], b: Iterator[StepRecord], start: int
 
 
 def diff_episodes(a: str | Path, b: str | Path, *,
-                  on_step: Callable[[int, StepRecord | None, StepRecord | None, dict], None]
+                  on_step: Callable[[int, StepRecord | None, StepRecord | None, StageDiffs], None]
                   | None = None) -> EpisodeDiff:
     """Compare two recordings step by step; ``on_step(step, rec_a, rec_b, diffs)`` per step."""
     from objcomp_replay.replay.reader import EpisodeReader
@@ -266,7 +268,7 @@ def diff_episodes(a: str | Path, b: str | Path, *,
 
 # ------------------------------------------------------------------ folders
 
-def pair_key(config: EpisodeConfig, lineage: Lineage | None) -> tuple:
+def pair_key(config: EpisodeConfig, lineage: Lineage | None) -> PairKey:
     """Episodes pair across folders by scene and seed (and, for branches, parent and step)."""
     parent = (lineage.kind, lineage.parent_file, lineage.parent_step) if lineage else ()
     return (config.task, config.suite, config.scene_index, config.seed, *parent)
@@ -277,8 +279,8 @@ def pair_folders(a: Path, b: Path) -> tuple[list[tuple[Path, Path]], list[str]]:
     from objcomp_replay.replay.parallel import episode_paths
     from objcomp_replay.replay.reader import EpisodeReader
 
-    def index(folder: Path) -> dict[tuple, list[Path]]:
-        out: dict[tuple, list[Path]] = {}
+    def index(folder: Path) -> dict[PairKey, list[Path]]:
+        out: dict[PairKey, list[Path]] = {}
         for p in episode_paths(folder):
             try:
                 config = EpisodeReader(p).config

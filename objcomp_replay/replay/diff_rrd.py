@@ -20,7 +20,7 @@ import rerun.blueprint as rrb
 
 from objcomp_replay.colours import method_colour
 from objcomp_replay.replay.counterfactual_rrd import value_axis
-from objcomp_replay.replay.diff import STAGES, Divergence
+from objcomp_replay.replay.diff import STAGES, Divergence, StageDiffs
 from objcomp_replay.types import StepRecord
 from recorders import rerun_panels as panels
 
@@ -90,7 +90,7 @@ class DiffRrdWriter:
                 self._range[q] = [min(lo, values[q]), max(hi, values[q])]
 
     def log_step(self, step: int, rec_a: StepRecord | None, rec_b: StepRecord | None,
-                 diffs: dict) -> None:
+                 diffs: StageDiffs) -> None:
         self.rec.set_time("step", sequence=int(step))
         self._side("a", rec_a)
         self._side("b", rec_b)

@@ -24,6 +24,7 @@ import json
 import os
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -169,7 +170,7 @@ class _StepTable:
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
 
-    def __get__(self, obj: Recordings | None, objtype: type | None = None):
+    def __get__(self, obj: Recordings | None, objtype: type | None = None) -> Any:
         return self if obj is None else obj._load_steps()[self.name]
 
 
