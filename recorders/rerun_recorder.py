@@ -11,34 +11,27 @@ and a text log. Replays never read this file; the MCAP is the record of truth.
 
 from __future__ import annotations
 
-import json
 import time
-import uuid
 from datetime import timedelta
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import rerun as rr
-from matplotlib.colors import hsv_to_rgb
 
 from objcomp_replay import types as T
 from objcomp_replay.perception.geometry import backproject
+from objcomp_replay.colours import palette, stable_object_ids
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
+from recorders import rerun_panels as panels
+from recorders.lineage import Lineage, recording_id
 from objcomp_replay.depth_codec import depth_to_mm
 from objcomp_replay.perception.overlay import pixel_centroids
 
 APPLICATION_ID = "objcomp-replay"
-CHOSEN_COLOUR = (255, 40, 200)
+CHOSEN_COLOUR = panels.CHOSEN_COLOUR
 HYPOTHESIS_COLOUR = (90, 200, 255)
-
-
-def palette(n: int) -> np.ndarray:
-    """``n`` distinct, stable RGB colours (golden-ratio hues), for patches and objects."""
-    hsv = np.stack([(np.arange(n) * 0.618033988749895) % 1.0, np.full(n, 0.65), np.full(n, 0.95)],
-                   axis=1)
-    return np.rint(hsv_to_rgb(hsv) * 255).astype(np.uint8).reshape(n, 3)
 
 
 def _annotation(n: int, prefix: str) -> rr.AnnotationContext:
@@ -57,12 +50,6 @@ def camera_cloud(depth_m: np.ndarray, rgb: np.ndarray, K: np.ndarray,
     ok = np.isfinite(d) & (d > 0)
     pts = backproject(u[ok], v[ok], d[ok], K)
     return pts.astype(np.float32), rgb[::stride, ::stride][ok]
-
-
-def _recording_id(config: T.EpisodeConfig) -> str:
-    key = json.dumps([config.task, config.method, config.suite, config.scene_index, config.seed,
-                      config.software_version])
-    return str(uuid.uuid5(uuid.NAMESPACE_URL, f"objcomp-replay/{key}"))
 
 
 def _grasp_strip(g: T.Grasp) -> np.ndarray:
@@ -87,7 +74,7 @@ class RerunEpisodeWriter:
 
     def __init__(self, path: str | Path, config: T.EpisodeConfig, *, cloud_stride: int = 4,
                  n_top_compositions: int = bp.N_TOP_COMPOSITIONS,
-                 jpeg_quality: int | None = None) -> None:
+                 jpeg_quality: int | None = None, lineage: Lineage | None = None) -> None:
         if not isinstance(config, T.EpisodeConfig):
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         if cloud_stride < 1:
@@ -102,16 +89,23 @@ class RerunEpisodeWriter:
         self.write_seconds: list[float] = []
         self._closed = False
         self._timing_stages: set[str] = set()
+        self._focus: list[float] | None = None  # union of the patches' pixel bounds, all steps
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
-        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=_recording_id(config),
+        self._rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id(config, lineage),
                                        send_properties=False, batcher_config=batching)
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
         self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
         self._rec.send_recording_name(f"{config.task} {config.method} {config.suite} "
-                                      f"#{config.scene_index} seed {config.seed}")
+                                      f"#{config.scene_index} seed {config.seed}"
+                                      + (f" ({lineage.kind} of {lineage.parent_file} at step "
+                                         f"{lineage.parent_step})" if lineage else ""))
+        if lineage is not None:
+            # AnyValues(**fields): rerun types the keyword catch-all as its bool flag
+            props = rr.AnyValues(**lineage.metadata())  # type: ignore[arg-type]
+            self._rec.send_property("lineage", props)
         self._log_static()
 
     def _log(self, path: str, *entity: Any, static: bool = False) -> None:
@@ -168,6 +162,7 @@ class RerunEpisodeWriter:
         labels = np.asarray(percept.patch_labels)
         self._log(bp.PATCHES, rr.SegmentationImage((labels + 1).astype(np.uint16), opacity=0.5))
         self._log_pairs(percept)
+        self._grow_focus(labels)
         if n:
             pts = np.concatenate([np.asarray(p.points, dtype=np.float64).reshape(-1, 3)
                                   for p in percept.patches])
@@ -189,31 +184,64 @@ class RerunEpisodeWriter:
                                             colors=colours, radii=1.0,
                                             labels=[f"{i}-{j}: {q:.2f}" for (i, j), q
                                                     in zip(edges.tolist(), p.tolist())]))
+    def _grow_focus(self, labels: np.ndarray) -> None:
+        vs, us = np.nonzero(labels >= 0)
+        if vs.size == 0:
+            return
+        box = [float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1)]
+        f = self._focus
+        self._focus = box if f is None else [min(f[0], box[0]), min(f[1], box[1]),
+                                             max(f[2], box[2]), max(f[3], box[3])]
+
+    def _focus_box(self) -> tuple[float, float, float, float] | None:
+        """The patches' bounds with a margin, widened to the frame's aspect ratio."""
+        if self._focus is None:
+            return None
+        u0, v0, u1, v1 = self._focus
+        w, h = float(self.config.width), float(self.config.height)
+        cu, cv = (u0 + u1) / 2, (v0 + v1) / 2
+        half_w = max((u1 - u0) * 0.6, (v1 - v0) * 0.6 * w / h, 0.1 * w)
+        half_h = half_w * h / w
+        return (cu - half_w, cv - half_h, cu + half_w, cv + half_h)
 
     def _log_compositions(self, percept: T.Percept, belief: T.Belief) -> None:
+        """The top compositions over the RGB frame, each captioned with its weight.
+
+        An object is coloured (and its class id set) by its lowest patch index, with the patches'
+        own colours: the same object has the same colour in every composition and step view,
+        and a single-patch object has its patch's colour. Labels of the canonical labelling
+        (``belief.labels``) would recolour an object whenever an earlier one merges or splits.
+        """
         labels = np.asarray(percept.patch_labels)
         C = len(belief.weights)
         order = np.argsort(-np.asarray(belief.weights), kind="stable")[:self.n_top]
-        n_objects = int(belief.labels.max()) + 1 if belief.labels.size else 0
-        self._log(bp.COMPOSITIONS, _annotation(n_objects, "object"))
+        caption_at = panels.caption_above(labels)
+        self._log(bp.COMPOSITIONS, _annotation(percept.n_patches, "object from patch"))
         for rank in range(self.n_top):
             path = bp.composition_path(rank)
             if rank >= C:
-                self._log(path, rr.Clear(recursive=False))
+                self._log(path, rr.Clear(recursive=True))
                 continue
             c = int(order[rank])
-            lut = np.concatenate([[0], np.asarray(belief.labels[c], dtype=np.int64) + 1])
+            object_of_patch = np.asarray(belief.labels[c], dtype=np.int64)
+            n_objects = int(object_of_patch.max()) + 1 if object_of_patch.size else 0
+            lut = np.concatenate([[0], stable_object_ids(object_of_patch) + 1])
             seg = lut[np.clip(labels + 1, 0, len(lut) - 1)] * (labels >= 0)
+            weight = float(belief.weights[c])
             self._log(path, rr.SegmentationImage(seg.astype(np.uint16), opacity=0.6),
-                      rr.AnyValues(weight=float(belief.weights[c]), composition=c, rank=rank + 1,
-                                   n_objects=int(belief.labels[c].max()) + 1))
+                      rr.AnyValues(weight=weight, composition=c, rank=rank + 1,
+                                   n_objects=n_objects))
+            self._log(f"{path}/caption", panels.caption(
+                f"weight {weight:.2f}, {n_objects} obj.",
+                caption_at))
 
     def _log_grasps(self, decision: T.Decision) -> None:
         grasps = sorted((decision.hypothesis_grasps or {}).items())
         if grasps:
             self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
                 [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
-                labels=[f"h{h}" for h, _ in grasps]))
+                labels=[f"h{h}" for h, _ in grasps], show_labels=False))  # labels on hover only:
+            # a dozen grasps in clutter print their names on top of each other
         else:
             self._log(bp.HYPOTHESIS_GRASPS, rr.Clear(recursive=False))
         if decision.grasp is not None:
@@ -227,11 +255,10 @@ class RerunEpisodeWriter:
         d = record.decision
         values = np.asarray(d.values, dtype=np.float64)
         self._log(bp.ACTION_VALUES, rr.BarChart(values if len(values) else np.zeros(1)))
-        rows = [f"| {i} | {a.label} | {v:+.4f} | {'**chosen**' if a == d.action else ''} |"
-                for i, (a, v) in enumerate(zip(d.candidates, values))]
-        self._log(bp.CANDIDATES, rr.TextDocument(
-            f"**{d.method}**, step {record.step}\n\n| # | action | value | |\n|---|---|---|---|\n"
-            + "\n".join(rows), media_type=rr.MediaType.MARKDOWN))
+        chosen = next((i for i, a in enumerate(d.candidates) if a == d.action), None)
+        self._log(bp.CANDIDATES, panels.value_table(
+            [a.label for a in d.candidates], values, chosen,
+            title=f"{d.method}, step {record.step}: {d.action.label}"))
         self._log(bp.LOG, rr.TextLog(
             f"step {record.step}: {d.method} chose {d.action.label} (value {d.value:+.3f}, "
             f"{len(d.candidates)} candidates)", level=rr.TextLogLevel.INFO))
@@ -279,6 +306,10 @@ class RerunEpisodeWriter:
         if self._closed:
             return
         self._closed = True
+        focus = self._focus_box()
+        if focus is not None:  # the layout again, zoomed onto where the patches were
+            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus), make_active=True,
+                                     make_default=True)
         self._rec.flush()
         self._rec.disconnect()
 

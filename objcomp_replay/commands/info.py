@@ -1,6 +1,6 @@
 """``objcomp-replay info FILE.mcap``: what an episode recording holds, and whether it is whole.
 
-Prints the config, every step's action, outcome and reward, and the channels. A damaged file
+Prints the config, the lineage (the parent of a branch), every step's action, outcome and reward, and the channels. A damaged file
 prints everything readable first and then fails with one line (exit 2), so scripts notice.
 """
 
@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import argparse
 
+from objcomp_replay.replay.differences import outcome_text
 from objcomp_replay.replay.reader import EpisodeReader
+from recorders.lineage import read_lineage, recording_id
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -19,16 +21,6 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _outcome_text(summary) -> str:
-    o = summary.outcome
-    if o is None:
-        return "not executed"
-    if o.stopped:
-        return "stopped"
-    lifted = ",".join(str(b) for b in o.lifted_bodies) or "-"
-    return f"{'success' if o.success else 'failure'} lifted={lifted} to={o.destination or '-'}"
-
-
 def run(args: argparse.Namespace) -> int:
     reader = EpisodeReader(args.file)
     c = reader.config
@@ -37,6 +29,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"config   task={c.task} method={c.method} suite={c.suite} scene={c.scene_index} "
           f"seed={c.seed} max_steps={c.max_steps} {c.width}x{c.height} "
           f"camera_noise={c.camera_noise}")
+    lineage = read_lineage(reader.path)
+    print(f"id       {recording_id(c, lineage)}")
+    print(f"lineage  {lineage.describe() if lineage else 'none (an original episode)'}")
     if c.mcmc:
         print(f"mcmc     {c.mcmc}")
     if c.planner:
@@ -47,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
     for s in summaries:
         total += s.reward
         print(f"  step {s.step:>3}  {s.action:<28} value={s.value:+.3f}  "
-              f"{_outcome_text(s):<36} reward={s.reward:+.3f}  total={total:+.3f}")
+              f"{outcome_text(s.outcome):<36} reward={s.reward:+.3f}  total={total:+.3f}")
     if reader.summary is not None:
         print(f"summary  {reader.summary}")
     else:
