@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import time
 from pathlib import Path
 
 import numpy as np
@@ -132,9 +133,53 @@ def test_resampling_and_weighted_particles():
     assert g.action == "listen" and g.value == pytest.approx(-2.0)
 
 
-def test_time_budget_stops_early():
-    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # the first pass always runs
-    assert g.stats.iterations == 1 and g.stats.stopped_by_budget
+def test_time_budget_below_one_pass_keeps_the_initial_graph():
+    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # no pass fits: none is run or kept
+    assert g.stats.iterations == 0 and g.stats.stopped_by_budget
+    assert set(g.action_values) == set(Tiger().actions())  # the root is still valued
+
+
+class SlowTiger(Tiger):
+    """Tiger whose every batch step sleeps 2 ms: one improvement pass takes longer than the budget."""
+
+    def step_batch(self, states, action, rng):
+        time.sleep(0.002)
+        return super().step_batch(states, action, rng)
+
+
+def test_budget_is_honoured_on_a_slow_model_and_replays_exactly():
+    # An improvement pass costs ~ horizon**2 model calls, the evaluation ~ horizon: at horizon 12
+    # the first pass starts within the budget and cannot finish in it.
+    model = SlowTiger()
+    parts = model.initial_particles(200, np.random.default_rng(0))
+    kw = {"horizon": 12, "width": 4, "n_particles": 200, "iterations": 1000, "seed": 3}
+    budget = 0.5
+    planner = PPGI(model, time_budget_s=budget, **kw)
+    t = time.perf_counter()
+    g = planner.plan(parts)
+    elapsed = time.perf_counter() - t
+    assert elapsed <= 1.1 * budget, elapsed
+    assert g.stats.stopped_by_budget and g.stats.iterations < 1000
+    assert g.stats.particle_steps > g.stats.cut_pass_steps > 0  # the pass it cut was discarded
+    # the recorded pass count re-runs without a clock to the identical graph
+    again = planner.fixed(g.stats.iterations).plan(parts)
+    assert graph_signature(again) == graph_signature(g)
+    assert again.value == g.value and again.action_values == g.action_values
+    assert not again.stats.stopped_by_budget and again.stats.iterations == g.stats.iterations
+
+
+def test_budget_within_ten_percent_on_rocksample():
+    rs = RockSample(RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4),
+                                                     (5, 5), (1, 6)), start=(0, 3)))
+    parts = rs.initial_particles(500, np.random.default_rng(0))
+    PPGI(rs, horizon=2, width=2, n_particles=10, iterations=0).plan(parts)  # compile the kernel first
+    for budget in (0.3, 0.6):
+        planner = PPGI(rs, horizon=20, width=6, n_particles=500, iterations=10_000, discount=0.95,
+                       seed=1, time_budget_s=budget)
+        t = time.perf_counter()
+        g = planner.plan(parts)
+        assert time.perf_counter() - t <= 1.1 * budget + 0.01
+        assert g.stats.stopped_by_budget and g.stats.particle_steps > 0
 
 
 def test_discount_weighs_later_layers():
@@ -191,11 +236,14 @@ def test_terminal_particles_stop_collecting_reward():
 
 
 def test_solver_imports_nothing_from_manipulation():
-    tree = ast.parse(Path(ppgi_module.__file__).read_text())
-    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    names: set[str] = set()
+    for path in Path(ppgi_module.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     project = {m for m in names if m.startswith("objcomp_replay")}
-    assert project <= {"objcomp_replay.errors"}, project
+    assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.graph",
+                       "objcomp_replay.planning.ppgi.simulator", "objcomp_replay.planning.ppgi.solver"}, project
 
 
 def test_same_plan_in_fresh_processes_with_different_hash_seeds():

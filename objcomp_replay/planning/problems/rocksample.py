@@ -17,12 +17,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from objcomp_replay.errors import InputError
 
 MOVES = {"north": (0, 1), "south": (0, -1), "east": (1, 0), "west": (-1, 0)}
 OBSERVATIONS = ("none", "good", "bad")
 _OBS_ARRAY = np.array(OBSERVATIONS, dtype=object)
+_MOVE_INDEX = {m: i for i, m in enumerate(MOVES)}
+_MOVE_DXDY = np.array(list(MOVES.values()), dtype=np.int64)
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,12 @@ class RockSample:
         for i, (x, y) in enumerate(cells):
             grid[x, y] = i
         self._rock_grid = grid
+        # per action: kind (0 move, 1 sample, 2 check) and argument (index in MOVES / rock)
+        self._kind = np.array([0] * len(MOVES) + [1] + [2] * len(cells), dtype=np.int64)
+        self._arg = np.array(list(range(len(MOVES))) + [0] + list(range(len(cells))), dtype=np.int64)
+        # check accuracy per cell (x = size: the rover has left) and rock, as check_accuracy gives it
+        self._accuracy = np.array([[[self.check_accuracy(x, y, r) for r in range(len(cells))]
+                                    for y in range(c.size)] for x in range(c.size + 1)])
 
     @property
     def n_rocks(self) -> int:
@@ -110,41 +119,50 @@ class RockSample:
         correct = u < self.check_accuracy(x, y, rock)
         return state, OBSERVATIONS[1 if bool(good) == correct else 2], 0.0, False
 
+    def states_array(self, states) -> np.ndarray:
+        """States as the int64 array ``step_array`` works on (the solver's array protocol)."""
+        return np.asarray(states, dtype=np.int64).reshape(-1)
+
+    def action_index(self, action: str) -> int:
+        """Position of ``action`` in ``actions()``."""
+        if action in MOVES:
+            return _MOVE_INDEX[action]
+        if action == "sample":
+            return len(MOVES)
+        return len(MOVES) + 1 + self._check_index(action)
+
+    def observation(self, code: int) -> str:
+        """The observation ``step`` reports for ``step_array``'s observation code."""
+        return OBSERVATIONS[int(code)]
+
+    def step_array(self, s: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``step`` of every state in an int64 array, state i taking action ``actions()[actions[i]]``.
+
+        Returns (next states, observation codes, rewards, terminals). Draws one uniform per state
+        in array order -- for one action exactly what ``step_batch`` and repeated ``step`` draw --
+        and runs one compiled loop (``_step_kernel``).
+        """
+        s = np.ascontiguousarray(s, dtype=np.int64)
+        a = np.ascontiguousarray(actions, dtype=np.int64)
+        if a.shape != s.shape or (a.size and (a.min() < 0 or a.max() >= len(self._actions))):
+            raise InputError(f"actions must be {s.shape} indices into the {len(self._actions)} actions")
+        u = rng.random(s.size)
+        c = self.config
+        nxt = np.empty_like(s)
+        obs = np.empty(s.size, np.int64)
+        rew = np.empty(s.size, np.float64)
+        term = np.empty(s.size, np.bool_)
+        _step_kernel(s, a, self._kind, self._arg, u, c.size, self._rock_grid, self._accuracy,
+                     float(c.exit_reward), float(c.good_sample_reward), float(c.bad_sample_reward),
+                     nxt, obs, rew, term)
+        return nxt, obs, rew, term
+
     def step_batch(self, states: list[int], action: str, rng: np.random.Generator
                    ) -> tuple[list[int], list[str], np.ndarray, np.ndarray]:
-        s = np.asarray(states, dtype=np.int64).reshape(-1)
-        n = s.size
-        u = rng.random(n)
-        c = self.config
-        rest, x = np.divmod(s, c.size + 1)
-        mask, y = np.divmod(rest, c.size)
-        rew = np.zeros(n)
-        term = np.zeros(n, dtype=bool)
-        obs_code = np.zeros(n, dtype=np.int64)
-        if action in MOVES:
-            dx, dy = MOVES[action]
-            term = x + dx >= c.size
-            nx = np.where(term, c.size, np.clip(x + dx, 0, c.size - 1))
-            ny = np.where(term, y, np.clip(y + dy, 0, c.size - 1))
-            rew = np.where(term, c.exit_reward, 0.0)
-            nxt = (mask * c.size + ny) * (c.size + 1) + nx
-        elif action == "sample":
-            on = (x < c.size) & (y < c.size)
-            rock = np.full(n, -1)
-            rock[on] = self._rock_grid[x[on], y[on]]
-            good = (rock >= 0) & (((mask >> np.maximum(rock, 0)) & 1) == 1)
-            rew = np.where(good, c.good_sample_reward, c.bad_sample_reward)
-            nmask = np.where(good, mask & ~(np.int64(1) << np.maximum(rock, 0)), mask)
-            nxt = (nmask * c.size + y) * (c.size + 1) + x
-        else:
-            rock = self._check_index(action)
-            rx, ry = self._rock_xy[rock]
-            acc = 0.5 * (1.0 + 2.0 ** (-np.hypot(x - rx, y - ry) / c.half_efficiency_distance))
-            good = ((mask >> rock) & 1) == 1
-            obs_code = np.where(good == (u < acc), 1, 2)
-            nxt = s
-        return (nxt.tolist(), _OBS_ARRAY[obs_code].tolist(),
-                rew.astype(np.float64), term)
+        s = self.states_array(states)
+        nxt, obs, rew, term = self.step_array(s, np.full(s.size, self.action_index(action)), rng)
+        return nxt.tolist(), _OBS_ARRAY[obs].tolist(), rew.astype(np.float64), term
 
     def _check_index(self, action: str) -> int:
         if action.startswith("check-"):
@@ -155,3 +173,43 @@ class RockSample:
             if 0 <= rock < self.n_rocks:
                 return rock
         raise InputError(f"unknown RockSample action {action!r}; expected one of {self._actions}")
+
+
+@njit(cache=True)
+def _step_kernel(s, a, kinds, args, u, n, rock_grid, accuracy, exit_reward, good_reward, bad_reward,
+                 nxt, obs, rew, term):
+    """The RockSample step of every state ``s[i]`` under action index ``a[i]`` (see ``RockSample.step``)."""
+    row = n * (n + 1)  # state increment of one bit of the good-rock mask
+    for i in range(s.size):
+        st = s[i]
+        x = st % (n + 1)
+        rest = st // (n + 1)
+        y = rest % n
+        mask = rest // n
+        kind = kinds[a[i]]
+        arg = args[a[i]]
+        nxt[i] = st
+        obs[i] = 0
+        rew[i] = 0.0
+        term[i] = False
+        if kind == 0:
+            dx = _MOVE_DXDY[arg, 0]
+            dy = _MOVE_DXDY[arg, 1]
+            if x + dx >= n:
+                nxt[i] = st - x + n
+                rew[i] = exit_reward
+                term[i] = True
+            else:
+                nx = min(max(x + dx, 0), n - 1)
+                ny = min(max(y + dy, 0), n - 1)
+                nxt[i] = st + (nx - x) + (ny - y) * (n + 1)
+        elif kind == 1:
+            rock = rock_grid[x, y] if x < n else -1
+            if rock >= 0 and (mask >> rock) & 1:
+                rew[i] = good_reward
+                nxt[i] = st - (np.int64(1) << rock) * row
+            else:
+                rew[i] = bad_reward
+        else:
+            good = (mask >> arg) & 1
+            obs[i] = 1 if (good == 1) == (u[i] < accuracy[x, y, arg]) else 2

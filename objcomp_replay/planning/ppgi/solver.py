@@ -1,0 +1,612 @@
+"""Particle-based policy graph improvement (PPGI), a generic online POMDP solver.
+
+The paper plans with PPGI (Pajarinen & Kyrki 2017) because its beliefs are weighted particles of
+object compositions: no explicit transition or observation matrices exist, only a simulator. PPGI
+keeps a finite-horizon policy as a *layered policy graph* (``graph.py``) and improves it by
+alternating
+
+* a **forward pass** that pushes the belief particles through the graph (every node collects the
+  weighted particles that reach it) and estimates the graph's value, and
+* a **backward pass** that, from the last layer to the root, re-chooses every node's action and,
+  for every observation sampled after that action, the next-layer node whose sub-policy has the
+  highest Monte Carlo value for the particles that made that observation.
+
+A new graph replaces the best one only if its forward-pass value estimate is higher. Observations
+may be high-dimensional (every state a different one), so only observations actually sampled get
+an explicit edge; every node also has a *default edge* for any other observation.
+
+Both passes are vectorised (``simulator.py``): a forward step moves all particles of all nodes of
+a layer at once (one model call per distinct action); the backward pass of layer t steps every
+node's particles under every action in one batch, rolls every surviving particle out through every
+candidate next node in one batch per later layer, and chooses edges and actions with ``bincount``
+and ``argmax`` over (node, action, observation, candidate) arrays. Python work per pass is
+O(horizon**2) model calls, independent of the number of particles.
+
+Choices this implementation makes where the method leaves freedom (each one measured on Tiger and
+RockSample against exact optima, see ``tests/test_ppgi_*.py``):
+
+* continuation values are one rollout per particle and candidate node;
+* the acceptance test values candidate and incumbent on the same fresh streams, averaging
+  ``EVAL_REPEATS`` forward passes -- a single pass let noise reject real improvements;
+* nodes no particle reaches get a *virtual* belief (PGI's trick) so the backward pass turns them
+  into alternatives; identical nodes are merged so that width is re-used; what a rejected pass made
+  of unreached nodes is kept (it cannot change the value); exact ties between actions are broken at
+  random, or sparse rewards freeze the graph into "first action everywhere";
+* the root's action values of a graph no pass improved are those of the initial graph, computed
+  right after the initial evaluation (so a time budget never has to wait for them at the end).
+
+Cost of one improvement pass: about ``|A| * n_particles * width * horizon**2 / 2`` model steps.
+
+The solver knows nothing about manipulation: a model is any object with ``actions()`` and
+``step(state, action, rng)`` (preferably also ``step_batch`` or the array protocol of
+``simulator.py``); see :class:`GenerativeModel`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Hashable, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
+from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator
+
+__all__ = ["GenerativeModel", "PPGI"]
+
+# Purposes of the random streams derived from the planner seed (one independent stream each).
+_STREAM_RESAMPLE = 1
+_STREAM_INIT = 2
+_STREAM_EVAL = 3
+_STREAM_BACKWARD = 4
+_STREAM_ROOT = 5
+
+_DENSE_ROUTE = 1 << 22
+# A pass is started while at least this share of the last pass's duration is left before the
+# deadline: passes vary in cost (the graph changes), so one that looks too long may still fit, and
+# a cut pass only costs time the budget had granted anyway.
+_START_SHARE = 0.25  # largest nodes x observation codes table routed by direct indexing
+
+
+@runtime_checkable
+class GenerativeModel(Protocol):
+    """What PPGI needs of a POMDP: its actions and a sampler of one step.
+
+    Optional, used when present: ``step_batch(states, action, rng) -> (next_states, observations,
+    rewards, terminals)`` for a list of states, or the array protocol (``states_array``,
+    ``step_array``, ``observation``; see ``simulator.py``), because per-state Python calls dominate
+    the cost of a particle solver.
+    """
+
+    def actions(self) -> Sequence[Hashable]: ...
+
+    def step(self, state: Any, action: Hashable,
+             rng: np.random.Generator) -> tuple[Any, Hashable, float, bool]: ...
+
+
+@dataclass
+class _Belief:
+    """Weighted particles at one node (weights are absolute probability mass in the forward pass)."""
+
+    states: np.ndarray
+    weights: np.ndarray
+
+
+class _Routes:
+    """A graph compiled for array routing: per layer the action index and next node of each node.
+
+    ``route(t, nodes, codes)`` is the next-layer node of particles at ``nodes`` of layer t that made
+    observations ``codes``: a (nodes x codes) table lookup, codes beyond the table (observations
+    first seen after compiling, which no edge can name) taking the default edge.
+    """
+
+    def __init__(self, layers: Sequence[tuple[PolicyNode, ...]], sim: Simulator,
+                 action_index: dict[Hashable, int]) -> None:
+        self._sim = sim
+        self._ai = action_index
+        self.act: list[np.ndarray] = [np.zeros(0, np.int64)] * len(layers)
+        self._table: list[Any] = [None] * len(layers)
+        self._default: list[np.ndarray] = [np.zeros(0, np.int64)] * len(layers)
+        for t, layer in enumerate(layers):
+            self.set_layer(t, layer)
+
+    def set_layer(self, t: int, layer: tuple[PolicyNode, ...]) -> None:
+        sim = self._sim
+        self.act[t] = np.array([self._ai[nd.action] for nd in layer], dtype=np.int64)
+        default = np.array([nd.default for nd in layer], dtype=np.int64)
+        edges = [{sim.code(o): j for o, j in nd.edges.items()} for nd in layer]
+        n_codes = len(sim.keys)
+        self._default[t] = default
+        if len(layer) * max(n_codes, 1) <= _DENSE_ROUTE:
+            table = np.repeat(default[:, None], max(n_codes, 1), axis=1)
+            for n, e in enumerate(edges):
+                if e:
+                    table[n, np.fromiter(e.keys(), np.int64, len(e))] = np.fromiter(e.values(), np.int64, len(e))
+            self._table[t] = table
+        else:
+            self._table[t] = edges
+
+    def route(self, t: int, nodes: np.ndarray, codes: np.ndarray) -> np.ndarray:
+        table = self._table[t]
+        if isinstance(table, np.ndarray):
+            width = table.shape[1]
+            inside = codes < width
+            if inside.all():
+                return table[nodes, codes]
+            return np.where(inside, table[nodes, np.minimum(codes, width - 1)], self._default[t][nodes])
+        big = int(codes.max(initial=0)) + 1
+        uniq, inv = np.unique(nodes * big + codes, return_inverse=True)
+        default = self._default[t]
+        tgt = np.array([table[v // big].get(v % big, default[v // big]) for v in uniq.tolist()],
+                       dtype=np.int64)
+        return tgt[inv.reshape(-1)]
+
+
+class PPGI:
+    """Particle-based policy graph improvement over a generative POMDP model.
+
+    ``seed`` fixes every random number: the same model, particles, parameters and seed give the same
+    graph bit for bit. ``discount`` weighs the reward of layer t by ``discount**t``.
+
+    ``time_budget_s`` is a promise about wall time: ``plan`` returns within it (plus the 10 % the
+    issue allows) on any problem whose initial evaluation fits in it. An improvement pass that would
+    end after the budget (less the time kept for the final evaluation) is cut short and discarded,
+    and the best graph so far is returned; ``stats.iterations`` counts the passes that completed,
+    and ``planner.fixed(stats.iterations).plan(particles)`` re-runs exactly those, without a clock,
+    giving the identical graph -- how a replay reproduces a budgeted decision.
+    """
+
+    def __init__(self, model: Any, horizon: int = 5, width: int = 5, n_particles: int = 500,
+                 iterations: int = 20, discount: float = 1.0, seed: int = 0,
+                 time_budget_s: float | None = None) -> None:
+        if not callable(getattr(model, "actions", None)) or not callable(getattr(model, "step", None)):
+            raise InputError("model must have actions() and step(state, action, rng)")
+        actions = tuple(model.actions())
+        if not actions:
+            raise InputError("model.actions() returned no actions")
+        for name, v, lo in (("horizon", horizon, 1), ("width", width, 1),
+                            ("n_particles", n_particles, 1), ("iterations", iterations, 0)):
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+        if not (isinstance(discount, (int, float)) and 0.0 < float(discount) <= 1.0):
+            raise InputError(f"discount must be in (0, 1], got {discount!r}")
+        if time_budget_s is not None and not (float(time_budget_s) > 0.0):
+            raise InputError(f"time_budget_s must be positive or None, got {time_budget_s!r}")
+        try:
+            self._action_index = {a: i for i, a in enumerate(actions)}
+        except TypeError as exc:
+            raise InputError(f"actions must be hashable: {exc}") from exc
+        self.model = model
+        self.actions = actions
+        self.horizon = int(horizon)
+        self.width = int(width)
+        self.n_particles = int(n_particles)
+        self.iterations = int(iterations)
+        self.discount = float(discount)
+        self.seed = int(seed)
+        self.time_budget_s = None if time_budget_s is None else float(time_budget_s)
+        self._disc = self.discount ** np.arange(self.horizon + 1)
+
+    EVAL_REPEATS = 4  # forward passes averaged per value estimate (see _evaluate)
+
+    def fixed(self, iterations: int) -> PPGI:
+        """The same planner with exactly ``iterations`` passes and no clock (replays of budgeted plans)."""
+        return PPGI(self.model, horizon=self.horizon, width=self.width, n_particles=self.n_particles,
+                    iterations=iterations, discount=self.discount, seed=self.seed, time_budget_s=None)
+
+    # ------------------------------------------------------------------ public
+    def plan(self, particles: Any, warm_start: PolicyGraph | None = None) -> PolicyGraph:
+        """Improve a policy graph for the belief given by ``particles``.
+
+        ``particles`` is a list of states (equally weighted) or a tuple ``(states, weights)``. When
+        their number differs from ``n_particles`` they are resampled (systematically) to it.
+        ``warm_start`` is a graph from an earlier call, usually after ``advance``: its remaining
+        layers seed the new graph (shifted to the root, a fresh last layer appended), so a receding
+        horizon keeps what was already planned instead of starting from a random graph.
+        """
+        t0 = time.perf_counter()
+        sim = Simulator(self.model, self.actions)
+        states, weights = self._prepare_particles(particles, sim)
+        if warm_start is not None:
+            if not isinstance(warm_start, PolicyGraph):
+                raise InputError(f"warm_start must be a PolicyGraph, got {type(warm_start).__name__}")
+            layers = self._warm_layers(warm_start, self._rng(_STREAM_INIT))
+        else:
+            layers = self._random_layers(self._rng(_STREAM_INIT))
+
+        best_layers = layers
+        best_value, best_beliefs = self._evaluate(sim, best_layers, states, weights, 0)
+        root = self._improve_layer(sim, _Routes(best_layers, sim, self._action_index), best_layers, 0,
+                                   best_beliefs, self._rng(_STREAM_ROOT))[0]
+        best_root_values = dict(root.action_values)
+        # what the final evaluation will cost, kept free at the end of the budget
+        reserve = 1.2 * (time.perf_counter() - t0)
+        history = [best_value]
+        improvements = it_done = cut_steps = 0
+        stopped = False
+        last_pass = 0.0
+        deadline = None if self.time_budget_s is None else t0 + self.time_budget_s - reserve
+        for it in range(self.iterations):
+            if deadline is not None and time.perf_counter() + _START_SHARE * last_pass > deadline:
+                stopped = True  # too little time left for a pass to have a chance to finish
+                break
+            t_pass = time.perf_counter()
+            steps_before = sim.particle_steps
+            sim.deadline = deadline
+            try:
+                rng = self._rng(_STREAM_BACKWARD, it)
+                beliefs = self._fill_unreached(sim, best_layers, best_beliefs, rng)
+                cand = self._backward(sim, best_layers, beliefs, rng)
+                # Candidate and incumbent are valued on the same fresh random stream: a fixed stream
+                # would let a graph that is merely lucky on it block every later improvement.
+                value, cand_beliefs = self._evaluate(sim, cand, states, weights, it + 1)
+                incumbent, _ = self._evaluate(sim, best_layers, states, weights, it + 1)
+            except OutOfTime:
+                stopped = True
+                cut_steps = sim.particle_steps - steps_before
+                break
+            finally:
+                sim.deadline = None
+            it_done += 1
+            if value > incumbent:
+                best_layers, best_value, best_beliefs = cand, value, cand_beliefs
+                best_root_values = dict(cand[0][0].action_values)
+                improvements += 1
+            else:
+                # Rejected, but what the pass made of nodes the belief never reaches is kept: the
+                # value cannot change (no particle visits them), and those nodes are the
+                # alternatives later passes build on, which a rejection would otherwise discard.
+                best_layers = tuple(
+                    tuple(cand[t][n] if best_beliefs[t][n] is None else node for n, node in enumerate(layer))
+                    for t, layer in enumerate(best_layers))
+            history.append(best_value)
+            last_pass = time.perf_counter() - t_pass
+        # The value reported is a fresh estimate: the kept graph's last estimate won a comparison,
+        # so it is biased upwards (more so the more passes were tried). Its stream depends on the
+        # passes completed only, so a fixed-iteration replay of a budgeted plan draws the same.
+        final_value, _ = self._evaluate(sim, best_layers, states, weights, it_done + 1)
+        stats = PlanStats(iterations=it_done, improvements=improvements,
+                          elapsed_s=time.perf_counter() - t0, stopped_by_budget=stopped,
+                          particle_steps=sim.particle_steps, value_history=tuple(history),
+                          warm_started=warm_start is not None, cut_pass_steps=cut_steps)
+        return PolicyGraph(best_layers, 0, 0, root_value=float(final_value),
+                           root_action_values=best_root_values, stats=stats)
+
+    # --------------------------------------------------------------- particles
+    def _rng(self, purpose: int, index: int = 0, sub: int = 0) -> np.random.Generator:
+        return np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFFFFFFFFFF, purpose, index, sub]))
+
+    def _prepare_particles(self, particles: Any, sim: Simulator) -> tuple[np.ndarray, np.ndarray]:
+        """Normalise the caller's belief to ``n_particles`` weighted states (the solver's array)."""
+        if (isinstance(particles, tuple) and len(particles) == 2
+                and isinstance(particles[0], (list, tuple, np.ndarray))
+                and np.ndim(particles[1]) == 1 and len(particles[1]) == len(particles[0])):
+            states = list(particles[0])
+            weights = np.asarray(particles[1], dtype=np.float64)
+        else:
+            try:
+                states = list(particles)
+            except TypeError as exc:
+                raise InputError("particles must be a list of states or a (states, weights) tuple") from exc
+            weights = np.full(len(states), 1.0, dtype=np.float64)
+        if not states:
+            raise InputError("particles is empty")
+        if not np.all(np.isfinite(weights)) or np.any(weights < 0) or weights.sum() <= 0:
+            raise InputError("particle weights must be finite, non-negative and not all zero")
+        weights = weights / weights.sum()
+        S = sim.states(states)
+        if len(states) != self.n_particles:
+            idx = _systematic_resample(weights, self.n_particles, self._rng(_STREAM_RESAMPLE))
+            S = S[idx]
+            weights = np.full(self.n_particles, 1.0 / self.n_particles)
+        return S, weights
+
+    # ------------------------------------------------------------------ graphs
+    def _random_layers(self, rng: np.random.Generator) -> tuple[tuple[PolicyNode, ...], ...]:
+        """A random initial graph: random actions, every edge the default to a random next node."""
+        layers = []
+        for t in range(self.horizon):
+            n_nodes = 1 if t == 0 else self.width
+            n_next = self.width if t + 1 < self.horizon else 0
+            layers.append(tuple(self._random_node(rng, n_next) for _ in range(n_nodes)))
+        return tuple(layers)
+
+    def _random_node(self, rng: np.random.Generator, n_next: int) -> PolicyNode:
+        a = self.actions[int(rng.integers(len(self.actions)))]
+        return PolicyNode(action=a, edges={}, default=int(rng.integers(n_next)) if n_next else 0)
+
+    def _warm_layers(self, graph: PolicyGraph, rng: np.random.Generator) -> tuple[tuple[PolicyNode, ...], ...]:
+        """Shift a previous graph's remaining layers to the root and fit them to this planner.
+
+        Actions no longer offered (action sets are recomputed per step) are replaced by random
+        ones; layers are cut or padded with random nodes to ``width``; missing last layers are
+        appended at random, for the backward pass to fill in.
+        """
+        old_layer, old_node = graph.position
+        src = graph.layers
+        allowed = self._action_index
+        layers: list[tuple[PolicyNode, ...]] = []
+        for t in range(self.horizon):
+            n_nodes = 1 if t == 0 else self.width
+            n_next = self.width if t + 1 < self.horizon else 0
+            k = old_layer + t
+            if k < len(src):
+                old = (src[k][old_node],) if t == 0 else src[k][:n_nodes]
+            else:
+                old = ()
+            nodes = []
+            for nd in old:
+                try:
+                    known = nd.action in allowed
+                except TypeError:
+                    known = False
+                action = nd.action if known else self._random_node(rng, 0).action
+                if n_next:
+                    edges = {o: int(j) for o, j in nd.edges.items() if j < n_next}
+                    default = int(nd.default) if (k + 1 < len(src) and nd.default < n_next) \
+                        else int(rng.integers(n_next))
+                else:
+                    edges, default = {}, 0
+                nodes.append(PolicyNode(action=action, edges=edges, default=default))
+            while len(nodes) < n_nodes:
+                nodes.append(self._random_node(rng, n_next))
+            layers.append(tuple(nodes))
+        return tuple(layers)
+
+    # ----------------------------------------------------------------- passes
+    def _evaluate(self, sim: Simulator, layers, states: np.ndarray, weights: np.ndarray, index: int
+                  ) -> tuple[float, list[list[_Belief | None]]]:
+        """Value of a graph averaged over ``EVAL_REPEATS`` forward passes on streams fixed by ``index``.
+
+        Acceptance compares two such estimates; a forward pass costs about 1/(|A| width horizon / 2)
+        of a backward pass, so repeating it is a cheap way to stop noise from rejecting real
+        improvements (or accepting lucky ones). The beliefs returned are those of the first pass.
+        """
+        routes = _Routes(layers, sim, self._action_index)
+        value, visits = self._forward(sim, routes, states, weights, self._rng(_STREAM_EVAL, index, 0))
+        for r in range(1, self.EVAL_REPEATS):
+            value += self._forward(sim, routes, states, weights, self._rng(_STREAM_EVAL, index, r))[0]
+        beliefs = [_split_by_node(S, w, nodes, len(layer)) for (S, w, nodes), layer in zip(visits, layers)]
+        beliefs += [[None] * len(layer) for layer in layers[len(visits):]]
+        return value / self.EVAL_REPEATS, beliefs
+
+    def _forward(self, sim: Simulator, routes: _Routes, states: np.ndarray, weights: np.ndarray,
+                 rng: np.random.Generator) -> tuple[float, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
+        """Push the belief through the graph: its value and, per layer, (states, weights, nodes)."""
+        S, w = states, weights
+        nodes = np.zeros(S.shape[0], np.int64)
+        visits = []
+        value = 0.0
+        for t in range(self.horizon):
+            visits.append((S, w, nodes))
+            ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
+            value += self._disc[t] * float(np.dot(w, rew))
+            if t + 1 >= self.horizon:
+                break
+            if term.any():
+                keep = ~term
+                ns, codes, w, nodes = ns[keep], codes[keep], w[keep], nodes[keep]
+                if nodes.size == 0:
+                    break
+            nodes = routes.route(t, nodes, codes)
+            S = ns
+        return value, visits
+
+    def _fill_unreached(self, sim: Simulator, layers, beliefs: list[list[_Belief | None]],
+                        rng: np.random.Generator) -> list[list[_Belief | None]]:
+        """Give nodes no particle reaches a plausible belief, so the backward pass makes them useful.
+
+        Following PGI, an unreached node gets the belief that follows an action and a sampled
+        observation at a node of the previous layer -- half the time a node the real belief
+        reaches, otherwise any node with a (real or virtual) belief, so that chains of alternative
+        nodes can form. Such nodes are distinct alternatives later passes may route observations
+        to; their virtual particles never enter the value estimate. Half the time the action is the
+        source node's own: the belief of one of its observations alone, which lets the next pass
+        split observations that currently share a node (the way out of "listen forever").
+        """
+        out = [list(layer) for layer in beliefs]
+        k = max(1, self.n_particles // self.width)
+        n_act = len(self.actions)
+        for t in range(1, len(layers)):
+            real = [n for n, b in enumerate(beliefs[t - 1]) if b is not None]
+            anywhere = [n for n, b in enumerate(out[t - 1]) if b is not None]
+            if not anywhere:
+                break
+            for n in range(len(layers[t])):
+                if out[t][n] is not None:
+                    continue
+                for _attempt in range(3):
+                    # Half the time from anywhere, so chains of alternative nodes can also form.
+                    pool = real if real and rng.random() < 0.5 else anywhere
+                    q = pool[int(rng.integers(len(pool)))]
+                    src = out[t - 1][q]
+                    own = rng.random() < 0.5
+                    ai = self._action_index[layers[t - 1][q].action] if own else int(rng.integers(n_act))
+                    m = src.states.shape[0]
+                    ns, codes, _, term = sim.step(src.states, np.full(m, ai, np.int64), rng)
+                    alive = np.flatnonzero(~term)
+                    if alive.size == 0:
+                        continue
+                    uniq, inv = np.unique(codes[alive], return_inverse=True)
+                    inv = inv.reshape(-1)
+                    mass = np.bincount(inv, weights=src.weights[alive], minlength=uniq.size)
+                    if mass.sum() <= 0:
+                        mass = np.bincount(inv, minlength=uniq.size).astype(np.float64)
+                    g = int(rng.choice(uniq.size, p=mass / mass.sum()))
+                    chosen = alive[inv == g]
+                    w = src.weights[chosen]
+                    w = w / w.sum() if w.sum() > 0 else np.full(chosen.size, 1.0 / chosen.size)
+                    pick = _systematic_resample(w, k, rng)
+                    out[t][n] = _Belief(ns[chosen[pick]], np.full(k, 1.0 / k))
+                    break
+        return out
+
+    def _backward(self, sim: Simulator, layers, beliefs, rng: np.random.Generator):
+        """Re-choose actions and edges from the last layer to the root (lower layers first)."""
+        new = list(layers)
+        routes = _Routes(new, sim, self._action_index)
+        for t in range(len(layers) - 1, -1, -1):
+            new[t] = self._improve_layer(sim, routes, tuple(new), t, beliefs, rng)
+            routes.set_layer(t, new[t])
+        return _merge_duplicates(tuple(new))
+
+    def _improve_layer(self, sim: Simulator, routes: _Routes, layers, t: int, beliefs,
+                       rng: np.random.Generator) -> tuple[PolicyNode, ...]:
+        """Best action and edges for every node of layer ``t`` given the (fixed) layers below.
+
+        For node q with particles b and action a, the particles are stepped once; the ones that make
+        observation o are rolled out through each candidate next node q' (one sample per particle and
+        candidate), and o's edge goes to the q' with the highest weighted return. The value of a is
+        its expected reward plus the discounted sum over o of these maxima. In arrays: group
+        g = (node, action), key = (g, o); sums[key, q'] = sum of w r over the key's particles.
+        """
+        nodes = layers[t]
+        A = len(self.actions)
+        todo = [n for n, b in enumerate(beliefs[t]) if b is not None and b.states.shape[0]]
+        if not todo:
+            return nodes
+        has_next = t + 1 < len(layers)
+        n_next = len(layers[t + 1]) if has_next else 0
+        # batch: for every node with particles, every action, every particle
+        S_all = np.concatenate([beliefs[t][n].states for n in todo])
+        w_parts, src, acts, grp = [], [], [], []
+        off = 0
+        for k, n in enumerate(todo):
+            b = beliefs[t][n]
+            m = b.states.shape[0]
+            tot = b.weights.sum()
+            w_parts.append(b.weights / tot if tot > 0 else np.full(m, 1.0 / m))
+            src.append(np.tile(np.arange(off, off + m), A))
+            a_idx = np.repeat(np.arange(A), m)
+            acts.append(a_idx)
+            grp.append(k * A + a_idx)
+            off += m
+        w_all = np.concatenate(w_parts)
+        src_i = np.concatenate(src)
+        act_i = np.concatenate(acts)
+        grp_i = np.concatenate(grp)
+        W = w_all[src_i]
+        G = len(todo) * A
+        ns, codes, rew, term = sim.step(S_all[src_i], act_i, rng)
+        q = np.bincount(grp_i, weights=W * rew, minlength=G)
+        default = np.repeat(np.array([nodes[n].default for n in todo], np.int64), A)
+        key_u = np.zeros(0, np.int64)
+        key_choice = np.zeros(0, np.int64)
+        C = max(len(sim.keys), 1)
+        if has_next:
+            alive = np.flatnonzero(~term)
+            if alive.size:
+                nA = alive.size
+                start = np.repeat(np.arange(n_next, dtype=np.int64), nA)
+                R = self._simulate(sim, routes, t + 1, start, ns[alive][np.tile(np.arange(nA), n_next)],
+                                   rng).reshape(n_next, nA)
+                C = max(len(sim.keys), 1)
+                key_u, inv = np.unique(grp_i[alive] * C + codes[alive], return_inverse=True)
+                inv = inv.reshape(-1)
+                K = key_u.size
+                wa = W[alive]
+                sums = np.empty((K, n_next))
+                for c in range(n_next):
+                    sums[:, c] = np.bincount(inv, weights=wa * R[c], minlength=K)
+                key_choice = np.argmax(sums, axis=1)
+                key_g = key_u // C
+                q += self.discount * np.bincount(key_g, weights=sums[np.arange(K), key_choice], minlength=G)
+                dsum = np.empty((G, n_next))
+                for c in range(n_next):
+                    dsum[:, c] = np.bincount(key_g, weights=sums[:, c], minlength=G)
+                seen = np.bincount(key_g, minlength=G) > 0
+                default = np.where(seen, np.argmax(dsum, axis=1), default)
+        qs_all = q.reshape(len(todo), A)
+        out = list(nodes)
+        for k, n in enumerate(todo):
+            qs = qs_all[k]
+            top = float(qs.max())
+            tied = np.flatnonzero(qs >= top - 1e-9 * max(1.0, abs(top)))
+            # Exact ties (typically: nothing within reach pays yet) are broken at random, so that
+            # sparse-reward problems do not freeze into "first action everywhere".
+            pick = int(tied[0]) if tied.size == 1 else int(tied[rng.integers(tied.size)])
+            g = k * A + pick
+            edges: dict[Hashable, int] = {}
+            if key_u.size:
+                lo, hi = np.searchsorted(key_u, [g * C, (g + 1) * C])
+                keys = sim.keys
+                edges = {keys[int(c)]: int(j) for c, j in zip((key_u[lo:hi] - g * C).tolist(),
+                                                               key_choice[lo:hi].tolist())}
+            av = {a: float(v) for a, v in zip(self.actions, qs.tolist())}
+            out[n] = PolicyNode(action=self.actions[pick], edges=edges,
+                                default=int(default[g]) if has_next else 0, value=top,
+                                action_values=av)
+        return tuple(out)
+
+    def _simulate(self, sim: Simulator, routes: _Routes, t0: int, start_nodes: np.ndarray,
+                  states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Discounted return (relative to layer ``t0``) of each state following the graph from its node.
+
+        All trajectories advance layer by layer together: one model call per distinct action and
+        layer, whatever the number of trajectories and nodes.
+        """
+        n = start_nodes.size
+        values = np.zeros(n, dtype=np.float64)
+        idx = np.arange(n)
+        nodes = start_nodes
+        S = states
+        for t in range(t0, self.horizon):
+            ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
+            values[idx] += self._disc[t - t0] * rew
+            if t + 1 >= self.horizon:
+                break
+            if term.any():
+                keep = ~term
+                ns, codes, nodes, idx = ns[keep], codes[keep], nodes[keep], idx[keep]
+                if idx.size == 0:
+                    break
+            nodes = routes.route(t, nodes, codes)
+            S = ns
+        return values
+
+
+def _split_by_node(S: np.ndarray, w: np.ndarray, nodes: np.ndarray, n_nodes: int) -> list[_Belief | None]:
+    """Per node of a layer, the particles of a forward pass that reached it (None if none)."""
+    out: list[_Belief | None] = [None] * n_nodes
+    if nodes.size == 0:
+        return out
+    order = np.argsort(nodes, kind="stable")
+    bounds = np.searchsorted(nodes[order], np.arange(n_nodes + 1))
+    for n in range(n_nodes):
+        sel = order[bounds[n]:bounds[n + 1]]
+        if sel.size:
+            out[n] = _Belief(S[sel], w[sel])
+    return out
+
+
+def _merge_duplicates(layers: tuple[tuple[PolicyNode, ...], ...]) -> tuple[tuple[PolicyNode, ...], ...]:
+    """Point every edge at the first of identical nodes (same action, edges and default edge).
+
+    Identical nodes are identical sub-policies, so the graph's value is unchanged; the duplicates
+    become unreached, get a fresh belief in the next pass and so turn wasted width into new
+    alternatives (PGI's way of escaping a graph that has stopped improving).
+    """
+    out = list(layers)
+    for t in range(len(out) - 1, 0, -1):
+        first: dict[tuple, int] = {}
+        remap = []
+        for j, nd in enumerate(out[t]):
+            key = (nd.action, frozenset(nd.edges.items()), nd.default)
+            remap.append(first.setdefault(key, j))
+        if all(r == j for j, r in enumerate(remap)):
+            continue
+        out[t - 1] = tuple(
+            PolicyNode(action=nd.action, edges={o: remap[j] for o, j in nd.edges.items()},
+                       default=remap[nd.default], value=nd.value, action_values=nd.action_values)
+            for nd in out[t - 1])
+    return tuple(out)
+
+
+def _systematic_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Indices of ``n`` equally weighted draws; systematic resampling keeps the variance lowest."""
+    cum = np.cumsum(weights)
+    cum[-1] = 1.0
+    positions = (rng.random() + np.arange(n)) / n
+    return np.minimum(np.searchsorted(cum, positions, side="right"), len(weights) - 1)
