@@ -144,6 +144,9 @@ class ManipulationPOMDP:
                                                     self.attr_params))
         self._obs_len = 2 + 2 * self.attr_params.max_readings
         self._stop_obs = np.array((OBS_STOP,) + (-1,) * (self._obs_len - 1), _DT).tobytes()
+        self._obs_index: dict[bytes, int] = {}  # step_array's observation codes and their bytes
+        self._obs_keys: list[bytes] = []
+        self._obs_radix = self._observation_radix()
 
     def actions(self) -> tuple[Action, ...]:
         return self._actions
@@ -241,16 +244,105 @@ class ManipulationPOMDP:
             return list(states), [self._stop_obs] * P, np.zeros(P), np.ones(P, dtype=bool)
         if P == 0:
             return [], [], np.zeros(0), np.zeros(0, dtype=bool)
-        if action.kind == GRASP_REVEALED and self.hallucinate:
-            S = self._join(states)
-            obs, rew = self._grasp_revealed(S, DEST_CODE[action.destination], rng)
-        elif action in self._grasp_of:
-            S = self._join(states)
-            i, dest = self._grasp_of[action]
-            obs, rew = self._grasp(S, i, dest, rng)
-        else:
-            raise InputError(f"action {action!r} is not an action of this model")
+        S = self._join(states)
+        obs, rew = self._step_rows(S, action, rng)
         return self._split(S), self._split_obs(obs), rew, np.zeros(P, dtype=bool)
+
+    def _step_rows(self, S: np.ndarray, action: Action, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Step the (P, D) rows of ``S`` in place with one grasp action: (observation rows, rewards)."""
+        if action.kind == GRASP_REVEALED and self.hallucinate:
+            return self._grasp_revealed(S, DEST_CODE[action.destination], rng)
+        if action in self._grasp_of:
+            i, dest = self._grasp_of[action]
+            return self._grasp(S, i, dest, rng)
+        raise InputError(f"action {action!r} is not an action of this model")
+
+    # ------------------------------------------- the solver's array protocol
+    def states_array(self, states: Sequence[bytes]) -> np.ndarray:
+        """States as one (P, D) int16 array (PPGI's array protocol; rows are the state bytes)."""
+        return self._join(states)
+
+    def observation(self, code: int) -> bytes:
+        """The observation (bytes, as ``step_batch`` returns it) of ``step_array``'s code."""
+        if self._obs_radix is None:
+            return self._obs_keys[code]
+        offset, mult = self._obs_radix
+        digits = [(int(code) // int(m)) for m in mult]
+        digits = [digits[0]] + [d % int(mult[j] // mult[j + 1]) for j, d in enumerate(digits[1:])]
+        return (np.array(digits, np.int64) - offset).astype(_DT).tobytes()
+
+    def step_array(self, S: np.ndarray, actions: np.ndarray, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``step_batch`` on a (P, D) state array, row i taking action ``actions()[actions[i]]``.
+
+        Rows are grouped by action (increasing index, array order within a group) and every group
+        is one ``step_batch`` step, so the random numbers are exactly those of the solver's
+        per-action path. Observations come back as int codes of this model (``observation``).
+        """
+        S = np.array(S, dtype=_DT, copy=True)
+        a = np.asarray(actions).reshape(-1).astype(np.int16 if len(self._actions) < 1 << 15 else np.int64)
+        P = S.shape[0]
+        if S.ndim != 2 or S.shape[1] != self.size or a.size != P:
+            raise InputError(f"step_array needs ({P}, {self.size}) states and {P} actions")
+        obs = np.empty((P, self._obs_len), dtype=_DT)
+        rew = np.zeros(P)
+        term = np.zeros(P, dtype=bool)
+        order = np.argsort(a, kind="stable")
+        sa = a[order]
+        bounds = np.concatenate(([0], np.flatnonzero(sa[1:] != sa[:-1]) + 1, [P]))
+        for g in range(bounds.size - 1):
+            sel = order[bounds[g]:bounds[g + 1]]
+            ai = int(sa[bounds[g]])
+            if not 0 <= ai < len(self._actions):
+                raise InputError(f"action index {ai} is not one of the {len(self._actions)} actions")
+            action = self._actions[ai]
+            if action.kind == "stop":
+                obs[sel] = np.frombuffer(self._stop_obs, dtype=_DT)
+                term[sel] = True
+                continue
+            sub = S[sel]
+            o, r = self._step_rows(sub, action, rng)
+            S[sel], obs[sel], rew[sel] = sub, o, r
+        return S, self._obs_codes(obs), rew, term
+
+    def _obs_codes(self, obs: np.ndarray) -> np.ndarray:
+        """Int code per observation row: its digits in a mixed radix when the code fits in int64,
+        else the order of first sight of its bytes (kept for ``observation``)."""
+        if self._obs_radix is not None:
+            offset, mult = self._obs_radix
+            return (obs.astype(np.int64) + offset) @ mult
+        rows = np.ascontiguousarray(obs).view(np.dtype((np.void, obs.shape[1] * obs.itemsize))).reshape(-1)
+        uniq, inv = np.unique(rows, return_inverse=True)
+        known = self._obs_index
+        codes = np.empty(uniq.size, dtype=np.int64)
+        for j, row in enumerate(uniq.tolist()):
+            c = known.get(row)
+            if c is None:
+                c = known[row] = len(self._obs_keys)
+                self._obs_keys.append(row)
+            codes[j] = c
+        return codes[inv.reshape(-1)]
+
+    def _observation_radix(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(offset, multiplier) per observation column, or None when the codes would overflow int64.
+
+        Column ranges: moved in [-(H + 1), H - 1] (and -3 for stop), the hidden reading in
+        [-1, 1], then (hypothesis in [-1, H - 1], reading in [-1, 1]) pairs.
+        """
+        H = self.H
+        offsets = [max(3, H + 1), 1] + [1, 1] * self.attr_params.max_readings
+        sizes = [offsets[0] + H, 3] + [H + 1, 3] * self.attr_params.max_readings
+        total = 1
+        for v in sizes:
+            total *= v
+        if total >= 1 << 62:
+            return None
+        mult, m = [], 1
+        for v in reversed(sizes):
+            mult.append(m)
+            m *= v
+        return (np.array(offsets, np.int64), np.array(mult[::-1], np.int64))
 
     def _grasp(self, S: np.ndarray, i: int, dest: int, rng: np.random.Generator
                ) -> tuple[np.ndarray, np.ndarray]:
