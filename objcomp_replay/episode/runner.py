@@ -142,11 +142,14 @@ def step_workspace(config: EpisodeConfig, percept: Percept) -> Workspace:
 
 def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
                        history: list[GraspRecord], workspace: Workspace | None = None,
+                       solver_iterations: int | None = None,
                        ) -> tuple[Belief, Decision, dict[str, int], dict[str, float]]:
     """The belief and decision stages of one step, from recorded inputs and derived seeds.
 
     Shared by the live loop, the bag importer and the replay, so `verify` re-runs exactly what
     the episode ran. ``workspace`` defaults to ``step_workspace(config, percept)``.
+    ``solver_iterations``: a replay of a plan made on a time budget passes the recorded
+    ``decision.info["iterations"]``, so the solver re-runs exactly those passes.
     """
     if workspace is None:
         workspace = step_workspace(config, percept)
@@ -161,7 +164,8 @@ def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
     timings["belief"] = time.perf_counter() - t
     t = time.perf_counter()
     decision = decide(config.method, belief, percept, history, config.task,
-                      config=_planner_config(config), seed=seeds["decide"])
+                      config=_planner_config(config), seed=seeds["decide"],
+                      solver_iterations=solver_iterations)
     timings["decide"] = time.perf_counter() - t
     return belief, decision, seeds, timings
 

@@ -97,8 +97,14 @@ def _greedy(method: str, table: HypothesisTable, success: np.ndarray, task: str,
 
 
 def decide(method: str, belief: Belief, percept: Percept, history: Sequence[GraspRecord],
-           task: str, *, config: PlannerConfig = PlannerConfig(), seed: int = 0) -> Decision:
-    """Choose the next action with one of the four methods (types.METHODS)."""
+           task: str, *, config: PlannerConfig = PlannerConfig(), seed: int = 0,
+           solver_iterations: int | None = None) -> Decision:
+    """Choose the next action with one of the four methods (types.METHODS).
+
+    With ``config.time_budget_s`` set, the POMDP methods plan until the clock says stop and record
+    the improvement passes that completed in ``info["iterations"]``; a replay passes that number
+    back as ``solver_iterations`` to re-run exactly those passes without a clock (bit for bit).
+    """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; expected one of {', '.join(METHODS)}")
     task_destinations(task)
@@ -176,6 +182,8 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
                    n_particles=config.n_particles, iterations=config.iterations,
                    discount=config.discount, seed=_sub_seed(seed, _STREAM_SOLVER),
                    time_budget_s=config.time_budget_s)
+    if solver_iterations is not None:
+        planner = planner.fixed(int(solver_iterations))
     graph = planner.plan(particles)
     timings["solver"] = time.perf_counter() - t
     av = graph.action_values
@@ -194,6 +202,7 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
     info.update({"graph_value": float(graph.value), "solver_action": getattr(graph.action, "label", str(graph.action)),
                  "iterations": int(stats.iterations) if stats else 0,
                  "improvements": int(stats.improvements) if stats else 0,
+                 "stopped_by_budget": bool(stats.stopped_by_budget) if stats else False,
                  "particle_steps": int(stats.particle_steps) if stats else 0})
     timings["total"] = time.perf_counter() - t0
     return _decision(method, table, candidates, values, chosen, seed, timings, info)

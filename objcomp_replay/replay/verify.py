@@ -103,8 +103,10 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
         f = record.frame
         replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
         by_stage.append(("percept", percept_differences(record.percept, replayed)))
+    budgeted = bool(config.planner and config.planner.get("time_budget_s"))
+    iterations = record.decision.info.get("iterations") if budgeted else None
     belief, decision, _, _ = believe_and_decide(config, record.step, record.percept,
-                                                record.history, workspace)
+                                                record.history, workspace, solver_iterations=iterations)
     by_stage.append(("belief", belief_differences(record.belief, belief)))
     by_stage.append(("decision", decision_differences(record.decision, decision)))
     verdict.replay_s = time.perf_counter() - t
