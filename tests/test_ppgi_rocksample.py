@@ -127,3 +127,68 @@ def test_bad_configuration_and_action_raise():
         RockSample(RockSampleConfig(size=3, rocks=((5, 1),)))
     with pytest.raises(InputError):
         MODEL.step(MODEL.encode(0, 0, 0), "check-9", np.random.default_rng(0))
+
+
+# --------------------------------------------------------------------------- RockSample(7, 8)
+from objcomp_replay.planning.problems.rocksample_episode import (  # noqa: E402
+    ROCKSAMPLE_7_8, PlannerSettings, RockBelief, run_episode)
+
+RS78 = RockSample(ROCKSAMPLE_7_8)
+
+
+def test_step_array_with_mixed_actions_equals_step_in_order():
+    rng = np.random.default_rng(4)
+    states = [RS78.encode(int(x), int(y), int(m)) for x, y, m in
+              zip(rng.integers(0, 7, 300), rng.integers(0, 7, 300), rng.integers(0, 256, 300))]
+    acts = rng.integers(0, len(RS78.actions()), 300)
+    r1, r2 = np.random.default_rng(9), np.random.default_rng(9)
+    single = [RS78.step(s, RS78.actions()[a], r1) for s, a in zip(states, acts)]
+    ns, obs, rew, term = RS78.step_array(RS78.states_array(states), acts, r2)
+    assert ns.tolist() == [o[0] for o in single]
+    assert [RS78.observation(c) for c in obs] == [o[1] for o in single]
+    assert rew.tolist() == [o[2] for o in single] and term.tolist() == [o[3] for o in single]
+    with pytest.raises(InputError):
+        RS78.step_array(RS78.states_array(states[:2]), np.array([0, 99]), r2)
+
+
+def test_exact_belief_follows_bayes_and_sampling():
+    b = RockBelief(RS78)
+    eta = RS78.check_accuracy(0, 3, 1)
+    b.update("check-1", "good")
+    assert b.p_good[1] == pytest.approx(0.5 * eta / (0.5 * eta + 0.5 * (1 - eta)))
+    b.update("south", "none")
+    b.update("south", "none")
+    assert (b.x, b.y) == (0, 1)
+    b.update("sample", "none")  # rock 1 sits at (0, 1): sampled, bad from now on
+    assert b.p_good[1] == 0.0 and np.all(b.p_good[[0, 2, 3, 4, 5, 6, 7]] == 0.5)
+    parts = b.particles(200, np.random.default_rng(0))
+    assert all(RS78.decode(s)[:2] == (0, 1) and not (RS78.decode(s)[2] >> 1) & 1 for s in parts)
+
+
+def test_closed_loop_episode_is_deterministic_without_a_budget():
+    # correctness only (small settings, no clock): the benchmark runs the real evaluation
+    s = PlannerSettings(horizon=8, width=3, n_particles=60, iterations=3, time_budget_s=None)
+    a = run_episode(s, seed=3, max_steps=12)
+    b = run_episode(s, seed=3, max_steps=12)
+    assert a.actions == b.actions and a.discounted_return == b.discounted_return
+    assert 1 <= a.steps <= 12 and len(a.plan_s) == a.steps and a.passes == [3] * a.steps
+    assert np.isfinite(a.discounted_return) and all(x in RS78.actions() for x in a.actions)
+
+
+def test_warm_start_carries_the_plan_to_the_next_step():
+    n = 150
+    belief = RockBelief(RS78)
+    belief.x, belief.y = 4, 5  # rocks (5, 5) and (6, 3) and the exit within a few moves
+    planner = PPGI(RS78, horizon=12, width=4, n_particles=n, iterations=15, discount=GAMMA, seed=0)
+    g = planner.plan(belief.particles(n, np.random.default_rng(0)))
+    obs = g.observations[0] if g.observations else "none"
+    belief.update(g.action, obs)
+    nxt = g.advance(obs, use_default=True)
+    parts = belief.particles(n, np.random.default_rng(1))
+    kw = {"horizon": 12, "width": 4, "n_particles": n, "iterations": 0, "discount": GAMMA, "seed": 1}
+    warm = PPGI(RS78, **kw).plan(parts, warm_start=nxt)
+    cold = PPGI(RS78, **kw).plan(parts)
+    assert warm.stats.warm_started and warm.layers[0][0].action == nxt.action
+    # before any pass of its own, the warm graph is the old plan's continuation: worth far more
+    # than a random graph
+    assert warm.value > cold.value + 1.0, (warm.value, cold.value)

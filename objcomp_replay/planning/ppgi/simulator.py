@@ -164,7 +164,11 @@ class Simulator:
         return out
 
     def _codes_of_model(self, obs: np.ndarray) -> np.ndarray:
-        """Solver codes of the model's int observation codes (a public observation per new code)."""
+        """Solver codes of the model's int observation codes (a public observation per new code).
+
+        New codes are numbered in order of first appearance, as on the other paths, so the plan
+        does not depend on how the model happens to number its observations.
+        """
         if obs.size == 0:
             return obs
         lo, hi = int(obs.min()), int(obs.max())
@@ -173,17 +177,21 @@ class Simulator:
             if hi >= lut.size:
                 lut = self._model_lut = np.concatenate((lut, np.full(hi + 1 - lut.size, -1, np.int64)))
             out = lut[obs]
-            if (out < 0).any():
-                for m in np.unique(obs[out < 0]).tolist():
+            miss = out < 0
+            if miss.any():
+                for m in _in_first_appearance(obs[miss]):
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
             return out
         uniq, inv = np.unique(obs, return_inverse=True)
         known = self._model_codes
-        mapped = []
-        for m in uniq.tolist():
-            c = known.get(m)
-            if c is None:
-                c = known[m] = self.code(self.model.observation(m))
-            mapped.append(c)
-        return np.array(mapped, dtype=np.int64)[inv.reshape(-1)]
+        for m in _in_first_appearance(obs):
+            if m not in known:
+                known[m] = self.code(self.model.observation(m))
+        return np.array([known[m] for m in uniq.tolist()], dtype=np.int64)[inv.reshape(-1)]
+
+
+def _in_first_appearance(values: np.ndarray) -> list[int]:
+    """The distinct values of an int array in the order they first appear."""
+    uniq, first = np.unique(values, return_index=True)
+    return uniq[np.argsort(first)].tolist()

@@ -123,6 +123,10 @@ class RockSample:
         """States as the int64 array ``step_array`` works on (the solver's array protocol)."""
         return np.asarray(states, dtype=np.int64).reshape(-1)
 
+    def rock_at(self, x: int, y: int) -> int | None:
+        """Index of the rock at cell (x, y), None if there is none."""
+        return self._rock_at.get((x, y))
+
     def action_index(self, action: str) -> int:
         """Position of ``action`` in ``actions()``."""
         if action in MOVES:

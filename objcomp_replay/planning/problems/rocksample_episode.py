@@ -1,0 +1,112 @@
+"""Closed-loop RockSample episodes with PPGI planning online, the exact belief kept outside the solver.
+
+RockSample's belief is exact and small: the rover's position is known and rocks are independent a
+priori, a check informs only its own rock and sampling makes the rock bad, so the belief is one
+probability per rock (Bayes on every check). Each step, PPGI plans on particles drawn from that
+belief, warm-started from the previous graph advanced along the real observation; the episode
+ends when the rover exits east or after ``max_steps``. This is how online solvers are compared on
+RockSample(7, 8) (POMCP 20.71, SARSOP ~21.4, DESPOT ~21 at 1 s per step).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
+from objcomp_replay.planning.problems.rocksample import MOVES, RockSample, RockSampleConfig
+
+# The standard RockSample(7, 8) instance (Smith & Simmons 2004; the layout POMCP and DESPOT use).
+ROCKSAMPLE_7_8 = RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4),
+                                                 (5, 5), (1, 6)), start=(0, 3))
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """PPGI parameters for online RockSample; ``time_budget_s`` per step (None: fixed iterations)."""
+
+    horizon: int = 20
+    width: int = 4
+    n_particles: int = 300
+    iterations: int = 10_000
+    time_budget_s: float | None = 1.0
+    warm_start: bool = True
+
+
+@dataclass
+class EpisodeResult:
+    discounted_return: float
+    steps: int
+    plan_s: list[float] = field(default_factory=list)  # wall time of every plan() call
+    passes: list[int] = field(default_factory=list)  # improvement passes completed per step
+    actions: list[str] = field(default_factory=list)
+
+
+class RockBelief:
+    """The exact RockSample belief: the rover's cell and P(rock i is good) for every rock."""
+
+    def __init__(self, model: RockSample) -> None:
+        self.model = model
+        self.x, self.y = model.config.start
+        self.p_good = np.full(model.n_rocks, 0.5)
+
+    def particles(self, n: int, rng: np.random.Generator) -> list[int]:
+        """``n`` states drawn from the belief (rocks independently good with their probability)."""
+        good = rng.random((n, self.model.n_rocks)) < self.p_good[None, :]
+        masks = (good * (1 << np.arange(self.model.n_rocks))).sum(axis=1)
+        return [self.model.encode(self.x, self.y, int(m)) for m in masks]
+
+    def update(self, action: str, observation: str) -> None:
+        """Bayes' rule for the executed action and the observation it returned."""
+        m = self.model
+        if action in MOVES:
+            dx, dy = MOVES[action]
+            self.x = min(max(self.x + dx, 0), m.config.size - 1)
+            self.y = min(max(self.y + dy, 0), m.config.size - 1)
+        elif action == "sample":
+            rock = m.rock_at(self.x, self.y)
+            if rock is not None:
+                self.p_good[rock] = 0.0  # sampled: bad from now on, whatever it was
+        else:
+            rock = m.action_index(action) - len(MOVES) - 1
+            eta = m.check_accuracy(self.x, self.y, rock)
+            p = self.p_good[rock]
+            like_good, like_bad = (eta, 1 - eta) if observation == "good" else (1 - eta, eta)
+            z = p * like_good + (1 - p) * like_bad
+            self.p_good[rock] = p * like_good / z if z > 0 else p
+
+
+def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfig = ROCKSAMPLE_7_8,
+                discount: float = 0.95, max_steps: int = 100) -> EpisodeResult:
+    """One episode: the true rocks and all noise depend on ``seed`` only (plans on the budget also
+    depend on the clock)."""
+    model = RockSample(config)
+    env = np.random.default_rng([seed, 1])
+    agent = np.random.default_rng([seed, 2])
+    state = model.initial_particles(1, env)[0]
+    belief = RockBelief(model)
+    graph: PolicyGraph | None = None
+    res = EpisodeResult(0.0, 0)
+    disc = 1.0
+    for t in range(max_steps):
+        planner = PPGI(model, horizon=settings.horizon, width=settings.width,
+                       n_particles=settings.n_particles, iterations=settings.iterations,
+                       discount=discount, seed=seed * 1000 + t, time_budget_s=settings.time_budget_s)
+        t0 = time.perf_counter()
+        graph = planner.plan(belief.particles(settings.n_particles, agent),
+                             warm_start=graph if settings.warm_start else None)
+        res.plan_s.append(time.perf_counter() - t0)
+        res.passes.append(graph.stats.iterations)
+        action = graph.action
+        res.actions.append(action)
+        state, obs, reward, terminal = model.step(state, action, env)
+        res.discounted_return += disc * reward
+        disc *= discount
+        res.steps = t + 1
+        if terminal:
+            break
+        belief.update(action, obs)
+        graph = graph.advance(obs, use_default=True)
+    return res

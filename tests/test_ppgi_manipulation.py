@@ -1,0 +1,77 @@
+"""PPGI on the manipulation POMDP: the array path plans exactly as the list path, and a decision
+made on a time budget is reproduced bit for bit by re-running its recorded pass count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.planning.policies import decide
+from objcomp_replay.planning.ppgi import PPGI
+from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
+
+
+def pile():
+    boxes = [BoxPatch(-0.10, -0.02, -0.05, 0.02, 0.06, 0.05),
+             BoxPatch(-0.05, -0.015, -0.02, 0.015, 0.03, 0.95),
+             BoxPatch(0.00, -0.02, 0.03, 0.02, 0.04, 0.9),
+             BoxPatch(0.03, -0.02, 0.06, 0.02, 0.04, 0.1),
+             BoxPatch(0.10, 0.05, 0.14, 0.08, 0.03, 0.5)]
+    belief = make_belief([[0, 1, 2, 3, 4], [0, 0, 2, 3, 4], [0, 1, 2, 2, 4], [0, 0, 2, 2, 4]],
+                         [0.4, 0.2, 0.3, 0.1])
+    belief.hidden_prob = np.linspace(0.2, 0.6, len(belief.hypotheses))
+    belief.hidden_p_red = 0.6
+    return make_percept(boxes), belief
+
+
+class BatchOnly:
+    """The model without the array protocol: the solver then uses step_batch lists."""
+
+    def __init__(self, model: ManipulationPOMDP) -> None:
+        self._m = model
+
+    def actions(self):
+        return self._m.actions()
+
+    def step(self, state, action, rng):
+        return self._m.step(state, action, rng)
+
+    def step_batch(self, states, action, rng):
+        return self._m.step_batch(states, action, rng)
+
+
+def signature(graph):
+    return [[(n.action, tuple(sorted(n.edges.items())), n.default, n.value) for n in layer]
+            for layer in graph.layers]
+
+
+@pytest.mark.parametrize("task,hallucinate", [("clearing", False), ("search", True)])
+def test_array_path_plans_exactly_as_the_list_path(task, hallucinate):
+    pc, belief = pile()
+    table = build_hypothesis_table(pc, belief)
+    kw = dict(hidden_prob=belief.hidden_prob, hidden_p_red=belief.hidden_p_red) if hallucinate else {}
+    model = ManipulationPOMDP(table, task, range(table.n_hypotheses), PlannerConfig(), **kw)
+    parts = model.initial_particles(120, np.random.default_rng(0))
+    settings = {"horizon": 3, "width": 3, "n_particles": 120, "iterations": 4, "discount": 0.9, "seed": 5}
+    a = PPGI(model, **settings).plan(parts)
+    b = PPGI(BatchOnly(model), **settings).plan(parts)
+    assert signature(a) == signature(b)
+    assert a.value == b.value and a.action_values == b.action_values
+    # observations on the edges are the model's bytes, as step_batch reports them
+    obs = [o for layer in a.layers for n in layer for o in n.edges]
+    assert obs and all(isinstance(o, bytes) and len(o) == 2 * model._obs_len for o in obs)
+
+
+def test_budgeted_decision_replays_from_its_recorded_pass_count():
+    pc, belief = pile()
+    config = PlannerConfig(horizon=3, width=3, n_particles=100, iterations=10_000, time_budget_s=0.3)
+    d = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7)
+    assert d.info["stopped_by_budget"] and d.info["iterations"] < 10_000
+    again = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7,
+                   solver_iterations=d.info["iterations"])
+    assert not again.info["stopped_by_budget"] and again.info["iterations"] == d.info["iterations"]
+    assert again.action == d.action and np.array_equal(again.values, d.values, equal_nan=True)
+    assert again.value == d.value
