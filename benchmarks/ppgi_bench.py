@@ -1,17 +1,23 @@
-"""PPGI against pomdp-py's POMCP (and a random policy) in closed loop on Tiger and RockSample.
+"""PPGI: the vectorised solver against its previous implementation and against pomdp-py's POMCP.
 
-Both planners act on the same simulated episodes (same true initial states, same environment random
-streams). PPGI runs first with ``--budget`` seconds per decision; its first pass always runs, so it
-may use more. POMCP then gets the wall time PPGI actually used per decision (never less than the
-budget): the figure that matters is the mean discounted return each reaches for equal planning
-time, i.e. value per second of planning. PPGI re-plans
-every step from a rejection particle filter, warm-started from the graph advanced along the real
-observation; POMCP keeps its search tree and updates its particle belief the usual way.
+Four parts, each measured in this run:
+
+1. **Pass speed.** Seconds per improvement pass of the previous implementation (kept here only,
+   ``_ppgi_baseline.py``) and of the current one on the same model, settings and particles:
+   RockSample(7, 8), Tiger and a manipulation POMDP of a synthetic pile. Per pass = (plan with k
+   passes - plan with 0 passes) / k, CPU time of this process (the machine is shared).
+2. **RockSample(7, 8) at 1 s per step** (the standard layout, discount 0.95, exact belief outside
+   the solver, warm starts, ``--episodes`` episodes): mean discounted return and plan time per step;
+   pomdp-py's POMCP on the same episodes (same true rocks, same environment noise) with the
+   planning time PPGI actually used per step.
+3. **Tiger** closed loop, PPGI and POMCP at matched planning time, against the exact optimum.
+4. **Manipulation:** one pomdp decision (solver time) at today's default PlannerConfig, previous
+   vs current solver, on the scenes of ``planning_bench.py``.
 
     .venv/bin/python benchmarks/ppgi_bench.py [--episodes N] [--budget S] [--quick]
 
-Prints a table and writes benchmarks/results/ppgi_bench.json. Timings are wall clock on a shared
-machine: read them as rough.
+Prints tables and writes benchmarks/results/ppgi_bench.json. Wall-clock figures on a shared
+machine: read them as rough; CPU seconds are given where they matter.
 """
 
 from __future__ import annotations
@@ -30,8 +36,19 @@ from typing import Any, Callable
 
 import numpy as np
 
+from objcomp_replay.planning import PlannerConfig
+from objcomp_replay.planning.action_set import restrict_action_set
+from objcomp_replay.planning.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems import RockSample, Tiger
+from objcomp_replay.planning.problems.rocksample_episode import (ROCKSAMPLE_7_8, PlannerSettings,
+                                                                 run_episode as rocksample_episode)
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _ppgi_baseline import PPGI as OldPPGI  # noqa: E402  (the previous implementation, baseline only)
+from _ppgi_baseline import OldRockSample  # noqa: E402
+from planning_bench import scenes as manipulation_scenes  # noqa: E402
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ppgi_bench.json"
 
@@ -305,10 +322,11 @@ class POMCPAgent:
 
 
 # --------------------------------------------------------------------------- episodes
-def run_episode(problem: Problem, agent_cls: type, budget_s: float, n_particles: int, seed: int
-                ) -> tuple[EpisodeResult, int]:
-    """One closed-loop episode; the true state and the environment stream depend only on ``seed``."""
-    env_rng = np.random.default_rng([seed, 7])
+def run_closed_loop(problem: Problem, agent_cls: type, budget_s: float, n_particles: int, seed: int
+                    ) -> tuple[EpisodeResult, int]:
+    """One closed-loop episode; the true state and the environment stream depend only on ``seed``
+    (the same convention as ``rocksample_episode.run_episode``: environment stream [seed, 1])."""
+    env_rng = np.random.default_rng([seed, 1])
     state = problem.model.initial_particles(1, env_rng)[0]
     agent = agent_cls(problem, budget_s, n_particles, seed)
     total, disc, planning, decisions, t = 0.0, 1.0, 0.0, 0, 0
@@ -326,77 +344,201 @@ def run_episode(problem: Problem, agent_cls: type, budget_s: float, n_particles:
     return EpisodeResult(total, t + 1, planning, decisions), agent.deprived
 
 
-def summarise(results: list[EpisodeResult], deprived: int) -> dict[str, float]:
+def summarise(results: list[EpisodeResult], deprived: int = 0) -> dict[str, float]:
     r = np.array([e.discounted_return for e in results])
     plan = sum(e.planning_s for e in results)
     dec = sum(e.decisions for e in results)
     return {"mean_return": float(r.mean()), "se_return": float(r.std(ddof=1) / math.sqrt(len(r))) if len(r) > 1 else 0.0,
             "episodes": len(r), "mean_steps": float(np.mean([e.steps for e in results])),
-            "planning_s_per_decision": plan / max(dec, 1), "belief_restarts": deprived}
+            "planning_s_per_decision": plan / max(dec, 1), "belief_restarts": deprived,
+            "returns": r.tolist()}
+
+
+def _line(name: str, who: str, s: dict) -> str:
+    return (f"  {name:16s} {who:7s} return {s['mean_return']:8.3f} +- {s['se_return']:6.3f}"
+            f"  steps {s['mean_steps']:5.1f}  plan {1000 * s['planning_s_per_decision']:7.1f} ms/step")
+
+
+# --------------------------------------------------------------------------- 1. pass speed
+def _cpu_plan(planner_cls: type, model: Any, particles: list, kw: dict, iterations: int) -> float:
+    planner = planner_cls(model, iterations=iterations, **kw)
+    c = time.process_time()
+    planner.plan(particles)
+    return time.process_time() - c
+
+
+def pass_speed(quick: bool) -> dict[str, Any]:
+    rs = RockSample(ROCKSAMPLE_7_8)
+    tiger = Tiger()
+    seed, pc, belief = next(manipulation_scenes(1))
+    cfg = PlannerConfig()
+    table = build_hypothesis_table(pc, belief, [], cfg)
+    grasps = restrict_action_set(table.root_success(), table.hyp_prob, cfg.max_grasps).grasps
+    manip = ManipulationPOMDP(table, "search", grasps, cfg)
+    old_rs = OldRockSample(ROCKSAMPLE_7_8)
+    rs10 = {"horizon": 10, "width": 4, "n_particles": 200, "discount": 0.95}
+    rs20 = {"horizon": 20, "width": 4, "n_particles": 300, "discount": 0.95}
+    # (name, previous model, current model, settings, passes timed previous / current); "as run"
+    # rows give each solver the model code of its time (previous: list step_batch in numpy),
+    # "same model" rows give both the current model
+    cases = [
+        ("rocksample(7,8) h10 w4 p200 as run", old_rs, rs, rs10, 1, 5),
+        ("rocksample(7,8) h20 w4 p300 as run", old_rs, rs, rs20, 1, 3),
+        ("rocksample(7,8) h10 w4 p200 same model", rs, rs, rs10, 1, 5),
+        ("tiger h4 w4 p300", tiger, tiger, {"horizon": 4, "width": 4, "n_particles": 300, "discount": 0.95}, 3, 20),
+        ("manipulation default", manip, manip, {"horizon": cfg.horizon, "width": cfg.width,
+                                                "n_particles": cfg.n_particles, "discount": cfg.discount}, 2, 6),
+    ]
+    if quick:
+        cases = cases[:1] + cases[3:4]
+    out = {}
+    print("1. seconds (CPU) per improvement pass, previous vs vectorised solver, same model and settings")
+    for name, old_model, model, kw, k_old, k_new in cases:
+        parts = model.initial_particles(kw["n_particles"], np.random.default_rng(0))
+        kw = kw | {"seed": 1}
+        PPGI(model, iterations=1, **kw).plan(parts)  # compile kernels before timing
+        OldPPGI(old_model, iterations=1, **kw).plan(parts)
+        old = (_cpu_plan(OldPPGI, old_model, parts, kw, k_old)
+               - _cpu_plan(OldPPGI, old_model, parts, kw, 0)) / k_old
+        new = (_cpu_plan(PPGI, model, parts, kw, k_new) - _cpu_plan(PPGI, model, parts, kw, 0)) / k_new
+        out[name] = {"old_s_per_pass": old, "new_s_per_pass": new, "speedup": old / max(new, 1e-9)}
+        print(f"  {name:40s} previous {old:8.3f} s  vectorised {new:8.4f} s  x{old / max(new, 1e-9):6.1f}",
+              flush=True)
+    return out
+
+
+# --------------------------------------------------------------------------- 2. RockSample(7,8)
+def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> dict[str, Any]:
+    print(f"2. RockSample(7,8), {episodes} episodes, {budget:.2f} s budget per step, PPGI horizon "
+          f"{settings.horizon} width {settings.width} particles {settings.n_particles}, warm starts")
+    rs = RockSample(ROCKSAMPLE_7_8)
+    PPGI(rs, horizon=2, width=2, n_particles=10, iterations=1).plan([rs.encode(0, 3, 0)])  # compile
+    eps = []
+    plan_times: list[float] = []
+    for e in range(episodes):
+        r = rocksample_episode(settings, seed=1000 + e)
+        eps.append(EpisodeResult(r.discounted_return, r.steps, sum(r.plan_s), len(r.plan_s)))
+        plan_times.extend(r.plan_s)
+        print(f"    episode {e:2d}: return {r.discounted_return:7.2f} in {r.steps:3d} steps, plan mean "
+              f"{np.mean(r.plan_s):.3f} s max {np.max(r.plan_s):.3f} s, passes per step "
+              f"{np.mean(r.passes):.1f}", flush=True)
+    res: dict[str, Any] = {"ppgi": summarise(eps) | {"plan_s_max": float(np.max(plan_times)),
+                                                     "plan_s_p95": float(np.quantile(plan_times, 0.95))},
+                           "settings": settings.__dict__}
+    print(_line("rocksample(7,8)", "ppgi", res["ppgi"]) + f"  max {res['ppgi']['plan_s_max']:.3f} s", flush=True)
+    if pomdp_py is not None:
+        matched = max(budget, res["ppgi"]["planning_s_per_decision"])
+        prob = Problem("rocksample(7,8)", rs, steps=100, discount=0.95, ppgi_horizon=settings.horizon,
+                       ppgi_particles=settings.n_particles, pomcp_depth=30, exploration_const=20.0)
+        pe, dep = [], 0
+        for e in range(episodes):
+            ep, d = run_closed_loop(prob, POMCPAgent, matched, 1000, seed=1000 + e)
+            pe.append(ep)
+            dep += d
+        res["pomcp"] = summarise(pe, dep)
+        print(_line("rocksample(7,8)", "pomcp", res["pomcp"]) + f"  belief restarts {dep}", flush=True)
+        res["ppgi_minus_pomcp"] = res["ppgi"]["mean_return"] - res["pomcp"]["mean_return"]
+    return res
+
+
+# --------------------------------------------------------------------------- 3. Tiger
+def tiger(episodes: int, budget: float) -> dict[str, Any]:
+    print(f"3. Tiger, {episodes} episodes of 10 steps, {budget:.2f} s per step")
+    prob = Problem("tiger", Tiger(), steps=10, discount=0.95, ppgi_horizon=4, ppgi_particles=300,
+                   pomcp_depth=10, exploration_const=110.0)
+    agents: list[type] = [PPGIAgent] + ([POMCPAgent] if pomdp_py is not None else []) + [RandomAgent]
+    res: dict[str, Any] = {}
+    for agent_cls in agents:
+        b = budget if agent_cls is not POMCPAgent else max(budget, res["ppgi"]["planning_s_per_decision"])
+        eps, dep = [], 0
+        for e in range(episodes):
+            ep, d = run_closed_loop(prob, agent_cls, b, 400, seed=1000 + e)
+            eps.append(ep)
+            dep += d
+        res[agent_cls.name] = summarise(eps, dep)
+        print(_line("tiger", agent_cls.name, res[agent_cls.name]), flush=True)
+    res["exact_optimum"] = tiger_optimum(prob.steps, prob.discount, prob.model)
+    print(f"  tiger            exact optimum of the 10-step episode: {res['exact_optimum']:.3f}")
+    return res
+
+
+# --------------------------------------------------------------------------- 4. manipulation
+def manipulation(n_scenes: int) -> dict[str, Any]:
+    cfg = PlannerConfig()
+    print(f"4. manipulation pomdp decision at the default settings (horizon {cfg.horizon}, width "
+          f"{cfg.width}, particles {cfg.n_particles}, iterations {cfg.iterations}), solver CPU seconds")
+    rows = []
+    for seed, pc, belief in manipulation_scenes(n_scenes):
+        table = build_hypothesis_table(pc, belief, [], cfg)
+        grasps = restrict_action_set(table.root_success(), table.hyp_prob, cfg.max_grasps).grasps
+        for task in ("clearing", "search"):
+            model = ManipulationPOMDP(table, task, grasps, cfg)
+            parts = model.initial_particles(cfg.n_particles, np.random.default_rng(seed))
+            kw = {"horizon": cfg.horizon, "width": cfg.width, "n_particles": cfg.n_particles,
+                  "discount": cfg.discount, "seed": seed}
+            PPGI(model, iterations=1, **kw).plan(parts)  # compile kernels before timing
+            old = _cpu_plan(OldPPGI, model, parts, kw, cfg.iterations)
+            t = time.perf_counter()
+            new = _cpu_plan(PPGI, model, parts, kw, cfg.iterations)
+            wall = time.perf_counter() - t
+            rows.append({"scene": seed, "task": task, "old_cpu_s": old, "new_cpu_s": new, "new_wall_s": wall})
+            print(f"  scene {seed} {task:8s} previous {old:6.3f} s  vectorised {new:6.3f} s (wall {wall:6.3f} s)"
+                  f"  x{old / max(new, 1e-9):5.1f}", flush=True)
+    new = [r["new_cpu_s"] for r in rows]
+    return {"rows": rows, "new_cpu_s_median": float(np.median(new)), "new_cpu_s_max": float(np.max(new))}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--episodes", type=int, default=20)
-    ap.add_argument("--budget", type=float, default=0.1, help="planning seconds per decision")
-    ap.add_argument("--particles", type=int, default=400)
-    ap.add_argument("--quick", action="store_true", help="4 episodes, 0.05 s: a smoke run")
+    ap.add_argument("--episodes", type=int, default=20, help="RockSample(7,8) episodes")
+    ap.add_argument("--budget", type=float, default=1.0, help="RockSample(7,8) seconds per step")
+    ap.add_argument("--tiger-episodes", type=int, default=20)
+    ap.add_argument("--tiger-budget", type=float, default=0.1)
+    ap.add_argument("--scenes", type=int, default=2, help="manipulation scenes")
+    ap.add_argument("--skip", default="", help="comma list of parts to skip: pass,rocksample,tiger,manipulation")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 2 episodes, short budgets")
     args = ap.parse_args(argv)
     if args.quick:
-        args.episodes, args.budget = 4, 0.05
-    problems = [
-        Problem("tiger", Tiger(), steps=10, discount=0.95, ppgi_horizon=4, ppgi_particles=300,
-                pomcp_depth=10, exploration_const=110.0),
-        Problem("rocksample(4,4)", RockSample(), steps=30, discount=0.95, ppgi_horizon=6, ppgi_particles=100,
-                pomcp_depth=20, exploration_const=20.0),
-    ]
-    agents: list[type] = [PPGIAgent, RandomAgent]
-    if pomdp_py is not None:
-        agents.insert(1, POMCPAgent)
-
-    else:
-        print(f"NOTE: {POMDP_PY_ERROR}; comparing against the random policy only")
-    out: dict[str, Any] = {"budget_s_per_decision": args.budget, "episodes": args.episodes,
-                           "particles": args.particles, "pomdp_py": None if pomdp_py is None else
-                           getattr(pomdp_py, "__version__", "installed"),
-                           "pomdp_py_error": POMDP_PY_ERROR, "problems": {}}
-    print(f"closed-loop episodes: {args.episodes} per planner, {args.budget:.3f} s planning per decision, "
-          f"{args.particles} belief particles, discount 0.95")
-    for prob in problems:
-        res: dict[str, Any] = {}
-        budget = args.budget
-        for agent_cls in agents:
-            eps, dep = [], 0
-            if agent_cls is POMCPAgent:  # equal time: what PPGI really used per decision
-                budget = max(args.budget, res["ppgi"]["planning_s_per_decision"])
-            for e in range(args.episodes):
-                ep, d = run_episode(prob, agent_cls, budget, args.particles, seed=1000 + e)
-                eps.append(ep)
-                dep += d
-            res[agent_cls.name] = summarise(eps, dep)
-            s = res[agent_cls.name]
-            print(f"  {prob.name:16s} {agent_cls.name:7s} return {s['mean_return']:8.3f} +- {s['se_return']:6.3f}"
-                  f"  steps {s['mean_steps']:5.1f}  plan {1000 * s['planning_s_per_decision']:6.1f} ms/decision"
-                  f"  belief restarts {s['belief_restarts']}", flush=True)
-        if "pomcp" in res:
-            a, b = res["ppgi"], res["pomcp"]
-            diff = a["mean_return"] - b["mean_return"]
-            se = math.hypot(a["se_return"], b["se_return"])
-            time_ratio = a["planning_s_per_decision"] / max(b["planning_s_per_decision"], 1e-9)
-            res["ppgi_minus_pomcp_return"] = diff
-            res["ppgi_minus_pomcp_se"] = se
-            res["ppgi_over_pomcp_time"] = time_ratio
-            print(f"  {prob.name:16s} PPGI - POMCP return at matched planning time: {diff:+.3f} +- {se:.3f} "
-                  f"(PPGI/POMCP time per decision {time_ratio:.2f}x; PPGI/random return gap "
-                  f"{a['mean_return'] - res['random']['mean_return']:+.1f})")
-        if prob.name == "tiger":
-            res["exact_optimum"] = tiger_optimum(prob.steps, prob.discount, prob.model)
-            print(f"  {prob.name:16s} exact optimum of the {prob.steps}-step episode: {res['exact_optimum']:.3f}")
-        out["problems"][prob.name] = res
+        args.episodes, args.budget, args.tiger_episodes, args.tiger_budget, args.scenes = 2, 0.2, 4, 0.05, 1
+    skip = set(filter(None, args.skip.split(",")))
+    if pomdp_py is None:
+        print(f"NOTE: {POMDP_PY_ERROR}; POMCP is left out")
+    out: dict[str, Any] = {"pomdp_py": None if pomdp_py is None else getattr(pomdp_py, "__version__", "installed"),
+                           "pomdp_py_error": POMDP_PY_ERROR}
+    if "pass" not in skip:
+        out["pass_speed"] = pass_speed(args.quick)
+    if "rocksample" not in skip:
+        out["rocksample_7_8"] = rocksample_78(args.episodes, args.budget,
+                                              RS_SETTINGS.__class__(**(RS_SETTINGS.__dict__ | {"time_budget_s": args.budget})))
+    if "tiger" not in skip:
+        out["tiger"] = tiger(args.tiger_episodes, args.tiger_budget)
+    if "manipulation" not in skip:
+        out["manipulation"] = manipulation(args.scenes)
+    print("summary (targets of issue 14):")
+    if "pass_speed" in out:
+        for k, v in out["pass_speed"].items():
+            print(f"  pass speed-up {k}: x{v['speedup']:.1f} (target >= 20)")
+    if "rocksample_7_8" in out:
+        r = out["rocksample_7_8"]
+        print(f"  RockSample(7,8) PPGI mean return {r['ppgi']['mean_return']:.2f} (target >= 20), mean plan "
+              f"{r['ppgi']['planning_s_per_decision']:.3f} s/step (target <= 1.1)"
+              + (f"; POMCP {r['pomcp']['mean_return']:.2f}" if "pomcp" in r else ""))
+    if "tiger" in out and "pomcp" in out["tiger"]:
+        t = out["tiger"]
+        print(f"  Tiger PPGI {t['ppgi']['mean_return']:.2f} vs POMCP {t['pomcp']['mean_return']:.2f} "
+              f"(optimum {t['exact_optimum']:.2f})")
+    if "manipulation" in out:
+        m = out["manipulation"]
+        print(f"  manipulation decision solver CPU median {m['new_cpu_s_median']:.3f} s, max "
+              f"{m['new_cpu_s_max']:.3f} s (target <= 0.25)")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps(out, indent=2))
+    RESULTS.write_text(json.dumps(out, indent=2, default=float))
     print(f"wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}")
     return 0
+
+
+# PPGI settings of the RockSample(7,8) evaluation (chosen on seeds 0-2, evaluated on 1000+)
+RS_SETTINGS = PlannerSettings(horizon=20, width=6, n_particles=100)
 
 
 if __name__ == "__main__":

@@ -106,9 +106,10 @@ def test_warm_start_reuses_the_advanced_graph():
     assert warm.stats.warm_started and not cold.stats.warm_started
     assert [len(layer) for layer in warm.layers] == [1, 4, 4, 4]
     # The first three layers come from the old graph (its remaining policy), so before any
-    # improvement the warm graph is already far better than a random one.
+    # improvement the warm graph is already better than a random one (whose root alone takes its
+    # best action against the random layers below).
     assert warm.layers[0][0].action == advanced.action
-    assert warm.value > cold.value + 10
+    assert warm.value > cold.value + 2
     improved = PPGI(model, horizon=4, width=4, n_particles=n, iterations=6, seed=1).plan(
         posterior, warm_start=advanced)
     assert improved.value >= warm.value - 3.0 and improved.action_values

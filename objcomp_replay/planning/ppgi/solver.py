@@ -33,7 +33,8 @@ RockSample against exact optima, see ``tests/test_ppgi_*.py``):
   of unreached nodes is kept (it cannot change the value); exact ties between actions are broken at
   random, or sparse rewards freeze the graph into "first action everywhere";
 * the root's action values of a graph no pass improved are those of the initial graph, computed
-  right after the initial evaluation (so a time budget never has to wait for them at the end).
+  right after the initial evaluation (so a time budget never has to wait for them at the end),
+  and such a graph's root takes the best of them (one backward step at the root only).
 
 Cost of one improvement pass: about ``|A| * n_particles * width * horizon**2 / 2`` model steps.
 
@@ -217,12 +218,13 @@ class PPGI:
             layers = self._random_layers(self._rng(_STREAM_INIT))
 
         best_layers = layers
+        t_eval = time.perf_counter()
         best_value, best_beliefs = self._evaluate(sim, best_layers, states, weights, 0)
+        # what the final evaluation will cost, kept free at the end of the budget
+        reserve = 1.2 * (time.perf_counter() - t_eval)
         root = self._improve_layer(sim, _Routes(best_layers, sim, self._action_index), best_layers, 0,
                                    best_beliefs, self._rng(_STREAM_ROOT))[0]
         best_root_values = dict(root.action_values)
-        # what the final evaluation will cost, kept free at the end of the budget
-        reserve = 1.2 * (time.perf_counter() - t0)
         history = [best_value]
         improvements = it_done = cut_steps = 0
         stopped = False
@@ -263,6 +265,11 @@ class PPGI:
                     for t, layer in enumerate(best_layers))
             history.append(best_value)
             last_pass = time.perf_counter() - t_pass
+        if improvements == 0:
+            # No pass was kept (too little time, or none beat the initial graph): the root at least
+            # takes its best action against the graph below, valued right after the initial
+            # evaluation, instead of the initial graph's random one.
+            best_layers = ((root,),) + best_layers[1:]
         # The value reported is a fresh estimate: the kept graph's last estimate won a comparison,
         # so it is biased upwards (more so the more passes were tried). Its stream depends on the
         # passes completed only, so a fixed-iteration replay of a budgeted plan draws the same.
