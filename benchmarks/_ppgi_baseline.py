@@ -42,16 +42,16 @@ The solver knows nothing about manipulation: a model is any object with ``action
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass, field
-from typing import Any, Hashable, Mapping, Protocol, Sequence, runtime_checkable
+from collections.abc import Hashable, Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from objcomp_replay.errors import InputError
 
-__all__ = ["GenerativeModel", "PolicyNode", "PolicyGraph", "PlanStats", "PPGI"]
+__all__ = ["PPGI", "GenerativeModel", "PlanStats", "PolicyGraph", "PolicyNode"]
 
 # Purposes of the random streams derived from the planner seed (one independent stream each).
 _STREAM_RESAMPLE = 1
@@ -76,128 +76,9 @@ class GenerativeModel(Protocol):
              rng: np.random.Generator) -> tuple[Any, Hashable, float, bool]: ...
 
 
-@dataclass(frozen=True)
-class PolicyNode:
-    """One node of a layered policy graph.
-
-    ``edges`` maps observations sampled during planning to node indices of the next layer;
-    ``default`` is the next node for every other observation. ``value`` and ``action_values`` are
-    the backward-pass Monte Carlo estimates (per unit of belief mass at this node) of the chosen
-    action and of every action; both are empty/NaN for nodes no backward pass has touched yet.
-    """
-
-    action: Hashable
-    edges: Mapping[Hashable, int] = field(default_factory=dict)
-    default: int = 0
-    value: float = math.nan
-    action_values: Mapping[Hashable, float] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class PlanStats:
-    """How one ``plan`` call went: enough to judge convergence and to log timings."""
-
-    iterations: int  # backward passes run
-    improvements: int  # backward passes whose graph was kept
-    elapsed_s: float
-    stopped_by_budget: bool
-    particle_steps: int  # model steps simulated (sum over step/step_batch calls)
-    value_history: tuple[float, ...]  # best value estimate after the initial graph and each pass
-    warm_started: bool
-
-
-class PolicyGraph:
-    """A position in a layered policy graph: the node the agent is at, and the graph below it.
-
-    Graphs are immutable; ``advance`` returns a new view sharing the same layers, so the policy of a
-    whole episode segment costs no copies. ``value`` at the root is a fresh forward-pass estimate
-    (mean of ``PPGI.EVAL_REPEATS`` passes, on streams no acceptance test used) of following the graph
-    from the planning belief; after ``advance`` it is the backward-pass estimate of the node reached
-    (conditioned on the belief the planner predicted for that node, not on the real one).
-    """
-
-    def __init__(self, layers: tuple[tuple[PolicyNode, ...], ...], layer: int = 0, node: int = 0,
-                 root_value: float | None = None, root_action_values: Mapping[Hashable, float] | None = None,
-                 stats: PlanStats | None = None) -> None:
-        self._layers = layers
-        self._layer = layer
-        self._node = node
-        self._root_value = root_value
-        self._root_action_values = dict(root_action_values) if root_action_values is not None else None
-        self.stats = stats
-
-    @property
-    def node(self) -> PolicyNode:
-        return self._layers[self._layer][self._node]
-
-    @property
-    def action(self) -> Hashable:
-        """The action to execute now."""
-        return self.node.action
-
-    @property
-    def value(self) -> float:
-        """Estimated expected (discounted) reward of following the graph from here."""
-        if self._root_value is not None:
-            return self._root_value
-        return self.node.value
-
-    @property
-    def action_values(self) -> dict[Hashable, float]:
-        """Monte Carlo value of every action at this node, from the last backward pass.
-
-        The value of action ``a`` is its expected immediate reward plus the value of the best
-        continuation into the graph's next layer, so a replay can show how close the runners-up were.
-        Each is a maximum over noisy estimates, hence a little optimistic compared with ``value``.
-        """
-        if self._root_action_values is not None:
-            return dict(self._root_action_values)
-        return dict(self.node.action_values)
-
-    @property
-    def layers(self) -> tuple[tuple[PolicyNode, ...], ...]:
-        """All layers of the underlying graph (layer 0 is the root of the plan)."""
-        return self._layers
-
-    @property
-    def position(self) -> tuple[int, int]:
-        """(layer, node) of this view in ``layers``."""
-        return self._layer, self._node
-
-    @property
-    def steps_left(self) -> int:
-        """Number of actions this graph still prescribes, this one included."""
-        return len(self._layers) - self._layer
-
-    @property
-    def observations(self) -> tuple[Hashable, ...]:
-        """Observations with an explicit out-edge at this node."""
-        return tuple(self.node.edges)
-
-    def advance(self, observation: Hashable, use_default: bool = False) -> PolicyGraph | None:
-        """Follow the out-edge of a real observation.
-
-        Returns ``None`` when the graph ends here, or when the observation was never sampled during
-        planning and ``use_default`` is false: the planner's belief did not foresee it, so the caller
-        should re-plan from its own updated belief. With ``use_default=True`` an unseen observation
-        follows the node's default edge (the node best for this node's predicted belief as a whole).
-        """
-        if self._layer + 1 >= len(self._layers):
-            return None
-        node = self.node
-        try:
-            target = node.edges.get(observation)
-        except TypeError as exc:
-            raise InputError(f"observation {observation!r} is not hashable") from exc
-        if target is None:
-            if not use_default:
-                return None
-            target = node.default
-        return PolicyGraph(self._layers, self._layer + 1, int(target))
-
-    def __repr__(self) -> str:
-        return (f"PolicyGraph(action={self.action!r}, value={self.value:.4g}, "
-                f"layer={self._layer}/{len(self._layers)})")
+# The policy graph types and two helpers did not change; they are imported, not copied.
+from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
+from objcomp_replay.planning.ppgi.solver import _merge_duplicates, _systematic_resample
 
 
 @dataclass
@@ -638,29 +519,6 @@ class PPGI:
         return values
 
 
-def _merge_duplicates(layers: tuple[tuple[PolicyNode, ...], ...]) -> tuple[tuple[PolicyNode, ...], ...]:
-    """Point every edge at the first of identical nodes (same action, edges and default edge).
-
-    Identical nodes are identical sub-policies, so the graph's value is unchanged; the duplicates
-    become unreached, get a fresh belief in the next pass and so turn wasted width into new
-    alternatives (PGI's way of escaping a graph that has stopped improving).
-    """
-    out = list(layers)
-    for t in range(len(out) - 1, 0, -1):
-        first: dict[tuple, int] = {}
-        remap = []
-        for j, nd in enumerate(out[t]):
-            key = (nd.action, frozenset(nd.edges.items()), nd.default)
-            remap.append(first.setdefault(key, j))
-        if all(r == j for j, r in enumerate(remap)):
-            continue
-        out[t - 1] = tuple(
-            PolicyNode(action=nd.action, edges={o: remap[j] for o, j in nd.edges.items()},
-                       default=remap[nd.default], value=nd.value, action_values=nd.action_values)
-            for nd in out[t - 1])
-    return tuple(out)
-
-
 def _targets(node: PolicyNode, observations: list) -> list[int]:
     """Next-layer node of each observation: its edge, or the default edge when it has none."""
     get, default = node.edges.get, node.default
@@ -687,17 +545,9 @@ def _hashable(obs: Hashable) -> Hashable:
     return obs
 
 
-def _systematic_resample(weights: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
-    """Indices of ``n`` equally weighted draws; systematic resampling keeps the variance lowest."""
-    cum = np.cumsum(weights)
-    cum[-1] = 1.0
-    positions = (rng.random() + np.arange(n)) / n
-    return np.minimum(np.searchsorted(cum, positions, side="right"), len(weights) - 1)
-
-
 # --------------------------------------------------------------------------- the previous model step
-from objcomp_replay.planning.problems.rocksample import MOVES as _MOVES  # noqa: E402
-from objcomp_replay.planning.problems.rocksample import RockSample as _RockSample  # noqa: E402
+from objcomp_replay.planning.problems.rocksample import MOVES as _MOVES
+from objcomp_replay.planning.problems.rocksample import RockSample as _RockSample
 
 _OBS_ARRAY = np.array(("none", "good", "bad"), dtype=object)
 

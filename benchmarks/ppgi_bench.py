@@ -30,9 +30,10 @@ import math
 import random
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -42,13 +43,18 @@ from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems import RockSample, Tiger
-from objcomp_replay.planning.problems.rocksample_episode import (ROCKSAMPLE_7_8, PlannerSettings,
-                                                                 run_episode as rocksample_episode)
+from objcomp_replay.planning.problems.rocksample_episode import (
+    ROCKSAMPLE_7_8,
+    PlannerSettings,
+)
+from objcomp_replay.planning.problems.rocksample_episode import (
+    run_episode as rocksample_episode,
+)
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _ppgi_baseline import PPGI as OldPPGI  # noqa: E402  (the previous implementation, baseline only)
-from _ppgi_baseline import OldRockSample  # noqa: E402
-from planning_bench import scenes as manipulation_scenes  # noqa: E402
+from _ppgi_baseline import PPGI as OldPPGI
+from _ppgi_baseline import OldRockSample
+from planning_bench import scenes as manipulation_scenes
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ppgi_bench.json"
 
@@ -227,7 +233,7 @@ if pomdp_py is not None:
             self.rng = np.random.default_rng(seed)
             self.last: tuple[Any, Any, Any, Any, float] | None = None
 
-        def transition(self, state: "_State", action: "_Action") -> "_State":
+        def transition(self, state: _State, action: _Action) -> _State:
             if state.done:
                 nxt, obs, rew = state, _Obs("terminal"), 0.0
             else:
@@ -237,14 +243,14 @@ if pomdp_py is not None:
             return nxt
 
     class _T(pomdp_py.TransitionModel):
-        def __init__(self, joint: "_Joint") -> None:
+        def __init__(self, joint: _Joint) -> None:
             self.joint = joint
 
         def sample(self, state, action):
             return self.joint.transition(state, action)
 
     class _O(pomdp_py.ObservationModel):
-        def __init__(self, joint: "_Joint") -> None:
+        def __init__(self, joint: _Joint) -> None:
             self.joint = joint
 
         def sample(self, next_state, action):
@@ -254,7 +260,7 @@ if pomdp_py is not None:
             return last[3]
 
     class _R(pomdp_py.RewardModel):
-        def __init__(self, joint: "_Joint") -> None:
+        def __init__(self, joint: _Joint) -> None:
             self.joint = joint
 
         def sample(self, state, action, next_state):

@@ -5,42 +5,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from test_planning_pomdp import pile
+from test_ppgi_solver import StepOnly
 
 from objcomp_replay.planning.config import PlannerConfig
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.policies import decide
+from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
-from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
 
 
-def pile():
-    boxes = [BoxPatch(-0.10, -0.02, -0.05, 0.02, 0.06, 0.05),
-             BoxPatch(-0.05, -0.015, -0.02, 0.015, 0.03, 0.95),
-             BoxPatch(0.00, -0.02, 0.03, 0.02, 0.04, 0.9),
-             BoxPatch(0.03, -0.02, 0.06, 0.02, 0.04, 0.1),
-             BoxPatch(0.10, 0.05, 0.14, 0.08, 0.03, 0.5)]
-    belief = make_belief([[0, 1, 2, 3, 4], [0, 0, 2, 3, 4], [0, 1, 2, 2, 4], [0, 0, 2, 2, 4]],
-                         [0.4, 0.2, 0.3, 0.1])
-    belief.hidden_prob = np.linspace(0.2, 0.6, len(belief.hypotheses))
-    belief.hidden_p_red = 0.6
-    return make_percept(boxes), belief
-
-
-class BatchOnly:
+class BatchOnly(StepOnly):
     """The model without the array protocol: the solver then uses step_batch lists."""
 
-    def __init__(self, model: ManipulationPOMDP) -> None:
-        self._m = model
-
-    def actions(self):
-        return self._m.actions()
-
-    def step(self, state, action, rng):
-        return self._m.step(state, action, rng)
-
     def step_batch(self, states, action, rng):
-        return self._m.step_batch(states, action, rng)
+        return self._inner.step_batch(states, action, rng)
 
 
 def signature(graph):

@@ -10,7 +10,7 @@ tried while writing this test).
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 import pytest
@@ -18,6 +18,12 @@ import pytest
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems import RockSample, RockSampleConfig
+from objcomp_replay.planning.problems.rocksample_episode import (
+    ROCKSAMPLE_7_8,
+    PlannerSettings,
+    RockBelief,
+    run_episode,
+)
 
 CFG = RockSampleConfig(size=3, rocks=((1, 1), (2, 0)), start=(0, 1))
 MODEL = RockSample(CFG)
@@ -55,7 +61,7 @@ def outcomes(x: int, y: int, p: tuple[float, ...], action: str):
     return out
 
 
-@lru_cache(maxsize=None)
+@cache
 def optimal_value(x: int, y: int, p: tuple[float, ...], h: int) -> float:
     if h == 0:
         return 0.0
@@ -130,9 +136,6 @@ def test_bad_configuration_and_action_raise():
 
 
 # --------------------------------------------------------------------------- RockSample(7, 8)
-from objcomp_replay.planning.problems.rocksample_episode import (  # noqa: E402
-    ROCKSAMPLE_7_8, PlannerSettings, RockBelief, run_episode)
-
 RS78 = RockSample(ROCKSAMPLE_7_8)
 
 

@@ -7,4 +7,4 @@
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
 from objcomp_replay.planning.ppgi.solver import PPGI, GenerativeModel
 
-__all__ = ["GenerativeModel", "PolicyNode", "PolicyGraph", "PlanStats", "PPGI"]
+__all__ = ["PPGI", "GenerativeModel", "PlanStats", "PolicyGraph", "PolicyNode"]

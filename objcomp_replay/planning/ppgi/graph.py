@@ -9,12 +9,12 @@ and a graph advanced along the real observation is the next plan's warm start.
 from __future__ import annotations
 
 import math
+from collections.abc import Hashable, Mapping
 from dataclasses import dataclass, field
-from typing import Hashable, Mapping
 
 from objcomp_replay.errors import InputError
 
-__all__ = ["PolicyNode", "PolicyGraph", "PlanStats"]
+__all__ = ["PlanStats", "PolicyGraph", "PolicyNode"]
 
 
 @dataclass(frozen=True)

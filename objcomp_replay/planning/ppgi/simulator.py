@@ -21,7 +21,8 @@ random numbers, as the problems in ``planning.problems`` do):
 from __future__ import annotations
 
 import time
-from typing import Any, Hashable, Sequence
+from collections.abc import Hashable, Sequence
+from typing import Any
 
 import numpy as np
 

@@ -46,8 +46,9 @@ The solver knows nothing about manipulation: a model is any object with ``action
 from __future__ import annotations
 
 import time
+from collections.abc import Hashable, Sequence
 from dataclasses import dataclass
-from typing import Any, Hashable, Protocol, Sequence, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -55,7 +56,7 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
 from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator
 
-__all__ = ["GenerativeModel", "PPGI"]
+__all__ = ["PPGI", "GenerativeModel"]
 
 # Purposes of the random streams derived from the planner seed (one independent stream each).
 _STREAM_RESAMPLE = 1
@@ -382,24 +383,34 @@ class PPGI:
     def _forward(self, sim: Simulator, routes: _Routes, states: np.ndarray, weights: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """Push the belief through the graph: its value and, per layer, (states, weights, nodes)."""
-        S, w = states, weights
-        nodes = np.zeros(S.shape[0], np.int64)
         visits = []
         value = 0.0
-        for t in range(self.horizon):
+        for t, S, nodes, w, rew in self._walk(sim, routes, 0, np.zeros(states.shape[0], np.int64),
+                                              states, weights, rng):
             visits.append((S, w, nodes))
-            ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
             value += self._disc[t] * float(np.dot(w, rew))
+        return value, visits
+
+    def _walk(self, sim: Simulator, routes: _Routes, t0: int, nodes: np.ndarray, S: np.ndarray,
+              tag: np.ndarray, rng: np.random.Generator):
+        """Move particles through the graph from layer ``t0`` to the end, one model call per layer.
+
+        Yields (t, states, nodes, tag, rewards) for every layer t the particles still alive reach,
+        ``tag`` being a per-particle array carried along (weights, or indices into the caller's
+        arrays); terminal particles leave after the layer in which they terminate.
+        """
+        for t in range(t0, self.horizon):
+            ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
+            yield t, S, nodes, tag, rew
             if t + 1 >= self.horizon:
-                break
+                return
             if term.any():
                 keep = ~term
-                ns, codes, w, nodes = ns[keep], codes[keep], w[keep], nodes[keep]
+                ns, codes, tag, nodes = ns[keep], codes[keep], tag[keep], nodes[keep]
                 if nodes.size == 0:
-                    break
+                    return
             nodes = routes.route(t, nodes, codes)
             S = ns
-        return value, visits
 
     def _fill_unreached(self, sim: Simulator, layers, beliefs: list[list[_Belief | None]],
                         rng: np.random.Generator) -> list[list[_Belief | None]]:
@@ -554,23 +565,10 @@ class PPGI:
         All trajectories advance layer by layer together: one model call per distinct action and
         layer, whatever the number of trajectories and nodes.
         """
-        n = start_nodes.size
-        values = np.zeros(n, dtype=np.float64)
-        idx = np.arange(n)
-        nodes = start_nodes
-        S = states
-        for t in range(t0, self.horizon):
-            ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
+        values = np.zeros(start_nodes.size, dtype=np.float64)
+        for t, _, _, idx, rew in self._walk(sim, routes, t0, start_nodes, states,
+                                            np.arange(start_nodes.size), rng):
             values[idx] += self._disc[t - t0] * rew
-            if t + 1 >= self.horizon:
-                break
-            if term.any():
-                keep = ~term
-                ns, codes, nodes, idx = ns[keep], codes[keep], nodes[keep], idx[keep]
-                if idx.size == 0:
-                    break
-            nodes = routes.route(t, nodes, codes)
-            S = ns
         return values
 
 

@@ -16,7 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
-from objcomp_replay.planning.problems.rocksample import MOVES, RockSample, RockSampleConfig
+from objcomp_replay.planning.problems.rocksample import (
+    MOVES,
+    RockSample,
+    RockSampleConfig,
+)
 
 # The standard RockSample(7, 8) instance (Smith & Simmons 2004; the layout POMCP and DESPOT use).
 ROCKSAMPLE_7_8 = RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4),
