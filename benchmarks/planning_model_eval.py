@@ -131,12 +131,58 @@ def bootstrap_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tupl
     return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
+def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, trials: int) -> dict:
+    """Mean reward and CPU seconds per decision of the pomdp method for each (horizon, width,
+    particles, iterations), on the same synthetic piles and worlds (training-safe scenes: no
+    evaluation suite is read)."""
+    out = {}
+    for h, w, p, it in settings:
+        config = PlannerConfig(horizon=h, width=w, n_particles=p, iterations=it)
+        rewards, cpu, decisions = [], 0.0, 0
+        for task in ("clearing", "search"):
+            for scene in range(n_scenes):
+                nx, ny = [(4, 2), (3, 3)][scene % 2]
+                boxes, pair = pile(nx, ny, seed=100 + scene)
+                pc = make_percept(boxes, pair_prob=pair)
+                belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), seed=scene)
+                table = build_hypothesis_table(pc, belief, [], config)
+                success = table.root_success()
+                graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
+                model = ManipulationPOMDP(table, task, graspable, config)
+                restricted = _Restricted(model, restrict_action_set(success, table.hyp_prob,
+                                                                    config.max_grasps).grasps)
+                for trial in range(trials):
+                    c = time.process_time()
+                    r, moves = episode(model, restricted, "pomdp", config, seed=1000 * scene + trial)
+                    cpu += time.process_time() - c
+                    decisions += moves + (moves < MAX_MOVES)  # every move and the final stop
+                    rewards.append(r)
+        x = np.array(rewards)
+        key = f"h{h} w{w} p{p} i{it}"
+        out[key] = {"mean_reward": float(x.mean()), "se": float(x.std(ddof=1) / np.sqrt(x.size)),
+                    "cpu_s_per_decision": cpu / max(decisions, 1), "episodes": int(x.size)}
+        print(f"  {key:22s} mean reward {x.mean():6.3f} +- {out[key]['se']:.3f}  "
+              f"{out[key]['cpu_s_per_decision']:6.3f} s CPU per decision", flush=True)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", type=int, default=4)
     ap.add_argument("--trials", type=int, default=8, help="true worlds per scene and task")
     ap.add_argument("--discount", type=float, default=PlannerConfig().discount)
+    ap.add_argument("--curve", default="", help="value-versus-time curve of the pomdp method instead: "
+                    "semicolon-separated horizon,width,particles,iterations settings")
     args = ap.parse_args()
+    if args.curve:
+        settings = [tuple(int(v) for v in item.split(",")) for item in args.curve.split(";") if item]
+        print(f"pomdp method, {args.scenes} synthetic piles x {args.trials} worlds x 2 tasks, "
+              f"at most {MAX_MOVES} moves")
+        curve = value_time_curve(settings, args.scenes, args.trials)
+        path = OUT.with_name("planning_model_curve.json")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(curve, indent=2))
+        return
     config = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6, discount=args.discount)
     results: dict = {}
     t0 = time.perf_counter()
