@@ -131,6 +131,20 @@ def bootstrap_ci(x: np.ndarray, rng: np.random.Generator, n: int = 2000) -> tupl
     return float(np.quantile(means, 0.025)), float(np.quantile(means, 0.975))
 
 
+def scene_models(scene: int, task: str, config: PlannerConfig) -> tuple[ManipulationPOMDP, _Restricted]:
+    """The model of synthetic pile ``scene`` (belief from the real MCMC) and its restricted view."""
+    nx, ny = [(4, 2), (3, 3)][scene % 2]
+    boxes, pair = pile(nx, ny, seed=100 + scene)
+    pc = make_percept(boxes, pair_prob=pair)
+    belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), seed=scene)
+    table = build_hypothesis_table(pc, belief, [], config)
+    success = table.root_success()
+    graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
+    model = ManipulationPOMDP(table, task, graspable, config)
+    grasps = restrict_action_set(success, table.hyp_prob, config.max_grasps).grasps
+    return model, _Restricted(model, grasps)
+
+
 def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, trials: int) -> dict:
     """Mean reward and CPU seconds per decision of the pomdp method for each (horizon, width,
     particles, iterations), on the same synthetic piles and worlds (training-safe scenes: no
@@ -141,16 +155,7 @@ def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, t
         rewards, cpu, decisions = [], 0.0, 0
         for task in ("clearing", "search"):
             for scene in range(n_scenes):
-                nx, ny = [(4, 2), (3, 3)][scene % 2]
-                boxes, pair = pile(nx, ny, seed=100 + scene)
-                pc = make_percept(boxes, pair_prob=pair)
-                belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), seed=scene)
-                table = build_hypothesis_table(pc, belief, [], config)
-                success = table.root_success()
-                graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
-                model = ManipulationPOMDP(table, task, graspable, config)
-                restricted = _Restricted(model, restrict_action_set(success, table.hyp_prob,
-                                                                    config.max_grasps).grasps)
+                model, restricted = scene_models(scene, task, config)
                 for trial in range(trials):
                     c = time.process_time()
                     r, moves = episode(model, restricted, "pomdp", config, seed=1000 * scene + trial)
@@ -189,16 +194,7 @@ def main() -> None:
     for task in ("clearing", "search"):
         rewards = {m: [] for m in METHODS}
         for scene in range(args.scenes):
-            nx, ny = [(4, 2), (3, 3)][scene % 2]
-            boxes, pair = pile(nx, ny, seed=100 + scene)
-            pc = make_percept(boxes, pair_prob=pair)
-            belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), seed=scene)
-            table = build_hypothesis_table(pc, belief, [], config)
-            success = table.root_success()
-            graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
-            model = ManipulationPOMDP(table, task, graspable, config)
-            grasps = restrict_action_set(success, table.hyp_prob, config.max_grasps).grasps
-            restricted = _Restricted(model, grasps)
+            model, restricted = scene_models(scene, task, config)
             for trial in range(args.trials):
                 for m in METHODS:
                     r, _ = episode(model, restricted, m, config, seed=1000 * scene + trial)
