@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import ast
+import time
 from pathlib import Path
 
 import numpy as np
@@ -54,13 +55,25 @@ def test_step_only_model_gives_identical_plan():
     assert batched.value == looped.value
 
 
+class BatchOnly(StepOnly):
+    """A model exposing step and step_batch but not the array protocol."""
+
+    def step_batch(self, states, action, rng):
+        return self._inner.step_batch(states, action, rng)
+
+
 def test_step_only_rocksample_identical_plan():
+    # step_batch and per-particle step draw the same numbers: identical plans. (The array path
+    # steps a whole layer with mixed actions in one call, drawing in particle order: a different,
+    # equally distributed stream, so its plans are compared on values in the optimum tests.)
     rs = RockSample(RockSampleConfig(size=3, rocks=((1, 1), (2, 0)), start=(0, 1)))
     parts = rs.initial_particles(100, np.random.default_rng(0))
     kw = {"horizon": 3, "width": 3, "n_particles": 100, "iterations": 3, "discount": 0.95, "seed": 4}
-    g1 = PPGI(rs, **kw).plan(parts)
+    g1 = PPGI(BatchOnly(rs), **kw).plan(parts)
     g2 = PPGI(StepOnly(rs), **kw).plan(parts)
     assert graph_signature(g1) == graph_signature(g2)
+    g3 = PPGI(rs, **kw).plan(parts)  # the array path: same shape, deterministic
+    assert graph_signature(g3) == graph_signature(PPGI(rs, **kw).plan(parts))
 
 
 def test_layers_have_the_promised_shape():
@@ -105,9 +118,10 @@ def test_warm_start_reuses_the_advanced_graph():
     assert warm.stats.warm_started and not cold.stats.warm_started
     assert [len(layer) for layer in warm.layers] == [1, 4, 4, 4]
     # The first three layers come from the old graph (its remaining policy), so before any
-    # improvement the warm graph is already far better than a random one.
+    # improvement the warm graph is already better than a random one (whose root alone takes its
+    # best action against the random layers below).
     assert warm.layers[0][0].action == advanced.action
-    assert warm.value > cold.value + 10
+    assert warm.value > cold.value + 2
     improved = PPGI(model, horizon=4, width=4, n_particles=n, iterations=6, seed=1).plan(
         posterior, warm_start=advanced)
     assert improved.value >= warm.value - 3.0 and improved.action_values
@@ -132,9 +146,54 @@ def test_resampling_and_weighted_particles():
     assert g.action == "listen" and g.value == pytest.approx(-2.0)
 
 
-def test_time_budget_stops_early():
-    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # the first pass always runs
-    assert g.stats.iterations == 1 and g.stats.stopped_by_budget
+def test_time_budget_below_one_pass_keeps_the_initial_graph():
+    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # no pass fits: none is run or kept
+    assert g.stats.iterations == 0 and g.stats.stopped_by_budget
+    assert set(g.action_values) == set(Tiger().actions())  # the root is still valued
+
+
+class SlowTiger(Tiger):
+    """Tiger whose every batch step sleeps 2 ms: one improvement pass takes longer than the budget."""
+
+    def step_batch(self, states, action, rng):
+        time.sleep(0.002)
+        return super().step_batch(states, action, rng)
+
+
+def test_budget_is_honoured_on_a_slow_model_and_replays_exactly():
+    # An improvement pass costs ~ horizon**2 model calls, the evaluation ~ horizon: at horizon 12
+    # the first pass starts within the budget and cannot finish in it.
+    model = SlowTiger()
+    parts = model.initial_particles(200, np.random.default_rng(0))
+    kw = {"horizon": 12, "width": 4, "n_particles": 200, "iterations": 1000, "seed": 3}
+    budget = 0.5
+    planner = PPGI(model, time_budget_s=budget, **kw)
+    t = time.perf_counter()
+    g = planner.plan(parts)
+    elapsed = time.perf_counter() - t
+    # the promise is +10 %; + 0.05 s for one model call's granularity on a loaded machine
+    assert elapsed <= 1.1 * budget + 0.05, elapsed
+    assert g.stats.stopped_by_budget and g.stats.iterations < 1000
+    assert g.stats.particle_steps > g.stats.cut_pass_steps > 0  # the pass it cut was discarded
+    # the recorded pass count re-runs without a clock to the identical graph
+    again = planner.fixed(g.stats.iterations).plan(parts)
+    assert graph_signature(again) == graph_signature(g)
+    assert again.value == g.value and again.action_values == g.action_values
+    assert not again.stats.stopped_by_budget and again.stats.iterations == g.stats.iterations
+
+
+def test_budget_within_ten_percent_on_rocksample():
+    rs = RockSample(RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4),
+                                                     (5, 5), (1, 6)), start=(0, 3)))
+    parts = rs.initial_particles(500, np.random.default_rng(0))
+    PPGI(rs, horizon=2, width=2, n_particles=10, iterations=0).plan(parts)  # compile the kernel first
+    for budget in (0.5, 1.0):
+        planner = PPGI(rs, horizon=20, width=6, n_particles=500, iterations=10_000, discount=0.95,
+                       seed=1, time_budget_s=budget)
+        t = time.perf_counter()
+        g = planner.plan(parts)
+        assert time.perf_counter() - t <= 1.1 * budget + 0.05  # (+ one model call, see above)
+        assert g.stats.stopped_by_budget and g.stats.particle_steps > 0
 
 
 def test_discount_weighs_later_layers():
@@ -191,11 +250,14 @@ def test_terminal_particles_stop_collecting_reward():
 
 
 def test_solver_imports_nothing_from_manipulation():
-    tree = ast.parse(Path(ppgi_module.__file__).read_text())
-    names = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
-    names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    names: set[str] = set()
+    for path in Path(ppgi_module.__file__).parent.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     project = {m for m in names if m.startswith("objcomp_replay")}
-    assert project <= {"objcomp_replay.errors"}, project
+    assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.graph",
+                       "objcomp_replay.planning.ppgi.simulator", "objcomp_replay.planning.ppgi.solver"}, project
 
 
 def test_same_plan_in_fresh_processes_with_different_hash_seeds():
