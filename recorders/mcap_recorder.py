@@ -6,17 +6,25 @@ Layout of a file: the ``EpisodeConfig`` message first, then per step every messa
 so a process killed mid-episode leaves every complete step on disk in CRC-checked zstd chunks (the
 reader recovers them with a non-seeking pass). Log times are synthetic (step k at k + 1 seconds,
 one nanosecond per message), never wall clock, so the same episode gives the same bytes.
+
+Every CRC the format has is written: per chunk, the data section (which covers the records that
+carry none of their own: header, metadata, message indexes) and the summary section. An episode
+closed before ``write_summary`` (an exception or Ctrl-C in the loop) gets an ``EpisodeSummary``
+marked ``interrupted``, so a closed file still says it did not reach its end.
 """
 
 from __future__ import annotations
 
+import sys
 import time
 from pathlib import Path
 from typing import IO, Any
 
 from mcap.records import Schema
 from mcap.writer import CompressionType
+from mcap.writer import Writer as McapWriter
 from mcap_ros2.writer import Writer as Ros2Writer
+from mcap_ros2.writer import _library_identifier
 
 from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
@@ -25,6 +33,24 @@ from recorders.msgs import SCHEMA_VERSION, msgdef
 
 NS_PER_STEP = 1_000_000_000
 DEFAULT_CHUNK_SIZE = 4 * 1024 * 1024
+METADATA_NAME = "objcomp_episode"
+INTERRUPTED_KEY = "interrupted"  # summary key of an episode closed before its end: the reason
+
+
+class _Ros2Writer(Ros2Writer):
+    """``mcap_ros2``'s writer with the data-section CRC switched on (it exposes only chunk CRCs).
+
+    Same state as the parent's ``__init__`` sets up; only the wrapped ``mcap`` writer differs.
+    """
+
+    def __init__(self, output: IO[bytes], *, chunk_size: int) -> None:  # noqa: D107
+        self._writer = McapWriter(output=output, chunk_size=chunk_size,
+                                  compression=CompressionType.ZSTD, enable_crcs=True,
+                                  enable_data_crcs=True)
+        self._encoders = {}
+        self._channel_ids = {}
+        self._writer.start(profile="ros2", library=_library_identifier())
+        self._finished = False
 
 
 class McapEpisodeWriter:
@@ -40,15 +66,14 @@ class McapEpisodeWriter:
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         self.path = Path(path)
         self._stream: IO[bytes] = open(self.path, "wb")
-        self._writer = Ros2Writer(self._stream, chunk_size=chunk_size,
-                                  compression=CompressionType.ZSTD, enable_crcs=True)
+        self._writer = _Ros2Writer(self._stream, chunk_size=chunk_size)
         self._schemas: dict[str, Schema] = {}
         self._closed = False
         self._summary_written = False
         self.n_steps = 0
         self.total_reward = 0.0
         self.write_seconds: list[float] = []  # wall time of each write_step, for the benchmarks
-        self._writer.add_metadata("objcomp_episode", {
+        self._writer.add_metadata(METADATA_NAME, {
             "schema_version": str(SCHEMA_VERSION), "task": config.task, "method": config.method,
             "software_version": config.software_version})
         self._write(em.TOPIC_CONFIG, em.config_msg(config), log_time=0, sequence=0)
@@ -115,10 +140,22 @@ class McapEpisodeWriter:
         self._flush()
         self._summary_written = True
 
-    def close(self) -> None:
-        """Write the MCAP summary section and footer and close the file (idempotent)."""
+    def close(self, interrupted: str = "") -> None:
+        """Write the MCAP summary section and footer and close the file (idempotent).
+
+        Without a ``write_summary`` first, the episode did not reach its end: an ``EpisodeSummary``
+        holding ``{"interrupted": reason}`` is written so every reader can tell (``reason``: the
+        exception being handled, if any, else ``interrupted`` or "closed before its end").
+        """
         if self._closed:
             return
+        if not self._summary_written:
+            reason = interrupted or _current_exception() or "closed before its end"
+            try:
+                self.write_summary({INTERRUPTED_KEY: reason, "steps": self.n_steps,
+                                    "total_reward": self.total_reward})
+            except OSError:  # disk full or gone: the footer below may still get through, and a
+                pass  # file without any summary is also reported as not closed by the reader
         self._closed = True
         try:
             self._writer.finish()
@@ -130,3 +167,12 @@ class McapEpisodeWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _current_exception() -> str:
+    """'KeyboardInterrupt' / 'ValueError: ...' when called while an exception propagates."""
+    exc = sys.exc_info()[1]
+    if exc is None:
+        return ""
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__

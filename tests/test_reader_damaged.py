@@ -97,7 +97,7 @@ def test_truncated_file_yields_every_complete_step(small_episode, tmp_path):
         reader = EpisodeReader(cut_path)
         assert reader.truncated, cut
         assert reader.n_steps == n_complete, (cut, reader.cut_reason)
-        assert "ends mid-record" in reader.cut_reason
+        assert "cut off" in reader.cut_reason
         got = list(reader.steps())
         assert len(got) == n_complete
         for orig, back in zip(steps, got):
@@ -107,21 +107,30 @@ def test_truncated_file_yields_every_complete_step(small_episode, tmp_path):
         assert err.value.complete_steps == n_complete
 
 
-def test_corrupt_chunk_fails_its_crc_and_earlier_steps_survive(small_episode, tmp_path):
+@pytest.mark.parametrize("lost", [0, 1, 3])
+def test_corrupt_chunk_is_skipped_and_every_other_step_survives(small_episode, tmp_path, lost):
+    """A CRC failure in one step's chunk costs that step only, named in the reason."""
     path, steps = small_episode
     with open(path, "rb") as f:
         chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
-    target = chunks[2]  # step 1 (chunk 0 holds the config)
+    target = chunks[1 + lost]  # chunk 0 holds the config
     data = bytearray(path.read_bytes())
     middle = target.chunk_start_offset + target.chunk_length // 2
     data[middle] ^= 0xFF
     bad = tmp_path / "corrupt.mcap"
     bad.write_bytes(bytes(data))
     reader = EpisodeReader(bad)
-    assert reader.truncated and "corrupt" in reader.cut_reason
-    assert reader.n_steps == 1
-    (only,) = list(reader.steps())
-    assert_same(steps[0], only)
+    assert reader.truncated
+    assert f"step {lost} lost: the chunk at byte {target.chunk_start_offset} is corrupt" in \
+        reader.cut_reason
+    assert "cut off" not in reader.cut_reason
+    kept = [s for s in steps if s.step != lost]
+    assert reader.n_steps == len(kept)
+    got = list(reader.steps())
+    assert [g.step for g in got] == [k.step for k in kept]
+    for orig, back in zip(kept, got):
+        assert_same(orig, back)
+    assert [s.step for s in reader.step_summaries()] == [k.step for k in kept]
 
 
 _CHILD = textwrap.dedent("""

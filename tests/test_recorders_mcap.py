@@ -163,7 +163,10 @@ def test_bad_record_writes_nothing_and_closed_writer_refuses(tmp_path):
     with pytest.raises(InputError, match="closed"):
         w.write_step(good)
     reader = EpisodeReader(path)
-    assert reader.n_steps == 1 and not reader.truncated and reader.summary is None
+    # closed without write_summary: the file says the episode did not reach its end
+    assert reader.n_steps == 1 and reader.truncated and reader.interrupted
+    assert reader.summary["interrupted"] == "closed before its end"
+    assert "interrupted" in reader.cut_reason
 
 
 def test_empty_table_and_real_frame_without_pose_round_trip(tmp_path):

@@ -1,33 +1,34 @@
 """Read an episode MCAP back into the pipeline's dataclasses, robust to crashes and corruption.
 
 The reader never trusts the file's summary section: a recording cut off by a crash has none, and a
-seeking reader refuses it. Instead it streams the data section once with CRC validation
-(``NonSeekingReader(validate_crcs=True)``, in file order) to learn the config, the complete steps and
-where the file stops making sense, and streams it again to decode steps on demand. Steps are
-delimited by their ``StepEnd`` markers, so a step cut in half is never returned.
+corrupt one may lie. It walks the data section with :mod:`objcomp_replay.replay.mcap_scan`, which
+skips a chunk failing its CRC and goes on with the later ones, and checks the data-section and
+summary CRCs. Messages are grouped into steps by their log time (step k of the file is written at
+``(k + 1) * NS_PER_STEP`` ns, see recorders/mcap_recorder.py); a step counts as complete only when
+its ``StepEnd`` marker is there and counts exactly the messages read, so a step cut in half or
+missing a lost chunk is never returned, and the steps after it still are.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import EndOfFile, InvalidMagic
-from mcap.reader import NonSeekingReader
 from mcap.records import Channel, Message, Schema
 from mcap_ros2.decoder import DecoderFactory
 
 from objcomp_replay import types as T
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
+from objcomp_replay.replay.mcap_scan import MAGIC, Damage, McapScan
 from recorders import episode_messages as em
 from recorders import tagged_json
+from recorders.mcap_recorder import INTERRUPTED_KEY, METADATA_NAME, NS_PER_STEP
 from recorders.msgs import SCHEMA_VERSION
 
 KNOWN_SCHEMA_VERSIONS = (1, SCHEMA_VERSION)  # see recorders/msgs/__init__.py for what changed
 _CONFIG_TYPE = em.TOPIC_TYPES[em.TOPIC_CONFIG]
-_MCAP_MAGIC = b"\x89MCAP0\r\n"
 
 
 @dataclass
@@ -56,18 +57,27 @@ class StepSummary:
 class _Scan:
     config_msg: Any = None
     channels: dict[str, ChannelInfo] = field(default_factory=dict)
-    n_steps: int = 0
+    complete: list[int] = field(default_factory=list)  # file positions of the complete steps
+    step_numbers: dict[int, int] = field(default_factory=dict)  # position -> recorded step
+    partial: dict[int, str] = field(default_factory=dict)  # position -> why it is incomplete
     summary: dict[str, Any] | None = None
-    cut_reason: str = ""
+    damage: list[Damage] = field(default_factory=list)
+
+
+def _position(log_time: int) -> int:
+    """Write position of the step a log time belongs to (0, 1, ...); -1 for the config."""
+    return int(log_time // NS_PER_STEP) - 1
 
 
 class EpisodeReader:
     """An episode recording: ``.config``, ``.steps()``, ``.summary``, ``.truncated``, ``.cut_reason``.
 
     Raises ``FileNotFoundError`` for a missing file, ``RecordingError`` for a file that is not an
-    episode, ``SchemaVersionError`` for an unknown schema version. A damaged file (truncated, or a
-    chunk failing its CRC) opens; ``steps()`` yields its complete steps and ``truncated`` /
-    ``cut_reason`` say what went wrong; ``raise_if_truncated()`` turns that into an error.
+    episode (or whose config is unreadable), ``SchemaVersionError`` for an unknown schema version.
+    A damaged file opens: ``steps()`` yields every complete step (also those after a lost one),
+    ``problems`` lists what was skipped or is missing (one sentence each, "corrupt" or "cut off"),
+    ``interrupted`` says the episode stopped before its end, ``truncated`` is True when anything
+    at all is wrong and ``cut_reason`` joins the problems; ``raise_if_truncated()`` raises them.
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -77,60 +87,44 @@ class EpisodeReader:
         if self.path.is_dir():
             raise RecordingError(f"{self.path} is a directory, not an episode recording")
         with open(self.path, "rb") as f:
-            magic = f.read(len(_MCAP_MAGIC))
-        if magic != _MCAP_MAGIC:
+            magic = f.read(len(MAGIC))
+        if magic != MAGIC:
             raise RecordingError(f"{self.path} is not an MCAP file (it does not start with the "
                                  "MCAP magic bytes)")
+        self._mcap = McapScan(self.path)
         scan = self._scan()
         self._config_msg = scan.config_msg
         self.schema_version: int = int(scan.config_msg.schema_version)
         self.config: T.EpisodeConfig = em.config_from_msg(scan.config_msg)
         self.channels: list[ChannelInfo] = list(scan.channels.values())
-        self.n_steps: int = scan.n_steps
+        self._complete = set(scan.complete)
+        self.n_steps: int = len(scan.complete)
         self.summary: dict[str, Any] | None = scan.summary
-        self.cut_reason: str = scan.cut_reason
-        self.truncated: bool = bool(scan.cut_reason)
+        self.damage: list[Damage] = scan.damage
+        self.interrupted: bool = bool(scan.summary and scan.summary.get(INTERRUPTED_KEY))
+        self.problems: list[str] = self._problems(scan)
+        self.truncated: bool = bool(self.problems)
+        self.cut_reason: str = ("; ".join(self.problems) +
+                                f"; {self.n_steps} complete steps readable") if self.problems else ""
 
     # -------------------------------------------------------------- streaming
 
-    def _stream(self, on_cut: Callable[[str], None]) -> Iterator[tuple[Schema | None, Channel, Message]]:
-        """Messages in file order; a failure after the start is reported to ``on_cut``, not raised."""
-        with open(self.path, "rb") as f:
-            reader = NonSeekingReader(f, validate_crcs=True)
-            it = reader.iter_messages(log_time_order=False)
-            n = 0
-            while True:
-                try:
-                    item = next(it)
-                except StopIteration:
-                    return
-                except InvalidMagic as exc:
-                    raise RecordingError(f"{self.path} is not an MCAP file ({exc})") from exc
-                except EndOfFile:
-                    on_cut(f"the file ends mid-record at byte {f.tell()} (writing was interrupted)")
-                    return
-                except Exception as exc:  # noqa: BLE001 - any failure past the start is damage
-                    # CRCValidationError is a ValueError; zstd, struct and McapError: corrupt bytes
-                    if n == 0 and f.tell() <= 8:
-                        raise RecordingError(f"{self.path} is not an MCAP file ({exc})") from exc
-                    if f.tell() >= self.path.stat().st_size:
-                        on_cut(f"the file ends mid-record at byte {f.tell()} (writing was "
-                               "interrupted)")
-                    else:
-                        on_cut(f"corrupt data near byte {f.tell()}: {type(exc).__name__}: {exc}")
-                    return
-                n += 1
-                yield item
+    def _messages(self) -> Iterator[tuple[Schema | None, Channel, Message]]:
+        return self._mcap.messages()
 
     def _scan(self) -> _Scan:
         scan = _Scan()
         decoders = _Decoders()
-        pending = 0
-        cut: list[str] = []
-        for i, (schema, channel, message) in enumerate(self._stream(cut.append)):
+        current, count = None, 0
+        first = True
+        for schema, channel, message in self._messages():
             topic = channel.topic
-            if i == 0:
+            if first:
+                first = False
                 if topic != em.TOPIC_CONFIG or schema is None or schema.name != _CONFIG_TYPE:
+                    if self._mcap.damage:
+                        raise RecordingError(f"{self.path}: the episode config is unreadable "
+                                             f"({self._mcap.damage[0].text})")
                     raise RecordingError(
                         f"{self.path} is not an objcomp episode (first message is on {topic!r})")
                 scan.config_msg = decoders.decode(schema, channel, message)
@@ -143,22 +137,81 @@ class EpisodeReader:
             if info is None:
                 info = scan.channels[topic] = ChannelInfo(topic, schema.name if schema else "")
             info.message_count += 1
-            if topic == em.TOPIC_STEP_END:
-                scan.n_steps += 1
-                pending = 0
-            elif topic == em.TOPIC_SUMMARY:
-                scan.summary = tagged_json.loads(decoders.decode(schema, channel, message).summary_json)
-            elif i > 0:
-                pending += 1
+            if topic in (em.TOPIC_CONFIG, em.TOPIC_SUMMARY):
+                if topic == em.TOPIC_SUMMARY:
+                    scan.summary = tagged_json.loads(
+                        decoders.decode(schema, channel, message).summary_json)
+                continue
+            pos = _position(message.log_time)
+            if pos != current:
+                if current is not None and count:
+                    scan.partial.setdefault(current, "no step-end marker")
+                current, count = pos, 0
+            if topic != em.TOPIC_STEP_END:
+                count += 1
+                continue
+            end = decoders.decode(schema, channel, message)
+            scan.step_numbers[pos] = int(end.step)
+            if int(end.n_messages) == count:
+                scan.complete.append(pos)
+                scan.partial.pop(pos, None)
+            else:
+                scan.partial[pos] = (f"{count} of its {int(end.n_messages)} messages read")
+            current, count = None, 0
+        if current is not None and count:
+            scan.partial.setdefault(current, "no step-end marker")
+        scan.damage = list(self._mcap.damage)
         if scan.config_msg is None:
-            reason = f": {cut[0]}" if cut else ""
+            reason = f": {scan.damage[0].text}" if scan.damage else ""
             raise RecordingError(f"{self.path} holds no episode config{reason}")
-        if cut:
-            scan.cut_reason = f"{cut[0]}; {scan.n_steps} complete steps readable"
-        elif pending:
-            scan.cut_reason = (f"the last step is incomplete ({pending} messages without a step-end "
-                               f"marker); {scan.n_steps} complete steps readable")
         return scan
+
+    def _problems(self, scan: _Scan) -> list[str]:
+        """One sentence per problem: each damaged part with the steps it cost, then the rest."""
+        complete = set(scan.complete)
+        offsets = [scan.step_numbers[p] - p for p in scan.complete]
+        offset = offsets[0] if offsets else 0  # recorded step number minus write position
+        last_complete = max(complete, default=-1)
+
+        def name(p: int) -> str:
+            if p > last_complete and scan.summary is None:
+                return f"step {p + offset} (or the episode summary)"
+            return f"step {p + offset}"
+
+        out: list[str] = []
+        named: set[int] = set()
+        for d in scan.damage:
+            lost: list[int] = []
+            if d.log_times is not None:
+                first, last = (_position(t) for t in d.log_times)
+                lost = [p for p in range(max(first, 0), last + 1) if p not in complete]
+                named.update(lost)
+            out.append(f"{', '.join(name(p) for p in lost)} lost: {d.text}" if lost else d.text)
+        for p in sorted(set(scan.partial) - named - complete):
+            out.append(f"{name(p)} is incomplete ({scan.partial[p]})")
+        if not any(d.in_data for d in scan.damage):
+            out.extend(self._metadata_problems(scan))
+        if scan.summary is None:
+            if not any(d.cause == "cut off" for d in scan.damage):
+                out.append("the episode has no summary (it was not closed)")
+        elif scan.summary.get(INTERRUPTED_KEY):
+            out.append(f"the episode was interrupted before its end "
+                       f"({scan.summary.get(INTERRUPTED_KEY)})")
+        return out
+
+    def _metadata_problems(self, scan: _Scan) -> list[str]:
+        """The Metadata record (no CRC of its own) must agree with the CRC-checked config."""
+        meta = self._mcap.metadata.get(METADATA_NAME)
+        if meta is None:
+            return []
+        c = em.config_from_msg(scan.config_msg)
+        want = {"task": c.task, "method": c.method,
+                "schema_version": str(int(scan.config_msg.schema_version))}
+        bad = [k for k, v in want.items() if k in meta and meta[k] != v]
+        if not bad:
+            return []
+        return [f"the {METADATA_NAME} Metadata record is corrupt (its {', '.join(bad)} "
+                "disagree(s) with the CRC-checked episode config)"]
 
     # -------------------------------------------------------------- public
 
@@ -179,6 +232,11 @@ class EpisodeReader:
                                    stop=bool(d.stop), reward=float(end.reward), outcome=outcome))
         return out
 
+    def incomplete_error(self, done: str) -> TruncatedRecordingError:
+        """The error a replay reports after processing the complete steps (``done`` says what)."""
+        return TruncatedRecordingError(f"{self.path}: {'; '.join(self.problems)}; {done}",
+                                       complete_steps=self.n_steps)
+
     def raise_if_truncated(self) -> None:
         """Raise ``TruncatedRecordingError`` (with the complete step count) for a damaged file."""
         if self.truncated:
@@ -188,31 +246,21 @@ class EpisodeReader:
     def _step_messages(self, topics: set[str] | None) -> Iterator[dict[str, Any]]:
         decoders = _Decoders()
         msgs: dict[str, Any] = {}
-        n_in_step = 0
-        done = 0
-        first = True
-        for schema, channel, message in self._stream(lambda reason: None):
-            if first:
-                first = False
-                continue  # the config
+        current = None
+        for schema, channel, message in self._messages():
             topic = channel.topic
-            if topic == em.TOPIC_SUMMARY:
+            if topic in (em.TOPIC_CONFIG, em.TOPIC_SUMMARY):
                 continue
-            if topic != em.TOPIC_STEP_END:
-                n_in_step += 1
-                if topics is None or topic in topics:
-                    msgs[topic] = decoders.decode(schema, channel, message)
+            pos = _position(message.log_time)
+            if pos not in self._complete:
                 continue
-            end = decoders.decode(schema, channel, message)
-            if int(end.n_messages) != n_in_step:
-                raise RecordingError(f"{self.path}: step {end.step} has {n_in_step} messages, its "
-                                     f"step-end marker counts {end.n_messages}")
-            msgs[topic] = end
-            yield msgs
-            done += 1
-            if done >= self.n_steps:
-                return
-            msgs, n_in_step = {}, 0
+            if pos != current:
+                current, msgs = pos, {}
+            if topic == em.TOPIC_STEP_END or topics is None or topic in topics:
+                msgs[topic] = decoders.decode(schema, channel, message)
+            if topic == em.TOPIC_STEP_END:
+                yield msgs
+                current, msgs = None, {}
 
 
 class _Decoders:
