@@ -33,7 +33,7 @@ from pathlib import Path
 
 from mcap.data_stream import ReadDataStream
 from mcap.opcode import Opcode
-from mcap.records import Channel, Header, Message, Metadata, Schema
+from mcap.records import Channel, Header, Message, MessageIndex, Metadata, Schema
 
 MAGIC = b"\x89MCAP0\r\n"
 _KNOWN = {int(op) for op in Opcode}
@@ -95,6 +95,7 @@ class _Walk:
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
         self.orphans: list[int] = []  # offsets of messages whose channel is unknown
+        self.validated: set[int] = set()  # chunk offsets found (and CRC-checked) by _resync
         # a file ending in the magic was finished by its writer: running past its end is
         # corruption (a damaged length), not a crash
         self.finished = self.size >= 2 * len(MAGIC) and buf[-len(MAGIC):] == MAGIC
@@ -109,7 +110,8 @@ class _Walk:
         yield from self._data()
         if self.orphans:
             self.damage(self.orphans[0], "corrupt", f"{len(self.orphans)} message(s) in intact "
-                        "chunks use channels defined only in a lost chunk and cannot be decoded")
+                        "chunks use channels defined only in a lost (corrupt or cut off) chunk and cannot be "
+                        "decoded")
 
     def _preload_summary(self) -> None:
         """Schemas and channels from a summary section that passes its CRC.
@@ -146,6 +148,8 @@ class _Walk:
                             f"header of the record starting at byte {pos}")
                 return
             op, length = struct.unpack_from("<BQ", buf, pos)
+            if pos in self.validated:  # found by _resync: a chunk passing its CRC, whatever
+                op = Opcode.CHUNK  # its (possibly damaged) opcode byte says
             body = pos + 9
             end = body + length
             if op in _KNOWN and end > size and not self.finished:
@@ -159,14 +163,26 @@ class _Walk:
                 if pos is None:
                     return
                 continue
-            if op == Opcode.DATA_END:
+            if op == Opcode.DATA_END and length == 4:
                 self._data_end(pos, body)
+                return
+            if op == Opcode.DATA_END:
+                self.damage(pos, "corrupt", f"the DataEnd record at byte {pos} is corrupt (length "
+                            f"{length}, not 4); its summary section was not checked")
                 return
             if op == Opcode.FOOTER:
                 return  # a file without summary whose DataEnd was lost: nothing more to read
             ok = True
             if op == Opcode.CHUNK:
                 records, why = self._chunk(body, length)
+                inner = self._inner_end(body)
+                if records is None and inner not in (None, end) and inner <= size:
+                    # the record length is the damaged field: the content says where it ends
+                    records, _ = self._chunk(body, inner - body)
+                    if records is not None:
+                        self.damage(pos, "corrupt", f"the chunk at byte {pos} has a corrupt record "
+                                    "length; its content passed its CRC and was read")
+                        end = inner
                 if records is None:
                     ok = False
                     self.damage(pos, "corrupt", f"the chunk at byte {pos} is corrupt ({why})",
@@ -180,9 +196,11 @@ class _Walk:
                     ok = False
                     self.damage(pos, "corrupt", f"the {_NAMES[op]} record at byte {pos} is "
                                 f"corrupt ({type(exc).__name__}: {exc})")
-            if not ok and not self._plausible(end):
-                # the record's own length may be the damaged field: look for the next chunk
-                pos = self._resync(pos, None)
+            if not self._plausible(end):
+                # the record's own length is damaged: look for the next chunk after its start
+                pos = self._resync(pos, None if not ok else f"corrupt record header at byte "
+                                   f"{end} (after the {_NAMES[op]} record at byte {pos}, unless "
+                                   "that record's length is the damaged field)")
                 if pos is None:
                     return
                 continue
@@ -191,9 +209,10 @@ class _Walk:
     def _plausible(self, pos: int) -> bool:
         """Whether a record header at ``pos`` looks valid (known opcode, fits in the file)."""
         if pos + 9 > self.size:
-            return pos == self.size and not self.finished
+            return not self.finished
         op, length = struct.unpack_from("<BQ", self.buf, pos)
-        return op in _KNOWN and pos + 9 + length <= self.size
+        # a record running past the end of an unfinished file is a cut, reported where it starts
+        return op in _KNOWN and (pos + 9 + length <= self.size or not self.finished)
 
     def _resync(self, pos: int, reason: str | None) -> int | None:
         """The offset of the next chunk passing its CRC (or of DataEnd) after ``pos``; None if
@@ -220,13 +239,25 @@ class _Walk:
             at = buf.find(mark, start + _MARK_AT, limit + _MARK_AT)
             while at != -1:
                 cand = at - _MARK_AT
-                if buf[cand] == Opcode.CHUNK and self._plausible(cand):
-                    length = struct.unpack_from("<Q", buf, cand + 1)[0]
-                    if self._chunk(cand + 9, length)[0] is not None:
-                        cands.append(cand)
-                        break
+                length = struct.unpack_from("<Q", buf, cand + 1)[0]
+                # the opcode byte itself may be the damaged one: the chunk's CRC decides
+                if cand + 9 + length <= self.size and self._chunk(cand + 9, length)[0] is not None:
+                    cands.append(cand)
+                    self.validated.add(cand)
+                    break
                 at = buf.find(mark, at + 1, limit + _MARK_AT)
         return min(cands) if cands else None
+
+    def _inner_end(self, body: int) -> int | None:
+        """Where a chunk ends according to its own compression and records length fields."""
+        at = body + _CHUNK_FIXED
+        if at + 4 > self.size:
+            return None
+        (clen,) = struct.unpack_from("<I", self.buf, at)
+        at += 4 + clen
+        if at + 8 > self.size:
+            return None
+        return at + 8 + struct.unpack_from("<Q", self.buf, at)[0]
 
     def _chunk_times(self, pos: int) -> tuple[int, int] | None:
         if pos + 9 + 16 > self.size:
@@ -275,20 +306,20 @@ class _Walk:
         pos = 0
         while pos < len(records):
             if pos + 9 > len(records):
-                self.damage(chunk_pos, "corrupt", f"the chunk at byte {chunk_pos} ends inside a "
-                            "record (its CRC matched: written damaged)")
+                self.damage(chunk_pos, "corrupt", f"the chunk at byte {chunk_pos} is corrupt: it "
+                            "ends inside a record (its CRC matched: written damaged)")
                 return
             op, length = struct.unpack_from("<BQ", records, pos)
             body, end = pos + 9, pos + 9 + length
             if end > len(records):
-                self.damage(chunk_pos, "corrupt", f"a record in the chunk at byte {chunk_pos} "
-                            "runs past the chunk")
+                self.damage(chunk_pos, "corrupt", f"the chunk at byte {chunk_pos} is corrupt: a "
+                            "record runs past its end")
                 return
             try:
                 yield from self._record(op, body, length, records)
             except Exception as exc:  # noqa: BLE001
-                self.damage(chunk_pos, "corrupt", f"a {_NAMES.get(op, hex(op))} record in the "
-                            f"chunk at byte {chunk_pos} cannot be parsed ({exc})")
+                self.damage(chunk_pos, "corrupt", f"the chunk at byte {chunk_pos} is corrupt: a "
+                            f"{_NAMES.get(op, hex(op))} record in it does not parse ({exc})")
             pos = end
 
     def _record(self, op: int, body: int, length: int, source=None
@@ -312,6 +343,8 @@ class _Walk:
             self.channels[channel.id] = channel
         elif op == Opcode.HEADER:
             self.scan.header = Header.read(stream)
+        elif op == Opcode.MESSAGE_INDEX:
+            MessageIndex.read(stream)
         elif op == Opcode.METADATA:
             meta = Metadata.read(stream)
             self.scan.metadata[meta.name] = dict(meta.metadata)
@@ -328,8 +361,8 @@ class _Walk:
         (crc,) = struct.unpack_from("<I", buf, body)
         data_damaged = any(d.in_data for d in self.scan.damage)
         if crc and not data_damaged and zlib.crc32(buf[:pos]) != crc:
-            self.damage(pos, "corrupt", "the data section fails its CRC although every chunk "
-                        "passes its own: a record without a CRC of its own (header, metadata or "
+            self.damage(pos, "corrupt", "the data section is corrupt: it fails its CRC although "
+                        "every chunk passes its own; a record without a CRC of its own (header, metadata or "
                         "message index) is damaged; every message was read")
         self._summary(body + 4)
 
@@ -344,6 +377,10 @@ class _Walk:
                 op, length = struct.unpack_from("<BQ", buf, pos)
                 if op not in _KNOWN:
                     break
+                if op == Opcode.FOOTER and pos + _FOOTER_LEN + len(MAGIC) == size:
+                    self.damage(size - len(MAGIC), "corrupt", "the closing MCAP magic bytes are "
+                                "corrupt (every message was read)", in_data=False)
+                    return
                 if pos + 9 + length > size:
                     self.damage(pos, "cut off", f"the file is cut off at byte {size}, in its "
                                 "summary section (every message was read)", in_data=False)
@@ -354,22 +391,22 @@ class _Walk:
                             "of its summary section or footer (every message was read)",
                             in_data=False)
             else:
-                self.damage(pos, "corrupt", "the file does not end with the MCAP magic bytes "
-                            "(its end is damaged; every message was read)", in_data=False)
+                self.damage(pos, "corrupt", "the end of the file is corrupt (it does not end "
+                            "with the MCAP magic bytes; every message was read)", in_data=False)
             return
         if footer < start or buf[footer] != Opcode.FOOTER or \
                 struct.unpack_from("<Q", buf, footer + 1)[0] != _FOOTER_LEN - 9:
-            self.damage(footer, "corrupt", "the footer record is damaged (the data section was "
+            self.damage(footer, "corrupt", "the footer record is corrupt (the data section was "
                         "read linearly; every message was read)", in_data=False)
             return
         summary_start, _, crc = struct.unpack_from("<QQI", buf, footer + 9)
         if summary_start not in (0, start):
-            self.damage(footer, "corrupt", f"the footer points to a summary at byte "
-                        f"{summary_start}, but it starts at byte {start} (the data section was "
+            self.damage(footer, "corrupt", f"the footer is corrupt: it points to a summary at "
+                        f"byte {summary_start}, but it starts at byte {start} (the data section was "
                         "read linearly; every message was read)", in_data=False)
             return
         if crc and zlib.crc32(buf[start:footer + _FOOTER_LEN - 4]) != crc:
-            self.damage(start, "corrupt", "the summary section fails its CRC (a schema, channel, "
-                        "statistics or index record of the summary, or the footer, is damaged; "
+            self.damage(start, "corrupt", "the summary section is corrupt: it fails its CRC (a schema, "
+                        "channel, statistics or index record, or the footer, is damaged; "
                         "the data section was read linearly and every message was read)",
                         in_data=False)
