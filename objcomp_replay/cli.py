@@ -1,15 +1,33 @@
-"""The ``objcomp-replay`` command: discovers sub-commands and turns errors into one clear line."""
+"""The ``objcomp-replay`` command: discovers sub-commands and turns input errors into one line.
+
+The error contract, the same for every sub-command:
+
+* a bad input the user can fix (an :class:`~objcomp_replay.errors.ObjcompError`, or a file-system
+  error: missing file, a folder where a file was expected, no permission, an existing file where
+  a folder is made) prints ``objcomp-replay COMMAND: error: <one line>`` on stderr, exit 2;
+* a bad option is refused by argparse before any work starts (objcomp_replay/options.py), exit 2;
+* a closed stdout (``objcomp-replay info X | head -1``) is not an error: the rest of the output
+  is dropped quietly and the command still finishes and returns its own exit code;
+* Ctrl-C prints one line, exit 130;
+* anything else is a bug in the toolkit, not in the input: it propagates with its traceback
+  (exit 1), so it gets reported instead of disguised as a user error.
+"""
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import sys
 from collections.abc import Sequence
+from typing import IO
 
 from objcomp_replay import __version__, commands
 from objcomp_replay.errors import ObjcompError
+
+INPUT_ERRORS = (ObjcompError, FileNotFoundError, IsADirectoryError, NotADirectoryError,
+                PermissionError, FileExistsError)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -33,20 +51,75 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _PipeGuard:
+    """A stdout that swallows a closed pipe: the first BrokenPipeError points the real file
+    descriptor at /dev/null (so the interpreter's final flush is silent) and drops the rest."""
+
+    def __init__(self, stream: IO[str]) -> None:
+        self._stream = stream
+        self.broken = False
+
+    def _closed(self) -> None:
+        self.broken = True
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self._stream.fileno())
+            os.close(devnull)
+        except (OSError, ValueError, AttributeError):  # not a real file (a test's capture)
+            pass
+
+    def write(self, text: str) -> int:
+        if not self.broken:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._closed()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.broken:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._closed()
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage error (one line, 2) or --help/--version (0)
+        return int(exc.code or 0)
     if not getattr(args, "func", None):
         parser.print_help()
         return 0
+    real_stdout = sys.stdout
+    sys.stdout = guard = _PipeGuard(real_stdout)
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        guard.flush()
+        return code
     except KeyboardInterrupt:
         print("objcomp-replay: interrupted", file=sys.stderr)
         return 130
-    except (ObjcompError, FileNotFoundError, IsADirectoryError, PermissionError, ValueError) as exc:
-        print(f"objcomp-replay {args.command}: error: {exc}", file=sys.stderr)
+    except INPUT_ERRORS as exc:
+        guard.flush()
+        print(f"objcomp-replay {args.command}: error: {_one_line(exc)}", file=sys.stderr)
         return 2
+    finally:
+        sys.stdout = real_stdout
+
+
+def _one_line(exc: BaseException) -> str:
+    """The message on one line (OS errors as 'strerror: filename', as a user reads them)."""
+    if isinstance(exc, OSError) and exc.strerror and exc.filename is not None:
+        text = f"{exc.strerror}: {exc.filename}"
+    else:
+        text = str(exc) or type(exc).__name__
+    return " ".join(text.split())
 
 
 if __name__ == "__main__":

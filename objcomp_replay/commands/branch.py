@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("branch", help="restore a simulated recording at a step, continue with "
@@ -13,12 +15,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "as a new episode in DIR, and DIR/branches.parquet holds the outcome "
                        "difference (effect). Run 0 keeps the recorded seed; runs 1.. re-draw.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
-    p.add_argument("--at", required=True, type=int, metavar="STEP")
+    p.add_argument("--at", required=True, type=opt.index, metavar="STEP")
     p.add_argument("--method", required=True)
-    p.add_argument("--runs", type=int, default=1)
-    p.add_argument("--out", required=True, type=Path, metavar="DIR")
+    p.add_argument("--runs", type=opt.count, default=1)
+    p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
     p.add_argument("--rrd", action="store_true", help="also write a .rrd per branch")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=opt.count, default=1, help="processes for a folder")
     p.set_defaults(func=run)
 
 

@@ -6,6 +6,8 @@ import argparse
 import warnings
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare methods over a folder of episodes",
@@ -14,10 +16,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "per step and stage, and decision agreement from counterfactual tables "
                        "found under DIR.")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder with episodes.parquet (any depth)")
-    p.add_argument("--plot", type=Path, metavar="FIG.png", help="write the comparison figure")
+    p.add_argument("--plot", type=opt.out_file(".png", ".pdf", ".svg"), metavar="FIG.png", help="write the comparison figure")
     p.add_argument("--no-timings", action="store_true",
                    help="do not read the MCAPs for per-step running times")
-    p.add_argument("--p-adjust", default="holm",
+    p.add_argument("--p-adjust", default="holm", type=opt.one_of(opt.P_ADJUST_METHODS),
                    help="multiple-test correction of the Conover tests (scikit-posthocs names)")
     p.set_defaults(func=run)
 

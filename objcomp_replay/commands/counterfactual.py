@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("counterfactual", help="decisions every method would make on a recording",
@@ -14,19 +16,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "agrees with the executed action. A folder processes every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--methods", required=True, help="comma-separated methods, or 'all'")
-    p.add_argument("--out", required=True, type=Path, metavar="TABLE",
+    p.add_argument("--out", required=True, type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
                    help="output table, .parquet or .csv")
-    p.add_argument("--rrd", type=Path, metavar="OUT.rrd",
+    p.add_argument("--rrd", type=opt.out_file(".rrd"), metavar="OUT.rrd",
                    help="also write the choices for the Rerun viewer (single recording only)")
     p.add_argument("--resample-belief", action="store_true",
                    help="re-sample the belief with the recorded seed and the MCMC settings below "
                    "instead of deciding on the recorded belief")
     g = p.add_argument_group("MCMC settings for --resample-belief (default: as recorded)")
-    g.add_argument("--n-samples", type=int, help="|H|, samples kept after pruning")
-    g.add_argument("--n-ess", type=int, help="N_ESS, target minimum effective sample size")
-    g.add_argument("--n-start", type=int, help="N_start, CFTP start states")
-    g.add_argument("--t-max", type=int, help="T_max, horizon limit")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    g.add_argument("--n-samples", type=opt.count, help="|H|, samples kept after pruning")
+    g.add_argument("--n-ess", type=opt.count, help="N_ESS, target minimum effective sample size")
+    g.add_argument("--n-start", type=opt.count, help="N_start, CFTP start states")
+    g.add_argument("--t-max", type=opt.count, help="T_max, horizon limit")
+    p.add_argument("--workers", type=opt.count, default=1, help="processes for a folder")
     p.set_defaults(func=run)
 
 

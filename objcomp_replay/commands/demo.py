@@ -10,18 +10,20 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     sp = subparsers.add_parser("demo", help="scene panels and one recorded search episode per method",
                                description="Write an RGB | depth | ground-truth panel for the first "
                                "scenes of every suite, then run and record a short search episode "
                                "with each method on the same scene.")
-    sp.add_argument("--out", required=True, help="output folder (created)")
-    sp.add_argument("--scenes", type=int, default=1, help="panels per suite (default 1)")
-    sp.add_argument("--seed", type=int, default=0)
+    sp.add_argument("--out", required=True, type=opt.out_dir, help="output folder (created)")
+    sp.add_argument("--scenes", type=opt.count, default=1, help="panels per suite (default 1)")
+    sp.add_argument("--seed", type=opt.seed, default=0)
     sp.add_argument("--noise", action="store_true", help="apply the Kinect-style depth noise model")
-    sp.add_argument("--max-steps", type=int, default=3, help="steps per demo episode (default 3)")
-    sp.add_argument("--workers", type=int, default=2, help="parallel episode processes (default 2)")
+    sp.add_argument("--max-steps", type=opt.count, default=3, help="steps per demo episode (default 3)")
+    sp.add_argument("--workers", type=opt.count, default=2, help="parallel episode processes (default 2)")
     sp.add_argument("--panels-only", action="store_true", help="write the panels, run no episode")
     sp.set_defaults(func=run)
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -27,16 +28,16 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labels", help="ground-truth instance label topic (mono16: 0 none, 1 table, "
                    "2.. objects), stored as the frames' gt_body")
     p.add_argument("--outcomes", type=Path, help="outcomes sidecar (.json/.csv, docs/sidecar.md)")
-    p.add_argument("--out", required=True, type=Path, help="episode file to write (.mcap)")
-    p.add_argument("--rrd", type=Path, help="also write a Rerun recording")
-    p.add_argument("--tolerance", type=float, default=None,
+    p.add_argument("--out", required=True, type=opt.out_file(".mcap"), help="episode file to write (.mcap)")
+    p.add_argument("--rrd", type=opt.out_file(".rrd"), help="also write a Rerun recording")
+    p.add_argument("--tolerance", type=opt.positive_float, default=None,
                    help="stamp pairing tolerance in seconds (default 0.02)")
     p.add_argument("--task", choices=TASKS, default="clearing")
     p.add_argument("--method", choices=METHODS, default="max-utility",
                    help="method whose decision is recorded at every frame")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-frames", type=int, default=None)
-    p.add_argument("--samples", type=int, default=None,
+    p.add_argument("--seed", type=opt.seed, default=0)
+    p.add_argument("--max-frames", type=opt.count, default=None)
+    p.add_argument("--samples", type=opt.count, default=None,
                    help="MCMC samples kept per belief (paper: 2000)")
     p.add_argument("--no-table", action="store_true",
                    help="do not add the episode to episodes.parquet beside --out (which lets "

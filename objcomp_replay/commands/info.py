@@ -1,12 +1,14 @@
 """``objcomp-replay info FILE.mcap``: what an episode recording holds, and whether it is whole.
 
 Prints the config, every step's action, outcome and reward, and the channels. A damaged file
-prints everything readable first and then fails with one line (exit 2), so scripts notice.
+(cut off, corrupt, or an episode interrupted before its end) prints everything readable first,
+then what was skipped, and fails with one line (exit 2), so scripts notice.
 """
 
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 from objcomp_replay.replay.reader import EpisodeReader
 
@@ -15,7 +17,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser("info", help="summarise an episode recording (.mcap)",
                               description="Print an episode recording's config, steps, channels "
                               "and whether it was cut off.")
-    p.add_argument("file", metavar="FILE.mcap", help="episode recording written by simulate")
+    p.add_argument("file", type=Path, metavar="FILE.mcap",
+                   help="episode recording written by simulate")
     p.set_defaults(func=run)
 
 
@@ -52,9 +55,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"summary  {reader.summary}")
     else:
         print("summary  none (episode not closed)")
+    print(f"interrupted {'yes: ' + str(reader.summary['interrupted']) if reader.interrupted else 'no'}")
     print("channels")
     for ch in reader.channels:
         print(f"  {ch.topic:<30} {ch.schema:<36} {ch.message_count:>5} messages")
+    for problem in reader.problems:
+        print(f"skipped  {problem}")
     print(f"truncated {'yes: ' + reader.cut_reason if reader.truncated else 'no'}")
     reader.raise_if_truncated()
     return 0

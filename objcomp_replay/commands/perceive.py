@@ -8,6 +8,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from objcomp_replay import options as opt
+
 from objcomp_replay.errors import InputError
 
 
@@ -16,15 +18,15 @@ def register(subparsers) -> None:
                               "candidate connections")
     p.add_argument("--rgb", type=Path, help="8-bit colour image")
     p.add_argument("--depth", type=Path, help="16-bit depth image in millimetres (0 = invalid)")
-    p.add_argument("--fx", type=float)
-    p.add_argument("--fy", type=float)
-    p.add_argument("--cx", type=float)
-    p.add_argument("--cy", type=float)
-    p.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth unit")
+    p.add_argument("--fx", type=opt.positive_float)
+    p.add_argument("--fy", type=opt.positive_float)
+    p.add_argument("--cx", type=opt.finite_float)
+    p.add_argument("--cy", type=opt.finite_float)
+    p.add_argument("--depth-scale", type=opt.positive_float, default=0.001, help="metres per depth unit")
     p.add_argument("--suite", help="sim scene suite instead of image files, e.g. clearing-v1")
-    p.add_argument("--index", type=int, default=0, help="scene index in --suite")
+    p.add_argument("--index", type=opt.index, default=0, help="scene index in --suite")
     p.add_argument("--noise", action="store_true", help="sim: Kinect-like camera noise")
-    p.add_argument("--png", type=Path, required=True, help="overlay to write")
+    p.add_argument("--png", type=opt.out_file(".png"), required=True, help="overlay to write")
     p.set_defaults(func=run)
 
 

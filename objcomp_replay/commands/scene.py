@@ -5,17 +5,19 @@ from __future__ import annotations
 import argparse
 import time
 
+from objcomp_replay import options as opt
+
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     sp = subparsers.add_parser("scene", help="build one simulated scene and write an RGB/depth/ground-truth panel PNG",
                                description="Build scene INDEX of a suite (datasets/scenes/SUITE.json), let it "
                                "settle, render one frame and write an RGB | depth | ground-truth panel.")
     sp.add_argument("--suite", required=True, help="scene suite name, e.g. search-v1 or clearing-v1")
-    sp.add_argument("--index", type=int, required=True, help="scene index within the suite")
-    sp.add_argument("--png", required=True, help="output PNG path")
-    sp.add_argument("--seed", type=int, default=0, help="world seed (drop poses and camera noise)")
-    sp.add_argument("--width", type=int, default=640)
-    sp.add_argument("--height", type=int, default=480)
+    sp.add_argument("--index", type=opt.index, required=True, help="scene index within the suite")
+    sp.add_argument("--png", required=True, type=opt.out_file(".png"), help="output PNG path")
+    sp.add_argument("--seed", type=opt.seed, default=0, help="world seed (drop poses and camera noise)")
+    sp.add_argument("--width", type=opt.count, default=640)
+    sp.add_argument("--height", type=opt.count, default=480)
     sp.add_argument("--noise", action="store_true", help="apply the Kinect-style depth noise model")
     sp.set_defaults(func=run)
 

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import METHODS, TASKS
 
@@ -17,13 +18,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", required=True, choices=TASKS)
     p.add_argument("--method", required=True, choices=(*METHODS, "all"),
                    help="'all' runs every method on the same scenes")
-    p.add_argument("--scenes", type=int, default=1, help="number of scenes (indices from --first)")
-    p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
+    p.add_argument("--scenes", type=opt.count, default=1, help="number of scenes (indices from --first)")
+    p.add_argument("--first", type=opt.index, default=0, help="index of the first scene of the suite")
     p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, type=Path)
-    p.add_argument("--max-steps", type=int, default=None)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--seed", type=opt.seed, default=0)
+    p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
+    p.add_argument("--max-steps", type=opt.count, default=None)
+    p.add_argument("--workers", type=opt.count, default=1)
     p.add_argument("--resolution", choices=("640x480", "320x240"), default="640x480")
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")

@@ -6,15 +6,16 @@ import argparse
 import time
 from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("train-pair-model",
                               help="train the same-object pair model on simulated scenes")
-    p.add_argument("--scenes", type=int, default=50,
+    p.add_argument("--scenes", type=opt.at_least(2), default=50,
                    help="first N scenes of each suite (the last 10 are kept for evaluation)")
-    p.add_argument("--out", type=Path, default=Path("datasets/models/pair_model.json"))
+    p.add_argument("--out", type=opt.out_file(".json"), default=Path("datasets/models/pair_model.json"))
     p.add_argument("--suites", default="clearing-v1,search-v1")
     p.add_argument("--textured-suites", default="",
                    help="comma-separated suites whose household objects get printed textures "
@@ -22,14 +23,14 @@ def register(subparsers) -> None:
     p.add_argument("--suite-weights", default="",
                    help="comma-separated relative total weight of each suite's pairs in training "
                         "and calibration, e.g. 1,1,0.35 (default: every pair weighs 1)")
-    p.add_argument("--max-depth", type=int, default=3,
+    p.add_argument("--max-depth", type=opt.count, default=3,
                    help="depth of each boosted tree")
-    p.add_argument("--n-estimators", type=int, default=200,
+    p.add_argument("--n-estimators", type=opt.count, default=200,
                    help="boosted trees per seed")
     p.add_argument("--no-noise", action="store_true", help="noise-free frames only")
     p.add_argument("--extra-view", action="store_true",
                    help="also render each scene from a second camera view (azimuth 135, elevation 60)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=opt.seed, default=0)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=run)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.errors import RecordingError
 
 
@@ -17,7 +18,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--no-perception", action="store_true",
                    help="skip re-running perception (check belief and decisions only)")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=opt.count, default=1, help="processes for a folder")
     p.add_argument("--quiet", action="store_true", help="only the verdict line(s)")
     p.set_defaults(func=run)
 

@@ -172,12 +172,8 @@ def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
                 on_step(record, step)
     except RecordingError as exc:
         read_error = exc
-    if read_error is None and getattr(reader, "truncated", False):
-        from objcomp_replay.errors import TruncatedRecordingError
-
-        read_error = TruncatedRecordingError(
-            f"{path}: recording is cut off ({getattr(reader, 'cut_reason', '') or 'no summary'});"
-            f" {steps} complete step(s) in the table", steps)
+    if read_error is None and reader.truncated:
+        read_error = reader.incomplete_error(f"{steps} complete step(s) in the table")
     table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
     return CounterfactualResult(table=table, config=config, steps=steps, read_error=read_error)
 

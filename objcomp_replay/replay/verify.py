@@ -14,7 +14,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from objcomp_replay.errors import RecordingError, TruncatedRecordingError
+from objcomp_replay.errors import RecordingError
 from objcomp_replay.replay.differences import (belief_differences, decision_differences,
                                                percept_differences, value_difference)
 from objcomp_replay.seeding import stage_seed
@@ -137,8 +137,7 @@ def verify_episode(path: str | Path, *, perception: bool = True, workspace: Work
                 on_step(verdict)
     except RecordingError as exc:
         result.read_error = exc
-    if result.read_error is None and getattr(reader, "truncated", False):
-        result.read_error = TruncatedRecordingError(
-            f"{path}: recording is cut off ({getattr(reader, 'cut_reason', '') or 'no summary'}); "
-            f"verified its {len(result.steps)} complete step(s)", len(result.steps))
+    if result.read_error is None and reader.truncated:
+        result.read_error = reader.incomplete_error(
+            f"verified its {len(result.steps)} complete step(s)")
     return result

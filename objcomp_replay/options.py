@@ -1,0 +1,121 @@
+"""The one set of rules for command-line options, applied by argparse before any work starts.
+
+Every sub-command declares its options with these ``type=`` callables, so ``--workers 0`` or
+``--seed 2**64`` is refused with the same one-line message by every command, at parse time (exit 2),
+never after an episode has started or a file has been written. Each callable raises
+``argparse.ArgumentTypeError`` whose text argparse prints as ``argument --opt: <text>``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+# seeding.stage_seed keeps the low 32 bits of the episode seed, so two seeds equal modulo 2**32
+# would give identical episodes; a larger or negative seed is refused instead of aliased.
+SEED_MAX = 2**32 - 1
+# the corrections scikit-posthocs hands to statsmodels.multipletests (its documented names)
+P_ADJUST_METHODS = ("bonferroni", "sidak", "holm-sidak", "holm", "simes-hochberg", "hommel",
+                    "fdr_bh", "fdr_by", "fdr_tsbh", "fdr_tsbky")
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text, 10)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}") from None
+
+
+def at_least(minimum: int) -> Callable[[str], int]:
+    """An integer >= ``minimum`` (counts: --workers, --scenes, --runs, --max-steps ...)."""
+
+    def parse(text: str) -> int:
+        value = _int(text)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be at least {minimum}, got {value}")
+        return value
+
+    parse.__name__ = f"integer >= {minimum}"
+    return parse
+
+
+count = at_least(1)
+index = at_least(0)
+
+
+def seed(text: str) -> int:
+    """A seed in 0..SEED_MAX (see SEED_MAX for why)."""
+    value = _int(text)
+    if not 0 <= value <= SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be between 0 and {SEED_MAX}, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (tolerances, scales, focal lengths)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """A finite number (principal points may be anywhere)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
+def one_of(choices: Sequence[str]) -> Callable[[str], str]:
+    """One name of ``choices``, with the list in the message (argparse's ``choices`` for names
+    that are validated as a list elsewhere too)."""
+
+    def parse(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"unknown {text!r}; choose one of {', '.join(choices)}")
+        return text
+
+    return parse
+
+
+def out_dir(text: str) -> Path:
+    """An output folder: created if missing, refused when it names an existing file."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} exists and is not a folder")
+    _check_parents(path)
+    return path
+
+
+def out_file(*suffixes: str) -> Callable[[str], Path]:
+    """An output file ending in one of ``suffixes``; not a folder; its folder may be made."""
+
+    def parse(text: str) -> Path:
+        path = Path(text)
+        if path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{path} must end in {' or '.join(suffixes)}")
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{path} is a folder, not a file")
+        _check_parents(path.parent)
+        return path
+
+    parse.__name__ = "/".join(suffixes) + " file"
+    return parse
+
+
+def _check_parents(path: Path) -> None:
+    """No ancestor of ``path`` may be an existing file (mkdir would fail after the work)."""
+    for parent in [path, *path.parents]:
+        if parent.exists():
+            if not parent.is_dir():
+                raise argparse.ArgumentTypeError(f"{parent} is a file, so {path} cannot be made")
+            return
