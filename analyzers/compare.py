@@ -6,19 +6,21 @@ keeping the computation free of printing is what lets all three share it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from analyzers.decisions import (agreement_matrix, agreement_with_executed, branch_effects,
                                  finished_early)
-from analyzers.loading import (load_branch_tables, load_counterfactual_tables,
-                               load_episode_tables, load_step_timings)
+from analyzers.loading import (incomplete_episodes, load_branch_tables,
+                               load_counterfactual_tables, load_episode_tables,
+                               load_step_timings)
 from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
 from analyzers.timing import COMPUTE_STAGES, mean_step_timings
+from objcomp_replay.errors import RecordingError
 
 
 @dataclass
@@ -33,6 +35,7 @@ class CompareReport:
     agreement_executed: pd.DataFrame
     early: pd.DataFrame  # "would have finished early" counts
     effects: pd.DataFrame | None = None  # counterfactual rollouts: mean effect of switching method
+    skipped: list[str] = field(default_factory=list)  # what was left out, one sentence each
 
     def figure(self):
         return comparison_figure(self.summary, self.mean_timings,
@@ -60,13 +63,28 @@ def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
 
 def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm"
                       ) -> CompareReport:
-    """Load every table under ``folder`` and build the report (timings read from the MCAPs)."""
+    """Load every table under ``folder`` and build the report (timings read from the MCAPs).
+
+    Episodes that `objcomp-replay index` flagged incomplete (an interrupted or damaged recording)
+    are left out of every statistic, and damaged recordings out of the timings; each is named in
+    ``report.skipped``.
+    """
     folder = Path(folder)
     episodes = load_episode_tables(folder)
+    skipped: list[str] = []
+    bad = incomplete_episodes(episodes)
+    for _, row in bad.iterrows():
+        skipped.append(f"episode {row['episode']}: left out, its recording is incomplete"
+                       + (f" ({row['problems']})" if "problems" in row and row["problems"] else ""))
+    episodes = episodes.drop(index=bad.index).reset_index(drop=True)
+    if episodes.empty:
+        raise RecordingError(f"{folder}: no complete episode to compare; {skipped[0]}")
     cf = load_counterfactual_tables(folder)
-    step_times = load_step_timings(folder, episodes) if timings else None
-    return build_report(episodes, cf, step_times, p_adjust=p_adjust,
-                        branches=load_branch_tables(folder))
+    step_times = load_step_timings(folder, episodes, skipped) if timings else None
+    report = build_report(episodes, cf, step_times, p_adjust=p_adjust,
+                          branches=load_branch_tables(folder))
+    report.skipped = skipped
+    return report
 
 
 def _fmt(df: pd.DataFrame) -> str:

@@ -16,6 +16,7 @@ import pyarrow.parquet as pq
 from analyzers.decisions import REQUIRED_CF_COLUMNS
 from analyzers.rewards import REQUIRED_EPISODE_COLUMNS
 from analyzers.timing import step_timing_rows
+from objcomp_replay.errors import InputError
 
 EPISODES_TABLE = "episodes.parquet"
 BRANCHES_TABLE = "branches.parquet"
@@ -28,7 +29,7 @@ def read_table(path: Path) -> pd.DataFrame:
         return pd.read_parquet(path)
     if path.suffix == ".csv":
         return pd.read_csv(path)
-    raise ValueError(f"{path}: table must be .parquet or .csv")
+    raise InputError(f"{path}: table must be .parquet or .csv")
 
 
 def _columns(path: Path) -> set[str]:
@@ -43,6 +44,8 @@ def _columns(path: Path) -> set[str]:
 def load_episode_tables(folder: Path) -> pd.DataFrame:
     """Every ``episodes.parquet`` under ``folder``, concatenated, with the sub-folder in ``run``."""
     folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder} is a file; give the folder holding {EPISODES_TABLE}")
     if not folder.is_dir():
         raise FileNotFoundError(f"{folder}: no such directory")
     paths = sorted(folder.rglob(EPISODES_TABLE))
@@ -50,18 +53,35 @@ def load_episode_tables(folder: Path) -> pd.DataFrame:
         raise FileNotFoundError(f"{folder}: no {EPISODES_TABLE} found (run `simulate --out` first)")
     frames = []
     for path in paths:
-        table = pd.read_parquet(path)
+        table = _read_parquet(path)
         missing = [c for c in REQUIRED_EPISODE_COLUMNS if c not in table.columns]
         if missing:
-            raise ValueError(f"{path}: not an episodes table (lacks {', '.join(missing)})")
+            raise InputError(f"{path}: not an episodes table (lacks {', '.join(missing)})")
         frames.append(table.assign(run=str(path.parent.relative_to(folder))))
     return pd.concat(frames, ignore_index=True)
+
+
+def _read_parquet(path: Path) -> pd.DataFrame:
+    """A parquet table; a damaged or foreign file is an InputError naming it."""
+    try:
+        return pd.read_parquet(path)
+    except (OSError, ValueError) as exc:  # pyarrow: ArrowInvalid (a ValueError), ArrowIOError
+        if isinstance(exc, (FileNotFoundError, PermissionError, IsADirectoryError)):
+            raise
+        raise InputError(f"{path}: not a readable parquet table ({exc})") from None
+
+
+def incomplete_episodes(episodes: pd.DataFrame) -> pd.DataFrame:
+    """Rows that `objcomp-replay index` flagged as incomplete (``complete`` False)."""
+    if "complete" not in episodes.columns:
+        return episodes.iloc[0:0]
+    return episodes[~episodes["complete"].fillna(True).astype(bool)]
 
 
 def load_branch_tables(folder: Path) -> pd.DataFrame:
     """Every ``branches.parquet`` (written by `branch`) under ``folder`` (empty when none)."""
     paths = sorted(Path(folder).rglob(BRANCHES_TABLE))
-    frames = [pd.read_parquet(p) for p in paths]
+    frames = [_read_parquet(p) for p in paths]
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
@@ -88,30 +108,38 @@ def load_counterfactual_tables(folder: Path) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
-def load_step_timings(folder: Path, episodes: pd.DataFrame) -> pd.DataFrame:
+def load_step_timings(folder: Path, episodes: pd.DataFrame,
+                      skipped: list[str] | None = None) -> pd.DataFrame:
     """Per-step stage timings read from each episode's MCAP (long form; see analyzers.timing).
 
-    A recording that cannot be read is skipped with a warning naming it: the rest of a comparison
-    stays useful, and a truncated recording still gives its complete steps.
+    Only whole recordings count: one that is missing, unreadable, damaged (a step lost, cut off,
+    corrupt) or interrupted is left out entirely, since its partial timings would bias the means
+    towards the steps that happened to survive. Each one left out is named in a warning and
+    appended to ``skipped`` (the CLI turns a non-empty list into exit 2).
     """
-    from objcomp_replay.errors import RecordingError, TruncatedRecordingError
+    from objcomp_replay.errors import RecordingError
     from objcomp_replay.replay.reader import EpisodeReader
 
     folder = Path(folder)
     rows: list[dict[str, object]] = []
+
+    def skip(text: str) -> None:
+        warnings.warn(text, stacklevel=3)
+        if skipped is not None:
+            skipped.append(text)
+
     for _, ep in episodes.iterrows():
         if not isinstance(ep.get("mcap"), str) or not ep["mcap"]:
             continue
         path = folder / str(ep.get("run", ".")) / ep["mcap"]
-        records = []
         try:
             reader = EpisodeReader(path)
-            for rec in reader.steps():
-                records.append(rec)
-        except TruncatedRecordingError as exc:
-            warnings.warn(f"{path}: {exc}; using its {len(records)} complete step(s)", stacklevel=2)
+            records = list(reader.steps())
         except (RecordingError, FileNotFoundError) as exc:
-            warnings.warn(f"{path}: skipped for timings: {exc}", stacklevel=2)
+            skip(f"{path}: left out of the timings: {exc}")
+            continue
+        if reader.truncated:
+            skip(f"{path}: left out of the timings: {reader.cut_reason}")
             continue
         rows.extend(step_timing_rows(records, episode=str(ep["episode"]), method=str(ep["method"])))
     return pd.DataFrame(rows, columns=["episode", "method", "step", "stage", "seconds"])

@@ -47,6 +47,10 @@ def test_compare_cli_missing_folder_is_one_line(tmp_path, capsys):
     assert main(["compare", str(tmp_path / "nope")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such directory" in err[0]
+    (tmp_path / "file").write_text("x")
+    assert main(["compare", str(tmp_path / "file")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "is a file" in err[0] and "no such directory" not in err[0]
     (tmp_path / "empty").mkdir()
     assert main(["compare", str(tmp_path / "empty")]) == 2
     assert "no episodes.parquet" in capsys.readouterr().err

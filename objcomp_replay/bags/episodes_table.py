@@ -9,11 +9,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import pandas as pd
+from objcomp_replay.episodes_table import EPISODES_TABLE, merge_rows
 
-#: The name ``simulate`` (episode.batch) and ``compare`` (analyzers.loading) use; not imported
-#: from there because that would pull pybullet into every bag read.
-EPISODES_TABLE = "episodes.parquet"
+__all__ = ["EPISODES_TABLE", "episode_row", "update_episodes_table"]
 
 
 def episode_row(name: str, config: object, *, reward: float, steps: int, successes: int,
@@ -33,16 +31,7 @@ def episode_row(name: str, config: object, *, reward: float, steps: int, success
 
 
 def update_episodes_table(folder: Path, row: dict[str, object]) -> Path:
-    """Add (or replace, by episode name) the row in ``folder/episodes.parquet``."""
-    path = Path(folder) / EPISODES_TABLE
-    new = pd.DataFrame([row])
-    if path.is_file():
-        old = pd.read_parquet(path)
-        if "episode" in old.columns:
-            old = old[old["episode"] != row["episode"]]
-        new = pd.concat([old, new], ignore_index=True)
-    new = new.sort_values("episode", kind="stable").reset_index(drop=True)
-    tmp = path.with_name(path.name + ".partial")
-    new.to_parquet(tmp, index=False)
-    tmp.replace(path)
-    return path
+    """Add (or replace, by episode name) the row in ``folder/episodes.parquet`` (under the
+    folder's lock, atomically: objcomp_replay/episodes_table.py)."""
+    merge_rows(folder, [row])
+    return Path(folder) / EPISODES_TABLE

@@ -29,7 +29,7 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 
 
 def run(args: argparse.Namespace) -> int:
-    from objcomp_replay.errors import InputError, ObjcompError
+    from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.replay.branch import branch_episode
     from objcomp_replay.replay.parallel import branch_many, episode_paths
     from objcomp_replay.types import METHODS
@@ -50,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
     if not table.empty:
         print(table[COLUMNS].to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"\nbranches in {args.out}/ (table: {args.out}/branches.parquet)")
+        partial = table[~table["source_complete"].astype(bool)].drop_duplicates("source")
+        errors += [f"{row.source}: no effect computed, the recording is incomplete "
+                   f"({row.source_problems})" for row in partial.itertuples()]
     if errors:
-        raise ObjcompError(f"{len(errors)} recording(s) could not be branched; first: {errors[0]}")
+        raise RecordingError(errors[0] if len(errors) == 1 else f"{len(errors)} recording(s) could "
+                             f"not be branched or have no effect; first: {errors[0]}")
     return 0

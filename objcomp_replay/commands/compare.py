@@ -27,14 +27,20 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from analyzers.compare import compare_directory, format_report
     from analyzers.plots import save_figure
+    from objcomp_replay.errors import RecordingError
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         report = compare_directory(args.dir, timings=not args.no_timings, p_adjust=args.p_adjust)
     print(format_report(report))
     for w in caught:
-        if issubclass(w.category, UserWarning):
+        if issubclass(w.category, UserWarning) and str(w.message) not in report.skipped:
             print(f"objcomp-replay compare: warning: {w.message}")
     if args.plot:
         print(f"\nfigure: {save_figure(report.figure(), args.plot)}")
+    for text in report.skipped:
+        print(f"objcomp-replay compare: skipped: {text}")
+    if report.skipped:
+        raise RecordingError(f"{len(report.skipped)} recording(s) or row(s) left out of the "
+                             f"comparison (listed above); first: {report.skipped[0]}")
     return 0

@@ -61,13 +61,7 @@ def run_demo_episodes(out: Path, *, seed: int, max_steps: int, workers: int, noi
 def run(args: argparse.Namespace) -> int:
     import sys
 
-    from objcomp_replay.errors import InputError
-
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out {out} exists and is not a folder")
-    if args.max_steps < 1 or args.workers < 1:
-        raise InputError("--max-steps and --workers must be at least 1")
+    out = args.out  # validated by opt.out_dir
     print("scene panels:")
     for path in write_scene_panels(out, args.scenes, args.seed, args.noise):
         print(f"  {path}")

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
+from objcomp_replay.options import SEED_MAX
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -36,10 +37,6 @@ def build_configs(args: argparse.Namespace) -> list:
     from objcomp_replay.episode.runner import make_config
     from objcomp_replay.sim import load_suite
 
-    if args.scenes < 1:
-        raise InputError(f"--scenes must be at least 1, got {args.scenes}")
-    if args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
     methods = METHODS if args.method == "all" else (args.method,)
     width, height = (int(v) for v in args.resolution.split("x"))
     probe = make_config(args.task, methods[0], 0, args.seed, suite=args.suite,
@@ -49,6 +46,9 @@ def build_configs(args: argparse.Namespace) -> list:
     if args.first < 0 or last > n_suite:
         raise InputError(f"scenes {args.first}..{last - 1} are outside suite {probe.suite} "
                          f"(indices 0..{n_suite - 1})")
+    if args.seed + last - 1 > SEED_MAX:  # scene i runs with seed --seed + i
+        raise InputError(f"--seed {args.seed} + scene index {last - 1} exceeds the largest seed "
+                         f"{SEED_MAX}")
     return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
                         max_steps=args.max_steps, width=width, height=height,
                         camera_noise=args.noise)

@@ -3,6 +3,11 @@
 Each episode builds its own simulator and derives every seed from its config, so the result of an
 episode does not depend on which worker ran it or in which order: a batch with 1 worker and with 4
 workers gives the same table (timings aside).
+
+The table is an index of the folder's recordings (objcomp_replay/episodes_table.py): a worker
+writes each finished episode's row beside its recording atomically, and the batch merges it into
+``episodes.parquet`` under the folder's lock as soon as it arrives, so another run into the same
+folder keeps its rows, and a batch that is killed keeps the rows of the episodes it finished.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from objcomp_replay.episodes_table import EPISODES_TABLE, merge_rows, read_table, write_row
 from objcomp_replay.types import EpisodeConfig
 
-EPISODES_TABLE = "episodes.parquet"
+__all__ = ["EPISODES_TABLE", "BatchResult", "run_batch", "summarise", "mean_ci"]
 
 
 @dataclass
@@ -36,7 +42,10 @@ def _run_one(config: EpisodeConfig, out_dir: str, rrd: bool) -> tuple[str, dict 
 
     name = episode_name(config)
     try:
-        return name, run_episode(config, Path(out_dir), rrd=rrd).row(), ""
+        row = {**run_episode(config, Path(out_dir), rrd=rrd).row(), "complete": True,
+               "problems": ""}
+        write_row(Path(out_dir), row)  # the episode has ended: its row is safe on disk now
+        return name, row, ""
     except Exception as exc:  # noqa: BLE001 - reported per episode, the batch goes on
         detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
         return name, None, detail
@@ -44,8 +53,10 @@ def _run_one(config: EpisodeConfig, out_dir: str, rrd: bool) -> tuple[str, dict 
 
 def run_batch(configs: Sequence[EpisodeConfig], out_dir: Path, *, workers: int = 1,
               rrd: bool = True, progress: bool = True) -> BatchResult:
-    """Run every config, in ``workers`` processes, and write ``out_dir/episodes.parquet``."""
+    """Run every config, in ``workers`` processes, merging each finished episode's row into
+    ``out_dir/episodes.parquet`` (the returned table holds this batch's rows only)."""
     out_dir = Path(out_dir)
+    read_table(out_dir / EPISODES_TABLE)  # a damaged table is refused before any work
     out_dir.mkdir(parents=True, exist_ok=True)
     rows: list[dict] = []
     errors: list[tuple[str, str]] = []
@@ -53,19 +64,18 @@ def run_batch(configs: Sequence[EpisodeConfig], out_dir: Path, *, workers: int =
     if workers <= 1:
         outcomes = (_run_one(c, str(out_dir), rrd) for c in configs)
         for name, row, err in outcomes:
-            _collect(name, row, err, rows, errors, bar)
+            _collect(out_dir, name, row, err, rows, errors, bar)
     else:
         ctx = multiprocessing.get_context("spawn")  # no inherited pybullet/open3d/numba state
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
             futures = [pool.submit(_run_one, c, str(out_dir), rrd) for c in configs]
             for fut in as_completed(futures):
-                _collect(*fut.result(), rows, errors, bar)
+                _collect(out_dir, *fut.result(), rows, errors, bar)
     if bar is not None:
         bar.close()
     table = pd.DataFrame(rows)
     if not table.empty:
         table = table.sort_values("episode", kind="stable").reset_index(drop=True)
-        table.to_parquet(out_dir / EPISODES_TABLE, index=False)
     return BatchResult(table=table, errors=sorted(errors))
 
 
@@ -77,9 +87,11 @@ def _progress(total: int, enabled: bool):
     return tqdm(total=total, unit="episode", file=sys.stderr, dynamic_ncols=True)
 
 
-def _collect(name: str, row: dict | None, err: str, rows: list, errors: list, bar) -> None:
+def _collect(out_dir: Path, name: str, row: dict | None, err: str, rows: list, errors: list,
+             bar) -> None:
     if row is not None:
         rows.append(row)
+        merge_rows(out_dir, [row])
     else:
         errors.append((name, err))
     if bar is not None:

@@ -34,6 +34,7 @@ class RecordedEpisode:
     rewards: dict[int, float]  # step -> recorded reward
     actions: dict[int, str]  # step -> recorded action label
     complete: bool  # False when the recording was cut (the recorded outcome is partial)
+    problems: str = ""  # what the reader skipped or found missing, when not complete
 
 
 def branch_seed(config: EpisodeConfig, at_step: int, run: int) -> int:
@@ -64,7 +65,7 @@ def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
         complete = False
         if start is None:
             raise
-    if getattr(reader, "truncated", False):
+    if reader.truncated:
         complete = False
     if start is None:
         have = f"{min(rewards)}..{max(rewards)}" if rewards else "none"
@@ -73,7 +74,7 @@ def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
         raise InputError(f"{path}: step {at_step} has no recorded simulator state "
                          "(not a simulated episode); only simulated episodes can be branched")
     return RecordedEpisode(path=path, config=reader.config, start=start, rewards=rewards,
-                           actions=actions, complete=complete)
+                           actions=actions, complete=complete, problems=reader.cut_reason)
 
 
 def branch_name(source: Path, at_step: int, method: str, run: int) -> str:
@@ -100,7 +101,9 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
     src = load_branch_point(path, at_step)
     out_dir = Path(out_dir)
     prefix = sum(r for s, r in src.rewards.items() if s < at_step)
-    recorded_after = sum(r for s, r in src.rewards.items() if s >= at_step)
+    # a damaged or interrupted recording's reward after the step is partial: no effect against it
+    recorded_after = (sum(r for s, r in src.rewards.items() if s >= at_step) if src.complete
+                      else float("nan"))
     rows = []
     for run in range(runs):
         config = replace(src.config, method=method, seed=branch_seed(src.config, at_step, run),
@@ -116,6 +119,7 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
             "recorded_reward_after": recorded_after, "prefix_reward": prefix,
             "effect": result.total_reward - recorded_after,
             "reward": prefix + result.total_reward, "source_complete": src.complete,
+            "source_problems": src.problems,
             "actions": " | ".join(result.actions),
             "recorded_actions": " | ".join(a for s, a in sorted(src.actions.items())
                                            if s >= at_step)})
@@ -128,9 +132,8 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
 
 
 def merge_table(path: Path, new: pd.DataFrame) -> None:
-    """Add rows to a table on disk, replacing rows of the same episode (re-running a branch)."""
-    if path.exists():
-        old = pd.read_parquet(path)
-        old = old[~old["episode"].isin(new["episode"])]
-        new = pd.concat([old, new], ignore_index=True)
-    new.sort_values("episode", kind="stable").reset_index(drop=True).to_parquet(path, index=False)
+    """Add rows to a table on disk, replacing rows of the same episode (re-running a branch);
+    under the folder's lock and atomically, like every episodes table (episodes_table.py)."""
+    from objcomp_replay.episodes_table import merge_table as merge_locked
+
+    merge_locked(path, new)

@@ -1,0 +1,79 @@
+"""Rebuild a folder's episodes table from its recordings alone (`objcomp-replay index DIR`).
+
+The recordings are the record of truth; the table is an index of them. When the table is lost or
+stale (a run killed before it merged its rows, files copied between folders), every ``*.mcap`` of
+the folder gives its row again: config, reward and grasp counts from the complete steps' decisions
+and outcomes, stop reason and stage timings from the episode summary. A recording that did not
+reach its end (cut off, corrupt, interrupted) gets ``complete = False`` and its ``problems``, so
+``compare`` leaves it out and says so; a file that is not a readable episode gets no row and is
+reported.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+
+from objcomp_replay.episodes_table import replace_table
+from objcomp_replay.errors import RecordingError
+
+
+@dataclass
+class IndexResult:
+    table: pd.DataFrame  # one row per readable recording, sorted by episode
+    path: Path | None  # the table written (None when no recording was readable)
+    unreadable: list[str] = field(default_factory=list)  # "name: reason" per skipped file
+
+    @property
+    def incomplete(self) -> pd.DataFrame:
+        return self.table[~self.table["complete"]] if not self.table.empty else self.table
+
+
+def recording_row(path: Path) -> dict[str, object]:
+    """The episodes-table row of one recording (RecordingError if it is not a readable episode)."""
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    reader = EpisodeReader(path)
+    c = reader.config
+    steps = reader.step_summaries()
+    outcomes = [s.outcome for s in steps if s.outcome is not None and not s.outcome.stopped]
+    summary = reader.summary or {}
+    complete = not reader.truncated
+    row: dict[str, object] = {
+        "episode": path.stem, "task": c.task, "method": c.method, "suite": c.suite,
+        "scene": c.scene_index, "seed": c.seed, "reward": float(sum(s.reward for s in steps)),
+        "steps": len(steps), "successes": sum(o.success for o in outcomes),
+        "failures": sum(not o.success for o in outcomes),
+        "multi_lifts": sum(o.success and len(o.lifted_bodies) > 1 for o in outcomes),
+        "stop_reason": str(summary.get("stop_reason", "")) if complete else "incomplete",
+        "mcap": path.name,
+        "rrd": path.with_suffix(".rrd").name if path.with_suffix(".rrd").exists() else "",
+        "complete": complete, "problems": reader.cut_reason}
+    timings = summary.get("timings") if complete else None
+    if isinstance(timings, dict):
+        for stage, total in sorted(timings.items()):
+            row[f"time_{stage}_s"] = float(total) / max(len(steps), 1)
+    return row
+
+
+def index_folder(folder: Path) -> IndexResult:
+    """Read every ``folder/*.mcap`` and replace ``folder/episodes.parquet`` with their rows."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"{folder} is a file; give the folder of the recordings")
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder}: no such directory")
+    rows, unreadable = [], []
+    for path in sorted(folder.glob("*.mcap")):
+        try:
+            rows.append(recording_row(path))
+        except (RecordingError, OSError) as exc:
+            unreadable.append(f"{path.name}: {exc}")
+    if not rows:
+        if unreadable:
+            raise RecordingError(f"{folder}: no readable episode recording; {unreadable[0]}")
+        raise RecordingError(f"{folder}: no .mcap recordings in this folder")
+    table = pd.DataFrame(rows).sort_values("episode", kind="stable").reset_index(drop=True)
+    return IndexResult(table=table, path=replace_table(folder, table), unreadable=unreadable)
