@@ -168,7 +168,8 @@ def test_cli_errors_are_one_line(shared_data: Path, repeated_bag: tuple, tmp_pat
     assert len(err.splitlines()) == 1
     assert "colour topic '/nope' is not in" in err and "/camera/rgb/image_raw (sensor_msgs/msg/Image" in err
     assert _cli(bag, "--rgb", TOPICS.rgb, *base, "--out", tmp_path / "x.txt") == 2
-    assert "--out must end in .mcap" in capsys.readouterr().err
+    err = capsys.readouterr().err  # the shared option rule, refused before the bag is read
+    assert "argument --out:" in err and "x.txt must end in .mcap" in err
     assert _cli(tmp_path / "missing.bag", "--rgb", TOPICS.rgb, *base, "--out", tmp_path / "x.mcap") == 2
     assert "bag not found" in capsys.readouterr().err
     far = tmp_path / "far.csv"

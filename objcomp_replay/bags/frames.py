@@ -236,7 +236,8 @@ def iter_frames(source: BagSource, plan: FramePlan, *, camera_pose: np.ndarray |
 def read_frames(path: Path | str, topics: FrameTopics, *,
                 tolerance_s: float = DEFAULT_TOLERANCE_S, camera_pose: np.ndarray | None = None,
                 max_frames: int | None = None) -> list[BagFrame]:
-    """All paired frames of a bag (convenience for small bags, tests and the evaluation)."""
-    with BagSource(path) as source:
+    """All paired frames of a bag (convenience for small bags, tests and the evaluation); a
+    damaged bag is a BagError here (import-bag recovers its whole frames and reports the rest)."""
+    with BagSource(path, recover=False) as source:
         plan = plan_frames(source, topics, tolerance_s=tolerance_s, max_frames=max_frames)
         return list(iter_frames(source, plan, camera_pose=camera_pose))

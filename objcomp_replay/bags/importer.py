@@ -61,6 +61,7 @@ class ImportResult:
     total_reward: float = 0.0
     seconds: float = 0.0
     table: Path | None = None  # the episodes table the row went into
+    damage: list[str] = field(default_factory=list)  # what of a damaged bag could not be read
 
 
 def real_workspace(percept: Percept) -> Workspace:
@@ -234,7 +235,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
         h, w = first.frame.shape
         config = make_real_config(bag, options, plan.n_frames, w, h)
         result = ImportResult(out=out, config=config, n_frames=plan.n_frames,
-                              dropped=dict(plan.dropped), rows=[])
+                              dropped=dict(plan.dropped), rows=[], damage=list(source.damage))
         out.parent.mkdir(parents=True, exist_ok=True)
         tmp = out.with_name(out.name + ".partial")
         mcap = McapEpisodeWriter(tmp, config)

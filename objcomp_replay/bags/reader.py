@@ -16,6 +16,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from objcomp_replay.bags.messages import header_stamp_ns
+from objcomp_replay.bags.ros1_recovery import Ros1ChunkReader
 from objcomp_replay.errors import BagError
 
 
@@ -37,14 +38,18 @@ class BagSource:
     """An open recording: topic listing, per-topic time stamps and message streams.
 
     Use as a context manager. Messages are read twice by the importer (stamps first, then the
-    chosen messages) so a long bag never has to be held in memory.
+    chosen messages) so a long bag never has to be held in memory. A ROS 1 bag that rosbags
+    cannot open (cut off by a crash, index damaged) is read chunk by chunk instead
+    (bags/ros1_recovery.py) unless ``recover`` is off; ``damage`` then says what was lost.
     """
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, *, recover: bool = True) -> None:
         self.path = Path(path)
+        self.recover = recover  # read a damaged ROS 1 bag's chunks without its index
         if not self.path.exists():
             raise FileNotFoundError(f"bag not found: {self.path}")
-        self._reader: AnyReader | None = None
+        self._reader: AnyReader | Ros1ChunkReader | None = None
+        self.damage: list[str] = []  # what could not be read of a damaged bag (empty: whole)
 
     def __enter__(self) -> "BagSource":
         try:
@@ -54,11 +59,27 @@ class BagSource:
             raise
         except Exception as exc:  # rosbags raises several unrelated types for unreadable input
             self._reader = None
+            if self.recover and self.kind == "ros1" and self._recover():
+                return self
             fix = "rosbag reindex" if self.kind == "ros1" else "ros2 bag reindex"
             raise BagError(f"cannot read {self.path} as a ROS 1 bag or rosbag2 recording: "
                            f"{type(exc).__name__}: {exc} (a recording cut off mid-write can be "
                            f"repaired with `{fix}`)") from None
         return self
+
+    def _recover(self) -> bool:
+        """Fall back to reading a ROS 1 bag's chunks without its index (cut-off or damaged bag);
+        True when that found any message."""
+        reader = Ros1ChunkReader(self.path)
+        try:
+            reader.open()
+        except Exception:  # noqa: BLE001 - not a bag at all: the caller reports rosbags' error
+            return False
+        if not any(c.msgcount for c in reader.connections):
+            return False
+        self._reader = reader
+        self.damage = list(reader.damage)
+        return True
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
@@ -67,7 +88,7 @@ class BagSource:
             self._reader = None
 
     @property
-    def reader(self) -> AnyReader:
+    def reader(self) -> AnyReader | Ros1ChunkReader:
         if self._reader is None:
             raise BagError("bag is not open")
         return self._reader

@@ -49,7 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.bags import (DEFAULT_TOLERANCE_S, FrameTopics, ImportOptions, import_bag,
                                      load_camera_pose, load_sidecar)
-    from objcomp_replay.errors import InputError
+    from objcomp_replay.errors import BagError, InputError
 
     if args.samples is not None and args.samples < 1:
         raise InputError(f"--samples must be at least 1, got {args.samples}")
@@ -79,4 +79,7 @@ def run(args: argparse.Namespace) -> int:
           f"(method {args.method}, {len(outcomes)} executed grasp(s){dropped}) in "
           f"{result.seconds:.1f} s" + (f"; row in {result.table}" if result.table else ""),
           file=sys.stdout)
+    if result.damage:
+        raise BagError(f"{args.bag} is damaged: {'; '.join(result.damage)}; imported its "
+                       f"{result.n_frames} whole frame(s)")
     return 0

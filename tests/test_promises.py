@@ -1,0 +1,167 @@
+"""The README's promises, tested: nothing lost, nothing read silently.
+
+* concurrent and successive `simulate` runs into one folder keep every episodes-table row;
+* a batch killed with SIGKILL keeps the rows of its finished episodes, and `index` rebuilds the
+  table from the recordings, flagging the one that was cut off;
+* an episode interrupted in its loop (an exception, Ctrl-C) is closed as interrupted, `info` and
+  `verify` say so and exit 2 after processing its complete steps;
+* `branch` never reports an effect against an incomplete recording, `compare` never uses a
+  damaged recording's timings without a word.
+
+Episodes here are the smallest the CLI makes (one scene, one step, 320x240, no .rrd).
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from objcomp_replay.cli import main
+from tests.test_replay_damaged import step_end_offsets
+from tests.test_replay_fixtures import SMALL_MCMC, SMALL_PLANNER, episode_dir, search_episode  # noqa: F401
+
+TINY = ["--task", "search", "--method", "max-utility", "--max-steps", "1",
+        "--resolution", "320x240", "--no-rrd", "--quiet"]
+
+
+def _simulate(out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "objcomp_replay", "simulate", *TINY,
+                             "--out", str(out), *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _one_error_line(capsys, command: str) -> tuple[str, str]:
+    cap = capsys.readouterr()
+    err = cap.err.strip().splitlines()
+    assert len(err) == 1, cap.err
+    assert err[0].startswith(f"objcomp-replay {command}: error:"), err[0]
+    return cap.out, err[0]
+
+
+def test_concurrent_and_successive_simulate_runs_keep_every_row(tmp_path):
+    out = tmp_path / "shared"
+    runs = [_simulate(out, "--first", "0"), _simulate(out, "--first", "1")]
+    for run in runs:
+        _, err = run.communicate(timeout=600)
+        assert run.returncode == 0, err
+    table = pd.read_parquet(out / "episodes.parquet")
+    assert sorted(table["scene"]) == [0, 1]
+    after = _simulate(out, "--first", "2")
+    _, err = after.communicate(timeout=600)
+    assert after.returncode == 0, err
+    table = pd.read_parquet(out / "episodes.parquet")
+    assert sorted(table["scene"]) == [0, 1, 2]
+    assert table["complete"].all()
+    assert sorted(p.name for p in out.glob("*.row.json")) == sorted(
+        f"{e}.row.json" for e in table["episode"])
+
+
+def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path, capsys):
+    out = tmp_path / "killed"
+    proc = _simulate(out, "--scenes", "4", "--max-steps", "2")
+    deadline = time.monotonic() + 600
+    try:
+        # wait until one episode has finished and the next one has started recording
+        while time.monotonic() < deadline and proc.poll() is None:
+            rows = list(out.glob("*.row.json")) if out.is_dir() else []
+            if rows and len(list(out.glob("*.mcap"))) > len(rows):
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, "the batch finished before it could be killed"
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait(timeout=60)
+    finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
+    recordings = {p.stem for p in out.glob("*.mcap")}
+    assert finished and recordings > finished
+    # the table already holds every finished episode (merged as each one ended)
+    table = pd.read_parquet(out / "episodes.parquet")
+    assert set(table["episode"]) == finished
+    (out / "episodes.parquet").unlink()  # lose the table: the recordings alone rebuild it
+    assert main(["index", str(out)]) == 2
+    stdout, line = _one_error_line(capsys, "index")
+    assert "incomplete" in line and "cut off" in line
+    table = pd.read_parquet(out / "episodes.parquet").set_index("episode")
+    assert set(table.index) == recordings
+    assert table.loc[sorted(finished), "complete"].all()
+    killed = sorted(recordings - finished)
+    assert not table.loc[killed, "complete"].any()
+    assert all("cut off" in p for p in table.loc[killed, "problems"])
+    # compare uses the finished episodes, names the cut one, exits 2
+    assert main(["compare", str(out)]) == 2
+    stdout, line = _one_error_line(capsys, "compare")
+    assert "reward per method" in stdout and killed[0] in line
+
+
+def test_interrupted_episode_is_marked_and_replays_treat_it_as_incomplete(tmp_path, capsys):
+    from objcomp_replay.episode.runner import make_config, run_episode
+
+    config = make_config("search", "max-utility", 0, 0, max_steps=3, width=320, height=240,
+                         mcmc=SMALL_MCMC, planner=SMALL_PLANNER)
+
+    def stop(record) -> None:
+        raise KeyboardInterrupt  # Ctrl-C after the first step was recorded
+
+    with pytest.raises(KeyboardInterrupt):
+        run_episode(config, tmp_path, rrd=False, on_step=stop)
+    (path,) = tmp_path.glob("*.mcap")
+    assert main(["info", str(path)]) == 2
+    stdout, line = _one_error_line(capsys, "info")
+    assert "interrupted yes: KeyboardInterrupt" in stdout and "steps    1" in stdout
+    assert "interrupted before its end" in line and "cut off" not in line
+    assert main(["verify", str(path), "--no-perception"]) == 2
+    stdout, line = _one_error_line(capsys, "verify")
+    assert "step 0: identical" in stdout and "interrupted" in line
+
+
+@pytest.fixture()
+def cut_episode(search_episode, tmp_path) -> Path:
+    """The 3-step recording cut inside its last step: steps 0 and 1 complete."""
+    data = search_episode.read_bytes()
+    ends = step_end_offsets(search_episode)
+    path = tmp_path / "src" / search_episode.name
+    path.parent.mkdir()
+    path.write_bytes(data[:(ends[-3] + ends[-2]) // 2])
+    return path
+
+
+def test_branch_on_a_cut_recording_reports_no_effect_and_exits_2(cut_episode, tmp_path, capsys):
+    out = tmp_path / "branches"
+    assert main(["branch", str(cut_episode), "--at", "1", "--method", "max-utility",
+                 "--out", str(out)]) == 2
+    stdout, line = _one_error_line(capsys, "branch")
+    assert "no effect computed" in line and "cut off" in line
+    table = pd.read_parquet(out / "branches.parquet")
+    assert len(table) == 1 and not table["source_complete"].iloc[0]
+    assert np.isnan(table["effect"].iloc[0]) and np.isnan(table["recorded_reward_after"].iloc[0])
+    assert np.isfinite(table["branch_reward"].iloc[0])  # the branch itself ran
+
+
+def test_compare_leaves_a_damaged_recordings_timings_out_and_says_so(search_episode, cut_episode,
+                                                                     tmp_path, capsys):
+    from objcomp_replay.replay.index import recording_row
+
+    folder = cut_episode.parent
+    whole = folder / "whole.mcap"
+    whole.write_bytes(search_episode.read_bytes())
+    rows = [recording_row(whole), {**recording_row(whole), "episode": cut_episode.stem,
+                                   "mcap": cut_episode.name}]  # a row that claims it is whole
+    pd.DataFrame(rows).to_parquet(folder / "episodes.parquet")
+    assert main(["compare", str(folder)]) == 2
+    stdout, line = _one_error_line(capsys, "compare")
+    assert "mean seconds per step and stage" in stdout  # the whole recording's timings
+    assert "left out of the timings" in line and "cut off" in line
+    from analyzers.loading import load_step_timings
+
+    skipped: list[str] = []
+    with pytest.warns(UserWarning, match="left out of the timings"):
+        timings = load_step_timings(folder, pd.DataFrame(rows).assign(run="."), skipped)
+    assert set(timings["episode"]) == {"whole"} and len(skipped) == 1
