@@ -101,10 +101,11 @@ def out_file(*suffixes: str) -> Callable[[str], Path]:
 
     def parse(text: str) -> Path:
         path = Path(text)
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{path} is a folder; give a file name ending in "
+                                             f"{' or '.join(suffixes)}")
         if path.suffix.lower() not in suffixes:
             raise argparse.ArgumentTypeError(f"{path} must end in {' or '.join(suffixes)}")
-        if path.is_dir():
-            raise argparse.ArgumentTypeError(f"{path} is a folder, not a file")
         _check_parents(path.parent)
         return path
 

@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as Ros2Writer
-from recording_fixtures import assert_same, make_config, make_step
+from recording_fixtures import (MCAP_RECORD_KINDS, assert_same, make_config, make_step,
+                                mcap_records)
 
 from objcomp_replay.cli import main
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
@@ -208,30 +209,13 @@ def test_reads_a_schema_v1_episode():
     assert sum(len(s.history) for s in steps) > 0
 
 
-def _records(data: bytes) -> list[tuple[int, int, int]]:
-    """(opcode, offset, content length) of every top-level record after the leading magic."""
-    import struct
-
-    out, pos = [], 8
-    while pos < len(data) - 8:
-        op, length = struct.unpack_from("<BQ", data, pos)
-        out.append((op, pos, length))
-        pos += 9 + length
-    return out
-
-
-_KINDS = {0x01: "Header", 0x0C: "Metadata", 0x06: "Chunk", 0x07: "MessageIndex", 0x0F: "DataEnd",
-          0x03: "Schema", 0x04: "Channel", 0x0B: "Statistics", 0x08: "ChunkIndex",
-          0x0D: "MetadataIndex", 0x0E: "SummaryOffset", 0x02: "Footer"}
-
-
 @pytest.mark.parametrize("where", ["opcode", "length", "content"])
-@pytest.mark.parametrize("kind", sorted(_KINDS.values()))
+@pytest.mark.parametrize("kind", sorted(MCAP_RECORD_KINDS.values()))
 def test_one_flipped_byte_in_each_record_kind_is_detected_and_the_rest_read(small_episode,
                                                                            tmp_path, kind, where):
     path, steps = small_episode
     data = path.read_bytes()
-    recs = [r for r in _records(data) if _KINDS.get(r[0]) == kind]
+    recs = [r for r in mcap_records(data) if MCAP_RECORD_KINDS.get(r[0]) == kind]
     op, pos, length = recs[1] if kind == "Chunk" else recs[0]  # chunk 0 is the config
     at = {"opcode": pos, "length": pos + 1, "content": pos + 9 + length // 2}[where]
     bad = bytearray(data)
@@ -248,7 +232,7 @@ def test_one_flipped_byte_in_each_record_kind_is_detected_and_the_rest_read(smal
 def test_a_corrupt_config_chunk_is_named_as_corrupt(small_episode, tmp_path):
     path, _ = small_episode
     data = bytearray(path.read_bytes())
-    op, pos, length = next(r for r in _records(bytes(data)) if r[0] == 0x06)
+    op, pos, length = next(r for r in mcap_records(bytes(data)) if r[0] == 0x06)
     data[pos + 9 + length // 2] ^= 0xFF
     out = tmp_path / "noconfig.mcap"
     out.write_bytes(bytes(data))

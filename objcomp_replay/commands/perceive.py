@@ -35,6 +35,8 @@ def _read_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, np.nda
     if missing:
         raise InputError("without --suite, give " + ", ".join(f"--{m}" for m in missing))
     for path in (args.rgb, args.depth):
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a folder, not an image file")
         if not path.is_file():
             raise FileNotFoundError(f"no such file: {path}")
     bgr = cv2.imread(str(args.rgb), cv2.IMREAD_COLOR)

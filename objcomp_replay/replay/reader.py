@@ -173,9 +173,13 @@ class EpisodeReader:
         offset = offsets[0] if offsets else 0  # recorded step number minus write position
         last_complete = max(complete, default=-1)
 
-        def name(p: int) -> str:
-            if p > last_complete and scan.summary is None:
-                return f"step {p + offset} (or the episode summary)"
+        def name(p: int, span: tuple[int, int]) -> str:
+            # the summary is one message at exactly (n_steps + 1) s; a step's messages follow
+            # its second at 1 ns apart, so a lost chunk holding one whole-second message after
+            # the last complete step was the summary (or, rarely, a step's first message alone)
+            if p > last_complete and scan.summary is None and span[0] == span[1] \
+                    and span[0] % NS_PER_STEP == 0:
+                return f"the episode summary (or step {p + offset})"
             return f"step {p + offset}"
 
         out: list[str] = []
@@ -186,9 +190,10 @@ class EpisodeReader:
                 first, last = (_position(t) for t in d.log_times)
                 lost = [p for p in range(max(first, 0), last + 1) if p not in complete]
                 named.update(lost)
-            out.append(f"{', '.join(name(p) for p in lost)} lost: {d.text}" if lost else d.text)
+            out.append(f"{', '.join(name(p, d.log_times) for p in lost)} lost: {d.text}"
+                       if lost else d.text)
         for p in sorted(set(scan.partial) - named - complete):
-            out.append(f"{name(p)} is incomplete ({scan.partial[p]})")
+            out.append(f"step {p + offset} is incomplete ({scan.partial[p]})")
         if not any(d.in_data for d in scan.damage):
             out.extend(self._metadata_problems(scan))
         if scan.summary is None:
