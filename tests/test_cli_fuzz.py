@@ -120,6 +120,19 @@ def bad(search_episode, tmp_path_factory) -> dict[str, Path]:
     img = root / "noise.png"
     img.write_bytes(np.random.default_rng(2).bytes(300))
     out["bad_png"] = img
+    import cv2
+
+    cv2.imwrite(str(root / "rgb_64.png"), np.zeros((48, 64, 3), np.uint8))
+    cv2.imwrite(str(root / "depth_32.png"), np.full((24, 32), 900, np.uint16))
+    out["rgb_64"], out["depth_32"] = root / "rgb_64.png", root / "depth_32.png"
+    rng = np.random.default_rng(3)
+    for name in ("junk.csv", "junk.json", "junk.txt"):
+        (root / name).write_bytes(rng.bytes(200))
+        out[name] = root / name
+    (root / "version.json").write_text('{"format": "objcomp-outcomes", "version": "abc"}')
+    out["version.json"] = root / "version.json"
+    (root / "pose_words.json").write_text('{"T_world_camera": [["a", "b"], ["c", "d"]]}')
+    out["pose_words.json"] = root / "pose_words.json"
     out["root"] = root
     return out
 
@@ -289,6 +302,20 @@ OPTION_CASES = [
         "perceive", "--rgb", str(b["bad_png"]), "--depth", str(b["bad_png"]), "--fx", "1",
         "--fy", "1", "--cx", "1", "--cy", "1", "--png", str(b["root"] / "p.png")],
         left_behind=_no_file("p.png")),
+    Case("perceive rgb and depth of different sizes", lambda b: [
+        "perceive", "--rgb", str(b["rgb_64"]), "--depth", str(b["depth_32"]), "--fx", "50",
+        "--fy", "50", "--cx", "16", "--cy", "12", "--png", str(b["root"] / "p2.png")],
+        left_behind=_no_file("p2.png")),
+    *(Case(f"import-bag --outcomes {name}", lambda b, name=name: [
+        "import-bag", str(b["good"]), "--rgb", "a", "--depth", "b", "--info", "c",
+        "--outcomes", str(b[name]), "--out", str(b["root"] / "o.mcap")],
+        left_behind=_no_file("o.mcap"))
+      for name in ("junk.csv", "junk.json", "version.json", "missing")),
+    *(Case(f"import-bag --camera-pose {name}", lambda b, name=name: [
+        "import-bag", str(b["good"]), "--rgb", "a", "--depth", "b", "--info", "c",
+        "--camera-pose", str(b[name]), "--out", str(b["root"] / "o.mcap")],
+        left_behind=_no_file("o.mcap"))
+      for name in ("junk.json", "junk.txt", "pose_words.json", "dir")),
     Case("import-bag --tolerance 0", lambda b: [
         "import-bag", str(b["random"]), "--rgb", "a", "--depth", "b", "--info", "c",
         "--tolerance", "0", "--out", str(b["root"] / "x.mcap")]),

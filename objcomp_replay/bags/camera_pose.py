@@ -39,7 +39,10 @@ def load_camera_pose(path: Path | str) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"camera pose file not found: {path}")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a text file ({exc})") from None
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(text)
@@ -48,7 +51,10 @@ def load_camera_pose(path: Path | str) -> np.ndarray:
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a JSON object")
         if "T_world_camera" in data:
-            T = np.asarray(data["T_world_camera"], dtype=np.float64)
+            try:
+                T = np.asarray(data["T_world_camera"], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputError(f"{path}: 'T_world_camera' must be 4 rows of 4 numbers") from None
         elif "translation" in data and "rotation_xyzw" in data:
             try:
                 T = pose_matrix(data["translation"], data["rotation_xyzw"])

@@ -172,7 +172,7 @@ def load_sidecar(path: Path | str) -> list[SidecarGrasp]:
             if data.get("format", SIDECAR_FORMAT) != SIDECAR_FORMAT:
                 raise InputError(f"{path.name}: format is {data.get('format')!r}, "
                                  f"expected {SIDECAR_FORMAT!r}")
-            if int(data.get("version", SIDECAR_VERSION)) != SIDECAR_VERSION:
+            if str(data.get("version", SIDECAR_VERSION)) != str(SIDECAR_VERSION):
                 raise InputError(f"{path.name}: sidecar version {data.get('version')} is not "
                                  f"supported (this toolkit reads version {SIDECAR_VERSION})")
             rows = data.get("grasps")
@@ -182,18 +182,26 @@ def load_sidecar(path: Path | str) -> list[SidecarGrasp]:
             raise InputError(f"{path.name}: expected a list of grasp objects under 'grasps'")
         return [_parse_row(r, i + 1, path) for i, r in enumerate(rows)]
     if suffix == ".csv":
-        with path.open(newline="", encoding="utf-8") as fh:
-            reader = csv.DictReader(fh)
-            if reader.fieldnames is None:
-                raise InputError(f"{path.name}: empty CSV (expected a header with "
-                                 f"{', '.join(CSV_COLUMNS)})")
-            rows = []
-            for i, r in enumerate(reader):
-                if None in r:
-                    raise InputError(f"{_where(path, i + 1)}: more values than header columns")
-                rows.append(_parse_row({k.strip(): v for k, v in r.items() if k}, i + 1, path))
-            return rows
+        try:
+            return _csv_rows(path)
+        except UnicodeDecodeError as exc:
+            raise InputError(f"{path.name}: not a UTF-8 text CSV ({exc})") from None
     raise InputError(f"{path.name}: outcomes sidecar must be .json or .csv")
+
+
+def _csv_rows(path: Path) -> list[SidecarGrasp]:
+    """The rows of a CSV sidecar (UnicodeDecodeError for a binary file: the caller names it)."""
+    with path.open(newline="", encoding="utf-8") as fh:
+        reader = csv.DictReader(fh)
+        if reader.fieldnames is None:
+            raise InputError(f"{path.name}: empty CSV (expected a header with "
+                             f"{', '.join(CSV_COLUMNS)})")
+        rows = []
+        for i, r in enumerate(reader):
+            if None in r:
+                raise InputError(f"{_where(path, i + 1)}: more values than header columns")
+            rows.append(_parse_row({k.strip(): v for k, v in r.items() if k}, i + 1, path))
+        return rows
 
 
 def assign_steps(grasps: list[SidecarGrasp], frame_stamps: np.ndarray, *, tolerance_s: float,
