@@ -53,26 +53,25 @@ def seed(text: str) -> int:
     return value
 
 
-def positive_float(text: str) -> float:
-    """A finite number > 0 (tolerances, scales, focal lengths)."""
+def _float(text: str, *, positive: bool) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
+    if not math.isfinite(value) or (positive and value <= 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number{' > 0' if positive else ''}, "
+                                         f"got {text}")
     return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0 (tolerances, scales, focal lengths)."""
+    return _float(text, positive=True)
 
 
 def finite_float(text: str) -> float:
     """A finite number (principal points may be anywhere)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
-    return value
+    return _float(text, positive=False)
 
 
 def one_of(choices: Sequence[str]) -> Callable[[str], str]:

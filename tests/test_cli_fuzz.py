@@ -222,33 +222,14 @@ OPTION_CASES = [
     Case("train-pair-model --out unknown extension", lambda b: [
         "train-pair-model", "--out", str(b["root"] / "m.txt")]),
     # numbers out of range and malformed
-    Case("simulate --seed 2**64", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--seed", str(2**64),
-        "--out", str(b["root"] / "sim_seed")], left_behind=_no_file("sim_seed")),
-    Case("simulate --seed 2**32 - 1 + scene 1", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--seed", str(2**32 - 1),
-        "--scenes", "2", "--out", str(b["root"] / "sim_seed2")],
-        left_behind=_no_file("sim_seed2")),
-    Case("simulate --seed -1", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--seed", "-1",
-        "--out", str(b["root"] / "sim_neg")]),
-    Case("simulate --seed abc", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--seed", "abc",
-        "--out", str(b["root"] / "sim_abc")]),
-    Case("simulate --workers 0", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--workers", "0",
-        "--out", str(b["root"] / "sim_w0")], left_behind=_no_file("sim_w0")),
-    Case("simulate --scenes 0", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--scenes", "0",
-        "--out", str(b["root"] / "sim_s0")]),
-    Case("simulate --max-steps 0", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--max-steps", "0",
-        "--out", str(b["root"] / "sim_m0")]),
-    Case("simulate --first beyond the suite", lambda b: [
-        "simulate", "--task", "search", "--method", "pomdp", "--first", "100000",
-        "--out", str(b["root"] / "sim_f")], left_behind=_no_file("sim_f")),
-    Case("simulate --task bogus", lambda b: [
-        "simulate", "--task", "bogus", "--method", "pomdp", "--out", str(b["root"] / "s")]),
+    *(Case(f"simulate {opt} {value}", lambda b, opt=opt, value=value, n=n: [
+        "simulate", "--task", "search", "--method", "pomdp", opt, value, *extra,
+        "--out", str(b["root"] / f"sim_{n}")], left_behind=_no_file(f"sim_{n}"))
+      for n, (opt, value, extra) in enumerate([
+          ("--seed", str(2**64), ()), ("--seed", str(2**32 - 1), ("--scenes", "2")),
+          ("--seed", "-1", ()), ("--seed", "abc", ()), ("--workers", "0", ()),
+          ("--scenes", "0", ()), ("--max-steps", "0", ()), ("--first", "100000", ()),
+          ("--task", "bogus", ())])),
     Case("counterfactual --workers 0 (one file)", lambda b: [
         "counterfactual", str(b["good"]), "--methods", "all", "--workers", "0",
         "--out", str(b["root"] / "w0.csv")], left_behind=_no_file("w0.csv")),
