@@ -222,7 +222,8 @@ OPTION_CASES = [
     Case("train-pair-model --out unknown extension", lambda b: [
         "train-pair-model", "--out", str(b["root"] / "m.txt")]),
     # numbers out of range and malformed
-    *(Case(f"simulate {opt} {value}", lambda b, opt=opt, value=value, n=n: [
+    *(Case(f"simulate {opt} {value} {' '.join(extra)}".strip(),
+           lambda b, opt=opt, value=value, extra=extra, n=n: [
         "simulate", "--task", "search", "--method", "pomdp", opt, value, *extra,
         "--out", str(b["root"] / f"sim_{n}")], left_behind=_no_file(f"sim_{n}"))
       for n, (opt, value, extra) in enumerate([
