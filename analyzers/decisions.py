@@ -12,6 +12,7 @@ import numpy as np
 import pandas as pd
 
 from analyzers.rewards import method_order
+from objcomp_replay.errors import InputError
 
 REQUIRED_CF_COLUMNS = ("step", "method", "action", "value", "stop", "agrees")
 
@@ -19,7 +20,7 @@ REQUIRED_CF_COLUMNS = ("step", "method", "action", "value", "stop", "agrees")
 def check_counterfactual_table(cf: pd.DataFrame) -> None:
     missing = [c for c in REQUIRED_CF_COLUMNS if c not in cf.columns]
     if missing:
-        raise ValueError(f"counterfactual table lacks column(s) {', '.join(missing)}")
+        raise InputError(f"counterfactual table lacks column(s) {', '.join(missing)}")
 
 
 def _with_episode(cf: pd.DataFrame) -> pd.DataFrame:
@@ -101,7 +102,7 @@ def _executed_stop(cf: pd.DataFrame) -> pd.Series:
         own = cf[cf["method"] == cf["executed_method"]].set_index(["episode", "step"])["stop"]
         keys = pd.MultiIndex.from_frame(cf[["episode", "step"]])
         return pd.Series(own.reindex(keys).fillna(False).astype(bool).to_numpy(), index=cf.index)
-    raise ValueError("counterfactual table needs column executed_action or executed_method")
+    raise InputError("counterfactual table needs column executed_action or executed_method")
 
 
 def disagreements(cf: pd.DataFrame) -> pd.DataFrame:
@@ -129,7 +130,7 @@ def branch_effects(branches: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
     if branches.empty:
         return pd.DataFrame()
     if not needed <= set(branches.columns):
-        raise ValueError(f"branch table needs columns {', '.join(sorted(needed))}")
+        raise InputError(f"branch table needs columns {', '.join(sorted(needed))}")
     rows = []
     for (src, method, at), grp in branches.groupby(["source_method", "method", "at_step"],
                                                     sort=True):

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from objcomp_replay.errors import InputError
 from objcomp_replay.types import METHODS
 
 REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
@@ -29,7 +30,7 @@ def check_episode_table(table: pd.DataFrame) -> None:
     """Fail with one clear message when a table is not an episodes table."""
     missing = [c for c in REQUIRED_EPISODE_COLUMNS if c not in table.columns]
     if missing:
-        raise ValueError(f"episodes table lacks column(s) {', '.join(missing)}")
+        raise InputError(f"episodes table lacks column(s) {', '.join(missing)}")
 
 
 def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

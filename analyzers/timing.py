@@ -11,6 +11,7 @@ from collections.abc import Iterable
 import pandas as pd
 
 from analyzers.rewards import method_order
+from objcomp_replay.errors import InputError
 from objcomp_replay.types import StepRecord
 
 # The paper splits a step into pre-processing, segmentation, belief and solver; ours are named
@@ -38,7 +39,7 @@ def mean_step_timings(long: pd.DataFrame, stages: tuple[str, ...] = COMPUTE_STAG
     """
     needed = {"episode", "method", "step", "stage", "seconds"}
     if not needed <= set(long.columns):
-        raise ValueError(f"timing table needs columns {', '.join(sorted(needed))}")
+        raise InputError(f"timing table needs columns {', '.join(sorted(needed))}")
     sub = long[long["stage"].isin(stages)]
     if sub.empty:
         return pd.DataFrame(columns=list(stages))
