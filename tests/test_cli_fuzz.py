@@ -143,6 +143,7 @@ class Case:
     argv: Callable[[dict[str, Path]], list[str]]
     processed: Callable[[dict[str, Path], str], None] | None = None  # checks stdout
     left_behind: Callable[[dict[str, Path]], Path] | None = None  # must not exist afterwards
+    says: str = ""  # the line must contain this (where the wording itself was the defect)
 
 
 def _recording_cases() -> list[Case]:
@@ -165,14 +166,18 @@ def _recording_cases() -> list[Case]:
             table = b["root"] / f"cf_{name}.csv"
             assert (len(pd.read_csv(table)) if table.exists() else 0) == n
 
+        says = "cut off" if name.startswith("cut_") else "corrupt" if name.startswith("flip_") else ""
         cases += [
-            Case(f"info {name}", lambda b, name=name: ["info", str(b[name])], steps_printed),
+            Case(f"info {name}", lambda b, name=name: ["info", str(b[name])], steps_printed,
+                 says=says),
             Case(f"verify {name}", lambda b, name=name: ["verify", str(b[name]),
-                                                         "--no-perception"], steps_verified),
+                                                         "--no-perception"], steps_verified,
+                 says=says),
             Case(f"counterfactual {name}",
                  lambda b, name=name: ["counterfactual", str(b[name]), "--methods",
                                        "best-segmentation", "--out",
-                                       str(b["root"] / f"cf_{name}.csv")], table_rows),
+                                       str(b["root"] / f"cf_{name}.csv")], table_rows,
+                 says=says),
         ]
     for name in ["missing", "dir", "empty", "random", "rrd", "foreign", "flip_Chunk_config"]:
         cases.append(Case(f"branch {name}", lambda b, name=name: [
@@ -257,7 +262,8 @@ OPTION_CASES = [
         "--out", str(b["root"] / "bmb")]),
     Case("verify --workers 0", lambda b: ["verify", str(b["good"]), "--workers", "0"]),
     Case("compare --p-adjust bogus", lambda b: [
-        "compare", str(b["cmp_damaged"]), "--p-adjust", "bogus"]),
+        "compare", str(b["cmp_damaged"]), "--p-adjust", "bogus"],
+        says="choose one of bonferroni, sidak, holm-sidak, holm"),
     Case("demo --workers 0", lambda b: ["demo", "--out", str(b["root"] / "d"), "--workers", "0"],
          left_behind=_no_file("d")),
     Case("demo --seed 2**64", lambda b: ["demo", "--out", str(b["root"] / "d2"),
@@ -314,7 +320,7 @@ OPTION_CASES = [
         "--out", str(b["root"] / f"imp_{name}.mcap")], left_behind=_no_file(f"imp_{name}.mcap"))
       for name in ("missing", "dir", "empty", "random", "rrd", "good", "foreign")),
     Case("compare missing", lambda b: ["compare", str(b["missing"])]),
-    Case("compare a file", lambda b: ["compare", str(b["good"])]),
+    Case("compare a file", lambda b: ["compare", str(b["good"])], says="is a file"),
     Case("compare empty folder", lambda b: ["compare", str(b["dir"])]),
     Case("compare damaged episodes.parquet", lambda b: ["compare", str(b["cmp_bad_table"])]),
     Case("compare foreign episodes.parquet", lambda b: ["compare", str(b["cmp_foreign_table"])]),
@@ -371,6 +377,9 @@ def test_bad_input_gives_one_line_and_exit_2(case: Case, bad, capsys):
     assert code == 2, (code, cap.err)
     assert len(lines) == 1, cap.err
     assert re.match(r"objcomp-replay( [a-z-]+)?: error: ", line), line
+    assert case.says in line, line
+    if case.says == "corrupt":
+        assert "cut off" not in line, line  # a failed check is never called a truncation
     if case.processed is not None:
         case.processed(bad, cap.out)
     if case.left_behind is not None:
