@@ -35,7 +35,7 @@ LOCK_FILE = ".episodes.lock"
 
 
 def _atomic_write(path: Path, write) -> None:
-    """``write(tmp_path)`` then fsync and rename over ``path`` (readers see old or new, never half)."""
+    """``write(tmp_path)``, fsync, rename over ``path``: readers see old or new, never half."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.partial")
     try:
         write(tmp)

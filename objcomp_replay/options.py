@@ -80,7 +80,8 @@ def one_of(choices: Sequence[str]) -> Callable[[str], str]:
 
     def parse(text: str) -> str:
         if text not in choices:
-            raise argparse.ArgumentTypeError(f"unknown {text!r}; choose one of {', '.join(choices)}")
+            raise argparse.ArgumentTypeError(f"unknown {text!r}; choose one of "
+                                             f"{', '.join(choices)}")
         return text
 
     return parse

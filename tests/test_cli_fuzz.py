@@ -166,7 +166,7 @@ def _recording_cases() -> list[Case]:
             table = b["root"] / f"cf_{name}.csv"
             assert (len(pd.read_csv(table)) if table.exists() else 0) == n
 
-        says = "cut off" if name.startswith("cut_") else "corrupt" if name.startswith("flip_") else ""
+        says = {"cut": "cut off", "flip": "corrupt"}.get(name.split("_")[0], "")
         cases += [
             Case(f"info {name}", lambda b, name=name: ["info", str(b[name])], steps_printed,
                  says=says),

@@ -26,7 +26,8 @@ import pytest
 
 from objcomp_replay.cli import main
 from tests.test_replay_damaged import step_end_offsets
-from tests.test_replay_fixtures import SMALL_MCMC, SMALL_PLANNER, episode_dir, search_episode  # noqa: F401
+from tests.test_replay_fixtures import (SMALL_MCMC, SMALL_PLANNER, episode_dir,  # noqa: F401
+                                        search_episode)
 
 TINY = ["--task", "search", "--method", "max-utility", "--max-steps", "1",
         "--resolution", "320x240", "--no-rrd", "--quiet"]

@@ -236,5 +236,6 @@ def test_a_corrupt_config_chunk_is_named_as_corrupt(small_episode, tmp_path):
     data[pos + 9 + length // 2] ^= 0xFF
     out = tmp_path / "noconfig.mcap"
     out.write_bytes(bytes(data))
-    with pytest.raises(RecordingError, match=f"config is unreadable.*chunk at byte {pos} is corrupt"):
+    with pytest.raises(RecordingError,
+                       match=f"config is unreadable.*chunk at byte {pos} is corrupt"):
         EpisodeReader(out)

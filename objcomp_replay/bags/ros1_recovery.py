@@ -136,7 +136,8 @@ class Ros1ChunkReader:
                         sec, nsec = struct.unpack("<II", inner["time"])
                         cid = struct.unpack("<I", inner["conn"])[0]
                         if cid in conns:
-                            self._messages.append(_Message(sec * 1_000_000_000 + nsec, cid, payload))
+                            stamp = sec * 1_000_000_000 + nsec
+                            self._messages.append(_Message(stamp, cid, payload))
                             conns[cid].msgcount += 1
                 if cut:
                     self.damage.append(f"the bag is cut off inside chunk {n_chunks} (no index "

@@ -16,7 +16,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "per step and stage, and decision agreement from counterfactual tables "
                        "found under DIR.")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder with episodes.parquet (any depth)")
-    p.add_argument("--plot", type=opt.out_file(".png", ".pdf", ".svg"), metavar="FIG.png", help="write the comparison figure")
+    p.add_argument("--plot", type=opt.out_file(".png", ".pdf", ".svg"), metavar="FIG.png",
+                   help="write the comparison figure")
     p.add_argument("--no-timings", action="store_true",
                    help="do not read the MCAPs for per-step running times")
     p.add_argument("--p-adjust", default="holm", type=opt.one_of(opt.P_ADJUST_METHODS),

@@ -22,8 +22,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     sp.add_argument("--scenes", type=opt.count, default=1, help="panels per suite (default 1)")
     sp.add_argument("--seed", type=opt.seed, default=0)
     sp.add_argument("--noise", action="store_true", help="apply the Kinect-style depth noise model")
-    sp.add_argument("--max-steps", type=opt.count, default=3, help="steps per demo episode (default 3)")
-    sp.add_argument("--workers", type=opt.count, default=2, help="parallel episode processes (default 2)")
+    sp.add_argument("--max-steps", type=opt.count, default=3,
+                    help="steps per demo episode (default 3)")
+    sp.add_argument("--workers", type=opt.count, default=2,
+                    help="parallel episode processes (default 2)")
     sp.add_argument("--panels-only", action="store_true", help="write the panels, run no episode")
     sp.set_defaults(func=run)
 

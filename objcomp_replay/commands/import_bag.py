@@ -28,7 +28,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labels", help="ground-truth instance label topic (mono16: 0 none, 1 table, "
                    "2.. objects), stored as the frames' gt_body")
     p.add_argument("--outcomes", type=Path, help="outcomes sidecar (.json/.csv, docs/sidecar.md)")
-    p.add_argument("--out", required=True, type=opt.out_file(".mcap"), help="episode file to write (.mcap)")
+    p.add_argument("--out", required=True, type=opt.out_file(".mcap"),
+                   help="episode file to write (.mcap)")
     p.add_argument("--rrd", type=opt.out_file(".rrd"), help="also write a Rerun recording")
     p.add_argument("--tolerance", type=opt.positive_float, default=None,
                    help="stamp pairing tolerance in seconds (default 0.02)")

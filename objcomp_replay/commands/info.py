@@ -55,7 +55,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"summary  {reader.summary}")
     else:
         print("summary  none (episode not closed)")
-    print(f"interrupted {'yes: ' + str(reader.summary['interrupted']) if reader.interrupted else 'no'}")
+    interrupted = f"yes: {reader.summary['interrupted']}" if reader.interrupted else "no"
+    print(f"interrupted {interrupted}")
     print("channels")
     for ch in reader.channels:
         print(f"  {ch.topic:<30} {ch.schema:<36} {ch.message_count:>5} messages")

@@ -22,7 +22,8 @@ def register(subparsers) -> None:
     p.add_argument("--fy", type=opt.positive_float)
     p.add_argument("--cx", type=opt.finite_float)
     p.add_argument("--cy", type=opt.finite_float)
-    p.add_argument("--depth-scale", type=opt.positive_float, default=0.001, help="metres per depth unit")
+    p.add_argument("--depth-scale", type=opt.positive_float, default=0.001,
+                   help="metres per depth unit")
     p.add_argument("--suite", help="sim scene suite instead of image files, e.g. clearing-v1")
     p.add_argument("--index", type=opt.index, default=0, help="scene index in --suite")
     p.add_argument("--noise", action="store_true", help="sim: Kinect-like camera noise")

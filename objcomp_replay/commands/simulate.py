@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
-from objcomp_replay.options import SEED_MAX
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -19,8 +17,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", required=True, choices=TASKS)
     p.add_argument("--method", required=True, choices=(*METHODS, "all"),
                    help="'all' runs every method on the same scenes")
-    p.add_argument("--scenes", type=opt.count, default=1, help="number of scenes (indices from --first)")
-    p.add_argument("--first", type=opt.index, default=0, help="index of the first scene of the suite")
+    p.add_argument("--scenes", type=opt.count, default=1,
+                   help="number of scenes (indices from --first)")
+    p.add_argument("--first", type=opt.index, default=0,
+                   help="index of the first scene of the suite")
     p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
     p.add_argument("--seed", type=opt.seed, default=0)
     p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
@@ -46,9 +46,9 @@ def build_configs(args: argparse.Namespace) -> list:
     if args.first < 0 or last > n_suite:
         raise InputError(f"scenes {args.first}..{last - 1} are outside suite {probe.suite} "
                          f"(indices 0..{n_suite - 1})")
-    if args.seed + last - 1 > SEED_MAX:  # scene i runs with seed --seed + i
+    if args.seed + last - 1 > opt.SEED_MAX:  # scene i runs with seed --seed + i
         raise InputError(f"--seed {args.seed} + scene index {last - 1} exceeds the largest seed "
-                         f"{SEED_MAX}")
+                         f"{opt.SEED_MAX}")
     return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
                         max_steps=args.max_steps, width=width, height=height,
                         camera_noise=args.noise)

@@ -15,7 +15,8 @@ def register(subparsers) -> None:
                               help="train the same-object pair model on simulated scenes")
     p.add_argument("--scenes", type=opt.at_least(2), default=50,
                    help="first N scenes of each suite (the last 10 are kept for evaluation)")
-    p.add_argument("--out", type=opt.out_file(".json"), default=Path("datasets/models/pair_model.json"))
+    p.add_argument("--out", type=opt.out_file(".json"),
+                   default=Path("datasets/models/pair_model.json"))
     p.add_argument("--suites", default="clearing-v1,search-v1")
     p.add_argument("--textured-suites", default="",
                    help="comma-separated suites whose household objects get printed textures "

@@ -110,8 +110,8 @@ class _Walk:
         yield from self._data()
         if self.orphans:
             self.damage(self.orphans[0], "corrupt", f"{len(self.orphans)} message(s) in intact "
-                        "chunks use channels defined only in a lost (corrupt or cut off) chunk and cannot be "
-                        "decoded")
+                        "chunks use channels defined only in a lost (corrupt or cut off) chunk "
+                        "and cannot be decoded")
 
     def _preload_summary(self) -> None:
         """Schemas and channels from a summary section that passes its CRC.
@@ -216,7 +216,8 @@ class _Walk:
 
     def _resync(self, pos: int, reason: str | None) -> int | None:
         """The offset of the next chunk passing its CRC (or of DataEnd) after ``pos``; None if
-        there is none. ``reason`` (a damaged record header) is reported with where reading resumed."""
+        there is none. ``reason`` (a damaged record header) is reported with where reading
+        resumed."""
         nxt = self._next_valid(pos + 1)
         if reason is not None:
             tail = (f"; reading resumed at the next intact chunk, byte {nxt}" if nxt is not None
@@ -302,7 +303,8 @@ class _Walk:
             return None, "its CRC does not match"
         return records, ""
 
-    def _inner(self, records: bytes, chunk_pos: int) -> Iterator[tuple[Schema | None, Channel, Message]]:
+    def _inner(self, records: bytes, chunk_pos: int
+               ) -> Iterator[tuple[Schema | None, Channel, Message]]:
         pos = 0
         while pos < len(records):
             if pos + 9 > len(records):
@@ -362,8 +364,8 @@ class _Walk:
         data_damaged = any(d.in_data for d in self.scan.damage)
         if crc and not data_damaged and zlib.crc32(buf[:pos]) != crc:
             self.damage(pos, "corrupt", "the data section is corrupt: it fails its CRC although "
-                        "every chunk passes its own; a record without a CRC of its own (header, metadata or "
-                        "message index) is damaged; every message was read")
+                        "every chunk passes its own; a record without a CRC of its own (header, "
+                        "metadata or message index) is damaged; every message was read")
         self._summary(body + 4)
 
     def _summary(self, start: int) -> None:
@@ -402,11 +404,11 @@ class _Walk:
         summary_start, _, crc = struct.unpack_from("<QQI", buf, footer + 9)
         if summary_start not in (0, start):
             self.damage(footer, "corrupt", f"the footer is corrupt: it points to a summary at "
-                        f"byte {summary_start}, but it starts at byte {start} (the data section was "
-                        "read linearly; every message was read)", in_data=False)
+                        f"byte {summary_start}, but it starts at byte {start} (the data section "
+                        "was read linearly; every message was read)", in_data=False)
             return
         if crc and zlib.crc32(buf[start:footer + _FOOTER_LEN - 4]) != crc:
-            self.damage(start, "corrupt", "the summary section is corrupt: it fails its CRC (a schema, "
-                        "channel, statistics or index record, or the footer, is damaged; "
+            self.damage(start, "corrupt", "the summary section is corrupt: it fails its CRC (a "
+                        "schema, channel, statistics or index record, or the footer, is damaged; "
                         "the data section was read linearly and every message was read)",
                         in_data=False)

@@ -104,8 +104,8 @@ class EpisodeReader:
         self.interrupted: bool = bool(scan.summary and scan.summary.get(INTERRUPTED_KEY))
         self.problems: list[str] = self._problems(scan)
         self.truncated: bool = bool(self.problems)
-        self.cut_reason: str = ("; ".join(self.problems) +
-                                f"; {self.n_steps} complete steps readable") if self.problems else ""
+        self.cut_reason: str = (f"{'; '.join(self.problems)}; {self.n_steps} complete steps "
+                                "readable") if self.problems else ""
 
     # -------------------------------------------------------------- streaming
 
