@@ -15,9 +15,7 @@ from objcomp_replay.types import Frame
 
 
 def test_version_and_help(capsys: pytest.CaptureFixture[str]) -> None:
-    with pytest.raises(SystemExit) as exc:
-        main(["--version"])
-    assert exc.value.code == 0
+    assert main(["--version"]) == 0  # main returns every exit code, argparse's included
     assert __version__ in capsys.readouterr().out
     assert main([]) == 0
     assert "COMMAND" in capsys.readouterr().out
