@@ -1,4 +1,5 @@
-"""A damaged ROS 1 bag: import-bag imports every whole frame, then reports the damage (exit 2)."""
+"""Damaged bags (ROS 1, rosbag2 MCAP): import-bag imports every whole frame, then reports the
+damage (exit 2)."""
 
 from __future__ import annotations
 
@@ -49,3 +50,21 @@ def test_import_bag_imports_the_whole_frame_of_a_cut_bag(shared_data: Path, half
     np.testing.assert_array_equal(rec.frame.rgb, whole.frame.rgb)
     np.testing.assert_array_equal(rec.frame.K, whole.frame.K)
     assert np.max(np.abs(rec.frame.depth - whole.frame.depth)) <= 0.0005  # stored as mm
+
+
+def test_import_bag_imports_the_whole_frame_of_a_cut_rosbag2(shared_data: Path, tmp_path: Path,
+                                                            capsys) -> None:
+    src = shared_data / "rosbags" / "osd_rgbd_2frames_ros2"
+    bag = tmp_path / "half_ros2"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_bytes((src / "metadata.yaml").read_bytes())
+    data = (src / "osd_rgbd_2frames_ros2.mcap").read_bytes()
+    (bag / "osd_rgbd_2frames_ros2.mcap").write_bytes(data[: len(data) // 2])
+    out = tmp_path / "half2.mcap"
+    assert main(["import-bag", str(bag), *TOPICS, "--out", str(out), "--samples", "200",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "cut off" in err[0] and "imported its 1 whole frame(s)" in err[0]
+    (rec,) = list(EpisodeReader(out).steps())
+    (whole,) = read_frames(src, SHARED_TOPICS, max_frames=1)
+    np.testing.assert_array_equal(rec.frame.rgb, whole.frame.rgb)

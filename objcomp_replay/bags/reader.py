@@ -16,7 +16,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from objcomp_replay.bags.messages import header_stamp_ns
-from objcomp_replay.bags.ros1_recovery import Ros1ChunkReader
+from objcomp_replay.bags.recovery import McapBagReader, Ros1ChunkReader
 from objcomp_replay.errors import BagError
 
 
@@ -39,8 +39,9 @@ class BagSource:
 
     Use as a context manager. Messages are read twice by the importer (stamps first, then the
     chosen messages) so a long bag never has to be held in memory. A ROS 1 bag that rosbags
-    cannot open (cut off by a crash, index damaged) is read chunk by chunk instead
-    (bags/ros1_recovery.py) unless ``recover`` is off; ``damage`` then says what was lost.
+    cannot open (cut off by a crash, index damaged) is read chunk by chunk instead, a rosbag2
+    recording with MCAP storage by the recovery scan (bags/recovery.py), unless ``recover`` is off;
+    ``damage`` then says what was lost.
     """
 
     def __init__(self, path: Path | str, *, recover: bool = True) -> None:
@@ -48,7 +49,7 @@ class BagSource:
         self.recover = recover  # read a damaged ROS 1 bag's chunks without its index
         if not self.path.exists():
             raise FileNotFoundError(f"bag not found: {self.path}")
-        self._reader: AnyReader | Ros1ChunkReader | None = None
+        self._reader: AnyReader | Ros1ChunkReader | McapBagReader | None = None
         self.damage: list[str] = []  # what could not be read of a damaged bag (empty: whole)
 
     def __enter__(self) -> "BagSource":
@@ -59,7 +60,7 @@ class BagSource:
             raise
         except Exception as exc:  # rosbags raises several unrelated types for unreadable input
             self._reader = None
-            if self.recover and self.kind == "ros1" and self._recover():
+            if self.recover and self._recover():
                 return self
             fix = "rosbag reindex" if self.kind == "ros1" else "ros2 bag reindex"
             raise BagError(f"cannot read {self.path} as a ROS 1 bag or rosbag2 recording: "
@@ -68,9 +69,9 @@ class BagSource:
         return self
 
     def _recover(self) -> bool:
-        """Fall back to reading a ROS 1 bag's chunks without its index (cut-off or damaged bag);
-        True when that found any message."""
-        reader = Ros1ChunkReader(self.path)
+        """Fall back to a recovery reader (a cut-off or damaged bag); True when it found any
+        message."""
+        reader = Ros1ChunkReader(self.path) if self.kind == "ros1" else McapBagReader(self.path)
         try:
             reader.open()
         except Exception:  # noqa: BLE001 - not a bag at all: the caller reports rosbags' error
@@ -88,7 +89,7 @@ class BagSource:
             self._reader = None
 
     @property
-    def reader(self) -> AnyReader | Ros1ChunkReader:
+    def reader(self) -> AnyReader | Ros1ChunkReader | McapBagReader:
         if self._reader is None:
             raise BagError("bag is not open")
         return self._reader

@@ -1,5 +1,12 @@
-"""Read a damaged ROS 1 bag chunk by chunk, without its index, like ``rosbag reindex`` would.
+"""Read a damaged bag like a recovery tool: every whole message, and a list of what was lost.
 
+Two readers with the part of rosbags' ``AnyReader`` interface that
+:class:`objcomp_replay.bags.reader.BagSource` uses (``connections``, ``messages``,
+``deserialize``); messages are decoded by a typestore built from the definitions embedded in the
+bag, as ``AnyReader`` does. Both hold the whole messages in memory: they are the fallback for a
+damaged recording, not the everyday reader.
+
+**ROS 1** (:class:`Ros1ChunkReader`), chunk by chunk without the index, like ``rosbag reindex``.
 A ROS 1 bag (format 2.0) keeps its connection and chunk index at the end of the file; a recording
 cut off by a crash has none, and rosbags' reader refuses it. The data before the index is a plain
 sequence of records, though: ``header_len u32, header, data_len u32, data``, the header a list of
@@ -7,11 +14,12 @@ sequence of records, though: ``header_len u32, header, data_len u32, data``, the
 (0x07) and message (0x02) records, compressed as named by their ``compression`` field (none, bz2,
 lz4). This reader walks those records from the start, keeps every message that is whole (also
 from a chunk cut in half: its compressed prefix is decompressed as a stream) and lists what it
-could not read in ``damage``. It offers the part of rosbags' ``AnyReader`` interface that
-:class:`objcomp_replay.bags.reader.BagSource` uses (``connections``, ``messages``,
-``deserialize``), with messages decoded by a typestore built from the connections' embedded
-message definitions, as ``AnyReader`` does. It holds the whole messages in memory: it is the
-fallback for a damaged recording, not the everyday reader.
+could not read in ``damage``.
+
+**rosbag2 with MCAP storage** (:class:`McapBagReader`): the bag's ``.mcap`` file walked by the
+episode reader's recovery scan (objcomp_replay/replay/mcap_scan.py), which skips a chunk failing
+its CRC, reads the chunks after it and stops cleanly at a cut; rosbags' MCAP storage reader, like
+the ``mcap`` library's seeking reader, refuses a file without its summary section.
 """
 
 from __future__ import annotations
@@ -102,14 +110,43 @@ def _decompress(kind: bytes, data: bytes, whole: bool) -> bytes:
 
 
 @dataclass
-class Ros1ChunkReader:
-    """The whole messages of a ROS 1 bag found by walking its chunks (see module docstring)."""
+class _RecoveredBag:
+    """What both readers found: connections, whole messages (sorted by log time), damage."""
 
     path: Path
     connections: list[RecoveredConnection] = field(default_factory=list)
     damage: list[str] = field(default_factory=list)
     _messages: list[_Message] = field(default_factory=list)
     _typestore: object = None
+
+    def _finish(self, conns: dict[int, RecoveredConnection]) -> None:
+        self.connections = sorted(conns.values(), key=lambda c: c.id)
+        self._messages.sort(key=lambda m: m.time)  # stable: file order among equal times
+        store = get_typestore(Stores.EMPTY)
+        types: dict = {}
+        for c in self.connections:
+            types.update(get_types_from_msg(c.msgdef, c.msgtype))
+        store.register(types)
+        self._typestore = store
+
+    def close(self) -> None:
+        self._messages = []
+
+    def messages(self, connections: Collection[RecoveredConnection] = ()
+                 ) -> Iterator[tuple[RecoveredConnection, int, bytes]]:
+        wanted = {c.id for c in connections} if connections else {c.id for c in self.connections}
+        by_id = {c.id: c for c in self.connections}
+        for m in self._messages:
+            if m.conn in wanted:
+                yield by_id[m.conn], m.time, m.data
+
+
+@dataclass
+class Ros1ChunkReader(_RecoveredBag):
+    """The whole messages of a ROS 1 bag found by walking its chunks (see module docstring)."""
+
+    def deserialize(self, raw: bytes, msgtype: str) -> object:
+        return self._typestore.deserialize_ros1(raw, msgtype)
 
     def open(self) -> None:
         data = Path(self.path).read_bytes()
@@ -151,14 +188,7 @@ class Ros1ChunkReader:
             # lz4/bz2 raise RuntimeError/OSError on corrupt input
             self.damage.append(f"chunk {n_chunks} of the bag is corrupt ({exc}); the chunks "
                                "after it were not read")
-        self.connections = sorted(conns.values(), key=lambda c: c.id)
-        self._messages.sort(key=lambda m: m.time)
-        store = get_typestore(Stores.EMPTY)
-        types: dict = {}
-        for c in self.connections:
-            types.update(get_types_from_msg(c.msgdef, c.msgtype))
-        store.register(types)
-        self._typestore = store
+        self._finish(conns)
 
     @staticmethod
     def _connection(fields: dict[str, bytes], payload: bytes,
@@ -178,16 +208,35 @@ class Ros1ChunkReader:
                                          normalize_msgtype(info["type"]),
                                          info.get("message_definition", ""))
 
-    def close(self) -> None:
-        self._messages = []
 
-    def messages(self, connections: Collection[RecoveredConnection] = ()
-                 ) -> Iterator[tuple[RecoveredConnection, int, bytes]]:
-        wanted = {c.id for c in connections} if connections else {c.id for c in self.connections}
-        by_id = {c.id: c for c in self.connections}
-        for m in self._messages:  # sorted by log time (stable: file order among equal times)
-            if m.conn in wanted:
-                yield by_id[m.conn], m.time, m.data
+@dataclass
+class McapBagReader(_RecoveredBag):
+    """The intact messages of a rosbag2 recording's ``.mcap`` file (a folder or the bare file)."""
 
     def deserialize(self, raw: bytes, msgtype: str) -> object:
-        return self._typestore.deserialize_ros1(raw, msgtype)
+        return self._typestore.deserialize_cdr(raw, msgtype)
+
+    def open(self) -> None:
+        from objcomp_replay.replay.mcap_scan import MAGIC as MCAP_MAGIC
+        from objcomp_replay.replay.mcap_scan import McapScan
+
+        path = Path(self.path)
+        files = sorted(path.glob("*.mcap")) if path.is_dir() else [path]
+        if len(files) != 1 or files[0].suffix != ".mcap":
+            raise ValueError("not a single-file rosbag2 recording with MCAP storage")
+        with open(files[0], "rb") as f:
+            if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC:
+                raise ValueError(f"{files[0].name} is not an MCAP file")
+        scan = McapScan(files[0])
+        conns: dict[int, RecoveredConnection] = {}
+        for schema, channel, message in scan.messages():
+            if schema is None or schema.encoding != "ros2msg" or channel.message_encoding != "cdr":
+                continue
+            conn = conns.get(channel.id)
+            if conn is None:
+                conn = conns[channel.id] = RecoveredConnection(
+                    channel.id, channel.topic, schema.name, schema.data.decode())
+            conn.msgcount += 1
+            self._messages.append(_Message(int(message.log_time), channel.id, message.data))
+        self.damage = [f"{files[0].name}: {d.text}" for d in scan.damage]
+        self._finish(conns)
