@@ -42,3 +42,25 @@ def rerun_mcap_convert(tmp_path_factory: pytest.TempPathFactory):
                               capture_output=True, text=True, env=env, timeout=120)
 
     return convert
+
+
+@pytest.fixture(scope="session")
+def episode_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Folder of the small simulated recordings the replay tests share."""
+    return tmp_path_factory.mktemp("replay_episodes")
+
+
+@pytest.fixture(scope="session")
+def search_episode(episode_dir: Path) -> Path:
+    """A 3-step object-search episode run by max-utility (the default-run recording)."""
+    from recording_fixtures import record_episode
+
+    return record_episode(episode_dir, "search", "max-utility")
+
+
+@pytest.fixture(scope="session")
+def clearing_episode(episode_dir: Path) -> Path:
+    """A 2-step table-clearing episode run by pomdp (planner seeds matter here)."""
+    from recording_fixtures import record_episode
+
+    return record_episode(episode_dir, "clearing", "pomdp", max_steps=2)

@@ -238,20 +238,8 @@ def assert_same(a: object, b: object, path: str = "record") -> None:
         assert a == b, f"{path}: {a!r} vs {b!r}"
 
 
-# MCAP record kinds by opcode (MCAP spec), for tests that damage one record of each kind
-MCAP_RECORD_KINDS = {0x01: "Header", 0x0C: "Metadata", 0x06: "Chunk", 0x07: "MessageIndex",
-                     0x0F: "DataEnd", 0x03: "Schema", 0x04: "Channel", 0x0B: "Statistics",
-                     0x08: "ChunkIndex", 0x0D: "MetadataIndex", 0x0E: "SummaryOffset",
-                     0x02: "Footer"}
+def record_episode(out_dir, task: str, method: str, **kwargs):
+    """The small simulated recordings (tests/conftest.py records them through this name)."""
+    from tests.test_replay_fixtures import record_episode as record
 
-
-def mcap_records(data: bytes) -> list[tuple[int, int, int]]:
-    """(opcode, offset, content length) of every top-level record between the two magics."""
-    import struct
-
-    out, pos = [], 8
-    while pos < len(data) - 8:
-        op, length = struct.unpack_from("<BQ", data, pos)
-        out.append((op, pos, length))
-        pos += 9 + length
-    return out
+    return record(out_dir, task, method, **kwargs)

@@ -1,6 +1,6 @@
 """Every sub-command, every kind of bad input: one line on stderr, no traceback, exit 2.
 
-The inputs are made once from one small recorded episode (tests/test_replay_fixtures.py): missing
+The inputs are made once from one small recorded episode (``search_episode``): missing
 paths, folders for files and files for folders, empty files, random bytes, a Rerun .rrd where an
 MCAP is expected, the recording cut at several points, one byte flipped in each MCAP record kind,
 a foreign MCAP, an existing file as an output folder, unknown output extensions, out-of-range and
@@ -28,10 +28,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from recording_fixtures import MCAP_RECORD_KINDS, mcap_records
+from mcap_damage import MCAP_RECORD_KINDS, mcap_records
 
 from objcomp_replay.cli import main
-from tests.test_replay_fixtures import episode_dir, search_episode  # noqa: F401
 
 RESULTS: list[tuple[str, str, int, str]] = []  # (case, argv, exit code, the line)
 

@@ -26,8 +26,6 @@ import pytest
 
 from objcomp_replay.cli import main
 from tests.test_replay_damaged import step_end_offsets
-from tests.test_replay_fixtures import (SMALL_MCMC, SMALL_PLANNER, episode_dir,  # noqa: F401
-                                        search_episode)
 
 TINY = ["--task", "search", "--method", "max-utility", "--max-steps", "1",
         "--resolution", "320x240", "--no-rrd", "--quiet"]
@@ -102,11 +100,12 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
     assert "reward per method" in stdout and killed[0] in line
 
 
-def test_interrupted_episode_is_marked_and_replays_treat_it_as_incomplete(tmp_path, capsys):
-    from objcomp_replay.episode.runner import make_config, run_episode
+def test_interrupted_episode_is_marked_and_replays_treat_it_as_incomplete(search_episode,
+                                                                           tmp_path, capsys):
+    from objcomp_replay.episode.runner import run_episode
+    from objcomp_replay.replay.reader import EpisodeReader
 
-    config = make_config("search", "max-utility", 0, 0, max_steps=3, width=320, height=240,
-                         mcmc=SMALL_MCMC, planner=SMALL_PLANNER)
+    config = EpisodeReader(search_episode).config  # the small settings of the shared recording
 
     def stop(record) -> None:
         raise KeyboardInterrupt  # Ctrl-C after the first step was recorded

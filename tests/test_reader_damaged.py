@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as Ros2Writer
-from recording_fixtures import (MCAP_RECORD_KINDS, assert_same, make_config, make_step,
-                                mcap_records)
+from mcap_damage import MCAP_RECORD_KINDS, mcap_records
+from recording_fixtures import assert_same, make_config, make_step
 
 from objcomp_replay.cli import main
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from rosbags.rosbag1.reader import normalize
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosbags.typesys.store import Typestore
 from rosbags.typesys.msg import normalize_msgtype
 
 MAGIC = b"#ROSBAG V2.0\n"
@@ -117,7 +118,7 @@ class _RecoveredBag:
     connections: list[RecoveredConnection] = field(default_factory=list)
     damage: list[str] = field(default_factory=list)
     _messages: list[_Message] = field(default_factory=list)
-    _typestore: object = None
+    _typestore: Typestore | None = None
 
     def _finish(self, conns: dict[int, RecoveredConnection]) -> None:
         self.connections = sorted(conns.values(), key=lambda c: c.id)
@@ -146,6 +147,7 @@ class Ros1ChunkReader(_RecoveredBag):
     """The whole messages of a ROS 1 bag found by walking its chunks (see module docstring)."""
 
     def deserialize(self, raw: bytes, msgtype: str) -> object:
+        assert self._typestore is not None, "open() first"
         return self._typestore.deserialize_ros1(raw, msgtype)
 
     def open(self) -> None:
@@ -214,6 +216,7 @@ class McapBagReader(_RecoveredBag):
     """The intact messages of a rosbag2 recording's ``.mcap`` file (a folder or the bare file)."""
 
     def deserialize(self, raw: bytes, msgtype: str) -> object:
+        assert self._typestore is not None, "open() first"
         return self._typestore.deserialize_cdr(raw, msgtype)
 
     def open(self) -> None:

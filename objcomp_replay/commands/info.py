@@ -55,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"summary  {reader.summary}")
     else:
         print("summary  none (episode not closed)")
-    interrupted = f"yes: {reader.summary['interrupted']}" if reader.interrupted else "no"
+    interrupted = f"yes: {(reader.summary or {}).get('interrupted')}" if reader.interrupted else "no"
     print(f"interrupted {interrupted}")
     print("channels")
     for ch in reader.channels:

@@ -100,7 +100,8 @@ class _Walk:
         # corruption (a damaged length), not a crash
         self.finished = self.size >= 2 * len(MAGIC) and buf[-len(MAGIC):] == MAGIC
 
-    def damage(self, offset: int, cause: str, text: str, log_times=None, in_data=True) -> None:
+    def damage(self, offset: int, cause: str, text: str,
+               log_times: tuple[int, int] | None = None, in_data: bool = True) -> None:
         self.scan.damage.append(Damage(offset, cause, text, log_times, in_data))
 
     # ------------------------------------------------------------------ data section
@@ -158,10 +159,11 @@ class _Walk:
                             log_times=self._chunk_times(pos) if op == Opcode.CHUNK else None)
                 return
             if op not in _KNOWN or end > size:
-                pos = self._resync(pos, f"corrupt record header at byte {pos} (opcode "
+                nxt = self._resync(pos, f"corrupt record header at byte {pos} (opcode "
                                    f"0x{op:02x}, length {length})")
-                if pos is None:
+                if nxt is None:
                     return
+                pos = nxt
                 continue
             if op == Opcode.DATA_END and length == 4:
                 self._data_end(pos, body)
@@ -198,11 +200,12 @@ class _Walk:
                                 f"corrupt ({type(exc).__name__}: {exc})")
             if not self._plausible(end):
                 # the record's own length is damaged: look for the next chunk after its start
-                pos = self._resync(pos, None if not ok else f"corrupt record header at byte "
+                nxt = self._resync(pos, None if not ok else f"corrupt record header at byte "
                                    f"{end} (after the {_NAMES[op]} record at byte {pos}, unless "
                                    "that record's length is the damaged field)")
-                if pos is None:
+                if nxt is None:
                     return
+                pos = nxt
                 continue
             pos = end
 
@@ -254,11 +257,12 @@ class _Walk:
         at = body + _CHUNK_FIXED
         if at + 4 > self.size:
             return None
-        (clen,) = struct.unpack_from("<I", self.buf, at)
+        clen: int = struct.unpack_from("<I", self.buf, at)[0]
         at += 4 + clen
         if at + 8 > self.size:
             return None
-        return at + 8 + struct.unpack_from("<Q", self.buf, at)[0]
+        dlen: int = struct.unpack_from("<Q", self.buf, at)[0]
+        return at + 8 + dlen
 
     def _chunk_times(self, pos: int) -> tuple[int, int] | None:
         if pos + 9 + 16 > self.size:
@@ -324,7 +328,7 @@ class _Walk:
                             f"{_NAMES.get(op, hex(op))} record in it does not parse ({exc})")
             pos = end
 
-    def _record(self, op: int, body: int, length: int, source=None
+    def _record(self, op: int, body: int, length: int, source: bytes | None = None
                 ) -> Iterator[tuple[Schema | None, Channel, Message]]:
         """Parse one record's content; raises on content that does not parse exactly."""
         content = bytes((self.buf if source is None else source)[body:body + length])

@@ -185,13 +185,14 @@ class EpisodeReader:
         out: list[str] = []
         named: set[int] = set()
         for d in scan.damage:
+            span = d.log_times
             lost: list[int] = []
-            if d.log_times is not None:
-                first, last = (_position(t) for t in d.log_times)
+            if span is not None:
+                first, last = _position(span[0]), _position(span[1])
                 lost = [p for p in range(max(first, 0), last + 1) if p not in complete]
                 named.update(lost)
-            out.append(f"{', '.join(name(p, d.log_times) for p in lost)} lost: {d.text}"
-                       if lost else d.text)
+            out.append(f"{', '.join(name(p, span) for p in lost)} lost: {d.text}"
+                       if lost and span is not None else d.text)
         for p in sorted(set(scan.partial) - named - complete):
             out.append(f"step {p + offset} is incomplete ({scan.partial[p]})")
         if not any(d.in_data for d in scan.damage):
