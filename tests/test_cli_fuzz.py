@@ -297,11 +297,11 @@ OPTION_CASES = [
         "import-bag", str(b["good"]), "--rgb", "a", "--depth", "b", "--info", "c",
         "--outcomes", str(b[name]), "--out", str(b["root"] / "o.mcap")],
         left_behind=_no_file("o.mcap"))
-      for name in ("junk.csv", "junk.json", "version.json", "missing")),
+      for name in ("junk.csv", "junk.json", "version.json", "missing", "dir")),
     *(Case(f"import-bag --camera-pose {name}", lambda b, name=name: [
         "import-bag", str(b["good"]), "--rgb", "a", "--depth", "b", "--info", "c",
         "--camera-pose", str(b[name]), "--out", str(b["root"] / "o.mcap")],
-        left_behind=_no_file("o.mcap"))
+        left_behind=_no_file("o.mcap"), says="folder" if name == "dir" else "")
       for name in ("junk.json", "junk.txt", "pose_words.json", "dir")),
     Case("import-bag --tolerance 0", lambda b: [
         "import-bag", str(b["random"]), "--rgb", "a", "--depth", "b", "--info", "c",

@@ -37,6 +37,8 @@ def load_camera_pose(path: Path | str) -> np.ndarray:
     "rotation_xyzw": [x, y, z, w]}``) or any other file as 4 whitespace-separated rows of 4 numbers.
     """
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"camera pose file {path} is a folder")
     if not path.is_file():
         raise FileNotFoundError(f"camera pose file not found: {path}")
     try:

@@ -160,6 +160,8 @@ def _parse_row(raw: dict[str, Any], row: int, path: Path) -> SidecarGrasp:
 def load_sidecar(path: Path | str) -> list[SidecarGrasp]:
     """Parse a ``.json`` or ``.csv`` outcomes sidecar; every bad row is an InputError naming it."""
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"outcomes sidecar {path} is a folder")
     if not path.is_file():
         raise FileNotFoundError(f"outcomes sidecar not found: {path}")
     suffix = path.suffix.lower()
