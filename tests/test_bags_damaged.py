@@ -68,3 +68,27 @@ def test_import_bag_imports_the_whole_frame_of_a_cut_rosbag2(shared_data: Path, 
     (rec,) = list(EpisodeReader(out).steps())
     (whole,) = read_frames(src, SHARED_TOPICS, max_frames=1)
     np.testing.assert_array_equal(rec.frame.rgb, whole.frame.rgb)
+
+
+def test_a_corrupt_chunk_behind_an_intact_index_costs_only_its_frames(shared_data: Path,
+                                                                      tmp_path: Path,
+                                                                      capsys) -> None:
+    """rosbags opens the bag from its index and fails on the chunk; the chunk reader takes over.
+
+    The byte is the chunk's LZ4 frame magic: a ROS 1 bag has no checksum, so a flipped byte in a
+    chunk's payload decompresses to wrong pixels that nothing can detect (README, Promises)."""
+    data = bytearray((shared_data / "rosbags" / "osd_rgbd_2frames.bag").read_bytes())
+    second = data.index(b"compression=lz4", 4200)  # the header of chunk 2 (frame 1's colour)
+    data[data.index(b"\x04\x22\x4d\x18", second)] ^= 0xFF
+    bag = tmp_path / "flipped.bag"
+    bag.write_bytes(bytes(data))
+    out = tmp_path / "flipped.mcap"
+    assert main(["import-bag", str(bag), *TOPICS, "--out", str(out), "--samples", "200",
+                 "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "chunk 2 of the bag is corrupt" in err[0], err
+    assert "imported its 1 whole frame(s)" in err[0]
+    (rec,) = list(EpisodeReader(out).steps())
+    (whole,) = read_frames(shared_data / "rosbags" / "osd_rgbd_2frames.bag", SHARED_TOPICS,
+                           max_frames=1)
+    np.testing.assert_array_equal(rec.frame.rgb, whole.frame.rgb)

@@ -78,6 +78,8 @@ class BagSource:
             return False
         if not any(c.msgcount for c in reader.connections):
             return False
+        if self._reader is not None:
+            self._reader.close()
         self._reader = reader
         self.damage = list(reader.damage)
         return True
@@ -153,14 +155,27 @@ class BagSource:
 
         The header stamp (sensor time) is what pairs colour with depth; a topic whose headers are
         all zero (some drivers never fill them) falls back to the time the message was logged.
+        This is the first full pass over the bag: when a chunk turns out to be unreadable here
+        (rosbags opened the bag from its intact index), the recovery reader takes over for this
+        and every later pass, so the frames in the intact chunks are still imported.
         """
-        header: dict[str, list[int]] = {t: [] for t in topics}
-        logged: dict[str, list[int]] = {t: [] for t in topics}
-        for topic, _, log_ns, msg in self.messages(topics):
-            header[topic].append(header_stamp_ns(msg))
-            logged[topic].append(log_ns)
+        try:
+            header, logged = self._stamp_lists(topics)
+        except BagError:
+            if not self.recover or not isinstance(self._reader, AnyReader) or not self._recover():
+                raise
+            header, logged = self._stamp_lists(topics)
         out = {}
         for t in topics:
             h = np.asarray(header[t], dtype=np.int64)
             out[t] = h if h.size and np.any(h != 0) else np.asarray(logged[t], dtype=np.int64)
         return out
+
+    def _stamp_lists(self, topics: Sequence[str]) -> tuple[dict[str, list[int]],
+                                                           dict[str, list[int]]]:
+        header: dict[str, list[int]] = {t: [] for t in topics}
+        logged: dict[str, list[int]] = {t: [] for t in topics}
+        for topic, _, log_ns, msg in self.messages(topics):
+            header[topic].append(header_stamp_ns(msg))
+            logged[topic].append(log_ns)
+        return header, logged

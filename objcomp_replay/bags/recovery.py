@@ -162,7 +162,12 @@ class Ros1ChunkReader(_RecoveredBag):
                 if op != OP_CHUNK:
                     continue
                 n_chunks += 1
-                records = _decompress(fields.get("compression", b"none"), body, whole)
+                try:
+                    records = _decompress(fields.get("compression", b"none"), body, whole)
+                except (ValueError, RuntimeError, OSError) as exc:  # lz4/bz2 errors on bad bytes
+                    self.damage.append(f"chunk {n_chunks} of the bag is corrupt ({exc}); its "
+                                       "messages were skipped")
+                    continue
                 cut = not whole
                 for inner, payload, inner_whole in _records(records):
                     if not inner_whole:
