@@ -130,6 +130,14 @@ class _RecoveredBag:
         store.register(types)
         self._typestore = store
 
+    cdr = False  # ROS 1 serialisation; the rosbag2 reader's messages are CDR
+
+    def deserialize(self, raw: bytes, msgtype: str) -> object:
+        assert self._typestore is not None, "open() first"
+        if self.cdr:
+            return self._typestore.deserialize_cdr(raw, msgtype)
+        return self._typestore.deserialize_ros1(raw, msgtype)
+
     def close(self) -> None:
         self._messages = []
 
@@ -145,10 +153,6 @@ class _RecoveredBag:
 @dataclass
 class Ros1ChunkReader(_RecoveredBag):
     """The whole messages of a ROS 1 bag found by walking its chunks (see module docstring)."""
-
-    def deserialize(self, raw: bytes, msgtype: str) -> object:
-        assert self._typestore is not None, "open() first"
-        return self._typestore.deserialize_ros1(raw, msgtype)
 
     def open(self) -> None:
         data = Path(self.path).read_bytes()
@@ -220,9 +224,7 @@ class Ros1ChunkReader(_RecoveredBag):
 class McapBagReader(_RecoveredBag):
     """The intact messages of a rosbag2 recording's ``.mcap`` file (a folder or the bare file)."""
 
-    def deserialize(self, raw: bytes, msgtype: str) -> object:
-        assert self._typestore is not None, "open() first"
-        return self._typestore.deserialize_cdr(raw, msgtype)
+    cdr = True
 
     def open(self) -> None:
         from objcomp_replay.replay.mcap_scan import MAGIC as MCAP_MAGIC
