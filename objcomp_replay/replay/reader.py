@@ -83,7 +83,7 @@ class EpisodeReader:
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         if not self.path.exists():
-            raise FileNotFoundError(f"recording not found: {self.path}")
+            raise FileNotFoundError(f"{self.path}: no such file")
         if self.path.is_dir():
             raise RecordingError(f"{self.path} is a directory, not an episode recording")
         with open(self.path, "rb") as f:
