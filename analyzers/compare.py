@@ -7,7 +7,7 @@ keeping the computation free of printing is what lets all three share it.
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
@@ -19,6 +19,7 @@ from analyzers.decisions import (
     finished_early,
 )
 from analyzers.loading import (
+    incomplete_episodes,
     load_branch_tables,
     load_counterfactual_tables,
     load_episode_tables,
@@ -27,6 +28,7 @@ from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
 from analyzers.timing import COMPUTE_STAGES, mean_step_timings
+from objcomp_replay.errors import RecordingError
 from objcomp_replay.replay.query import Recordings
 
 
@@ -42,6 +44,7 @@ class CompareReport:
     agreement_executed: pd.DataFrame
     early: pd.DataFrame  # "would have finished early" counts
     effects: pd.DataFrame | None = None  # counterfactual rollouts: mean effect of switching method
+    skipped: list[str] = field(default_factory=list)  # what was left out, one sentence each
 
     def figure(self):
         return comparison_figure(self.summary, self.mean_timings,
@@ -74,26 +77,55 @@ def episode_recordings(folder: Path, episodes: pd.DataFrame, *, workers: int = 1
     return Recordings(paths, workers=workers)
 
 
-def step_timings(recordings: Recordings) -> pd.DataFrame:
-    """Per-step stage timings (long form) of the recordings; unreadable parts are warned about
-    by name (the rest of a comparison stays useful, a cut recording gives its complete steps)."""
+def step_timings(recordings: Recordings, skipped: list[str] | None = None) -> pd.DataFrame:
+    """Per-step stage timings (long form) of the recordings, through the query API.
+
+    Only whole recordings count: one that is missing, unreadable, damaged (a step lost, cut off,
+    corrupt) or interrupted is left out entirely, since its partial timings would bias the means
+    towards the steps that happened to survive. Each one left out is named in a warning and
+    appended to ``skipped`` (the CLI turns a non-empty list into exit 2).
+    """
     table = recordings.timings
+    damaged: set[str] = set()
     for problem in recordings.problems:
-        warnings.warn(f"timings: {problem}", stacklevel=2)
+        name, _, reason = problem.partition(": ")
+        damaged.add(Path(name).stem)
+        text = f"{name}: left out of the timings: {reason}"
+        warnings.warn(text, stacklevel=2)
+        if skipped is not None:
+            skipped.append(text)
+    if damaged and not table.empty:
+        keep = ~table["episode"].map(lambda e: Path(str(e)).stem in damaged)
+        table = table[keep].reset_index(drop=True)
     return table
 
 
 def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm",
                       workers: int = 1) -> CompareReport:
     """Load every table under ``folder`` and build the report (timings read from the MCAPs
-    through the query API, ``workers`` recordings at a time)."""
+    through the query API, ``workers`` recordings at a time).
+
+    Episodes that `objcomp-replay index` flagged incomplete (an interrupted or damaged recording)
+    are left out of every statistic, and damaged recordings out of the timings; each is named in
+    ``report.skipped``.
+    """
     folder = Path(folder)
     episodes = load_episode_tables(folder)
+    skipped: list[str] = []
+    bad = incomplete_episodes(episodes)
+    for _, row in bad.iterrows():
+        skipped.append(f"episode {row['episode']}: left out, its recording is incomplete"
+                       + (f" ({row['problems']})" if "problems" in row and row["problems"] else ""))
+    episodes = episodes.drop(index=bad.index).reset_index(drop=True)
+    if episodes.empty:
+        raise RecordingError(f"{folder}: no complete episode to compare; {skipped[0]}")
     cf = load_counterfactual_tables(folder)
-    step_times = step_timings(episode_recordings(folder, episodes, workers=workers)) \
-        if timings else None
-    return build_report(episodes, cf, step_times, p_adjust=p_adjust,
-                        branches=load_branch_tables(folder))
+    step_times = (step_timings(episode_recordings(folder, episodes, workers=workers), skipped)
+                  if timings else None)
+    report = build_report(episodes, cf, step_times, p_adjust=p_adjust,
+                          branches=load_branch_tables(folder))
+    report.skipped = skipped
+    return report
 
 
 def _fmt(df: pd.DataFrame) -> str:

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 from mcap_ros2.writer import Writer as Ros2Writer
+from mcap_damage import MCAP_RECORD_KINDS, mcap_records
 from recording_fixtures import assert_same, make_config, make_step
 
 from objcomp_replay.cli import main
@@ -97,7 +98,7 @@ def test_truncated_file_yields_every_complete_step(small_episode, tmp_path):
         reader = EpisodeReader(cut_path)
         assert reader.truncated, cut
         assert reader.n_steps == n_complete, (cut, reader.cut_reason)
-        assert "ends mid-record" in reader.cut_reason
+        assert "cut off" in reader.cut_reason
         got = list(reader.steps())
         assert len(got) == n_complete
         for orig, back in zip(steps, got):
@@ -107,21 +108,30 @@ def test_truncated_file_yields_every_complete_step(small_episode, tmp_path):
         assert err.value.complete_steps == n_complete
 
 
-def test_corrupt_chunk_fails_its_crc_and_earlier_steps_survive(small_episode, tmp_path):
+@pytest.mark.parametrize("lost", [0, 1, 3])
+def test_corrupt_chunk_is_skipped_and_every_other_step_survives(small_episode, tmp_path, lost):
+    """A CRC failure in one step's chunk costs that step only, named in the reason."""
     path, steps = small_episode
     with open(path, "rb") as f:
         chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
-    target = chunks[2]  # step 1 (chunk 0 holds the config)
+    target = chunks[1 + lost]  # chunk 0 holds the config
     data = bytearray(path.read_bytes())
     middle = target.chunk_start_offset + target.chunk_length // 2
     data[middle] ^= 0xFF
     bad = tmp_path / "corrupt.mcap"
     bad.write_bytes(bytes(data))
     reader = EpisodeReader(bad)
-    assert reader.truncated and "corrupt" in reader.cut_reason
-    assert reader.n_steps == 1
-    (only,) = list(reader.steps())
-    assert_same(steps[0], only)
+    assert reader.truncated
+    assert f"step {lost} lost: the chunk at byte {target.chunk_start_offset} is corrupt" in \
+        reader.cut_reason
+    assert "cut off" not in reader.cut_reason
+    kept = [s for s in steps if s.step != lost]
+    assert reader.n_steps == len(kept)
+    got = list(reader.steps())
+    assert [g.step for g in got] == [k.step for k in kept]
+    for orig, back in zip(kept, got):
+        assert_same(orig, back)
+    assert [s.step for s in reader.step_summaries()] == [k.step for k in kept]
 
 
 _CHILD = textwrap.dedent("""
@@ -197,3 +207,35 @@ def test_reads_a_schema_v1_episode():
         for g in rec.history:
             assert g.target_points.dtype == np.float64 and g.target_points.shape[1] == 3
     assert sum(len(s.history) for s in steps) > 0
+
+
+@pytest.mark.parametrize("where", ["opcode", "length", "content"])
+@pytest.mark.parametrize("kind", sorted(MCAP_RECORD_KINDS.values()))
+def test_one_flipped_byte_in_each_record_kind_is_detected_and_the_rest_read(small_episode,
+                                                                           tmp_path, kind, where):
+    path, steps = small_episode
+    data = path.read_bytes()
+    recs = [r for r in mcap_records(data) if MCAP_RECORD_KINDS.get(r[0]) == kind]
+    op, pos, length = recs[1] if kind == "Chunk" else recs[0]  # chunk 0 is the config
+    at = {"opcode": pos, "length": pos + 1, "content": pos + 9 + length // 2}[where]
+    bad = bytearray(data)
+    bad[at] ^= 0xFF
+    out = tmp_path / "flipped.mcap"
+    out.write_bytes(bytes(bad))
+    reader = EpisodeReader(out)
+    assert reader.truncated, (kind, where)
+    assert "corrupt" in reader.cut_reason and "cut off" not in reader.cut_reason, reader.cut_reason
+    lost = {0} if kind == "Chunk" and where == "content" else set()
+    assert [s.step for s in reader.steps()] == [s.step for s in steps if s.step not in lost]
+
+
+def test_a_corrupt_config_chunk_is_named_as_corrupt(small_episode, tmp_path):
+    path, _ = small_episode
+    data = bytearray(path.read_bytes())
+    op, pos, length = next(r for r in mcap_records(bytes(data)) if r[0] == 0x06)
+    data[pos + 9 + length // 2] ^= 0xFF
+    out = tmp_path / "noconfig.mcap"
+    out.write_bytes(bytes(data))
+    with pytest.raises(RecordingError,
+                       match=f"config is unreadable.*chunk at byte {pos} is corrupt"):
+        EpisodeReader(out)

@@ -37,9 +37,14 @@ def load_camera_pose(path: Path | str) -> np.ndarray:
     "rotation_xyzw": [x, y, z, w]}``) or any other file as 4 whitespace-separated rows of 4 numbers.
     """
     path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"camera pose file {path} is a folder")
     if not path.is_file():
         raise FileNotFoundError(f"camera pose file not found: {path}")
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not a text file ({exc})") from None
     if path.suffix.lower() == ".json":
         try:
             data = json.loads(text)
@@ -48,7 +53,10 @@ def load_camera_pose(path: Path | str) -> np.ndarray:
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a JSON object")
         if "T_world_camera" in data:
-            T = np.asarray(data["T_world_camera"], dtype=np.float64)
+            try:
+                T = np.asarray(data["T_world_camera"], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise InputError(f"{path}: 'T_world_camera' must be 4 rows of 4 numbers") from None
         elif "translation" in data and "rotation_xyzw" in data:
             try:
                 T = pose_matrix(data["translation"], data["rotation_xyzw"])

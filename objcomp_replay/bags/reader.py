@@ -16,6 +16,7 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 
 from objcomp_replay.bags.messages import header_stamp_ns
+from objcomp_replay.bags.recovery import McapBagReader, Ros1ChunkReader
 from objcomp_replay.errors import BagError
 
 
@@ -37,14 +38,19 @@ class BagSource:
     """An open recording: topic listing, per-topic time stamps and message streams.
 
     Use as a context manager. Messages are read twice by the importer (stamps first, then the
-    chosen messages) so a long bag never has to be held in memory.
+    chosen messages) so a long bag never has to be held in memory. A ROS 1 bag that rosbags
+    cannot open (cut off by a crash, index damaged) is read chunk by chunk instead, a rosbag2
+    recording with MCAP storage by the recovery scan (bags/recovery.py), unless ``recover`` is off;
+    ``damage`` then says what was lost.
     """
 
-    def __init__(self, path: Path | str) -> None:
+    def __init__(self, path: Path | str, *, recover: bool = True) -> None:
         self.path = Path(path)
+        self.recover = recover  # read a damaged ROS 1 bag's chunks without its index
         if not self.path.exists():
             raise FileNotFoundError(f"bag not found: {self.path}")
-        self._reader: AnyReader | None = None
+        self._reader: AnyReader | Ros1ChunkReader | McapBagReader | None = None
+        self.damage: list[str] = []  # what could not be read of a damaged bag (empty: whole)
 
     def __enter__(self) -> "BagSource":
         try:
@@ -54,11 +60,29 @@ class BagSource:
             raise
         except Exception as exc:  # rosbags raises several unrelated types for unreadable input
             self._reader = None
+            if self.recover and self._recover():
+                return self
             fix = "rosbag reindex" if self.kind == "ros1" else "ros2 bag reindex"
             raise BagError(f"cannot read {self.path} as a ROS 1 bag or rosbag2 recording: "
                            f"{type(exc).__name__}: {exc} (a recording cut off mid-write can be "
                            f"repaired with `{fix}`)") from None
         return self
+
+    def _recover(self) -> bool:
+        """Fall back to a recovery reader (a cut-off or damaged bag); True when it found any
+        message."""
+        reader = Ros1ChunkReader(self.path) if self.kind == "ros1" else McapBagReader(self.path)
+        try:
+            reader.open()
+        except Exception:  # noqa: BLE001 - not a bag at all: the caller reports rosbags' error
+            return False
+        if not any(c.msgcount for c in reader.connections):
+            return False
+        if self._reader is not None:
+            self._reader.close()
+        self._reader = reader
+        self.damage = list(reader.damage)
+        return True
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
@@ -67,7 +91,7 @@ class BagSource:
             self._reader = None
 
     @property
-    def reader(self) -> AnyReader:
+    def reader(self) -> AnyReader | Ros1ChunkReader | McapBagReader:
         if self._reader is None:
             raise BagError("bag is not open")
         return self._reader
@@ -131,14 +155,27 @@ class BagSource:
 
         The header stamp (sensor time) is what pairs colour with depth; a topic whose headers are
         all zero (some drivers never fill them) falls back to the time the message was logged.
+        This is the first full pass over the bag: when a chunk turns out to be unreadable here
+        (rosbags opened the bag from its intact index), the recovery reader takes over for this
+        and every later pass, so the frames in the intact chunks are still imported.
         """
-        header: dict[str, list[int]] = {t: [] for t in topics}
-        logged: dict[str, list[int]] = {t: [] for t in topics}
-        for topic, _, log_ns, msg in self.messages(topics):
-            header[topic].append(header_stamp_ns(msg))
-            logged[topic].append(log_ns)
+        try:
+            header, logged = self._stamp_lists(topics)
+        except BagError:
+            if not self.recover or not isinstance(self._reader, AnyReader) or not self._recover():
+                raise
+            header, logged = self._stamp_lists(topics)
         out = {}
         for t in topics:
             h = np.asarray(header[t], dtype=np.int64)
             out[t] = h if h.size and np.any(h != 0) else np.asarray(logged[t], dtype=np.int64)
         return out
+
+    def _stamp_lists(self, topics: Sequence[str]) -> tuple[dict[str, list[int]],
+                                                           dict[str, list[int]]]:
+        header: dict[str, list[int]] = {t: [] for t in topics}
+        logged: dict[str, list[int]] = {t: [] for t in topics}
+        for topic, _, log_ns, msg in self.messages(topics):
+            header[topic].append(header_stamp_ns(msg))
+            logged[topic].append(log_ns)
+        return header, logged

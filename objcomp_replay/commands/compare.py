@@ -6,6 +6,8 @@ import argparse
 import warnings
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare methods over a folder of episodes",
@@ -14,12 +16,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "per step and stage, and decision agreement from counterfactual tables "
                        "found under DIR.")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder with episodes.parquet (any depth)")
-    p.add_argument("--plot", type=Path, metavar="FIG.png", help="write the comparison figure")
+    p.add_argument("--plot", type=opt.out_file(".png", ".pdf", ".svg"), metavar="FIG.png",
+                   help="write the comparison figure")
     p.add_argument("--no-timings", action="store_true",
                    help="do not read the MCAPs for per-step running times")
-    p.add_argument("--workers", type=int, default=1,
+    p.add_argument("--workers", type=opt.count, default=1,
                    help="processes reading the recordings for timings")
-    p.add_argument("--p-adjust", default="holm",
+    p.add_argument("--p-adjust", default="holm", type=opt.one_of(opt.P_ADJUST_METHODS),
                    help="multiple-test correction of the Conover tests (scikit-posthocs names)")
     p.set_defaults(func=run)
 
@@ -27,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from analyzers.compare import compare_directory, format_report
     from analyzers.plots import save_figure
+    from objcomp_replay.errors import RecordingError
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -34,8 +38,13 @@ def run(args: argparse.Namespace) -> int:
                                    workers=args.workers)
     print(format_report(report))
     for w in caught:
-        if issubclass(w.category, UserWarning):
+        if issubclass(w.category, UserWarning) and str(w.message) not in report.skipped:
             print(f"objcomp-replay compare: warning: {w.message}")
     if args.plot:
         print(f"\nfigure: {save_figure(report.figure(), args.plot)}")
+    for text in report.skipped:
+        print(f"objcomp-replay compare: skipped: {text}")
+    if report.skipped:
+        raise RecordingError(f"{len(report.skipped)} recording(s) or row(s) left out of the "
+                             f"comparison (listed above); first: {report.skipped[0]}")
     return 0

@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -27,16 +28,17 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labels", help="ground-truth instance label topic (mono16: 0 none, 1 table, "
                    "2.. objects), stored as the frames' gt_body")
     p.add_argument("--outcomes", type=Path, help="outcomes sidecar (.json/.csv, docs/sidecar.md)")
-    p.add_argument("--out", required=True, type=Path, help="episode file to write (.mcap)")
-    p.add_argument("--rrd", type=Path, help="also write a Rerun recording")
-    p.add_argument("--tolerance", type=float, default=None,
+    p.add_argument("--out", required=True, type=opt.out_file(".mcap"),
+                   help="episode file to write (.mcap)")
+    p.add_argument("--rrd", type=opt.out_file(".rrd"), help="also write a Rerun recording")
+    p.add_argument("--tolerance", type=opt.positive_float, default=None,
                    help="stamp pairing tolerance in seconds (default 0.02)")
     p.add_argument("--task", choices=TASKS, default="clearing")
     p.add_argument("--method", choices=METHODS, default="max-utility",
                    help="method whose decision is recorded at every frame")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--max-frames", type=int, default=None)
-    p.add_argument("--samples", type=int, default=None,
+    p.add_argument("--seed", type=opt.seed, default=0)
+    p.add_argument("--max-frames", type=opt.count, default=None)
+    p.add_argument("--samples", type=opt.count, default=None,
                    help="MCMC samples kept per belief (paper: 2000)")
     p.add_argument("--no-table", action="store_true",
                    help="do not add the episode to episodes.parquet beside --out (which lets "
@@ -48,7 +50,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.bags import (DEFAULT_TOLERANCE_S, FrameTopics, ImportOptions, import_bag,
                                      load_camera_pose, load_sidecar)
-    from objcomp_replay.errors import InputError
+    from objcomp_replay.errors import BagError, InputError
 
     if args.samples is not None and args.samples < 1:
         raise InputError(f"--samples must be at least 1, got {args.samples}")
@@ -78,4 +80,7 @@ def run(args: argparse.Namespace) -> int:
           f"(method {args.method}, {len(outcomes)} executed grasp(s){dropped}) in "
           f"{result.seconds:.1f} s" + (f"; row in {result.table}" if result.table else ""),
           file=sys.stdout)
+    if result.damage:
+        raise BagError(f"{args.bag} is damaged: {'; '.join(result.damage)}; imported its "
+                       f"{result.n_frames} whole frame(s)")
     return 0

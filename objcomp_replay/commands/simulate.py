@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
+from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import METHODS, TASKS
 
@@ -17,13 +17,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--task", required=True, choices=TASKS)
     p.add_argument("--method", required=True, choices=(*METHODS, "all"),
                    help="'all' runs every method on the same scenes")
-    p.add_argument("--scenes", type=int, default=1, help="number of scenes (indices from --first)")
-    p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
+    p.add_argument("--scenes", type=opt.count, default=1,
+                   help="number of scenes (indices from --first)")
+    p.add_argument("--first", type=opt.index, default=0,
+                   help="index of the first scene of the suite")
     p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, type=Path)
-    p.add_argument("--max-steps", type=int, default=None)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--seed", type=opt.seed, default=0)
+    p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
+    p.add_argument("--max-steps", type=opt.count, default=None)
+    p.add_argument("--workers", type=opt.count, default=1)
     p.add_argument("--resolution", choices=("640x480", "320x240"), default="640x480")
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
@@ -35,10 +37,6 @@ def build_configs(args: argparse.Namespace) -> list:
     from objcomp_replay.episode.runner import make_config
     from objcomp_replay.sim import load_suite
 
-    if args.scenes < 1:
-        raise InputError(f"--scenes must be at least 1, got {args.scenes}")
-    if args.workers < 1:
-        raise InputError(f"--workers must be at least 1, got {args.workers}")
     methods = METHODS if args.method == "all" else (args.method,)
     width, height = (int(v) for v in args.resolution.split("x"))
     probe = make_config(args.task, methods[0], 0, args.seed, suite=args.suite,
@@ -48,6 +46,9 @@ def build_configs(args: argparse.Namespace) -> list:
     if args.first < 0 or last > n_suite:
         raise InputError(f"scenes {args.first}..{last - 1} are outside suite {probe.suite} "
                          f"(indices 0..{n_suite - 1})")
+    if args.seed + last - 1 > opt.SEED_MAX:  # scene i runs with seed --seed + i
+        raise InputError(f"--seed {args.seed} + scene index {last - 1} exceeds the largest seed "
+                         f"{opt.SEED_MAX}")
     return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
                         max_steps=args.max_steps, width=width, height=height,
                         camera_noise=args.noise)

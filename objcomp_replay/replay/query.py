@@ -150,7 +150,7 @@ def load_recording(item: tuple[Path, str]) -> tuple[dict[str, pd.DataFrame], str
     reader = EpisodeReader(path)
     rows: dict[str, list[dict[str, object]]] = {name: [] for name in STEP_TABLES}
     cumulative = 0.0
-    problem = f"cut off: {reader.cut_reason}" if reader.truncated else ""
+    problem = reader.cut_reason if reader.truncated else ""
     try:
         for rec in reader.steps():
             for table, part in step_table_rows(rec, name, reader.config.method,
