@@ -103,6 +103,16 @@ def bad(search_episode, tmp_path_factory) -> dict[str, Path]:
     (cmp_ok / "whole.mcap").write_bytes(data)
     (cmp_ok / "cut.mcap").write_bytes(data[:len(data) // 2])
     out["cmp_damaged"] = cmp_ok
+    # the same two recordings, already indexed, so the compare case does not depend on the
+    # index case having run before it
+    from objcomp_replay.replay.index import index_folder
+
+    cmp_indexed = root / "cmp_indexed"
+    cmp_indexed.mkdir()
+    for f in cmp_ok.iterdir():
+        (cmp_indexed / f.name).write_bytes(f.read_bytes())
+    index_folder(cmp_indexed)
+    out["cmp_indexed"] = cmp_indexed
     bad_table = root / "cmp_bad_table"
     bad_table.mkdir()
     (bad_table / "episodes.parquet").write_bytes(b"not parquet at all")
@@ -328,6 +338,13 @@ OPTION_CASES = [
     Case("index empty folder", lambda b: ["index", str(b["dir"])]),
     Case("index only junk", lambda b: ["index", str(b["index_junk"])]),
     Case("verify empty folder", lambda b: ["verify", str(b["dir"])]),
+    *(Case(f"diff {name}", lambda b, name=name: ["diff", str(b["good"]), str(b[name])])
+      for name in ("missing", "empty", "random", "rrd", "foreign", "flip_Chunk_config")),
+    Case("diff --out t.xyz", lambda b: ["diff", str(b["good"]), str(b["good"]), "--out",
+                                        str(b["root"] / "d.xyz")], left_behind=_no_file("d.xyz")),
+    Case("diff --rrd d.txt", lambda b: ["diff", str(b["good"]), str(b["good"]), "--rrd",
+                                        str(b["root"] / "d.txt")], left_behind=_no_file("d.txt")),
+    Case("diff --workers 0", lambda b: ["diff", str(b["dir"]), str(b["dir"]), "--workers", "0"]),
     Case("no such command", lambda b: ["bogus"]),
 ]
 
@@ -337,12 +354,16 @@ def _index_then_compare(b, out) -> None:
     assert table.loc["whole", "complete"] and not table.loc["cut", "complete"]
 
 
+def _compare_report_printed(b, out) -> None:
+    assert "reward per method" in out and "mean seconds per step" in out, out
+
+
 FOLDER_CASES = [
     Case("index a folder with a cut recording", lambda b: ["index", str(b["cmp_damaged"])],
          _index_then_compare),
     Case("compare a folder with a cut recording",
-         lambda b: ["compare", str(b["cmp_damaged"])],
-         lambda b, out: "reward per method" in out and "mean seconds per step" in out),
+         lambda b: ["compare", str(b["cmp_indexed"])],
+         _compare_report_printed),
 ]
 
 CASES = [*_recording_cases(), *OPTION_CASES, *FOLDER_CASES]

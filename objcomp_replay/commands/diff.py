@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay import options as opt
+
 SHOWN = ["step", "stage", "a_action", "b_action", "a_value", "b_value", "entropy_delta",
          "top_prob_delta", "reward_delta"]
 
@@ -24,13 +26,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "step. Two folders pair their recordings by scene and seed.")
     p.add_argument("a", type=Path, metavar="A", help="recording (.mcap) or folder")
     p.add_argument("b", type=Path, metavar="B", help="recording (.mcap) or folder")
-    p.add_argument("--out", type=Path, metavar="TABLE",
+    p.add_argument("--out", type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
                    help="per-step table (.parquet or .csv); for folders also TABLE's stem"
                    "+'.pairs' with one row per pair")
-    p.add_argument("--rrd", type=Path, metavar="D.rrd",
+    p.add_argument("--rrd", type=opt.out_file(".rrd"), metavar="D.rrd",
                    help="both episodes side by side on one step timeline, divergence marked "
                    "(two recordings only)")
-    p.add_argument("--workers", type=int, default=1, help="processes for folders")
+    p.add_argument("--workers", type=opt.count, default=1, help="processes for folders")
     p.set_defaults(func=run)
 
 
