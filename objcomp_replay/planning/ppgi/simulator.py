@@ -183,7 +183,7 @@ class Simulator:
                 for m in _in_first_appearance(obs[miss]):
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
-            return out
+            return np.asarray(out, dtype=np.int64)
         uniq, inv = np.unique(obs, return_inverse=True)
         known = self._model_codes
         for m in _in_first_appearance(obs):
@@ -195,4 +195,4 @@ class Simulator:
 def _in_first_appearance(values: np.ndarray) -> list[int]:
     """The distinct values of an int array in the order they first appear."""
     uniq, first = np.unique(values, return_index=True)
-    return uniq[np.argsort(first)].tolist()
+    return [int(v) for v in uniq[np.argsort(first)]]

@@ -46,7 +46,7 @@ The solver knows nothing about manipulation: a model is any object with ``action
 from __future__ import annotations
 
 import time
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -55,6 +55,9 @@ import numpy as np
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
 from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator
+
+# a policy graph's layers as the passes hand them around (root layer first)
+_Layers = tuple[tuple[PolicyNode, ...], ...]
 
 __all__ = ["PPGI", "GenerativeModel"]
 
@@ -136,8 +139,9 @@ class _Routes:
             width = table.shape[1]
             inside = codes < width
             if inside.all():
-                return table[nodes, codes]
-            return np.where(inside, table[nodes, np.minimum(codes, width - 1)], self._default[t][nodes])
+                return np.asarray(table[nodes, codes])
+            return np.asarray(np.where(inside, table[nodes, np.minimum(codes, width - 1)],
+                                       self._default[t][nodes]))
         big = int(codes.max(initial=0)) + 1
         uniq, inv = np.unique(nodes * big + codes, return_inverse=True)
         default = self._default[t]
@@ -364,7 +368,7 @@ class PPGI:
         return tuple(layers)
 
     # ----------------------------------------------------------------- passes
-    def _evaluate(self, sim: Simulator, layers, states: np.ndarray, weights: np.ndarray, index: int
+    def _evaluate(self, sim: Simulator, layers: _Layers, states: np.ndarray, weights: np.ndarray, index: int
                   ) -> tuple[float, list[list[_Belief | None]]]:
         """Value of a graph averaged over ``EVAL_REPEATS`` forward passes on streams fixed by ``index``.
 
@@ -383,7 +387,7 @@ class PPGI:
     def _forward(self, sim: Simulator, routes: _Routes, states: np.ndarray, weights: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
         """Push the belief through the graph: its value and, per layer, (states, weights, nodes)."""
-        visits = []
+        visits: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         value = 0.0
         for t, S, nodes, w, rew in self._walk(sim, routes, 0, np.zeros(states.shape[0], np.int64),
                                               states, weights, rng):
@@ -392,7 +396,8 @@ class PPGI:
         return value, visits
 
     def _walk(self, sim: Simulator, routes: _Routes, t0: int, nodes: np.ndarray, S: np.ndarray,
-              tag: np.ndarray, rng: np.random.Generator):
+              tag: np.ndarray, rng: np.random.Generator
+              ) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
         """Move particles through the graph from layer ``t0`` to the end, one model call per layer.
 
         Yields (t, states, nodes, tag, rewards) for every layer t the particles still alive reach,
@@ -412,7 +417,7 @@ class PPGI:
             nodes = routes.route(t, nodes, codes)
             S = ns
 
-    def _fill_unreached(self, sim: Simulator, layers, beliefs: list[list[_Belief | None]],
+    def _fill_unreached(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
                         rng: np.random.Generator) -> list[list[_Belief | None]]:
         """Give nodes no particle reaches a plausible belief, so the backward pass makes them useful.
 
@@ -463,7 +468,8 @@ class PPGI:
                     break
         return out
 
-    def _backward(self, sim: Simulator, layers, beliefs, rng: np.random.Generator):
+    def _backward(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
+                  rng: np.random.Generator) -> _Layers:
         """Re-choose actions and edges from the last layer to the root (lower layers first)."""
         new = list(layers)
         routes = _Routes(new, sim, self._action_index)
@@ -472,7 +478,8 @@ class PPGI:
             routes.set_layer(t, new[t])
         return _merge_duplicates(tuple(new))
 
-    def _improve_layer(self, sim: Simulator, routes: _Routes, layers, t: int, beliefs,
+    def _improve_layer(self, sim: Simulator, routes: _Routes, layers: _Layers, t: int,
+                       beliefs: list[list[_Belief | None]],
                        rng: np.random.Generator) -> tuple[PolicyNode, ...]:
         """Best action and edges for every node of layer ``t`` given the (fixed) layers below.
 
@@ -484,17 +491,18 @@ class PPGI:
         """
         nodes = layers[t]
         A = len(self.actions)
-        todo = [n for n, b in enumerate(beliefs[t]) if b is not None and b.states.shape[0]]
+        filled = {n: b for n, b in enumerate(beliefs[t]) if b is not None and b.states.shape[0]}
+        todo = list(filled)
         if not todo:
-            return nodes
+            return tuple(nodes)
         has_next = t + 1 < len(layers)
         n_next = len(layers[t + 1]) if has_next else 0
         # batch: for every node with particles, every action, every particle
-        S_all = np.concatenate([beliefs[t][n].states for n in todo])
+        S_all = np.concatenate([filled[n].states for n in todo])
         w_parts, src, acts, grp = [], [], [], []
         off = 0
         for k, n in enumerate(todo):
-            b = beliefs[t][n]
+            b = filled[n]
             m = b.states.shape[0]
             tot = b.weights.sum()
             w_parts.append(b.weights / tot if tot > 0 else np.full(m, 1.0 / m))
@@ -597,7 +605,7 @@ def _merge_duplicates(layers: tuple[tuple[PolicyNode, ...], ...]) -> tuple[tuple
     """
     out = list(layers)
     for t in range(len(out) - 1, 0, -1):
-        first: dict[tuple, int] = {}
+        first: dict[tuple[Any, ...], int] = {}
         remap = []
         for j, nd in enumerate(out[t]):
             key = (nd.action, frozenset(nd.edges.items()), nd.default)
