@@ -14,7 +14,7 @@ from objcomp_replay.perception.training import (PairDataset, TrainingSettings, c
                                                load_training_suite)
 from objcomp_replay.sim import CameraConfig, SimWorld, available_suites
 from objcomp_replay.sim.household_textures import apply_packaging_textures, is_household, packaging_texture
-from objcomp_replay.sim.make_training_suite import TRAINING_SCENES_DIR, make_training_suite
+from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR, make_training_suite
 
 
 def test_committed_training_suite_starts_with_what_the_generator_writes():

@@ -81,7 +81,7 @@ def load_training_suite(name: str) -> list:
     (demo panels, benchmarks, episodes) picks them up.
     """
     from objcomp_replay.sim import load_suite
-    from objcomp_replay.sim.make_training_suite import TRAINING_SCENES_DIR
+    from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR
     from objcomp_replay.sim.scene_spec import SCENES_DIR
 
     if (SCENES_DIR / f"{name}.json").is_file():

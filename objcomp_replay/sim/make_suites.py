@@ -1,8 +1,20 @@
-"""Write the scene suites ``datasets/scenes/{clearing-v1,search-v1}.json``.
+"""Write every scene suite: ``datasets/scenes/{clearing,search}-v{1,2}.json`` and the training-only
+``datasets/scenes/training/training-v1.json``.
 
 The suites are data so that scenes are stable across code changes; this script is how they were
-made (run ``python -m objcomp_replay.sim.make_suites``). A new mix is a new suite name (``-v2``),
+made (``python -m objcomp_replay.sim.make_suites [--suite NAME]``). A new mix is a new suite name,
 never an edit of a published one: recordings refer to scenes by suite and index.
+
+- ``clearing-v1``, ``search-v1`` (60 scenes): the first suites; the shipped pair model trained on
+  their scenes 0-49, so they are *training* suites now.
+- ``training-v1``: household-sized boxes and cans for the pair model only (see
+  ``training_scene_objects``).
+- ``clearing-v2``, ``search-v2`` (120 scenes): held-out *evaluation* suites after the paper's
+  section 6 (``clearing_v2_objects``, ``search_v2_objects``). Each draw is dropped once here with
+  its own ``drop_seed`` (so the pile is the same for every episode seed and method), kept only if
+  it settles at rest inside the workspace with every object on the table, and annotated with which
+  objects the initial view hides (``objcomp_replay.sim.visibility``). No model trains on them
+  (``train-pair-model`` refuses them) and they were written before any method ran on them.
 """
 
 from __future__ import annotations
@@ -13,14 +25,15 @@ from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay.sim.scene_spec import BRICK_HEIGHT, BRICK_SIZES, SCENES_DIR, ObjectSpec, PartSpec
+from objcomp_replay.sim.scene_spec import (BRICK_HEIGHT, BRICK_SIZES, COLORS, SCENES_DIR, ObjectSpec,
+                                           PartSpec)
 
 NON_RED = ("green", "blue", "yellow", "white")
 ALL_BRICK_COLORS = ("red",) + NON_RED
 
 
 def _brick(rng: np.random.Generator, color: str, name: str) -> ObjectSpec:
-    size = str(rng.choice(list(BRICK_SIZES), p=[0.7, 0.3]))
+    size = str(rng.choice(["2x1", "2x2"], p=[0.7, 0.3]))  # the v1 sizes
     return ObjectSpec(kind="brick", name=name, parts=[PartSpec(size=size, color=color)])
 
 
@@ -105,6 +118,7 @@ def clearing_scene_objects(rng: np.random.Generator) -> list[ObjectSpec]:
 
 
 def make_suite(name: str, task: str, n_scenes: int, base_seed: int) -> dict:
+    """A v1 suite: objects only, the drop depends on the episode seed (kept as first written)."""
     scenes = []
     for index in range(n_scenes):
         rng = np.random.default_rng([base_seed, index])
@@ -116,17 +130,324 @@ def make_suite(name: str, task: str, n_scenes: int, base_seed: int) -> dict:
             "base_seed": base_seed, "scenes": scenes}
 
 
+# --- training-v1: household sizes for the pair model only -------------------------------------------
+
+TRAINING_SUITE = "training-v1"
+#: training-only suites live apart from the published ones, which demos and benchmarks iterate
+TRAINING_SCENES_DIR = SCENES_DIR / "training"
+BOX_MESHES = ("box_6cm", "box_9cm", "box_12cm", "bar_15cm")
+HOUSEHOLD_COLORS = tuple(COLORS)
+
+
+def _big_cylinder(rng: np.random.Generator, name: str) -> ObjectSpec:
+    """A can or a jar: radius 2.5-5 cm, height 6-16 cm."""
+    return ObjectSpec(kind="cylinder", name=name, color=str(rng.choice(HOUSEHOLD_COLORS)),
+                      radius=round(float(rng.uniform(0.025, 0.05)), 4),
+                      height=round(float(rng.uniform(0.06, 0.16)), 4))
+
+
+def _box_mesh(rng: np.random.Generator, name: str) -> ObjectSpec:
+    return ObjectSpec(kind="mesh", name=name, color=str(rng.choice(HOUSEHOLD_COLORS)),
+                      mesh=str(rng.choice(BOX_MESHES, p=[0.3, 0.3, 0.2, 0.2])))
+
+
+def training_scene_objects(rng: np.random.Generator) -> list[ObjectSpec]:
+    """2-5 household objects (boxes and cylinders) plus 0-3 toy bricks or composites.
+
+    The Duplo-sized suites teach a pair model that "far apart means a different object"; on real
+    household scenes (OSD: boxes and cylinders of 5-25 cm) same-object pairs then get low
+    probabilities. These few big objects, dropped close so they touch and stack, and painted with
+    printed textures at training time, give it same-object pairs across labels and faces.
+    """
+    objs: list[ObjectSpec] = []
+    for _ in range(int(rng.integers(2, 6))):
+        name = f"household_{len(objs)}"
+        objs.append(_box_mesh(rng, name) if rng.random() < 0.6 else _big_cylinder(rng, name))
+    for _ in range(int(rng.integers(0, 4))):
+        if rng.random() < 0.5:
+            objs.append(_brick(rng, str(rng.choice(ALL_BRICK_COLORS)), f"brick_{len(objs)}"))
+        else:
+            k = int(rng.integers(2, 4))
+            colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
+            objs.append(_composite(rng, colors, f"composite_{len(objs)}"))
+    return objs
+
+
+def _settles(suite: str, scene: dict) -> bool:
+    """Whether the scene comes to rest inside the workspace (world seed 0, the training seed)."""
+    from objcomp_replay.sim.camera import CameraConfig
+    from objcomp_replay.sim.scene_spec import SceneSpec
+    from objcomp_replay.sim.world import SimError, SimWorld
+
+    try:
+        with SimWorld(SceneSpec.from_dict(suite, scene), camera=CameraConfig(320, 240), seed=0):
+            return True
+    except SimError:
+        return False
+
+
+def make_training_suite(n_scenes: int, base_seed: int = 3003) -> dict:
+    """Scenes drawn from (base_seed, index, attempt); a draw whose big objects do not fit the
+    workspace after the drop is replaced by the next attempt, so every scene builds."""
+    scenes = []
+    for index in range(n_scenes):
+        for attempt in range(20):
+            rng = np.random.default_rng([base_seed, index, attempt])
+            objects = training_scene_objects(rng)
+            scene = {"index": index, "task": "clearing", "seed": int(rng.integers(0, 2**31 - 1)),
+                     "drop_radius": round(float(rng.uniform(0.06, 0.11)), 3),
+                     "objects": [o.to_dict() for o in objects]}
+            if _settles(TRAINING_SUITE, scene):
+                break
+        else:
+            raise RuntimeError(f"no settling draw for training scene {index} in 20 attempts")
+        scenes.append(scene)
+    return {"suite": TRAINING_SUITE, "task": "clearing", "generator": "objcomp_replay.sim.make_suites",
+            "base_seed": base_seed, "scenes": scenes}
+
+
+# --- v2: the held-out evaluation suites ------------------------------------------------------------
+
+V2_SCENES = 120
+#: the colours of household packaging other than red (brown: cardboard)
+HOUSEHOLD_NON_RED = NON_RED + ("brown",)
+
+
+def _r(x: float) -> float:
+    return round(float(x), 4)
+
+
+def _box(rng: np.random.Generator, name: str, color: str, dims: tuple[float, float, float], *,
+         upright: bool = False, textured: bool = False) -> ObjectSpec:
+    return ObjectSpec(kind="box", name=name, color=color, dims=tuple(_r(d) for d in dims),
+                      upright=upright,
+                      texture_seed=int(rng.integers(0, 2**31 - 1)) if textured else -1)
+
+
+def _tall_occluder(rng: np.random.Generator, name: str) -> ObjectSpec:
+    """A cereal box, a can or a cup standing up (10-18 cm): what hides small objects in the paper's
+    scenes ("a white cup fully occludes a red cup"); never red, so it is itself no target."""
+    color = str(rng.choice(HOUSEHOLD_NON_RED))
+    kind = str(rng.choice(["box", "can", "cup"], p=[0.4, 0.3, 0.3]))
+    if kind == "box":
+        return _box(rng, name, color, (rng.uniform(0.05, 0.09), rng.uniform(0.04, 0.07),
+                                       rng.uniform(0.12, 0.18)), upright=True,
+                    textured=bool(rng.random() < 0.5))
+    if kind == "can":
+        return ObjectSpec(kind="cylinder", name=name, color=color, upright=True,
+                          radius=_r(rng.uniform(0.028, 0.04)), height=_r(rng.uniform(0.10, 0.15)))
+    return ObjectSpec(kind="cup", name=name, color=color, upright=True,
+                      radius=_r(rng.uniform(0.035, 0.045)), height=_r(rng.uniform(0.09, 0.12)))
+
+
+def _small_red(rng: np.random.Generator, name: str) -> ObjectSpec:
+    """A small fully red object (a target): brick, cup, can, box or bar of 2-8 cm."""
+    kind = str(rng.choice(["brick", "cup", "can", "box", "bar"], p=[0.3, 0.2, 0.2, 0.15, 0.15]))
+    if kind == "brick":
+        return _brick(rng, "red", name)
+    if kind == "cup":
+        return ObjectSpec(kind="cup", name=name, color="red", upright=bool(rng.random() < 0.7),
+                          radius=_r(rng.uniform(0.022, 0.03)), height=_r(rng.uniform(0.045, 0.07)))
+    if kind == "can":
+        return ObjectSpec(kind="cylinder", name=name, color="red", upright=bool(rng.random() < 0.5),
+                          radius=_r(rng.uniform(0.015, 0.025)), height=_r(rng.uniform(0.03, 0.07)))
+    if kind == "box":
+        return _box(rng, name, "red", rng.uniform(0.03, 0.05, size=3))
+    return _box(rng, name, "red", (rng.uniform(0.08, 0.12), rng.uniform(0.02, 0.03),
+                                   rng.uniform(0.015, 0.025)))
+
+
+def _distractor(rng: np.random.Generator, name: str) -> ObjectSpec:
+    """A non-red household object: box (plain or printed), bar, can, cup, brick or pybullet mesh."""
+    color = str(rng.choice(HOUSEHOLD_NON_RED))
+    kind = str(rng.choice(["box", "bar", "can", "cup", "brick", "mesh"],
+                          p=[0.25, 0.15, 0.15, 0.15, 0.15, 0.15]))
+    if kind == "box":
+        return _box(rng, name, color, rng.uniform(0.03, 0.08, size=3),
+                    textured=bool(rng.random() < 0.5))
+    if kind == "bar":
+        return _box(rng, name, color, (rng.uniform(0.08, 0.15), rng.uniform(0.02, 0.035),
+                                       rng.uniform(0.015, 0.03)), textured=bool(rng.random() < 0.3))
+    if kind == "can":
+        return ObjectSpec(kind="cylinder", name=name, color=color, upright=bool(rng.random() < 0.5),
+                          radius=_r(rng.uniform(0.015, 0.035)), height=_r(rng.uniform(0.03, 0.09)))
+    if kind == "cup":
+        return ObjectSpec(kind="cup", name=name, color=color, upright=bool(rng.random() < 0.7),
+                          radius=_r(rng.uniform(0.025, 0.04)), height=_r(rng.uniform(0.05, 0.09)))
+    if kind == "brick":
+        return _brick(rng, color if color != "brown" else "white", name)
+    return _mesh(rng, color, name)
+
+
+def search_v2_objects(rng: np.random.Generator) -> list[ObjectSpec]:
+    """Paper 6.3: household objects differing in size, colour and texture, shaken and dumped.
+
+    9-14 objects: 2-3 tall occluders, 2-4 small fully red targets, 1-3 composites with one red
+    part (a red-looking patch that is not a fully red object), the rest non-red distractors.
+    """
+    n = int(rng.integers(9, 15))
+    objs: list[ObjectSpec] = []
+    for _ in range(int(rng.integers(2, 4))):
+        objs.append(_tall_occluder(rng, f"occluder_{len(objs)}"))
+    for _ in range(int(rng.integers(2, 5))):
+        objs.append(_small_red(rng, f"red_{len(objs)}"))
+    for _ in range(int(rng.integers(1, 4))):
+        k = int(rng.integers(2, 4))
+        colors = ["red"] + [str(c) for c in rng.choice(NON_RED, size=k - 1, replace=False)]
+        rng.shuffle(colors)
+        objs.append(_composite_v2(rng, colors, f"composite_{len(objs)}"))
+    while len(objs) < n:
+        objs.append(_distractor(rng, f"object_{len(objs)}"))
+    order = rng.permutation(len(objs))
+    return [objs[i] for i in order]
+
+
+def _part_box(part: PartSpec) -> tuple[np.ndarray, np.ndarray]:
+    length, width = BRICK_SIZES[part.size]
+    if part.rotated:
+        length, width = width, length
+    half = np.array([length / 2, width / 2, BRICK_HEIGHT / 2])
+    c = np.array(part.offset)
+    return c - half, c + half
+
+
+def _overlaps(a: PartSpec, b: PartSpec) -> bool:
+    lo_a, hi_a = _part_box(a)
+    lo_b, hi_b = _part_box(b)
+    return bool(np.all(np.minimum(hi_a, hi_b) - np.maximum(lo_a, lo_b) > 1e-4))
+
+
+def _composite_v2(rng: np.random.Generator, colors: list[str], name: str) -> ObjectSpec:
+    """Bricks of several shapes fused in 3D: each next brick goes on top of (shifted, often crossed),
+    or beside (along x or y, touching) a random earlier brick, giving stacks, L, T and step shapes
+    rather than only straight rows; a placement that would intersect an earlier brick is redrawn."""
+    sizes = list(BRICK_SIZES)
+    size_p = [0.35, 0.3, 0.2, 0.15]
+    parts = [PartSpec(size=str(rng.choice(sizes, p=size_p)), color=colors[0])]
+    for color in colors[1:]:
+        for _ in range(20):
+            size = str(rng.choice(sizes, p=size_p))
+            base = parts[int(rng.integers(len(parts)))]
+            rotated = bool(rng.random() < 0.4)
+            bl, bh = _part_box(base)
+            length, width = BRICK_SIZES[size]
+            if rotated:
+                length, width = width, length
+            if rng.random() < 0.55:  # on top, shifted by a stud or so
+                off = np.array(base.offset) + [rng.choice([-0.016, -0.008, 0.0, 0.008, 0.016]),
+                                               rng.choice([-0.016, 0.0, 0.016]), BRICK_HEIGHT]
+            else:  # beside: touching a side face, at the same height
+                axis = int(rng.integers(2))
+                sign = float(rng.choice([-1.0, 1.0]))
+                off = np.array(base.offset, dtype=float)
+                ext = (length, width)[axis] / 2
+                off[axis] = (bh[axis] + ext) if sign > 0 else (bl[axis] - ext)
+                off[1 - axis] += float(rng.choice([-0.008, 0.0, 0.008]))
+            cand = PartSpec(size=size, color=color, offset=tuple(_r(v) for v in off), rotated=rotated)
+            if not any(_overlaps(cand, q) for q in parts):
+                parts.append(cand)
+                break
+    return ObjectSpec(kind="composite" if len(parts) > 1 else "brick", name=name, parts=parts)
+
+
+def clearing_v2_objects(rng: np.random.Generator) -> list[ObjectSpec]:
+    """Paper 6.2: toy bricks of several shapes shaken in a box and emptied into a pile.
+
+    10-16 objects: single bricks of four sizes (2x1 to 2x4) and fused multi-colour composites of
+    2-4 bricks built in 3D, so that touching and stacked bricks of different objects look alike.
+    """
+    n = int(rng.integers(10, 17))
+    objs: list[ObjectSpec] = []
+    for i in range(n):
+        if rng.random() < 0.45:
+            size = str(rng.choice(list(BRICK_SIZES), p=[0.35, 0.3, 0.2, 0.15]))
+            color = str(rng.choice(ALL_BRICK_COLORS))
+            objs.append(ObjectSpec(kind="brick", name=f"brick_{i}", parts=[PartSpec(size=size, color=color)]))
+        else:
+            k = int(rng.integers(2, 5))
+            colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
+            objs.append(_composite_v2(rng, colors, f"composite_{i}"))
+    return objs
+
+
+def _settle_and_annotate(suite: str, scene: dict) -> dict | None:
+    """The scene's annotation if it settles at rest inside the workspace with every object on the
+    table (the paper repeated a dump that left an object outside), else None."""
+    from objcomp_replay.sim.camera import CameraConfig
+    from objcomp_replay.sim.scene_spec import SceneSpec
+    from objcomp_replay.sim.visibility import scene_visibility, visibility_annotation
+    from objcomp_replay.sim.world import SimError, SimWorld
+
+    try:
+        with SimWorld(SceneSpec.from_dict(suite, scene), camera=CameraConfig(), seed=0) as world:
+            if not world.at_rest() or sorted(world.on_table()) != sorted(world.objects):
+                return None
+            ann = visibility_annotation(scene_visibility(world))
+            ann["redrops"] = int(world.redrops)
+            return ann
+    except SimError:
+        return None
+
+
+def make_v2_suite(name: str, task: str, n_scenes: int, base_seed: int,
+                  attempts: int = 20) -> dict:
+    """Scenes drawn from (base_seed, index, attempt); the first draw that settles is kept."""
+    draw = search_v2_objects if task == "search" else clearing_v2_objects
+    scenes = []
+    for index in range(n_scenes):
+        for attempt in range(attempts):
+            rng = np.random.default_rng([base_seed, index, attempt])
+            objects = draw(rng)
+            scene = {"index": index, "task": task, "seed": int(rng.integers(0, 2**31 - 1)),
+                     "drop_radius": round(float(rng.uniform(0.11, 0.14) if task == "search"
+                                                else rng.uniform(0.05, 0.08)), 3),
+                     "drop_seed": int(rng.integers(0, 2**31 - 1)),
+                     "objects": [o.to_dict() for o in objects]}
+            ann = _settle_and_annotate(name, scene)
+            if ann is not None:
+                ann["attempt"] = attempt
+                scene["annotation"] = ann
+                break
+        else:
+            raise RuntimeError(f"no settling draw for {name} scene {index} in {attempts} attempts")
+        scenes.append(scene)
+    return {"suite": name, "task": task, "generator": "objcomp_replay.sim.make_suites",
+            "base_seed": base_seed, "role": "evaluation", "scenes": scenes}
+
+
+#: every suite this script writes: name -> (task, builder(n_scenes) -> suite dict, default size,
+#: folder)
+SUITES = {
+    "clearing-v1": ("clearing", lambda n: make_suite("clearing-v1", "clearing", n, 1001), 60, SCENES_DIR),
+    "search-v1": ("search", lambda n: make_suite("search-v1", "search", n, 2002), 60, SCENES_DIR),
+    TRAINING_SUITE: ("clearing", lambda n: make_training_suite(n), 60, TRAINING_SCENES_DIR),
+    "clearing-v2": ("clearing", lambda n: make_v2_suite("clearing-v2", "clearing", n, 4004), V2_SCENES,
+                    SCENES_DIR),
+    "search-v2": ("search", lambda n: make_v2_suite("search-v2", "search", n, 5005), V2_SCENES,
+                  SCENES_DIR),
+}
+
+
+def write_suite(name: str, out: Path | None = None, n_scenes: int | None = None) -> Path:
+    _, build, default_n, folder = SUITES[name]
+    folder = folder if out is None else Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    suite = build(default_n if n_scenes is None else n_scenes)
+    path = folder / f"{name}.json"
+    path.write_text(json.dumps(suite, indent=1) + "\n")
+    return path
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=SCENES_DIR)
-    ap.add_argument("--scenes", type=int, default=60)
+    ap.add_argument("--out", type=Path, default=None, help="folder (default: each suite's own)")
+    ap.add_argument("--suite", action="append", choices=list(SUITES),
+                    help="suite to write (repeatable; default: clearing-v1 and search-v1)")
+    ap.add_argument("--scenes", type=int, default=None, help="scenes per suite (default: its size)")
     args = ap.parse_args(argv)
-    args.out.mkdir(parents=True, exist_ok=True)
-    for name, task, seed in (("clearing-v1", "clearing", 1001), ("search-v1", "search", 2002)):
-        suite = make_suite(name, task, args.scenes, seed)
-        path = args.out / f"{name}.json"
-        path.write_text(json.dumps(suite, indent=1) + "\n")
-        print(f"wrote {path} ({len(suite['scenes'])} scenes)")
+    for name in args.suite or ["clearing-v1", "search-v1"]:
+        path = write_suite(name, args.out, args.scenes)
+        print(f"wrote {path}")
     return 0
 
 

@@ -92,6 +92,72 @@ def build_cylinder(spec: ObjectSpec, cid: int) -> int:
     return body
 
 
+BOX_DENSITY = 250.0  # kg/m^3: a packed cardboard box
+CUP_WALL = 0.004  # m, wall and bottom thickness of a cup
+CUP_SEGMENTS = 12  # wall boxes around the rim (with the 4 of the bottom: pybullet's 16-shape limit)
+CUP_MASS = 0.06  # kg
+
+
+def build_box(spec: ObjectSpec, cid: int) -> int:
+    half = [d / 2 for d in spec.dims]
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=COLORS[spec.color],
+                              physicsClientId=cid)
+    mass = BOX_DENSITY * float(np.prod(spec.dims))
+    body = p.createMultiBody(baseMass=mass, baseCollisionShapeIndex=col, baseVisualShapeIndex=vis,
+                             physicsClientId=cid)
+    _set_friction(body, 0, cid)
+    return body
+
+
+def build_cup(spec: ObjectSpec, cid: int) -> int:
+    """An open cylinder: a bottom and CUP_SEGMENTS wall boxes, one rigid base of many shapes.
+
+    The body origin is the cup's centre (half height), like a cylinder's, so drops treat it alike.
+    """
+    r, h, w = spec.radius, spec.height, CUP_WALL
+    seg_half = [w / 2, r * np.pi / CUP_SEGMENTS + w / 2, h / 2]
+    angles = np.arange(CUP_SEGMENTS) * 2 * np.pi / CUP_SEGMENTS
+    # the bottom: four squares turned by 22.5 degrees cover the disc up to a 16-gon (boxes only:
+    # pybullet's visual shape arrays crash on cylinders)
+    bottom = [0.0, np.pi / 8, np.pi / 4, 3 * np.pi / 8]
+    side = (r - w) / np.cos(np.pi / 8) * np.cos(np.pi / 4) * 1.08
+    halves = [[side, side, w / 2]] * len(bottom) + [seg_half] * CUP_SEGMENTS
+    pos = ([[0.0, 0.0, -h / 2 + w / 2]] * len(bottom)
+           + [[(r - w / 2) * np.cos(a), (r - w / 2) * np.sin(a), 0.0] for a in angles])
+    orn = [p.getQuaternionFromEuler([0, 0, float(a)]) for a in (*bottom, *angles)]
+    types = [p.GEOM_BOX] * len(halves)
+    halves = [[float(v) for v in x] for x in halves]  # pybullet's array calls want plain floats
+    pos = [[float(v) for v in x] for x in pos]
+    orn = [[float(v) for v in x] for x in orn]
+    col = p.createCollisionShapeArray(types, halfExtents=halves, collisionFramePositions=pos,
+                                      collisionFrameOrientations=orn, physicsClientId=cid)
+    vis = p.createVisualShapeArray(types, halfExtents=halves, visualFramePositions=pos,
+                                   visualFrameOrientations=orn,
+                                   rgbaColors=[list(COLORS[spec.color])] * len(types),
+                                   physicsClientId=cid)
+    body = p.createMultiBody(baseMass=CUP_MASS, baseCollisionShapeIndex=col,
+                             baseVisualShapeIndex=vis, physicsClientId=cid)
+    _set_friction(body, 0, cid)
+    return body
+
+
+def print_texture(body: int, seed: int, cid: int) -> None:
+    """A printed-packaging texture (household_textures) drawn from ``seed`` on the body."""
+    import tempfile
+    from pathlib import Path
+
+    import cv2
+
+    from objcomp_replay.sim.household_textures import packaging_texture
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "tex.png"
+        cv2.imwrite(str(path), packaging_texture(np.random.default_rng(seed))[:, :, ::-1])
+        tex = p.loadTexture(str(path), physicsClientId=cid)
+    p.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=cid)
+
+
 def build_mesh(spec: ObjectSpec, cid: int) -> int:
     path, scale = MESHES[spec.mesh]
     body = p.loadURDF(f"{pybullet_data.getDataPath()}/{path}", globalScaling=scale, physicsClientId=cid)
@@ -107,8 +173,14 @@ def build_object(spec: ObjectSpec, cid: int) -> ObjectInfo:
         body = build_bricks(spec, cid)
     elif spec.kind == "cylinder":
         body = build_cylinder(spec, cid)
+    elif spec.kind == "box":
+        body = build_box(spec, cid)
+    elif spec.kind == "cup":
+        body = build_cup(spec, cid)
     else:
         body = build_mesh(spec, cid)
+    if spec.texture_seed >= 0:
+        print_texture(body, spec.texture_seed, cid)
     colors = spec.part_colors
     return ObjectInfo(body_id=body, name=spec.name, kind=spec.kind, part_colors=colors,
                       fully_red=spec.fully_red, n_parts=len(colors), spec=spec)

@@ -17,7 +17,7 @@ from typing import Any
 from objcomp_replay.errors import InputError
 
 #: Object kinds a scene may hold (see ``objcomp_replay.sim.objects`` for how each is built).
-OBJECT_KINDS = ("brick", "composite", "cylinder", "mesh")
+OBJECT_KINDS = ("brick", "composite", "cylinder", "mesh", "box", "cup")
 
 #: Named colours (RGBA in [0, 1]). Names, not numbers, go into the suites so a reader sees "red".
 COLORS: dict[str, tuple[float, float, float, float]] = {
@@ -30,7 +30,8 @@ COLORS: dict[str, tuple[float, float, float, float]] = {
 }
 
 #: Brick footprints in Duplo-like studs -> (length, width) in metres; height is BRICK_HEIGHT.
-BRICK_SIZES: dict[str, tuple[float, float]] = {"2x1": (0.032, 0.016), "2x2": (0.032, 0.032)}
+BRICK_SIZES: dict[str, tuple[float, float]] = {"2x1": (0.032, 0.016), "2x2": (0.032, 0.032),
+                                               "2x3": (0.048, 0.032), "2x4": (0.064, 0.032)}
 BRICK_HEIGHT = 0.0115
 
 #: pybullet_data meshes that fit the gripper after scaling: name -> (urdf path, global scale).
@@ -68,7 +69,13 @@ class ObjectSpec:
     """One object of a scene. Which fields matter depends on ``kind``.
 
     brick / composite: ``parts`` (one part for a brick, 2-4 of different colours for a composite);
-    cylinder: ``radius``, ``height``, ``color``; mesh: ``mesh`` (a key of MESHES) and ``color``.
+    cylinder: ``radius``, ``height``, ``color``; mesh: ``mesh`` (a key of MESHES) and ``color``;
+    box: ``dims`` (x, y, z extents in metres), ``color``; cup: an open cylinder (``radius``,
+    ``height``, ``color``) with thin walls, so the camera sees into it and a cup can hide what
+    stands behind it. ``upright`` drops the object with a random yaw only (cans, cups and tall
+    boxes stand up when poured out of a box more often than a uniform orientation gives);
+    ``texture_seed`` >= 0 prints a packaging texture drawn from that seed on it
+    (``objcomp_replay.sim.household_textures``).
     """
 
     kind: str
@@ -78,6 +85,9 @@ class ObjectSpec:
     radius: float = 0.0
     height: float = 0.0
     mesh: str = ""
+    dims: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    upright: bool = False
+    texture_seed: int = -1
 
     @property
     def part_colors(self) -> list[str]:
@@ -105,13 +115,22 @@ class ObjectSpec:
         for p in self.parts:
             if p.size not in BRICK_SIZES:
                 raise InputError(f"object {self.name!r}: unknown brick size {p.size!r}")
-        if self.kind == "cylinder" and not (self.radius > 0 and self.height > 0):
-            raise InputError(f"cylinder {self.name!r} needs positive radius and height")
+        if self.kind in ("cylinder", "cup") and not (self.radius > 0 and self.height > 0):
+            raise InputError(f"{self.kind} {self.name!r} needs positive radius and height")
+        if self.kind == "box" and not (len(self.dims) == 3 and min(self.dims) > 0):
+            raise InputError(f"box {self.name!r} needs three positive dims, got {self.dims!r}")
         if self.kind == "mesh" and self.mesh not in MESHES:
             raise InputError(f"object {self.name!r}: unknown mesh {self.mesh!r}; choose from {', '.join(MESHES)}")
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """Fields added for the v2 suites are written only when set, so v1 files stay as written."""
+        d = asdict(self)
+        for key in _LATER_OBJECT_FIELDS:
+            if d[key] == _OBJECT_DEFAULTS[key]:
+                del d[key]
+        if "dims" in d:
+            d["dims"] = list(d["dims"])
+        return d
 
     @staticmethod
     def from_dict(d: dict[str, Any]) -> "ObjectSpec":
@@ -119,9 +138,16 @@ class ObjectSpec:
                           rotated=bool(p.get("rotated", False))) for p in d.get("parts", [])]
         spec = ObjectSpec(kind=d["kind"], name=d.get("name", ""), parts=parts, color=d.get("color", ""),
                           radius=float(d.get("radius", 0.0)), height=float(d.get("height", 0.0)),
-                          mesh=d.get("mesh", ""))
+                          mesh=d.get("mesh", ""),
+                          dims=tuple(float(v) for v in d.get("dims", (0.0, 0.0, 0.0))),
+                          upright=bool(d.get("upright", False)),
+                          texture_seed=int(d.get("texture_seed", -1)))
         spec.validate()
         return spec
+
+
+_LATER_OBJECT_FIELDS = ("dims", "upright", "texture_seed")
+_OBJECT_DEFAULTS = {"dims": (0.0, 0.0, 0.0), "upright": False, "texture_seed": -1}
 
 
 @dataclass
@@ -134,16 +160,41 @@ class SceneSpec:
     seed: int
     objects: list[ObjectSpec]
     drop_radius: float = 0.14  # half side of the square the objects are dropped over (metres)
+    #: v2 suites: the drop is drawn from this seed alone, so the pile is the same for every
+    #: episode seed and every method (paired comparisons) and the hidden-object annotation holds
+    #: for all of them; None (v1): the drop also depends on the world seed, as before
+    drop_seed: int | None = None
+    #: what the generator measured on the settled pile (v2): per object its visible share of the
+    #: pixels it shows alone, which objects are hidden (< 10 %), whether a fully red one is
+    annotation: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "task": self.task, "seed": self.seed,
-                "drop_radius": self.drop_radius, "objects": [o.to_dict() for o in self.objects]}
+        d: dict[str, Any] = {"index": self.index, "task": self.task, "seed": self.seed,
+                             "drop_radius": self.drop_radius}
+        if self.drop_seed is not None:
+            d["drop_seed"] = self.drop_seed
+        d["objects"] = [o.to_dict() for o in self.objects]
+        if self.annotation is not None:
+            d["annotation"] = self.annotation
+        return d
 
     @staticmethod
     def from_dict(suite: str, d: dict[str, Any]) -> "SceneSpec":
+        drop_seed = d.get("drop_seed")
         return SceneSpec(suite=suite, index=int(d["index"]), task=d["task"], seed=int(d["seed"]),
                          objects=[ObjectSpec.from_dict(o) for o in d["objects"]],
-                         drop_radius=float(d.get("drop_radius", 0.14)))
+                         drop_radius=float(d.get("drop_radius", 0.14)),
+                         drop_seed=None if drop_seed is None else int(drop_seed),
+                         annotation=d.get("annotation"))
+
+
+#: Held-out suites that only evaluate: no model trains, tunes or calibrates on them.
+EVALUATION_SUITES = ("clearing-v2", "search-v2")
+
+
+def is_evaluation_suite(name: str) -> bool:
+    """Whether ``name`` is an evaluation suite (the listed ones and any later ``*-v2`` suite)."""
+    return name in EVALUATION_SUITES or name.endswith("-v2")
 
 
 def available_suites(scenes_dir: Path = SCENES_DIR) -> list[str]:

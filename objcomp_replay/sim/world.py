@@ -83,14 +83,21 @@ class SimWorld:
             self.gripper = FloatingGripper(self.cid, self.step, gripper if gripper is not None else GripperConfig(),
                                            on_reset=self._physics_changed)
             self.objects: dict[int, ObjectInfo] = {}
+            self._diagonal: dict[int, float] = {}  # bounding-box diagonal of each object (m)
             for obj in spec.objects:
                 info = build_object(obj, self.cid)
                 self.objects[info.body_id] = info
+                lo, hi = self.body_aabb(info.body_id)  # built unrotated at the origin
+                self._diagonal[info.body_id] = float(np.linalg.norm(hi - lo))
             self._object_ids = np.array(sorted(self.objects), dtype=np.int64)
-            self._drop_all(stage_rng(self.seed, 0, f"drop:{spec.suite}:{spec.index}:{spec.seed}"))
+            drop_seed = self.seed if spec.drop_seed is None else int(spec.drop_seed)
+            self._drop_all(stage_rng(drop_seed, 0, f"drop:{spec.suite}:{spec.index}:{spec.seed}"))
             self._flush_contacts()
         except Exception:
             p.disconnect(self.cid)
+            # pybullet reuses client ids: a stale id would let this half-built world's __del__
+            # disconnect whichever world gets the id next
+            self.cid = -1
             raise
 
     # --- construction -----------------------------------------------------------------------------
@@ -124,17 +131,35 @@ class SimWorld:
         self.red_box = self._container(RED_BOX_CENTRE, [0.85, 0.1, 0.1, 1])
         self.green_box = self._container(GREEN_BOX_CENTRE, [0.1, 0.7, 0.2, 1])
 
-    def _random_pose(self, rng: np.random.Generator, radius: float, z: float) -> tuple[list[float], list[float]]:
+    def _random_pose(self, rng: np.random.Generator, radius: float, z: float,
+                     upright: bool = False) -> tuple[list[float], list[float]]:
+        """A uniform position over the drop square and a uniform orientation (``upright``: a
+        uniform yaw only, from the same draws so the generator's stream does not change)."""
         xy = rng.uniform(-radius, radius, size=2)
         q = rng.normal(size=4)
         q /= np.linalg.norm(q)
+        if upright:
+            yaw = float(np.arctan2(q[1], q[0]))
+            q = np.array([0.0, 0.0, np.sin(yaw / 2), np.cos(yaw / 2)])
         return [float(xy[0]), float(xy[1]), float(z)], [float(v) for v in q]
 
     def _drop(self, bodies: Sequence[int], rng: np.random.Generator, radius: float) -> None:
         """Place bodies above the pile, one layer each, with random orientations, and let them fall."""
         z0 = max(0.05, self._pile_top() + 0.04)
+        # v1 scenes (no drop seed) keep their fixed 3.5 cm layers; the v2 drop stacks the layers by
+        # each object's size, since cans and boxes of 10-18 cm would start inside each other
+        sized = self.spec.drop_seed is not None
+        z = z0
         for k, b in enumerate(bodies):
-            pos, orn = self._random_pose(rng, radius, z0 + 0.035 * k)
+            spec = self.objects[int(b)].spec
+            upright = spec is not None and spec.upright
+            if sized:
+                size = self._object_height(int(b)) if upright else self._diagonal[int(b)]
+                centre = z + size / 2
+                z += size + 0.01
+            else:
+                centre = z0 + 0.035 * k
+            pos, orn = self._random_pose(rng, radius, centre, upright)
             p.resetBasePositionAndOrientation(int(b), pos, orn, physicsClientId=self.cid)
             p.resetBaseVelocity(int(b), [0, 0, 0], [0, 0, 0], physicsClientId=self.cid)
         self.settle()
@@ -201,6 +226,14 @@ class SimWorld:
     def body_pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
         pos, orn = p.getBasePositionAndOrientation(int(body), physicsClientId=self.cid)
         return np.array(pos), np.array(orn)
+
+    def _object_height(self, body: int) -> float:
+        spec = self.objects[body].spec
+        if spec is None:
+            return 0.0
+        if spec.kind == "box":
+            return float(spec.dims[2])
+        return float(spec.height)
 
     def _pile_top(self) -> float:
         tops = [self.body_aabb(int(b))[1][2] for b in self._object_ids]

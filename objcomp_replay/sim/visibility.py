@@ -1,0 +1,78 @@
+"""Which objects the camera sees in a settled scene: each object's visible share of its own pixels.
+
+An object is *hidden* when fewer than HIDDEN_VISIBLE_SHARE of the pixels it covers when rendered
+alone (every other object moved away, table and boxes kept) are visible in the scene's
+segmentation mask. The suites record this for the initial view so that "does the scene hide a
+fully red object" is a property of the scene, measured once by the generator, and hallucination
+can be scored against it (benchmarks/hallucination_eval.py).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from objcomp_replay.sim.world import FLOOR_Z, SimWorld
+
+#: the issue's definition: under 10 % of the pixels an object shows alone are visible
+HIDDEN_VISIBLE_SHARE = 0.10
+
+
+@dataclass(frozen=True)
+class ObjectVisibility:
+    body_id: int
+    name: str
+    fully_red: bool
+    visible_px: int  # pixels of the object in the scene's segmentation mask
+    alone_px: int  # pixels it covers rendered alone from the same pose
+
+    @property
+    def visible_share(self) -> float:
+        return self.visible_px / self.alone_px if self.alone_px else 0.0
+
+    @property
+    def hidden(self) -> bool:
+        return self.visible_share < HIDDEN_VISIBLE_SHARE
+
+
+def object_masks_alone(world: SimWorld, bodies: list[int] | None = None) -> dict[int, np.ndarray]:
+    """(H, W) bool mask of each of ``bodies`` (default: every object) rendered alone in its current
+    pose; the world is put back exactly (``restore_snapshot``) afterwards."""
+    state = world.snapshot()
+    ids = world.object_ids
+    masks: dict[int, np.ndarray] = {}
+    try:
+        for b in (ids if bodies is None else bodies):
+            for k, other in enumerate(ids):
+                if other != b:  # parked below the floor, out of the camera's view
+                    p.resetBasePositionAndOrientation(other, [2.0 + 0.3 * k, 2.0, FLOOR_Z - 1.0],
+                                                      [0, 0, 0, 1], physicsClientId=world.cid)
+            masks[b] = world.render(noise=False).gt_body == b
+            world.restore_snapshot(state)
+    finally:
+        world.restore_snapshot(state)
+    return masks
+
+
+def scene_visibility(world: SimWorld) -> list[ObjectVisibility]:
+    """Visible and alone pixel counts of every object in the world's current state."""
+    seen = world.render(noise=False).gt_body
+    alone = object_masks_alone(world)
+    out = []
+    for b in world.object_ids:
+        info = world.objects[b]
+        out.append(ObjectVisibility(body_id=b, name=info.name, fully_red=info.fully_red,
+                                    visible_px=int(np.count_nonzero(seen == b)),
+                                    alone_px=int(np.count_nonzero(alone[b]))))
+    return out
+
+
+def visibility_annotation(vis: list[ObjectVisibility]) -> dict:
+    """The JSON the suites store per scene (object names, shares rounded to 3 digits)."""
+    hidden = [v.name for v in vis if v.hidden]
+    return {"visible_share": {v.name: round(v.visible_share, 3) for v in vis},
+            "hidden": hidden,
+            "hidden_fully_red": [v.name for v in vis if v.hidden and v.fully_red],
+            "hidden_rule": f"visible share of the pixels shown alone < {HIDDEN_VISIBLE_SHARE}"}
