@@ -16,7 +16,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def task_reward(task: str, ex: GraspExecution, world: "SimWorld") -> float:
-    """Clearing: +1 per lifted object now off the table. Search: +1 per fully red object in the red
+    """Clearing: 1 for a successful move that took an object off the table (the paper: "rewarded 1
+    for a successfully grasped and moved object"), however many bodies came along; multi-lifts
+    are counted apart (``EpisodeResult.multi_lifts``). Search: +1 per fully red object in the red
     box, -1 per other object in the red box, 0 for anything in the green box or elsewhere."""
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose from {', '.join(TASKS)}")
@@ -24,7 +26,7 @@ def task_reward(task: str, ex: GraspExecution, world: "SimWorld") -> float:
         return 0.0
     if task == "clearing":
         remaining = set(world.on_table())
-        return float(sum(1 for b in ex.lifted_bodies if b not in remaining))
+        return 1.0 if any(b not in remaining for b in ex.lifted_bodies) else 0.0
     reward = 0.0
     for b in ex.lifted_bodies:
         if world.location(b) == "red_box":
