@@ -29,6 +29,7 @@ from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfi
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
 DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}
+OBSERVABLY_EMPTY = "table observably empty"
 MOVED_DEPTH_CHANGE_M = 0.01  # a pixel "moved" when its depth changed by more than this
 MOVED_PATCH_SHARE = 0.5  # a patch moved when more than this share of its pixels moved
 
@@ -178,9 +179,9 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                 name: str | None = None) -> EpisodeResult:
     """Run one episode in a fresh simulated world and record it to ``out_dir``.
 
-    Ends when the method stops, the table holds nothing the task can still gain from, or at
-    ``config.max_steps``. A branch (counterfactual rollout) starts at ``start_step`` from a
-    recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
+    Ends when the method stops, when a frame shows no patches (the table is observably empty),
+    or at ``config.max_steps`` (see ``_finished``). A branch (counterfactual rollout) starts at
+    ``start_step`` from a recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
     every seed derives from (episode seed, step, stage), a branch with the recorded method
     continues exactly as the recording did.
     """
@@ -216,6 +217,9 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             t = time.perf_counter()
             percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
             step_times["perceive"] = time.perf_counter() - t
+            if percept.n_patches == 0:  # nothing left to see: ends before a decision is made
+                result.stop_reason = OBSERVABLY_EMPTY
+                break
             belief, decision, seeds, stage_times = believe_and_decide(
                 config, step, percept, history, world.workspace)
             step_times.update(stage_times)
@@ -258,7 +262,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             _account(result, decision, outcome)
             if on_step is not None:
                 on_step(record)
-            reason = _finished(config, decision, world)
+            reason = _finished(decision)
             if reason:
                 result.stop_reason = reason
                 break
@@ -288,15 +292,17 @@ def _account(result: EpisodeResult, decision: Decision, outcome: Outcome) -> Non
             result.failures += 1
 
 
-def _finished(config: EpisodeConfig, decision: Decision, world: SimWorld) -> str:
-    """Why the episode ends after this step, or '' to go on."""
+def _finished(decision: Decision) -> str:
+    """Why the episode ends after this step's decision, or '' to go on.
+
+    Only what the robot knows may end an episode: the method's own stop. The other two ends are
+    the step cap (the loop's bound) and a table observably empty (no patches in the next frame,
+    checked before the next decision). Hidden truth (which objects remain, whether a fully red one
+    is among them) never does: the paper's robot could not know it, and stopping on it would hide
+    the mistakes a method makes next.
+    """
     if decision.stop:
         return "method stopped"
-    remaining = world.on_table()
-    if not remaining:
-        return "table empty"
-    if config.task == "search" and not any(world.objects[b].fully_red for b in remaining):
-        return "no red object left"
     return ""
 
 
