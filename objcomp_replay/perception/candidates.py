@@ -1,8 +1,11 @@
 """The candidate direct-connection graph and its groups (paper §6.1, method notes).
 
-Two patches may be directly connected when they touch in 3D (a depth-continuous shared boundary)
-or when both border a patch lying in front of them: the object may continue behind that occluder,
-so the belief must be allowed to join them. Compositions factor over the connected components of
+The paper connects two patches directly "if they occlude each other or if another object occludes
+both". Here two patches may be directly connected when they touch in 3D (a depth-continuous shared
+boundary), when one occludes the other along their shared boundary (a self-occluding object: a
+cup's rim in front of its inside, a stacked brick overhanging the one below), or when both border
+a patch lying in front of them: the object may continue behind that occluder, so the belief must be
+allowed to join them. Compositions factor over the connected components of
 this graph, which is why the groups are computed here once.
 """
 
@@ -38,6 +41,25 @@ def occluded_pairs(stats: BoundaryStats, centroids: np.ndarray, touching: np.nda
         share &= d <= cfg.max_occluded_gap
     np.fill_diagonal(share, False)
     return share & ~touching
+
+
+def occluder_occluded_pairs(stats: BoundaryStats, touching: np.ndarray,
+                            cfg: PerceptionConfig) -> np.ndarray:
+    """(n, n) bool, symmetric: one patch occludes the other along at least ``min_occluder_px``
+    boundary pixels (and they do not already touch); empty when the config turns them off."""
+    n = stats.boundary_pixels.shape[0]
+    if not cfg.occluder_occluded_candidates:
+        return np.zeros((n, n), bool)
+    behind = stats.occluding_pixels[:, :n] >= cfg.min_occluder_px  # behind[i, k]: k occludes i
+    pair = behind | behind.T
+    np.fill_diagonal(pair, False)
+    return pair & ~touching
+
+
+def candidate_edges(stats: BoundaryStats, touching: np.ndarray, occluded: np.ndarray,
+                    cfg: PerceptionConfig) -> np.ndarray:
+    """(m, 2) candidate direct connections: touching, occluder-occluded and common-occluder pairs."""
+    return upper_pairs(touching | occluded | occluder_occluded_pairs(stats, touching, cfg))
 
 
 def upper_pairs(mask: np.ndarray) -> np.ndarray:

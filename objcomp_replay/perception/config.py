@@ -56,6 +56,9 @@ class PerceptionConfig:
     min_touch_px: int = 4  # shared depth-continuous boundary needed to "touch in 3D"
     min_occluder_px: int = 4  # shared boundary with a nearer patch to count it as an occluder
     max_occluded_gap: float = 0.35  # farthest centroids joined behind an occluder
+    # the paper's "if they occlude each other": an occluder and the patch it occludes may be one
+    # object (perception/candidates.py; off reproduces the graph before issue 11)
+    occluder_occluded_candidates: bool = True
     # --- patch attributes and pair model -------------------------------------------------
     max_points: int = 400  # per patch, for grasp planning
     eps: float = 1e-3  # pair probabilities are clipped to [eps, 1 - eps]

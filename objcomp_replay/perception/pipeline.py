@@ -126,7 +126,7 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
                              depth, K, ray_cos)
     touching = candidates.touching_pairs(stats, cfg)
     occluded = candidates.occluded_pairs(stats, table_cols.centroid, touching, cfg)
-    edges = candidates.upper_pairs(touching | occluded)
+    edges = candidates.candidate_edges(stats, touching, occluded, cfg)
     occluded_edges = candidates.upper_pairs(occluded)
     groups = candidates.groups_of(n, edges)
     pairs = pairs_in_groups(groups)
