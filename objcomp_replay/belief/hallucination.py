@@ -8,7 +8,10 @@ s^2 (r1^3 - r0^3) / (3 r0^2). The paper's density rule then gives, per hypothesi
 n_h = (n_objects / V_visible) * V_hidden(h) and P(hidden object behind h) =
 1 - Phi((1 - n_h) / sqrt(n_h / 4)), with V_visible = 2 d A_C - V_hidden, d the mean height of the
 visible patches (their highest point above the table), A_C the workspace floor area and
-n_objects the expected number of visible objects under the belief (at least 1).
+n_objects the expected number of visible objects under the belief (at least 1). A hidden
+object is fully red with the average fraction of visible red objects linearly scaled into
+[p_red_low, p_red_high] = [0.2, 0.8] (the paper's rule, ``visible_red_fraction``), so both red
+and non-red hidden objects stay possible.
 """
 
 from __future__ import annotations
@@ -67,6 +70,24 @@ def hidden_object_probability(n_expected: np.ndarray) -> np.ndarray:
     return out
 
 
+def visible_red_fraction(belief: Belief, percept: Percept) -> float:
+    """The paper's "average fraction of visible red objects": E_c[ (1/|c|) sum_{h in c} r_h ].
+
+    r_h = prod_{i in h} P(patch i red) is the probability that visible hypothesis h is red all
+    over; the expectation runs over the belief's compositions c with their weights. 0.5 (no
+    information) when there is nothing visible.
+    """
+    if not belief.hypotheses or len(belief.weights) == 0:
+        return 0.5
+    p_red = np.array([p.p_red for p in percept.patches], np.float64)
+    r = np.array([float(np.prod(p_red[list(h)])) for h in belief.hypotheses])
+    per_comp = np.array([r[idx].mean() if len(idx) else 0.0
+                         for idx in belief.composition_hypotheses])
+    w = np.asarray(belief.weights, np.float64)
+    total = float(w.sum())
+    return float(np.dot(w, per_comp) / total) if total > 0 else float(per_comp.mean())
+
+
 def hallucinate(belief: Belief, percept: Percept, workspace: Workspace = Workspace(),
                 params: HallucinationParams = HallucinationParams()) -> Belief:
     """The belief with ``hidden_prob`` per hypothesis and ``hidden_p_red`` filled in."""
@@ -90,14 +111,13 @@ def hallucinate(belief: Belief, percept: Percept, workspace: Workspace = Workspa
     density = n_objects / v_visible if v_visible > 0 else 0.0
     v_hyp = np.array([v_patch[list(h)].sum() for h in belief.hypotheses])
     hidden = hidden_object_probability(density * v_hyp)
-    px = np.array([max(p.n_pixels, 1) for p in patches], np.float64)
-    red = float(np.sum(px * [p.p_red for p in patches]) / px.sum()) if patches else 0.5
+    red = visible_red_fraction(belief, percept)
     p_red = params.p_red_low + (params.p_red_high - params.p_red_low) * red
     stats = dict(belief.stats)
     stats["hallucination"] = {"d": d, "v_total": v_total, "v_hidden": v_hidden,
                               "v_visible": v_visible, "n_objects": n_objects, "density": density,
                               "patch_hidden_volume": v_patch.tolist(),
-                              "mean_visible_redness": red}
+                              "visible_red_fraction": red}
     return replace(belief, hidden_prob=hidden, hidden_p_red=float(p_red), stats=stats)
 
 
