@@ -45,7 +45,13 @@ def run(args: argparse.Namespace) -> int:
                                                    fit_pair_model, load_training_suite,
                                                    save_pair_model)
 
+    from objcomp_replay.sim.scene_spec import is_evaluation_suite
+
     suites = tuple(s for s in args.suites.split(",") if s)
+    held_out = [s for s in suites if is_evaluation_suite(s)]
+    if held_out:
+        raise InputError(f"--suites names the evaluation suite(s) {', '.join(held_out)}: "
+                         f"evaluation suites are never trained on")
     if args.scenes < 2:
         raise InputError(f"--scenes must be at least 2, got {args.scenes}")
     for s in suites:
