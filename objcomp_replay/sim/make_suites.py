@@ -103,18 +103,18 @@ def search_scene_objects(rng: np.random.Generator) -> list[ObjectSpec]:
     return [objs[i] for i in order]
 
 
+def _toy(rng: np.random.Generator, p_brick: float, max_parts: int, index: int) -> ObjectSpec:
+    """A single v1 brick (probability ``p_brick``) or a composite of 2..max_parts - 1 bricks."""
+    if rng.random() < p_brick:
+        return _brick(rng, str(rng.choice(ALL_BRICK_COLORS)), f"brick_{index}")
+    k = int(rng.integers(2, max_parts))
+    colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
+    return _composite(rng, colors, f"composite_{index}")
+
+
 def clearing_scene_objects(rng: np.random.Generator) -> list[ObjectSpec]:
     """A pile of toy bricks, single and fused (paper 6.2)."""
-    n = int(rng.integers(8, 16))
-    objs: list[ObjectSpec] = []
-    for i in range(n):
-        if rng.random() < 0.6:
-            objs.append(_brick(rng, str(rng.choice(ALL_BRICK_COLORS)), f"brick_{i}"))
-        else:
-            k = int(rng.integers(2, 5))
-            colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
-            objs.append(_composite(rng, colors, f"composite_{i}"))
-    return objs
+    return [_toy(rng, 0.6, 5, i) for i in range(int(rng.integers(8, 16)))]
 
 
 def make_suite(name: str, task: str, n_scenes: int, base_seed: int) -> dict:
@@ -164,12 +164,7 @@ def training_scene_objects(rng: np.random.Generator) -> list[ObjectSpec]:
         name = f"household_{len(objs)}"
         objs.append(_box_mesh(rng, name) if rng.random() < 0.6 else _big_cylinder(rng, name))
     for _ in range(int(rng.integers(0, 4))):
-        if rng.random() < 0.5:
-            objs.append(_brick(rng, str(rng.choice(ALL_BRICK_COLORS)), f"brick_{len(objs)}"))
-        else:
-            k = int(rng.integers(2, 4))
-            colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
-            objs.append(_composite(rng, colors, f"composite_{len(objs)}"))
+        objs.append(_toy(rng, 0.5, 4, len(objs)))
     return objs
 
 
@@ -389,28 +384,38 @@ def _settle_and_annotate(suite: str, scene: dict) -> dict | None:
         return None
 
 
-def make_v2_suite(name: str, task: str, n_scenes: int, base_seed: int,
-                  attempts: int = 20) -> dict:
-    """Scenes drawn from (base_seed, index, attempt); the first draw that settles is kept."""
+def v2_scene(name: str, task: str, base_seed: int, index: int, attempts: int = 20) -> dict:
+    """Scene ``index``: the first draw from (base_seed, index, attempt) that settles."""
     draw = search_v2_objects if task == "search" else clearing_v2_objects
-    scenes = []
-    for index in range(n_scenes):
-        for attempt in range(attempts):
-            rng = np.random.default_rng([base_seed, index, attempt])
-            objects = draw(rng)
-            scene = {"index": index, "task": task, "seed": int(rng.integers(0, 2**31 - 1)),
-                     "drop_radius": round(float(rng.uniform(0.11, 0.14) if task == "search"
-                                                else rng.uniform(0.05, 0.08)), 3),
-                     "drop_seed": int(rng.integers(0, 2**31 - 1)),
-                     "objects": [o.to_dict() for o in objects]}
-            ann = _settle_and_annotate(name, scene)
-            if ann is not None:
-                ann["attempt"] = attempt
-                scene["annotation"] = ann
-                break
-        else:
-            raise RuntimeError(f"no settling draw for {name} scene {index} in {attempts} attempts")
-        scenes.append(scene)
+    for attempt in range(attempts):
+        rng = np.random.default_rng([base_seed, index, attempt])
+        objects = draw(rng)
+        scene = {"index": index, "task": task, "seed": int(rng.integers(0, 2**31 - 1)),
+                 "drop_radius": round(float(rng.uniform(0.11, 0.14) if task == "search"
+                                            else rng.uniform(0.05, 0.08)), 3),
+                 "drop_seed": int(rng.integers(0, 2**31 - 1)),
+                 "objects": [o.to_dict() for o in objects]}
+        ann = _settle_and_annotate(name, scene)
+        if ann is not None:
+            ann["attempt"] = attempt
+            scene["annotation"] = ann
+            return scene
+    raise RuntimeError(f"no settling draw for {name} scene {index} in {attempts} attempts")
+
+
+def make_v2_suite(name: str, task: str, n_scenes: int, base_seed: int, workers: int = 1) -> dict:
+    """Every scene by ``v2_scene``; scenes are independent, so ``workers`` processes give the
+    same file as one."""
+    args = [(name, task, base_seed, i) for i in range(n_scenes)]
+    if workers <= 1:
+        scenes = [v2_scene(*a) for a in args]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            scenes = list(pool.map(v2_scene, *zip(*args)))
     return {"suite": name, "task": task, "generator": "objcomp_replay.sim.make_suites",
             "base_seed": base_seed, "role": "evaluation", "scenes": scenes}
 
@@ -421,18 +426,20 @@ SUITES = {
     "clearing-v1": ("clearing", lambda n: make_suite("clearing-v1", "clearing", n, 1001), 60, SCENES_DIR),
     "search-v1": ("search", lambda n: make_suite("search-v1", "search", n, 2002), 60, SCENES_DIR),
     TRAINING_SUITE: ("clearing", lambda n: make_training_suite(n), 60, TRAINING_SCENES_DIR),
-    "clearing-v2": ("clearing", lambda n: make_v2_suite("clearing-v2", "clearing", n, 4004), V2_SCENES,
-                    SCENES_DIR),
-    "search-v2": ("search", lambda n: make_v2_suite("search-v2", "search", n, 5005), V2_SCENES,
-                  SCENES_DIR),
+    "clearing-v2": ("clearing", lambda n, w=1: make_v2_suite("clearing-v2", "clearing", n, 4004, w),
+                    V2_SCENES, SCENES_DIR),
+    "search-v2": ("search", lambda n, w=1: make_v2_suite("search-v2", "search", n, 5005, w),
+                  V2_SCENES, SCENES_DIR),
 }
 
 
-def write_suite(name: str, out: Path | None = None, n_scenes: int | None = None) -> Path:
+def write_suite(name: str, out: Path | None = None, n_scenes: int | None = None,
+                workers: int = 1) -> Path:
     _, build, default_n, folder = SUITES[name]
     folder = folder if out is None else Path(out)
     folder.mkdir(parents=True, exist_ok=True)
-    suite = build(default_n if n_scenes is None else n_scenes)
+    n = default_n if n_scenes is None else n_scenes
+    suite = build(n, workers) if name.endswith("-v2") else build(n)
     path = folder / f"{name}.json"
     path.write_text(json.dumps(suite, indent=1) + "\n")
     return path
@@ -444,9 +451,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--suite", action="append", choices=list(SUITES),
                     help="suite to write (repeatable; default: clearing-v1 and search-v1)")
     ap.add_argument("--scenes", type=int, default=None, help="scenes per suite (default: its size)")
+    ap.add_argument("--workers", type=int, default=1, help="processes for the v2 suites' drops")
     args = ap.parse_args(argv)
     for name in args.suite or ["clearing-v1", "search-v1"]:
-        path = write_suite(name, args.out, args.scenes)
+        path = write_suite(name, args.out, args.scenes, args.workers)
         print(f"wrote {path}")
     return 0
 

@@ -76,3 +76,27 @@ def visibility_annotation(vis: list[ObjectVisibility]) -> dict:
             "hidden": hidden,
             "hidden_fully_red": [v.name for v in vis if v.hidden and v.fully_red],
             "hidden_rule": f"visible share of the pixels shown alone < {HIDDEN_VISIBLE_SHARE}"}
+
+
+#: a hidden object lies "behind" a hypothesis when at least this share of the pixels it shows
+#: alone falls on the hypothesis's patches in the scene (the occluder covers that much of it)
+HIDDEN_BEHIND_SHARE = 0.3
+
+
+def hidden_behind(patch_labels: np.ndarray, hypotheses: list[tuple[int, ...]],
+                  masks: dict[int, np.ndarray]) -> dict[int, list[int]]:
+    """Hypothesis index -> the hidden objects (keys of ``masks``, each an object's mask alone)
+    that lie behind it (HIDDEN_BEHIND_SHARE of their own pixels on its patches)."""
+    labels = np.asarray(patch_labels)
+    n = int(labels.max()) + 1 if labels.size and labels.max() >= 0 else 0
+    out: dict[int, list[int]] = {}
+    for body, mask in masks.items():
+        total = int(mask.sum())
+        if total == 0 or n == 0:
+            continue
+        under = labels[mask]
+        counts = np.bincount(under[under >= 0], minlength=n)
+        for k, h in enumerate(hypotheses):
+            if counts[list(h)].sum() >= HIDDEN_BEHIND_SHARE * total:
+                out.setdefault(k, []).append(body)
+    return out
