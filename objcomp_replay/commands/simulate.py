@@ -19,7 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="'all' runs every method on the same scenes")
     p.add_argument("--scenes", type=int, default=1, help="number of scenes (indices from --first)")
     p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
-    p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
+    p.add_argument("--suite", default=None,
+                   help="scene suite (default: the task's held-out evaluation suite, "
+                        "clearing-v2 or search-v2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--max-steps", type=int, default=None)

@@ -28,7 +28,8 @@ from objcomp_replay.types import (METHODS, TASKS, Belief, Decision, EpisodeConfi
                                   GraspRecord, Outcome, Percept, StepRecord, Workspace)
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
-DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}
+#: the held-out evaluation suites (clearing-v1/search-v1 trained the shipped pair model)
+DEFAULT_SUITE = {"clearing": "clearing-v2", "search": "search-v2"}
 OBSERVABLY_EMPTY = "table observably empty"
 MOVED_DEPTH_CHANGE_M = 0.01  # a pixel "moved" when its depth changed by more than this
 MOVED_PATCH_SHARE = 0.5  # a patch moved when more than this share of its pixels moved
