@@ -48,6 +48,7 @@ class EpisodeResult:
     successes: int = 0
     failures: int = 0
     multi_lifts: int = 0
+    occluders_removed: int = 0  # successful moves into the green box (search)
     stop_reason: str = ""
     rewards: list[float] = field(default_factory=list)
     actions: list[str] = field(default_factory=list)
@@ -60,7 +61,8 @@ class EpisodeResult:
             "suite": self.config.suite, "scene": self.config.scene_index, "seed": self.config.seed,
             "reward": self.total_reward, "steps": self.steps, "successes": self.successes,
             "failures": self.failures, "multi_lifts": self.multi_lifts,
-            "stop_reason": self.stop_reason, "mcap": self.mcap_path.name,
+            "occluders_removed": self.occluders_removed, "stop_reason": self.stop_reason,
+            "mcap": self.mcap_path.name,
             "rrd": self.rrd_path.name if self.rrd_path else "",
         }
         for stage, total in sorted(self.timings.items()):
@@ -289,6 +291,8 @@ def _account(result: EpisodeResult, decision: Decision, outcome: Outcome) -> Non
             result.successes += 1
             if len(outcome.lifted_bodies) > 1:
                 result.multi_lifts += 1
+            if outcome.destination == "green_box":
+                result.occluders_removed += 1
         else:
             result.failures += 1
 
