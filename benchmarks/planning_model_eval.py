@@ -34,6 +34,7 @@ from objcomp_replay.planning.action_set import restrict_action_set
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
+from objcomp_replay.reproduce.model_rollout import RestrictedActions
 from objcomp_replay.planning.synthetic import make_percept, pile
 from objcomp_replay.types import Action
 
@@ -42,29 +43,11 @@ METHODS = ("best-segmentation", "max-utility", "pomdp")
 MAX_MOVES = 6
 
 
-class _Restricted:
-    """The full model seen through the restricted action set (what the POMDP method plans with)."""
-
-    def __init__(self, model: ManipulationPOMDP, grasps: list[int]) -> None:
-        self._m = model
-        keep = set(grasps)
-        self._actions = tuple(a for a in model.actions() if a.kind == "stop" or a.target in keep)
-
-    def actions(self):
-        return self._actions
-
-    def step(self, s, a, rng):
-        return self._m.step(s, a, rng)
-
-    def step_batch(self, states, a, rng):
-        return self._m.step_batch(states, a, rng)
-
-
 def _mean_rewards(model, particles, actions, rng) -> np.ndarray:
     return np.array([float(model.step_batch(particles, a, rng)[2].mean()) for a in actions])
 
 
-def choose(method: str, model: ManipulationPOMDP, restricted: _Restricted, particles: list,
+def choose(method: str, model: ManipulationPOMDP, restricted: RestrictedActions, particles: list,
            config: PlannerConfig, rng: np.random.Generator, seed: int) -> Action:
     grasps = [a for a in model.actions() if a.kind == "grasp"]
     if method == "pomdp":
@@ -74,7 +57,7 @@ def choose(method: str, model: ManipulationPOMDP, restricted: _Restricted, parti
         codes = np.stack([model.describe(s)["loc"] for s in particles])
         on_table = (codes == 0).mean(axis=0)
         keep = restrict_action_set(model.table.root_success(), on_table, config.max_grasps).grasps
-        restricted = _Restricted(model, keep)
+        restricted = RestrictedActions(model, keep)
         planner = PPGI(restricted, horizon=config.horizon, width=config.width,
                        n_particles=config.n_particles, iterations=config.iterations,
                        discount=config.discount, seed=seed)
@@ -101,7 +84,7 @@ def choose(method: str, model: ManipulationPOMDP, restricted: _Restricted, parti
     return grasps[int(np.argmax(v))]
 
 
-def episode(model: ManipulationPOMDP, restricted: _Restricted, method: str, config: PlannerConfig,
+def episode(model: ManipulationPOMDP, restricted: RestrictedActions, method: str, config: PlannerConfig,
             seed: int) -> tuple[float, int]:
     # separate streams for the world and the agent: every method meets the same world and the
     # same world randomness (common random numbers), whatever its own sampling consumes
@@ -152,7 +135,7 @@ def main() -> None:
             graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
             model = ManipulationPOMDP(table, task, graspable, config)
             grasps = restrict_action_set(success, table.hyp_prob, config.max_grasps).grasps
-            restricted = _Restricted(model, grasps)
+            restricted = RestrictedActions(model, grasps)
             for trial in range(args.trials):
                 for m in METHODS:
                     r, _ = episode(model, restricted, m, config, seed=1000 * scene + trial)

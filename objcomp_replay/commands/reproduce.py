@@ -1,0 +1,86 @@
+"""`objcomp-replay reproduce`: one of the paper's experiments end to end, figures included."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+EXPERIMENT_NAMES = ("clearing", "search-model", "search-physics")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "reproduce", help="run one of the paper's experiments and write its tables and figures",
+        description="clearing: Best segmentation vs Maximum utility in the physics (6 moves) on "
+        "clearing-v2; search-physics: all four methods in the physics on search-v2; search-model: "
+        "all four methods rolled out in the POMDP's own dynamics from recorded initial scenes "
+        "(--recordings, or recorded first). Writes recordings, DIR/episodes.csv (one row per "
+        "episode), DIR/report.txt, DIR/results.json and DIR/rewards.png.")
+    p.add_argument("--experiment", required=True, choices=EXPERIMENT_NAMES)
+    p.add_argument("--scenes", type=int, required=True, help="number of scenes (from --first)")
+    p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
+    p.add_argument("--seed", type=int, default=0, help="base seed (episode seed = seed + scene)")
+    p.add_argument("--runs", type=int, default=1, help="episodes per scene and method")
+    p.add_argument("--workers", type=int, default=1, help="processes")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--recordings", type=Path, default=None, metavar="REC",
+                   help="search-model: start from the first step of these recordings (a .mcap "
+                        "or a folder; simulated or imported) instead of recording the suite's")
+    p.add_argument("--max-steps", type=int, default=None,
+                   help="moves per episode (default: the experiment's, clearing 6, search 8; "
+                        "fewer only for smoke tests)")
+    p.add_argument("--no-agreement", action="store_true",
+                   help="physics: skip the per-step counterfactual decisions of every method")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    import pandas as pd
+
+    from objcomp_replay.errors import InputError
+    from objcomp_replay.reproduce.experiments import (EXPERIMENTS, check_scenes, record_initial_scenes,
+                                                      run_model, run_physics)
+    from objcomp_replay.reproduce.report import write_report
+
+    exp = EXPERIMENTS[args.experiment]
+    if args.runs < 1 or args.workers < 1:
+        raise InputError("--runs and --workers must be at least 1")
+    if args.max_steps is not None and args.max_steps < 1:
+        raise InputError(f"--max-steps must be at least 1, got {args.max_steps}")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out {args.out} exists and is not a folder")
+    if args.recordings is not None and exp.kind != "model":
+        raise InputError("--recordings only applies to --experiment search-model")
+    t0 = time.perf_counter()
+    errors: list[tuple[str, str]] = []
+    extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else ""}
+    if exp.kind == "physics":
+        scenes = check_scenes(exp, args.first, args.scenes)
+        table, cf, errors = run_physics(exp, scenes, args.seed, args.runs, args.out,
+                                        workers=args.workers, agreement=not args.no_agreement,
+                                        progress=not args.quiet, max_steps=args.max_steps)
+    else:
+        from objcomp_replay.replay.parallel import episode_paths
+
+        if args.recordings is not None:
+            paths = episode_paths(args.recordings)
+        else:
+            scenes = check_scenes(exp, args.first, args.scenes)
+            paths = record_initial_scenes(exp, scenes, args.seed, args.out / "initial",
+                                          workers=args.workers, progress=not args.quiet)
+        table = run_model(exp, paths, args.seed, args.runs, workers=args.workers,
+                          max_steps=args.max_steps)
+        cf = pd.DataFrame()
+        extra["truth_source"] = table["truth_source"].value_counts().to_dict() if len(table) else {}
+    if table.empty:
+        raise InputError("no episode finished; nothing to report")
+    extra["seconds"] = time.perf_counter() - t0
+    print(write_report(args.out, exp.name, table, cf, extra))
+    print(f"tables and figures in {args.out}/ (episodes.csv, report.txt, results.json, "
+          f"rewards.png); {extra['seconds']:.0f} s")
+    for name, err in errors:
+        print(f"objcomp-replay reproduce: error: episode {name} failed: {err}", file=sys.stderr)
+    return 1 if errors else 0

@@ -1,0 +1,164 @@
+"""The paper's three experiments end to end: which suite, which methods, which protocol.
+
+- ``clearing`` (paper §6.2, physics): closed-loop pybullet episodes of Best segmentation and
+  Maximum utility on ``clearing-v2``, at most 6 moves, reward 1 per successful move that takes an
+  object off the table; the other method's decisions recorded counterfactually at every step (the
+  paper's "would have finished early" counts).
+- ``search-physics`` (paper §6.3.2 in simulation): closed-loop pybullet episodes of all four
+  methods on ``search-v2``.
+- ``search-model`` (paper §6.3.1): from each recorded initial scene, every method rolls out in the
+  POMDP's own dynamics and observation model (``reproduce.model_rollout``). Works on any recorded
+  episodes (``recordings``); without them it first records the initial scenes of the suite.
+
+Every run is a function of (experiment, scenes, seed, runs): episode seeds are ``seed + scene +
+RUN_SEED_STRIDE * run`` as ``simulate`` derives them, and the model rollouts derive theirs from
+(seed, scene, run), so the integrator can re-run the numbers exactly.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.types import METHODS
+
+RUN_SEED_STRIDE = 100_000  # run r of scene i uses episode seed S + i + r * RUN_SEED_STRIDE
+#: search episodes: the paper gives no cap for search; 8 moves clear the 2-3 occluders and 2-4
+#: targets of a search-v2 scene with a few failures to spare (the runner's default)
+SEARCH_MAX_STEPS = 8
+CLEARING_MAX_STEPS = 6  # the paper: "a maximum of six moves per scene"
+
+
+@dataclass(frozen=True)
+class Experiment:
+    name: str
+    task: str
+    suite: str
+    methods: tuple[str, ...]
+    kind: str  # "physics" | "model"
+    max_steps: int
+
+
+EXPERIMENTS: dict[str, Experiment] = {
+    "clearing": Experiment("clearing", "clearing", "clearing-v2",
+                           ("best-segmentation", "max-utility"), "physics", CLEARING_MAX_STEPS),
+    "search-physics": Experiment("search-physics", "search", "search-v2", tuple(METHODS),
+                                 "physics", SEARCH_MAX_STEPS),
+    "search-model": Experiment("search-model", "search", "search-v2", tuple(METHODS), "model",
+                               SEARCH_MAX_STEPS),
+}
+
+
+def episode_configs(exp: Experiment, scenes: range, seed: int, runs: int, methods=None,
+                    max_steps: int | None = None) -> list:
+    from objcomp_replay.episode.runner import make_config
+
+    return [make_config(exp.task, m, i, seed + i + RUN_SEED_STRIDE * r, suite=exp.suite,
+                        max_steps=max_steps or exp.max_steps)
+            for r in range(runs) for i in scenes for m in (methods or exp.methods)]
+
+
+def check_scenes(exp: Experiment, first: int, n: int) -> range:
+    from objcomp_replay.sim import load_suite
+
+    if n < 1:
+        raise InputError(f"--scenes must be at least 1, got {n}")
+    size = len(load_suite(exp.suite))
+    if first < 0 or first + n > size:
+        raise InputError(f"scenes {first}..{first + n - 1} are outside suite {exp.suite} "
+                         f"(indices 0..{size - 1})")
+    return range(first, first + n)
+
+
+def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path, *,
+                workers: int = 1, agreement: bool = True, progress: bool = True,
+                rrd: bool = False, max_steps: int | None = None
+                ) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
+    """Episodes of every method, then every method's decisions on every recorded step."""
+    from objcomp_replay.episode.batch import run_batch
+    from objcomp_replay.replay.parallel import counterfactual_many
+
+    rec = out / "episodes"
+    result = run_batch(episode_configs(exp, scenes, seed, runs, max_steps=max_steps), rec,
+                       workers=workers, rrd=rrd, progress=progress)
+    cf = pd.DataFrame()
+    if agreement and not result.table.empty:
+        paths = [rec / m for m in result.table["mcap"]]
+        cf, _ = counterfactual_many(paths, exp.methods, workers=workers)
+    return result.table, cf, result.errors
+
+
+# ------------------------------------------------------------------------------ model experiment
+
+def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, *,
+                          workers: int = 1, progress: bool = True) -> list[Path]:
+    """One-move Best-segmentation recordings of the scenes: their first step is the initial scene
+    (frame, ground truth, percept, belief) the model experiment starts from."""
+    from objcomp_replay.episode.batch import run_batch
+
+    configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1)
+    result = run_batch(configs, out, workers=workers, rrd=False, progress=progress)
+    if result.errors:
+        raise InputError(f"recording initial scene {result.errors[0][0]} failed: {result.errors[0][1]}")
+    return [out / m for m in result.table["mcap"]]
+
+
+def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
+               max_steps: int) -> list[dict]:
+    """Every method's rollouts from one recording's first step (a worker's unit of work)."""
+    from objcomp_replay.belief.hallucination import hallucinate
+    from objcomp_replay.episode.runner import step_workspace
+    from objcomp_replay.planning.config import PlannerConfig
+    from objcomp_replay.replay.reader import EpisodeReader
+    from objcomp_replay.reproduce.ground_truth import true_scene
+    from objcomp_replay.reproduce.model_rollout import model_scene, rollout
+
+    reader = EpisodeReader(path)
+    config = reader.config
+    record = next(iter(reader.steps()), None)
+    if record is None:
+        raise InputError(f"{path} holds no complete step")
+    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+    belief = record.belief
+    if belief.hidden_prob is None:
+        belief = hallucinate(belief, record.percept, step_workspace(config, record.percept))
+    truth = true_scene(record, config, belief)
+    scene = model_scene(record.percept, belief, config.task, planner, truth)
+    rows = []
+    for run in range(runs):
+        s = int(np.random.SeedSequence([seed, config.scene_index, run]).generate_state(1)[0] >> 1)
+        for method in methods:
+            r = rollout(scene, method, planner, s, max_steps)
+            rows.append({
+                "episode": f"{Path(path).stem}_model_{method}_r{run}", "recording": Path(path).name,
+                "task": config.task, "suite": config.suite, "scene": config.scene_index,
+                "method": method, "run": run, "seed": s, "reward": r.reward, "steps": r.steps,
+                "stop_reason": r.stop_reason, "occluders_removed": r.occluders_removed,
+                "revealed_grasps": r.revealed_grasps, "filter_misses": r.filter_misses,
+                "actions": " | ".join(r.actions), "truth_source": scene.truth_source,
+                "truth_agreement": truth.agreement if truth else float("nan"),
+                "hidden_in_truth": int(truth.hidden.sum()) if truth else -1,
+                "hidden_red_in_truth": int((truth.hidden & truth.hidden_red).sum()) if truth else -1,
+                "lost_hidden": truth.lost_hidden if truth else -1,
+            })
+    return rows
+
+
+def run_model(exp: Experiment, paths: list[Path], seed: int, runs: int, *, workers: int = 1,
+              max_steps: int | None = None) -> pd.DataFrame:
+    """Model rollouts of every method from every recording, in ``workers`` processes."""
+    steps = max_steps or exp.max_steps
+    args = [(str(p), exp.methods, seed, runs, steps) for p in sorted(paths)]
+    if workers <= 1:
+        rows = [row for a in args for row in model_rows(*a)]
+    else:
+        ctx = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            rows = [row for part in pool.map(model_rows, *zip(*args)) for row in part]
+    return pd.DataFrame(rows)

@@ -1,0 +1,112 @@
+"""An experiment's figures and tables, written next to its recordings.
+
+Everything is computed by ``analyzers`` (rewards with 95% CIs, Kruskal-Wallis + Conover, one-sided
+Mann-Whitney U in the paper's method order, decision agreement, "would have finished early");
+this module adds the counts the paper reports per executed method (early stops and occluders
+removed) and writes ``DIR/episodes.csv`` (one row per episode, at least method and reward),
+``DIR/report.txt``, ``DIR/results.json`` and ``DIR/rewards.png`` (+ ``agreement.png``).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analyzers.compare import build_report, format_report
+from analyzers.decisions import finished_early
+from analyzers.plots import new_figure, plot_agreement, plot_rewards, save_figure
+from analyzers.rewards import method_order
+
+PAPER = {
+    "clearing": "Maximum utility > Best segmentation, one-sided Mann-Whitney U p = 0.014 (20 "
+                "scenes, 10 per method); early stops: in BS scenes MU would have 3, BS did 10; in "
+                "MU scenes MU did 3, BS would have 23",
+    "search-model": "Kruskal-Wallis then Conover: POMDP+hallucination vs POMDP p = 0.002, POMDP vs "
+                    "Maximum utility p = 0.003, Maximum utility vs Best segmentation p = 0.021",
+    "search-physics": "(real robot, no p-values) POMDP methods beat the greedy ones; occluders "
+                      "removed 21 (with hallucination) vs 18 (without)",
+}
+
+
+def early_by_executed(cf: pd.DataFrame) -> pd.DataFrame:
+    """finished_early per executed method (the paper counts them per method's scenes)."""
+    if cf.empty:
+        return pd.DataFrame()
+    parts = [finished_early(sub).assign(executed_method=ex)
+             for ex, sub in cf.groupby("executed_method", sort=False)]
+    out = pd.concat(parts, ignore_index=True)
+    order = {m: i for i, m in enumerate(method_order(out["executed_method"].unique()))}
+    return out.sort_values(["executed_method"], key=lambda s: s.map(order), kind="stable"
+                           ).reset_index(drop=True)[["executed_method", "method", "episodes",
+                                                     "steps", "early_steps", "early_episodes"]]
+
+
+def counts_by_method(table: pd.DataFrame) -> pd.DataFrame:
+    """Per method: episodes, total and mean occluders removed, multi-lifts, stop reasons."""
+    rows = []
+    for method in method_order(table["method"].unique()):
+        sub = table[table["method"] == method]
+        row = {"method": method, "episodes": len(sub)}
+        for col in ("occluders_removed", "multi_lifts", "successes", "failures",
+                    "revealed_grasps"):
+            if col in sub.columns:
+                row[f"{col}_total"] = int(sub[col].sum())
+        if "stop_reason" in sub.columns:
+            for reason, k in sub["stop_reason"].value_counts().sort_index().items():
+                row[f"stop: {reason}"] = int(k)
+        rows.append(row)
+    return pd.DataFrame(rows).fillna(0)
+
+
+def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFrame,
+                 extra: dict | None = None) -> str:
+    """Write the tables, plots and the text report; returns the text."""
+    out.mkdir(parents=True, exist_ok=True)
+    table = table.sort_values(["method", "scene", "episode"], kind="stable").reset_index(drop=True)
+    table.to_csv(out / "episodes.csv", index=False)
+    if not cf.empty:
+        cf.to_parquet(out / "counterfactual.parquet", index=False)
+    rep = build_report(table, cf)
+    early = early_by_executed(cf)
+    counts = counts_by_method(table)
+    parts = [f"# experiment {experiment}: {table['scene'].nunique()} scenes, "
+             f"{len(table)} episodes", format_report(rep)]
+    if not early.empty:
+        parts += ["", "== would have finished early, per executed method", early.to_string(index=False)]
+    parts += ["", "== counts per method", counts.to_string(index=False)]
+    parts += ["", f"== the paper: {PAPER.get(experiment, '')}"]
+    text = "\n".join(parts) + "\n"
+    (out / "report.txt").write_text(text)
+
+    fig = new_figure(5.0, 3.6)
+    plot_rewards(rep.summary, fig.add_subplot(1, 1, 1))
+    save_figure(fig, out / "rewards.png")
+    if not rep.agreement.empty:
+        fig = new_figure(4.6, 3.8)
+        plot_agreement(rep.agreement, fig.add_subplot(1, 1, 1))
+        save_figure(fig, out / "agreement.png")
+    results = {
+        "experiment": experiment, "n_scenes": int(table["scene"].nunique()),
+        "summary": rep.summary.to_dict(orient="records"),
+        "kruskal": rep.significance.kruskal_table().to_dict(orient="records"),
+        "conover": {k.task: k.conover.to_dict() for k in rep.significance.kruskal
+                    if not k.conover.empty},
+        "mann_whitney": rep.significance.mann_whitney_table().to_dict(orient="records"),
+        "agreement": rep.agreement.to_dict() if not rep.agreement.empty else {},
+        "finished_early": early.to_dict(orient="records"),
+        "counts": counts.to_dict(orient="records"),
+        "paper": PAPER.get(experiment, ""), **(extra or {}),
+    }
+    (out / "results.json").write_text(json.dumps(results, indent=1, default=_json_default))
+    return text
+
+
+def _json_default(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    return str(v)
