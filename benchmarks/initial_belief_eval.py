@@ -131,8 +131,10 @@ def _hallucination_summary(rows: list[dict]) -> dict:
     auc = float(roc_auc_score(y, p)) if 0 < y.sum() < y.size else float("nan")
     auc_w = float(roc_auc_score(y, p, sample_weight=w)) if 0 < y.sum() < y.size else float("nan")
     n_hidden = sum(x["n_hidden"] for x in h)
-    return {"n_hypotheses": int(y.size), "positives": int(y.sum()), "base_rate": float(y.mean()) if y.size else float("nan"),
-            "auc": auc, "auc_weighted": auc_w, "brier": float(np.mean((p - y) ** 2)) if y.size else float("nan"),
+    nan = float("nan")
+    return {"n_hypotheses": int(y.size), "positives": int(y.sum()),
+            "base_rate": float(y.mean()) if y.size else nan, "auc": auc, "auc_weighted": auc_w,
+            "brier": float(np.mean((p - y) ** 2)) if y.size else nan,
             "brier_weighted": float(np.sum(w * (p - y) ** 2) / w.sum()) if y.size else float("nan"),
             "mean_hidden_prob_pos": float(p[y].mean()) if y.any() else float("nan"),
             "mean_hidden_prob_neg": float(p[~y].mean()) if (~y).any() else float("nan"),
@@ -147,7 +149,8 @@ def main() -> None:
     ap.add_argument("--first", type=int, default=0)
     args = ap.parse_args()
     t0 = time.perf_counter()
-    result: dict = {"scenes": args.scenes, "first": args.first, "paper_ml_prob": PAPER_ML_PROB}
+    result: dict = {"scenes": args.scenes, "first": args.first, "paper_ml_prob": PAPER_ML_PROB,
+                    "hidden_behind_share": HIDDEN_BEHIND_SHARE}
     for suite in ("clearing-v2", "search-v2"):
         rows = [scene_rows(suite, i) for i in range(args.first, args.first + args.scenes)]
         summ = {g: _summary(rows, g) for g in ("paper", "touching+common-occluder")}

@@ -357,7 +357,8 @@ def clearing_v2_objects(rng: np.random.Generator) -> list[ObjectSpec]:
         if rng.random() < 0.45:
             size = str(rng.choice(list(BRICK_SIZES), p=[0.35, 0.3, 0.2, 0.15]))
             color = str(rng.choice(ALL_BRICK_COLORS))
-            objs.append(ObjectSpec(kind="brick", name=f"brick_{i}", parts=[PartSpec(size=size, color=color)]))
+            objs.append(ObjectSpec(kind="brick", name=f"brick_{i}",
+                                   parts=[PartSpec(size=size, color=color)]))
         else:
             k = int(rng.integers(2, 5))
             colors = [str(c) for c in rng.choice(ALL_BRICK_COLORS, size=k, replace=False)]
@@ -423,7 +424,8 @@ def make_v2_suite(name: str, task: str, n_scenes: int, base_seed: int, workers: 
 #: every suite this script writes: name -> (task, builder(n_scenes) -> suite dict, default size,
 #: folder)
 SUITES = {
-    "clearing-v1": ("clearing", lambda n: make_suite("clearing-v1", "clearing", n, 1001), 60, SCENES_DIR),
+    "clearing-v1": ("clearing", lambda n: make_suite("clearing-v1", "clearing", n, 1001), 60,
+                    SCENES_DIR),
     "search-v1": ("search", lambda n: make_suite("search-v1", "search", n, 2002), 60, SCENES_DIR),
     TRAINING_SUITE: ("clearing", lambda n: make_training_suite(n), 60, TRAINING_SCENES_DIR),
     "clearing-v2": ("clearing", lambda n, w=1: make_v2_suite("clearing-v2", "clearing", n, 4004, w),
