@@ -17,6 +17,9 @@ from objcomp_replay.reproduce.model_rollout import (TRUTH_BELIEF_DRAW, TRUTH_GRO
                                                     rollout)
 from objcomp_replay.types import METHODS
 
+# whole experiments at 640x480 on a shared machine: correctness, not speed, is what these check
+pytestmark = pytest.mark.timeout(3600)
+
 
 def _outputs(out, methods, scenes):
     table = pd.read_csv(out / "episodes.csv")
