@@ -88,8 +88,15 @@ def test_occluder_splits_a_box_and_joins_its_halves_behind_it():
     halves = sorted(set(range(3)) - {bar})
     assert pc.occluded_edges.tolist() == [halves]
     assert halves in pc.edges.tolist()
-    # the halves form one group; the bar in front touches neither (a depth jump), so it is alone
-    assert pc.patches[halves[0]].group == pc.patches[halves[1]].group != pc.patches[bar].group
+    # the bar in front touches neither half (a depth jump) but occludes both: as in the paper
+    # ("if they occlude each other") it may be one object with them, so all three form one group
+    assert [h.group for h in pc.patches] == [0, 0, 0]
+    assert sorted([min(bar, i), max(bar, i)] for i in halves) == sorted(
+        e for e in pc.edges.tolist() if bar in e)
+    # without occluder-occluded candidates (the graph before) the bar stays alone
+    from dataclasses import replace
+    old = _perceive(rgb, depth, K, T_DOWN, replace(WIDE, occluder_occluded_candidates=False))
+    assert old.patches[halves[0]].group == old.patches[halves[1]].group != old.patches[bar].group
     for i in halves:
         assert pc.patches[i].occlusion > 0.1
         assert pc.occluding_pixels[i, bar] > 0
@@ -230,7 +237,9 @@ def test_pair_features_name_what_they_measure():
     assert np.all(np.isfinite(seg.features))
     occ = seg.percept.occluded_edges.tolist()
     for k, (i, j) in enumerate(seg.pairs.tolist()):
-        direct = [i, j] in seg.percept.edges.tolist()
+        # graph_hops counts in the touching / common-occluder graph the pair model was trained on
+        # (occluder-occluded candidates widen the groups but not this feature)
+        direct = bool(f["touching"][k] or f["occluder_flag"][k])
         assert f["graph_hops"][k] == (1 if direct else f["graph_hops"][k]) and f["graph_hops"][k] >= 1
         assert f["occluder_flag"][k] == ([i, j] in occ)
         if f["touching"][k]:  # blue half and red box: same height, flat, different colour

@@ -51,7 +51,7 @@ FEATURE_DOCS: dict[str, str] = {
     "zmin_diff_rel": "zmin_diff / larger z extent",
     "height_overlap": "overlap of the z ranges / shorter z range",
     "xy_overlap": "overlap of the xy boxes / smaller xy box",
-    "graph_hops": "shortest path in the candidate graph (1 = direct candidate), capped at 6",
+    "graph_hops": "shortest path in the touching/common-occluder graph (1 = direct), capped at 6",
     "common_touching": "patches touching both (the faces around one brick's edge share them)",
 }
 
