@@ -2,7 +2,7 @@
 when an episode is over.
 
 This is the one place to change a task's rules: the planner reads ``destinations``
-(``planning.manipulation.pomdp_model``), the simulated loop reads ``reward`` and ``finished``
+(``planning.manipulation.pomdp_model``), the simulated loop reads ``reward``, ``over_before_deciding`` and ``finished``
 (``episode.runner``), ``sim.task_reward`` forwards to ``reward``. A leaf module (it imports only
 ``types`` and ``errors``) so every stage may use it. See docs/architecture.md ("Adding a task").
 
@@ -17,7 +17,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import TASKS, Decision, GraspExecution
+from objcomp_replay.types import TASKS, Decision, GraspExecution, Percept
+
+OBSERVABLY_EMPTY = "table observably empty"  # the stop reason of a frame without patches
 
 
 class ObjectColouring(Protocol):
@@ -49,27 +51,28 @@ class Task:
         """Reward of one executed grasp, read from where the lifted bodies are now."""
         raise NotImplementedError
 
-    def finished(self, decision: Decision, world: TaskWorld) -> str:
-        """Why the episode ends after this step, or '' to go on.
+    def over_before_deciding(self, percept: Percept) -> str:
+        """Why the episode ends before this step's decision, or '' to go on: the table is
+        observably empty (the frame holds no patch), so there is nothing left to decide about."""
+        return OBSERVABLY_EMPTY if percept.n_patches == 0 else ""
 
-        Common to both tasks: the method stopped, or nothing is left inside the workspace; then
-        the task's own rule (``ends_with``) on the bodies left.
+    def finished(self, decision: Decision) -> str:
+        """Why the episode ends after this step's decision, or '' to go on.
+
+        Only what the robot knows may end an episode: the method's own stop. The other two ends
+        are the step cap (the loop's bound) and an observably empty table
+        (``over_before_deciding``, checked on the next frame). Hidden truth (which objects remain,
+        whether a fully red one is among them) never does: the paper's robot could not know it,
+        and stopping on it would hide the mistakes a method makes next.
         """
-        if decision.stop:
-            return "method stopped"
-        remaining = world.on_table()
-        if not remaining:
-            return "table empty"
-        return self.ends_with(remaining, world)
-
-    def ends_with(self, remaining: list[int], world: TaskWorld) -> str:
-        """The task's own end rule given the bodies still on the table ('' to go on)."""
-        return ""
+        return "method stopped" if decision.stop else ""
 
 
 @dataclass(frozen=True)
 class ClearingTask(Task):
-    """Clear the table: +1 per lifted object now off the table."""
+    """Clear the table: 1 for a successful move that took an object off the table (the paper:
+    "rewarded 1 for a successfully grasped and moved object"), however many bodies came along;
+    multi-lifts are counted apart (``EpisodeResult.multi_lifts``)."""
 
     name: str = "clearing"
     destinations: tuple[str, ...] = ("off_table",)
@@ -78,7 +81,7 @@ class ClearingTask(Task):
         if not ex.success:
             return 0.0
         remaining = set(world.on_table())
-        return float(sum(1 for b in ex.lifted_bodies if b not in remaining))
+        return 1.0 if any(b not in remaining for b in ex.lifted_bodies) else 0.0
 
 
 @dataclass(frozen=True)
@@ -97,18 +100,6 @@ class SearchTask(Task):
             if world.location(b) == "red_box":
                 reward += 1.0 if world.objects[b].fully_red else -1.0
         return reward
-
-    def ends_with(self, remaining: list[int], world: TaskWorld) -> str:
-        """Over when no fully red object is left on the table.
-
-        KNOWN DEFECT, kept for bit-identical episodes: "no red object left" reads the simulator's
-        hidden truth (``fully_red`` of objects the robot may never have seen whole), which an
-        episode end must not. Issue 11 replaces it with a rule on what the robot observes; this
-        method is the one place to do it.
-        """
-        if not any(world.objects[b].fully_red for b in remaining):
-            return "no red object left"
-        return ""
 
 
 TASK_OBJECTS: dict[str, Task] = {t.name: t for t in (ClearingTask(), SearchTask())}

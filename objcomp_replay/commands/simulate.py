@@ -21,7 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="number of scenes (indices from --first)")
     p.add_argument("--first", type=opt.index, default=0,
                    help="index of the first scene of the suite")
-    p.add_argument("--suite", default=None, help="scene suite (default: the task's v1 suite)")
+    p.add_argument("--suite", default=None,
+                   help="scene suite (default: the task's held-out evaluation suite, "
+                        "clearing-v2 or search-v2)")
     p.add_argument("--seed", type=opt.seed, default=0)
     p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
     p.add_argument("--max-steps", type=opt.count, default=None)

@@ -24,7 +24,7 @@ from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop'
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-from objcomp_replay.tasks import get_task
+from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task  # noqa: F401  (re-exported)
 from objcomp_replay.types import (METHODS, TASKS, Decision, EpisodeConfig, Frame,
                                   GraspRecord, Outcome, StepRecord)
 
@@ -32,7 +32,8 @@ if TYPE_CHECKING:
     from recorders.lineage import Lineage
 
 DEFAULT_MAX_STEPS = {"clearing": 6, "search": 8}
-DEFAULT_SUITE = {"clearing": "clearing-v1", "search": "search-v1"}
+#: the held-out evaluation suites (clearing-v1/search-v1 trained the shipped pair model)
+DEFAULT_SUITE = {"clearing": "clearing-v2", "search": "search-v2"}
 
 
 @dataclass
@@ -48,6 +49,7 @@ class EpisodeResult:
     successes: int = 0
     failures: int = 0
     multi_lifts: int = 0
+    occluders_removed: int = 0  # successful moves into the green box (search)
     stop_reason: str = ""
     rewards: list[float] = field(default_factory=list)
     actions: list[str] = field(default_factory=list)
@@ -60,7 +62,8 @@ class EpisodeResult:
             "suite": self.config.suite, "scene": self.config.scene_index, "seed": self.config.seed,
             "reward": self.total_reward, "steps": self.steps, "successes": self.successes,
             "failures": self.failures, "multi_lifts": self.multi_lifts,
-            "stop_reason": self.stop_reason, "mcap": self.mcap_path.name,
+            "occluders_removed": self.occluders_removed, "stop_reason": self.stop_reason,
+            "mcap": self.mcap_path.name,
             "rrd": self.rrd_path.name if self.rrd_path else "",
         }
         for stage, total in sorted(self.timings.items()):
@@ -110,9 +113,9 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                 name: str | None = None, lineage: Lineage | None = None) -> EpisodeResult:
     """Run one episode in a fresh simulated world and record it to ``out_dir``.
 
-    Ends when the method stops, the table holds nothing the task can still gain from, or at
-    ``config.max_steps``. A branch (counterfactual rollout) starts at ``start_step`` from a
-    recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
+    Ends when the method stops, when a frame shows no patches (the table is observably empty),
+    or at ``config.max_steps`` (``tasks.Task.over_before_deciding`` and ``finished``). A branch (counterfactual rollout) starts at
+    ``start_step`` from a recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
     every seed derives from (episode seed, step, stage), a branch with the recorded method
     continues exactly as the recording did. ``lineage`` (a branch's parent) goes into both files.
     """
@@ -147,6 +150,10 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             step_times: dict[str, float] = {"render": pending_render}
             sim_state = world.snapshot()
             percept, step_times["perceive"] = perceive_frame(frame)
+            empty = task.over_before_deciding(percept)
+            if empty:  # nothing left to see: ends before a decision is made
+                result.stop_reason = empty
+                break
             out_step = run_step(config, step, percept, history, world.workspace)
             belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
             step_times.update(out_step.timings)
@@ -180,7 +187,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
             _account(result, decision, outcome)
             if on_step is not None:
                 on_step(record)
-            reason = task.finished(decision, world)
+            reason = task.finished(decision)
             if reason:
                 result.stop_reason = reason
                 break
@@ -206,6 +213,8 @@ def _account(result: EpisodeResult, decision: Decision, outcome: Outcome) -> Non
             result.successes += 1
             if len(outcome.lifted_bodies) > 1:
                 result.multi_lifts += 1
+            if outcome.destination == "green_box":
+                result.occluders_removed += 1
         else:
             result.failures += 1
 

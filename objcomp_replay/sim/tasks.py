@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def task_reward(task: str, ex: GraspExecution, world: "SimWorld") -> float:
-    """Clearing: +1 per lifted object now off the table. Search: +1 per fully red object in the red
-    box, -1 per other object in the red box, 0 for anything in the green box or elsewhere
-    (``objcomp_replay.tasks``); InputError for an unknown task."""
+    """Clearing: 1 per successful move that took an object off the table. Search: +1 per fully
+    red object in the red box, -1 per other object in the red box, 0 for anything in the green
+    box or elsewhere (``objcomp_replay.tasks``); InputError for an unknown task."""
     return get_task(task).reward(ex, world)
