@@ -21,7 +21,8 @@ SMALL = dict(width=320, height=240, max_steps=2)
 @pytest.fixture(scope="module")
 def search_episode(tmp_path_factory: pytest.TempPathFactory):
     out = tmp_path_factory.mktemp("episode")
-    config = make_config("search", "max-utility", 0, 3, **SMALL)
+    # pinned to a v1 scene (not the evaluation default) so the expected episode below stays put
+    config = make_config("search", "max-utility", 0, 3, suite="search-v1", **SMALL)
     return run_episode(config, out), out
 
 
