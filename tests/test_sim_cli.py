@@ -29,7 +29,8 @@ def test_scene_command_rejects_unknown_suite_and_index(tmp_path, capsys):
 def test_demo_writes_one_panel_per_scene(tmp_path, capsys):
     assert main(["demo", "--out", str(tmp_path / "demo"), "--scenes", "1", "--panels-only"]) == 0
     pngs = sorted(p.name for p in (tmp_path / "demo").glob("*.png"))
-    assert pngs == ["clearing-v1-000.png", "search-v1-000.png"]
+    assert pngs == ["clearing-v1-000.png", "clearing-v2-000.png", "search-v1-000.png",
+                    "search-v2-000.png"]
     printed = capsys.readouterr().out
     assert all(name in printed for name in pngs)
     (tmp_path / "file").write_text("x")
