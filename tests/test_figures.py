@@ -109,3 +109,19 @@ def test_scene_panel_has_a_depth_scale() -> None:
     assert img.shape[1] > 3 * 320
     strip = img[:, 2 * 320:img.shape[1] - 320]
     assert len(np.unique(strip.reshape(-1, 3), axis=0)) > 100
+
+
+def test_perceive_png_has_a_legend_of_its_line_colours(tmp_path) -> None:
+    import cv2
+
+    from objcomp_replay.perception.overlay import LEGEND_HEIGHT, write_overlay
+
+    step = make_step(0, height=240, width=320)
+    path = write_overlay(tmp_path / "p.png", step.frame.rgb, step.percept, step.belief)
+    img = cv2.cvtColor(cv2.imread(str(path)), cv2.COLOR_BGR2RGB)
+    assert img.shape[0] == 240 + LEGEND_HEIGHT and img.shape[1] == 2 * 320
+    legend = img[240:]
+    assert_not_blank(legend.astype(np.float64) / 255.0)
+    # the colour scale runs from the red of P = 0 to the green of P = 1, as the lines do
+    ramp = legend[25, 8:88].astype(int)
+    assert ramp[0, 0] > 200 and ramp[0, 1] < 60 and ramp[-1, 1] > ramp[0, 1] + 40

@@ -91,14 +91,45 @@ def render_composition(rgb: np.ndarray, percept: Percept, composition: np.ndarra
     return out
 
 
+LEGEND_HEIGHT = 44  # pixels of the strip under the panels that explains the line colours
+
+
+def render_legend(width: int) -> np.ndarray:
+    """(LEGEND_HEIGHT, width, 3) uint8 strip that says what the overlay's marks mean: the colour
+    scale of P(c_ij = 1) (red 0 to green 1, as the lines), solid vs dashed lines, patch ids."""
+    out = np.full((LEGEND_HEIGHT, width, 3), 32, np.uint8)
+    white = (255, 255, 255)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    x0, bar_w = 8, min(200, max(width // 4, 60))
+    cv2.putText(out, "P(same object)", (x0, 14), font, 0.4, white, 1, cv2.LINE_AA)
+    p = np.linspace(0.0, 1.0, bar_w)
+    out[20:30, x0:x0 + bar_w] = np.stack([255 * (1 - p), 255 * p, np.zeros_like(p)],
+                                         axis=1).astype(np.uint8)[None]
+    cv2.putText(out, "0", (x0, 41), font, 0.35, white, 1, cv2.LINE_AA)
+    cv2.putText(out, "1", (x0 + bar_w - 8, 41), font, 0.35, white, 1, cv2.LINE_AA)
+    x = x0 + bar_w + 16
+    if x + 150 < width:
+        cv2.line(out, (x, 18), (x + 30, 18), white, 2, cv2.LINE_AA)
+        cv2.putText(out, "touching", (x + 36, 22), font, 0.4, white, 1, cv2.LINE_AA)
+        for s in range(x, x + 30, 10):
+            cv2.line(out, (s, 34), (s + 5, 34), white, 2, cv2.LINE_AA)
+        cv2.putText(out, "behind an occluder", (x + 36, 38), font, 0.4, white, 1, cv2.LINE_AA)
+    x += 200
+    if x + 120 < width:
+        cv2.circle(out, (x + 4, 18), 3, white, -1)
+        cv2.putText(out, "patch id", (x + 12, 22), font, 0.4, white, 1, cv2.LINE_AA)
+    return out
+
+
 def render_panel(rgb: np.ndarray, percept: Percept, belief: Belief | None = None) -> np.ndarray:
-    """Patches and pair probabilities, beside the belief's most likely composition when given."""
-    left = render_overlay(rgb, percept)
-    if belief is None or belief.labels.shape[0] == 0:
-        return left
-    ml = belief.most_likely()
-    right = render_composition(rgb, percept, belief.labels[ml], float(belief.weights[ml]))
-    return np.concatenate([left, right], axis=1)
+    """Patches and pair probabilities, beside the belief's most likely composition when given,
+    with a legend strip underneath."""
+    panel = render_overlay(rgb, percept)
+    if belief is not None and belief.labels.shape[0] > 0:
+        ml = belief.most_likely()
+        right = render_composition(rgb, percept, belief.labels[ml], float(belief.weights[ml]))
+        panel = np.concatenate([panel, right], axis=1)
+    return np.concatenate([panel, render_legend(panel.shape[1])], axis=0)
 
 
 def write_overlay(path: str | Path, rgb: np.ndarray, percept: Percept,
