@@ -22,7 +22,7 @@ system-packages:
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[dev,ray]'   # ray: the tests run the Ray backend on a real local Ray
 	@touch $(STAMP)
 
 demo: setup

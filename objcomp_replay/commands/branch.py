@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("branch", help="restore a simulated recording at a step, continue with "
@@ -18,7 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=int, default=1)
     p.add_argument("--out", required=True, type=Path, metavar="DIR")
     p.add_argument("--rrd", action="store_true", help="also write a .rrd per branch")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=int, default=None, help=f"for a folder: {WORKERS_HELP}")
+    add_backend_options(p, what="a folder's branches")
     p.set_defaults(func=run)
 
 
@@ -28,6 +31,7 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, ObjcompError
+    from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.branch import branch_episode
     from objcomp_replay.replay.parallel import branch_many, episode_paths
     from objcomp_replay.types import METHODS
@@ -38,8 +42,9 @@ def run(args: argparse.Namespace) -> int:
     if args.episode.is_dir():
         out = args.out.resolve()
         paths = [p for p in paths if out not in p.resolve().parents]  # not our own branches
-        table, results = branch_many(paths, args.at, args.method, args.out, runs=args.runs,
-                                     workers=args.workers, rrd=args.rrd)
+        with backend_from_args(args) as backend:
+            table, results = branch_many(paths, args.at, args.method, args.out, runs=args.runs,
+                                         rrd=args.rrd, backend=backend)
         errors = [f"{p.name}: {e}" for p, r, e in results if r is None]
     else:
         table = branch_episode(paths[0], args.at, args.method, args.out, runs=args.runs,

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("counterfactual", help="decisions every method would make on a recording",
@@ -26,12 +28,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--n-ess", type=int, help="N_ESS, target minimum effective sample size")
     g.add_argument("--n-start", type=int, help="N_start, CFTP start states")
     g.add_argument("--t-max", type=int, help="T_max, horizon limit")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=int, default=None, help=f"for a folder: {WORKERS_HELP}")
+    add_backend_options(p, what="a folder's replays")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
+    from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, parse_methods, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths
@@ -64,8 +68,9 @@ def run(args: argparse.Namespace) -> int:
         if result.read_error is not None:
             errors.append(str(result.read_error))
     else:
-        table, results = counterfactual_many(paths, methods, workers=args.workers,
-                                             resample=resample)
+        with backend_from_args(args) as backend:
+            table, results = counterfactual_many(paths, methods, resample=resample,
+                                                 backend=backend)
         for path, res, err in results:
             if res is None:
                 errors.append(f"{path.name}: {err}")

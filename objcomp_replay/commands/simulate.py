@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -23,11 +24,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, type=Path)
     p.add_argument("--max-steps", type=int, default=None)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=None, help=WORKERS_HELP)
     p.add_argument("--resolution", choices=("640x480", "320x240"), default="640x480")
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_options(p, what="the episodes")
     p.set_defaults(func=run)
 
 
@@ -37,7 +39,7 @@ def build_configs(args: argparse.Namespace) -> list:
 
     if args.scenes < 1:
         raise InputError(f"--scenes must be at least 1, got {args.scenes}")
-    if args.workers < 1:
+    if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers must be at least 1, got {args.workers}")
     methods = METHODS if args.method == "all" else (args.method,)
     width, height = (int(v) for v in args.resolution.split("x"))
@@ -56,10 +58,12 @@ def build_configs(args: argparse.Namespace) -> list:
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.episode.batch import run_batch, summarise
+    from objcomp_replay.execution import backend_from_args
 
     configs = build_configs(args)
-    result = run_batch(configs, args.out, workers=args.workers, rrd=not args.no_rrd,
-                       progress=not args.quiet)
+    with backend_from_args(args) as backend:
+        result = run_batch(configs, args.out, rrd=not args.no_rrd, progress=not args.quiet,
+                           backend=backend)
     summary = summarise(result.table)
     if not summary.empty:
         print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from objcomp_replay.errors import RecordingError
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--no-perception", action="store_true",
                    help="skip re-running perception (check belief and decisions only)")
-    p.add_argument("--workers", type=int, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=int, default=None, help=f"for a folder: {WORKERS_HELP}")
+    add_backend_options(p, what="a folder's replays")
     p.add_argument("--quiet", action="store_true", help="only the verdict line(s)")
     p.set_defaults(func=run)
 
@@ -35,6 +37,7 @@ def _print_steps(result, quiet: bool) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.parallel import episode_paths, verify_many
     from objcomp_replay.replay.verify import verify_episode
 
@@ -49,7 +52,9 @@ def run(args: argparse.Namespace) -> int:
         return 0 if result.ok else 1
     worst = 0
     errors: list[str] = []
-    for path, result, err in verify_many(paths, workers=args.workers, perception=perception):
+    with backend_from_args(args) as backend:
+        results = verify_many(paths, perception=perception, backend=backend)
+    for path, result, err in results:
         if result is None:
             errors.append(f"{path.name}: {err}")
             continue

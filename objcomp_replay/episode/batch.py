@@ -1,17 +1,14 @@
-"""Many episodes in parallel worker processes, collected into one episodes table.
+"""Many episodes on an execution backend, collected into one episodes table.
 
 Each episode builds its own simulator and derives every seed from its config, so the result of an
-episode does not depend on which worker ran it or in which order: a batch with 1 worker and with 4
-workers gives the same table (timings aside).
+episode does not depend on which worker ran it or in which order: a batch on 1 local worker, on 4
+and on Ray gives the same table and recordings (timings aside). Where the episodes run is the
+business of ``objcomp_replay.execution``; this module says what runs.
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import sys
-import traceback
 from collections.abc import Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +16,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from objcomp_replay.execution import Backend, Job, LocalBackend, replace_atomic, run_jobs
 from objcomp_replay.types import EpisodeConfig
 
 EPISODES_TABLE = "episodes.parquet"
@@ -30,61 +28,41 @@ class BatchResult:
     errors: list[tuple[str, str]]  # (episode name, one-line reason) of episodes that failed
 
 
-def _run_one(config: EpisodeConfig, out_dir: str, rrd: bool) -> tuple[str, dict | None, str]:
-    """Worker entry point: never raises, so one broken episode cannot take the batch down."""
-    from objcomp_replay.episode.runner import episode_name, run_episode
+def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path) -> dict[str, object]:
+    """Job body: run one episode into ``out_dir`` (the worker's staging folder), return its row."""
+    from objcomp_replay.episode.runner import run_episode
 
-    name = episode_name(config)
-    try:
-        return name, run_episode(config, Path(out_dir), rrd=rrd).row(), ""
-    except Exception as exc:  # noqa: BLE001 - reported per episode, the batch goes on
-        detail = traceback.format_exception_only(type(exc), exc)[-1].strip()
-        return name, None, detail
+    return run_episode(config, Path(out_dir), rrd=rrd).row()
+
+
+def episode_jobs(configs: Sequence[EpisodeConfig], out_dir: Path, *, rrd: bool = True
+                 ) -> list[Job]:
+    from objcomp_replay.episode.runner import episode_name
+
+    return [Job(name=episode_name(c), func=episode_row, kwargs={"config": c, "rrd": rrd},
+                out_dir=Path(out_dir)) for c in configs]
 
 
 def run_batch(configs: Sequence[EpisodeConfig], out_dir: Path, *, workers: int = 1,
-              rrd: bool = True, progress: bool = True) -> BatchResult:
-    """Run every config, in ``workers`` processes, and write ``out_dir/episodes.parquet``."""
+              rrd: bool = True, progress: bool = True, backend: Backend | None = None
+              ) -> BatchResult:
+    """Run every config on ``backend`` (default: ``workers`` local processes) and write
+    ``out_dir/episodes.parquet``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    rows: list[dict] = []
-    errors: list[tuple[str, str]] = []
-    bar = _progress(len(configs), progress)
-    if workers <= 1:
-        outcomes = (_run_one(c, str(out_dir), rrd) for c in configs)
-        for name, row, err in outcomes:
-            _collect(name, row, err, rows, errors, bar)
+    jobs = episode_jobs(configs, out_dir, rrd=rrd)
+    if backend is None:
+        with LocalBackend(workers) as local:
+            results = run_jobs(local, jobs, progress=progress, unit="episode")
     else:
-        ctx = multiprocessing.get_context("spawn")  # no inherited pybullet/open3d/numba state
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            futures = [pool.submit(_run_one, c, str(out_dir), rrd) for c in configs]
-            for fut in as_completed(futures):
-                _collect(*fut.result(), rows, errors, bar)
-    if bar is not None:
-        bar.close()
+        results = run_jobs(backend, jobs, progress=progress, unit="episode")
+    rows = [r.value for r in results if r.ok]
+    errors = [(r.name, r.error) for r in results if not r.ok]
     table = pd.DataFrame(rows)
     if not table.empty:
         table = table.sort_values("episode", kind="stable").reset_index(drop=True)
-        table.to_parquet(out_dir / EPISODES_TABLE, index=False)
+        replace_atomic(out_dir / EPISODES_TABLE, lambda tmp: table.to_parquet(tmp, index=False))
     return BatchResult(table=table, errors=sorted(errors))
-
-
-def _progress(total: int, enabled: bool):
-    if not enabled:
-        return None
-    from tqdm import tqdm
-
-    return tqdm(total=total, unit="episode", file=sys.stderr, dynamic_ncols=True)
-
-
-def _collect(name: str, row: dict | None, err: str, rows: list, errors: list, bar) -> None:
-    if row is not None:
-        rows.append(row)
-    else:
-        errors.append((name, err))
-    if bar is not None:
-        bar.update(1)
-        bar.set_postfix_str(name[-40:])
 
 
 def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

@@ -1,22 +1,20 @@
-"""Replays over folders of recordings, one recording per worker process.
+"""Replays over folders of recordings, one recording per job on an execution backend.
 
-Every replay derives its seeds from the recording alone, so results do not depend on the worker
-or the order; processes are spawned (not forked) so no pybullet/open3d/numba state is inherited.
-A recording that fails is reported by name with one line, and the others still run.
+Every replay derives its seeds from the recording alone, so results do not depend on the worker,
+the backend or the order. A recording that fails is reported by name with one line, and the
+others still run (``objcomp_replay.execution``: retried once, then reported).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import traceback
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.execution import Backend, Job, LocalBackend, run_jobs
 
 
 def episode_paths(target: str | Path) -> list[Path]:
@@ -32,44 +30,39 @@ def episode_paths(target: str | Path) -> list[Path]:
     return [target]
 
 
-def _one_line(exc: BaseException) -> str:
-    return traceback.format_exception_only(type(exc), exc)[-1].strip()
-
-
-def _guarded(func: Callable[..., Any], path: Path, kwargs: dict[str, Any]) -> tuple[Path, Any, str]:
-    """Worker entry: never raises, so one broken recording cannot stop the others."""
-    try:
-        return path, func(path, **kwargs), ""
-    except Exception as exc:  # noqa: BLE001 - reported per recording
-        return path, None, _one_line(exc)
-
-
 def map_recordings(func: Callable[..., Any], paths: Sequence[Path], *, workers: int = 1,
-                   **kwargs: Any) -> list[tuple[Path, Any, str]]:
-    """``func(path, **kwargs)`` for every path, in order; (path, result or None, error line)."""
-    if workers < 1:
-        raise InputError(f"--workers must be at least 1, got {workers}")
-    if workers == 1 or len(paths) <= 1:
-        return [_guarded(func, p, kwargs) for p in paths]
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(paths)), mp_context=ctx) as pool:
-        futures = [pool.submit(_guarded, func, p, kwargs) for p in paths]
-        return [f.result() for f in futures]
+                   backend: Backend | None = None, out_dir: Path | None = None,
+                   progress: bool = False, **kwargs: Any) -> list[tuple[Path, Any, str]]:
+    """``func(path, **kwargs)`` for every path, in order; (path, result or None, error line).
+
+    Runs on ``backend`` (default: ``workers`` local processes). ``out_dir``: the function writes
+    files there (it receives a staging folder as ``out_dir=``; the files land in ``out_dir``).
+    """
+    jobs = [Job(name=Path(p).name, func=func, kwargs=kwargs, inputs={"path": Path(p)},
+                out_dir=out_dir) for p in paths]
+    if backend is None:
+        with LocalBackend(min(workers, max(len(paths), 1)) if workers >= 1 else workers) as local:
+            results = run_jobs(local, jobs, progress=progress, unit="recording")
+    else:
+        results = run_jobs(backend, jobs, progress=progress, unit="recording")
+    return [(Path(p), r.value if r.ok else None, r.error) for p, r in zip(paths, results)]
 
 
-def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True
-                ) -> list[tuple[Path, Any, str]]:
+def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True,
+                backend: Backend | None = None) -> list[tuple[Path, Any, str]]:
     from objcomp_replay.replay.verify import verify_episode
 
-    return map_recordings(verify_episode, paths, workers=workers, perception=perception)
+    return map_recordings(verify_episode, paths, workers=workers, backend=backend,
+                          perception=perception)
 
 
 def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, workers: int = 1,
-                        resample: dict[str, Any] | None = None) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
+                        resample: dict[str, Any] | None = None, backend: Backend | None = None
+                        ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
     """One table over many recordings (rows keep their ``episode``), and each recording's result."""
     from objcomp_replay.replay.counterfactual import counterfactual_episode
 
-    results = map_recordings(counterfactual_episode, paths, workers=workers,
+    results = map_recordings(counterfactual_episode, paths, workers=workers, backend=backend,
                              methods=list(methods), resample=resample)
     tables = [r.table for _, r, _ in results if r is not None and not r.table.empty]
     table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
@@ -77,17 +70,18 @@ def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, worker
 
 
 def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path, *,
-                runs: int = 1, workers: int = 1, rrd: bool = False
+                runs: int = 1, workers: int = 1, rrd: bool = False, backend: Backend | None = None
                 ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
     """Branch every recording at the same step; the tables are merged in the calling process.
 
-    Workers write the branch recordings only; the shared tables are written once here, so no
-    two processes ever write the same file.
+    Workers write the branch recordings only (they come home through the execution layer); the
+    shared tables are written once here, so no two processes ever write the same file.
     """
     from objcomp_replay.replay.branch import (BRANCHES_TABLE, EPISODES_TABLE, merge_table)
 
-    results = map_recordings(_branch_no_tables, list(paths), workers=workers, at_step=at_step,
-                             method=method, out_dir=str(out_dir), runs=runs, rrd=rrd)
+    results = map_recordings(_branch_no_tables, list(paths), workers=workers, backend=backend,
+                             out_dir=Path(out_dir), at_step=at_step, method=method, runs=runs,
+                             rrd=rrd)
     tables = [t for _, t, _ in results if t is not None]
     table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
     if not table.empty:
@@ -96,7 +90,7 @@ def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path,
     return table, results
 
 
-def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: str, runs: int,
+def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: Path, runs: int,
                       rrd: bool) -> pd.DataFrame:
     from objcomp_replay.replay.branch import branch_episode
 

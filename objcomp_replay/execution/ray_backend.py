@@ -1,0 +1,178 @@
+"""The Ray backend: one long-lived actor per worker, on a local Ray or on an existing cluster.
+
+Each actor warms up once (``warm.warm_worker``: simulator, perception, recorders, pair models) and
+keeps its numba kernels compiled between jobs, so the per-episode start-up is paid once per worker.
+The driver keeps every actor busy with one job at a time (so a slow episode never holds a queue of
+others behind it) and collects results as they finish.
+
+Files: workers on other machines may not see the driver's folders. At start the backend writes a
+random token into the output folder (or looks at the first input file) and asks every actor
+whether it sees it; if all do, jobs read and write in place, otherwise inputs travel as bytes and
+outputs come home as bytes (``jobs.execute``). ``ship_files=True/False`` forces the choice.
+
+A lost actor (its process or node died) turns into a one-line ``lost worker`` result; the actor is
+replaced and the driver's retry runs the job again.
+"""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from objcomp_replay.errors import InputError
+from objcomp_replay.execution.jobs import Job, JobResult, execute, shipped_inputs
+
+INSTALL_HINT = "the ray backend needs Ray: pip install 'objcomp-replay[ray]'"
+
+
+def import_ray() -> Any:
+    """``ray``, or an InputError that says in one line how to install it."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise InputError(INSTALL_HINT) from exc
+    return ray
+
+
+class _Worker:
+    """The actor's body (wrapped by ``ray.remote`` in ``RayBackend``): warm once, run many."""
+
+    def __init__(self) -> None:
+        from objcomp_replay.execution.warm import warm_worker
+
+        self.warm_s = warm_worker()
+
+    def info(self) -> dict[str, Any]:
+        from objcomp_replay.execution.jobs import worker_id
+
+        return {"worker": worker_id(), "warm_s": self.warm_s}
+
+    def sees(self, path: str, token: str | None, size: int) -> bool:
+        """Whether this worker sees the driver's file: the token's text, or the input's size."""
+        p = Path(path)
+        try:
+            return p.read_text() == token if token is not None else p.stat().st_size == size
+        except OSError:
+            return False
+
+    def run(self, job: Job, shared: bool, shipped: dict[str, tuple[str, bytes]] | None
+            ) -> JobResult:
+        return execute(job, shared=shared, shipped=shipped)
+
+
+class RayBackend:
+    """Jobs on ``workers`` Ray actors (default: the cluster's CPUs).
+
+    ``address`` None starts a local Ray with this machine's cores (ended by ``close``); ``auto``
+    joins the cluster started with ``ray start`` on this machine, ``ray://host:10001`` a remote
+    one. If Ray is already initialised in this process (a test session), that instance is used.
+    """
+
+    name = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None, *,
+                 ship_files: bool | None = None) -> None:
+        ray = import_ray()
+        if workers is not None and workers < 1:
+            raise InputError(f"--workers must be at least 1, got {workers}")
+        self._ray = ray
+        self._started = False
+        if not ray.is_initialized():
+            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+            if address is None:
+                kwargs["num_cpus"] = os.cpu_count() or 1
+            else:
+                kwargs["address"] = address
+            try:
+                ray.init(**kwargs)
+            except (ConnectionError, RuntimeError, ValueError) as exc:
+                raise InputError(f"cannot start or join Ray at {address or 'a local instance'}: "
+                                 f"{exc}") from exc
+            self._started = True
+        cpus = int(ray.cluster_resources().get("CPU", 1))
+        self.workers = workers or max(cpus, 1)
+        self._actor_cls = ray.remote(num_cpus=1, max_restarts=0)(_Worker)
+        self._actors: list[Any] = []
+        self.ship_files = ship_files
+
+    def _ensure_actors(self) -> list[Any]:
+        while len(self._actors) < self.workers:
+            self._actors.append(self._actor_cls.remote())
+        return self._actors
+
+    def warm_up(self) -> list[dict[str, Any]]:
+        """Start every actor and wait until it is warm; each one's host:pid and warm-up seconds."""
+        return list(self._ray.get([a.info.remote() for a in self._ensure_actors()]))
+
+    def _shared(self, jobs: Sequence[Job]) -> bool:
+        if self.ship_files is not None:
+            return not self.ship_files
+        actors = self._ensure_actors()
+        checks = []
+        marker: Path | None = None
+        out = next((j.out_dir for j in jobs if j.out_dir is not None), None)
+        if out is not None:
+            Path(out).mkdir(parents=True, exist_ok=True)
+            token = uuid.uuid4().hex
+            marker = Path(out) / f".objcomp-share-{token[:8]}"
+            marker.write_text(token)
+            checks += [a.sees.remote(str(marker.resolve()), token, 0) for a in actors]
+        first = next((p for j in jobs for p in j.inputs.values()), None)
+        if first is not None:
+            size = Path(first).stat().st_size
+            checks += [a.sees.remote(str(Path(first).resolve()), None, size) for a in actors]
+        try:
+            return all(self._ray.get(checks))
+        finally:
+            if marker is not None:
+                marker.unlink(missing_ok=True)
+
+    def _submit(self, actor: Any, job: Job, shared: bool) -> Any:
+        shipped = None if shared else shipped_inputs(job)
+        return actor.run.remote(job, shared, shipped)
+
+    def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
+        if not jobs:
+            return
+        ray = self._ray
+        shared = self._shared(jobs)
+        actors = self._ensure_actors()
+        queue = list(range(len(jobs)))
+        running: dict[Any, tuple[int, int]] = {}  # object ref -> (job index, actor slot)
+        for slot in range(min(len(actors), len(queue))):
+            i = queue.pop(0)
+            running[self._submit(actors[slot], jobs[i], shared)] = (i, slot)
+        while running:
+            done, _ = ray.wait(list(running), num_returns=1)
+            ref = done[0]
+            i, slot = running.pop(ref)
+            try:
+                result: JobResult = ray.get(ref)
+            except (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
+                    ray.exceptions.NodeDiedError) as exc:
+                detail = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                result = JobResult(name=jobs[i].name, error=f"lost worker ({detail[:160]})")
+                self._actors[slot] = self._actor_cls.remote()  # replace the dead actor
+            except ray.exceptions.RayError as exc:
+                result = JobResult(name=jobs[i].name, error=f"ray: {type(exc).__name__}")
+            if queue:
+                nxt = queue.pop(0)
+                running[self._submit(self._actors[slot], jobs[nxt], shared)] = (nxt, slot)
+            yield i, result
+
+    def close(self) -> None:
+        for actor in self._actors:
+            self._ray.kill(actor)
+        self._actors = []
+        if self._started:
+            self._ray.shutdown()
+            self._started = False
+
+    def __enter__(self) -> RayBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
