@@ -27,14 +27,19 @@ def _init_worker() -> None:
 
 
 class LocalBackend:
-    """``workers`` = 1 runs jobs in this process, in order; more runs them in a process pool."""
+    """``workers`` = 1 runs jobs in this process, in order; more runs them in a process pool.
+
+    ``processes=True`` uses a pool even for one worker (a fresh process, as a benchmark of
+    start-up needs); a job that kills its process then loses a worker, not the driver.
+    """
 
     name = "local"
 
-    def __init__(self, workers: int = 1) -> None:
+    def __init__(self, workers: int = 1, *, processes: bool | None = None) -> None:
         if workers < 1:
             raise InputError(f"--workers must be at least 1, got {workers}")
         self.workers = workers
+        self.processes = workers > 1 if processes is None else processes
         self._pool: ProcessPoolExecutor | None = None
 
     def _get_pool(self) -> ProcessPoolExecutor:
@@ -45,7 +50,7 @@ class LocalBackend:
         return self._pool
 
     def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:
-        if self.workers == 1 or len(jobs) <= 1 and self._pool is None:
+        if not self.processes:
             for i, job in enumerate(jobs):
                 yield i, execute(job, shared=True)
             return
