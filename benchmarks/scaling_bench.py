@@ -132,7 +132,7 @@ def main() -> int:
         return make_config(args.task, method, i, i, max_steps=steps, width=width, height=height)
 
     configs = [config(i // len(METHODS), METHODS[i % len(METHODS)]) for i in range(args.episodes)]
-    warm = [config(10 + k, "max-utility", 1) for k in range(2)]
+    warm_configs = [config(10 + k, "max-utility", 1) for k in range(2)]
     start_config = config(0, "max-utility", 1)
     ray = import_ray()
     report: dict[str, object] = {"machine": platform.node(), "cpus": os.cpu_count(),
@@ -143,7 +143,7 @@ def main() -> int:
         out = Path(tmp)
         settings: dict[str, dict[str, object]] = {}
         with LocalBackend(1) as backend:  # the driver process itself, the default
-            warm(backend, warm[:1], out / "warm_local1")
+            warm(backend, warm_configs[:1], out / "warm_local1")
             settings["local1"] = summary("local 1", [timed(backend, configs, out / "local1")],
                                          backend)
         t0 = time.perf_counter()
@@ -156,7 +156,7 @@ def main() -> int:
                 t0 = time.perf_counter()
                 backend.warm_up()
                 overhead["actors1_warm_s"] = time.perf_counter() - t0
-                warm(backend, warm[:1], out / "warm_ray1")
+                warm(backend, warm_configs[:1], out / "warm_ray1")
                 settings["ray1"] = summary("ray 1", [timed(backend, configs, out / "ray1")],
                                            backend)
             # the comparison that has a target: both warm at once, rounds in the order A B B A
@@ -166,8 +166,9 @@ def main() -> int:
                 info = ray2.warm_up()
                 overhead["actors2_warm_s"] = time.perf_counter() - t0
                 overhead["actor_import_s"] = [i["warm_s"] for i in info]
-                warm(local2, warm, out / "warm_local2")
-                warm(ray2, warm, out / "warm_ray2")
+                overhead["actor_threads"] = [i["threads"] for i in info]
+                warm(local2, warm_configs, out / "warm_local2")
+                warm(ray2, warm_configs, out / "warm_ray2")
                 rounds: dict[str, list] = {"local2": [], "ray2": []}
                 order = [("local2", local2), ("ray2", ray2), ("ray2", ray2),
                          ("local2", local2)] * args.rounds

@@ -47,8 +47,9 @@ class _Worker:
 
     def info(self) -> dict[str, Any]:
         from objcomp_replay.execution.jobs import worker_id
+        from objcomp_replay.execution.warm import limit_threads
 
-        return {"worker": worker_id(), "warm_s": self.warm_s}
+        return {"worker": worker_id(), "warm_s": self.warm_s, "threads": limit_threads()}
 
     def sees(self, path: str, token: str | None, size: int) -> bool:
         """Whether this worker sees the driver's file: the token's text, or the input's size."""

@@ -5,6 +5,14 @@ the belief and planner (numba) costs seconds, and parsing the pair models tens o
 both are paid here, once per worker process. The numba kernels are compiled (or loaded from their
 disk cache) on the worker's first episode and stay compiled in the process for every later one,
 which is why workers are long-lived (pool processes, Ray actors) rather than one per job.
+
+One thread per worker. A backend runs one worker per core, so a worker's BLAS or OpenCV thread
+pool would only oversubscribe the cores. Ray already sets ``OMP_NUM_THREADS=1`` in its workers
+(OpenBLAS follows it; OpenCV does not); the local pool's spawned processes inherit the driver's
+environment. ``limit_threads`` gives both the same configuration, so the two backends run the
+same arithmetic on the same number of threads and their throughputs compare like with like.
+(The results do not depend on it: the tests compare a threaded driver with single-threaded
+workers, bit for bit.)
 """
 
 from __future__ import annotations
@@ -18,9 +26,24 @@ WARM_MODULES = ("objcomp_replay.episode.runner", "objcomp_replay.episode.batch",
                 "recorders")
 
 
+WORKER_THREADS = 1
+
+
+def limit_threads(n: int = WORKER_THREADS) -> dict[str, int]:
+    """Cap this process's BLAS/OpenMP pools and OpenCV's pool at ``n`` threads; what was set."""
+    import cv2
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    threadpool_limits(n)
+    cv2.setNumThreads(n)
+    pools = {i["internal_api"]: int(i["num_threads"]) for i in threadpool_info()}
+    return {**pools, "opencv": int(cv2.getNumThreads())}
+
+
 def warm_worker() -> float:
-    """Import the heavy modules and load the default pair models; seconds it took."""
+    """Limit threads, import the heavy modules and load the default pair models; seconds."""
     t0 = time.perf_counter()
+    limit_threads()
     for name in WARM_MODULES:
         importlib.import_module(name)
     from objcomp_replay.perception.config import DEFAULT_PAIR_MODEL, DEFAULT_REAL_PAIR_MODEL
