@@ -82,10 +82,10 @@ class RayBackend:
         self._ray = ray
         self._started = False
         if not ray.is_initialized():
-            kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-            if address is None:
-                kwargs["num_cpus"] = os.cpu_count() or 1
-            else:
+            kwargs: dict[str, Any] = {"log_to_driver": False}
+            if address is None:  # a private instance: this machine's cores, no dashboard
+                kwargs.update(num_cpus=os.cpu_count() or 1, include_dashboard=False)
+            else:  # the cluster's own settings (dashboard, CPUs) stay as its owner chose them
                 kwargs["address"] = address
             try:
                 ray.init(**kwargs)
