@@ -13,7 +13,9 @@ job on warm actors (mean over 20 sequential round trips), against the same for t
 Start-up amortisation: on a fresh single worker, the time from submitting an episode to its first
 recorded step, for the worker's first episode (paying actor/process start, imports, pair models,
 numba kernels) and for its second (the same config, so the same work): target first/second >= 2.
-Targets: Ray within 10% of the local pool's throughput at 2 workers.
+Targets: Ray within 10% of the local pool's throughput at 2 workers. Also measured: the local pool
+with the libraries' default thread counts instead of one thread per worker (the effect of
+``execution.warm.WORKER_THREADS``).
 
 The machine may be shared: the 1-minute load average is recorded before and after every
 measurement; throughput figures are only comparable within one run.
@@ -176,6 +178,12 @@ def main() -> int:
                     rounds[name].append(timed(backend, configs, out / f"{name}_{k}"))
                 settings["local2"] = summary("local 2", rounds["local2"], local2)
                 settings["ray2"] = summary("ray 2", rounds["ray2"], ray2)
+            # the effect of one BLAS/OpenCV thread per worker (execution/warm.py): the same pool
+            # with the libraries' default thread counts, one round
+            with LocalBackend(2, threads=None) as free:
+                warm(free, warm_configs, out / "warm_free")
+                settings["local2_default_threads"] = summary(
+                    "local 2, default threads", [timed(free, configs, out / "free")], free)
             startup = {"ray": time_to_first_step(lambda: RayBackend(workers=1), start_config,
                                                  out / "start_ray")}
         finally:
@@ -190,7 +198,9 @@ def main() -> int:
               "local2_over_local1_episodes":
                   local2["episodes_per_min"] / settings["local1"]["episodes_per_min"],
               "ray2_over_ray1_episodes":
-                  ray2["episodes_per_min"] / settings["ray1"]["episodes_per_min"]}
+                  ray2["episodes_per_min"] / settings["ray1"]["episodes_per_min"],
+              "local2_one_thread_over_default_threads_episodes":
+                  local2["episodes_per_min"] / settings["local2_default_threads"]["episodes_per_min"]}
     report["ratios"] = ratios
     report["targets"] = {
         "ray_within_10pct_at_2_workers": min(ratios["ray2_over_local2_episodes"],

@@ -216,3 +216,16 @@ def test_ray_address_needs_the_ray_backend(tmp_path, capsys):
     assert main(["simulate", "--task", "search", "--method", "pomdp", "--out", str(tmp_path),
                  "--ray-address", "auto"]) == 2
     assert "--ray-address needs --backend ray" in capsys.readouterr().err
+
+
+def test_folder_commands_skip_staging_folders(tmp_path):
+    from objcomp_replay.execution.jobs import STAGING_PREFIX
+    from objcomp_replay.replay.parallel import episode_paths
+
+    (tmp_path / "a.mcap").write_bytes(b"")
+    (tmp_path / f"{STAGING_PREFIX}x1").mkdir()
+    (tmp_path / f"{STAGING_PREFIX}x1" / "running.mcap").write_bytes(b"")
+    (tmp_path / "branches").mkdir()
+    (tmp_path / "branches" / "b.mcap").write_bytes(b"")
+    assert [p.relative_to(tmp_path).as_posix() for p in episode_paths(tmp_path)] == [
+        "a.mcap", "branches/b.mcap"]

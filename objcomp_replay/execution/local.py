@@ -15,15 +15,15 @@ from concurrent.futures.process import BrokenProcessPool
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.execution.jobs import Job, JobResult, execute
-from objcomp_replay.execution.warm import warm_worker
+from objcomp_replay.execution.warm import WORKER_THREADS, warm_worker
 
 
 def _execute_shared(job: Job) -> JobResult:
     return execute(job, shared=True)
 
 
-def _init_worker() -> None:
-    warm_worker()
+def _init_worker(threads: int | None) -> None:
+    warm_worker(threads)
 
 
 class LocalBackend:
@@ -31,22 +31,27 @@ class LocalBackend:
 
     ``processes=True`` uses a pool even for one worker (a fresh process, as a benchmark of
     start-up needs); a job that kills its process then loses a worker, not the driver.
+    ``threads``: BLAS/OpenCV threads per pool process (``warm.WORKER_THREADS``; None leaves the
+    libraries' defaults, for measuring the choice). The driver process itself is left alone.
     """
 
     name = "local"
 
-    def __init__(self, workers: int = 1, *, processes: bool | None = None) -> None:
+    def __init__(self, workers: int = 1, *, processes: bool | None = None,
+                 threads: int | None = WORKER_THREADS) -> None:
         if workers < 1:
             raise InputError(f"--workers must be at least 1, got {workers}")
         self.workers = workers
         self.processes = workers > 1 if processes is None else processes
+        self.threads = threads
         self._pool: ProcessPoolExecutor | None = None
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                             initializer=_init_worker)
+                                             initializer=_init_worker,
+                                             initargs=(self.threads,))
         return self._pool
 
     def run(self, jobs: Sequence[Job]) -> Iterator[tuple[int, JobResult]]:

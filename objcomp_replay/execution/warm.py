@@ -40,10 +40,12 @@ def limit_threads(n: int = WORKER_THREADS) -> dict[str, int]:
     return {**pools, "opencv": int(cv2.getNumThreads())}
 
 
-def warm_worker() -> float:
-    """Limit threads, import the heavy modules and load the default pair models; seconds."""
+def warm_worker(threads: int | None = WORKER_THREADS) -> float:
+    """Limit threads (None: leave them), import the heavy modules, load the default pair models;
+    the seconds it took."""
     t0 = time.perf_counter()
-    limit_threads()
+    if threads is not None:
+        limit_threads(threads)
     for name in WARM_MODULES:
         importlib.import_module(name)
     from objcomp_replay.perception.config import DEFAULT_PAIR_MODEL, DEFAULT_REAL_PAIR_MODEL

@@ -15,13 +15,17 @@ import pandas as pd
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.execution import Backend, Job, LocalBackend, run_jobs
+from objcomp_replay.execution.jobs import STAGING_PREFIX
 
 
 def episode_paths(target: str | Path) -> list[Path]:
-    """A file as itself; a folder as every ``*.mcap`` under it (sorted, branches included)."""
+    """A file as itself; a folder as every ``*.mcap`` under it (sorted, branches included), not
+    counting the staging folders of batches still running (or killed) there."""
     target = Path(target)
     if target.is_dir():
-        paths = sorted(target.rglob("*.mcap"))
+        paths = sorted(p for p in target.rglob("*.mcap")
+                       if not any(part.startswith(STAGING_PREFIX)
+                                  for part in p.relative_to(target).parts))
         if not paths:
             raise InputError(f"{target}: no .mcap recordings in this folder")
         return paths
