@@ -125,8 +125,7 @@ def main() -> int:
     ap.add_argument("--episodes", type=int, default=4, help="timed episodes per setting")
     ap.add_argument("--resolution", default="320x240")
     ap.add_argument("--rounds", type=int, default=1,
-                    help="A-B-B-A round pairs of the 2-worker comparison (each pair: local, ray, "
-                    "ray, local)")
+                    help="A-B-C-C-B-A round pairs of the 2-worker comparison")
     args = ap.parse_args()
     width, height = (int(v) for v in args.resolution.split("x"))
 
@@ -161,29 +160,27 @@ def main() -> int:
                 warm(backend, warm_configs[:1], out / "warm_ray1")
                 settings["ray1"] = summary("ray 1", [timed(backend, configs, out / "ray1")],
                                            backend)
-            # the comparison that has a target: both warm at once, rounds in the order A B B A
-            # so a drift of the machine's load weighs on both alike
-            with LocalBackend(2) as local2, RayBackend(workers=2) as ray2:
+            # the comparison that has a target, and the pool with the libraries' default thread
+            # counts (the effect of execution.warm.WORKER_THREADS): all warm at once, rounds in
+            # the order A B C C B A so a drift of the machine's load weighs on all alike
+            with LocalBackend(2) as local2, RayBackend(workers=2) as ray2, \
+                    LocalBackend(2, threads=None) as free:
                 t0 = time.perf_counter()
                 info = ray2.warm_up()
                 overhead["actors2_warm_s"] = time.perf_counter() - t0
                 overhead["actor_import_s"] = [i["warm_s"] for i in info]
                 overhead["actor_threads"] = [i["threads"] for i in info]
-                warm(local2, warm_configs, out / "warm_local2")
-                warm(ray2, warm_configs, out / "warm_ray2")
-                rounds: dict[str, list] = {"local2": [], "ray2": []}
-                order = [("local2", local2), ("ray2", ray2), ("ray2", ray2),
-                         ("local2", local2)] * args.rounds
-                for k, (name, backend) in enumerate(order):
-                    rounds[name].append(timed(backend, configs, out / f"{name}_{k}"))
-                settings["local2"] = summary("local 2", rounds["local2"], local2)
-                settings["ray2"] = summary("ray 2", rounds["ray2"], ray2)
-            # the effect of one BLAS/OpenCV thread per worker (execution/warm.py): the same pool
-            # with the libraries' default thread counts, one round
-            with LocalBackend(2, threads=None) as free:
-                warm(free, warm_configs, out / "warm_free")
-                settings["local2_default_threads"] = summary(
-                    "local 2, default threads", [timed(free, configs, out / "free")], free)
+                backends = {"local2": local2, "ray2": ray2, "local2_default_threads": free}
+                for name, backend in backends.items():
+                    warm(backend, warm_configs, out / f"warm_{name}")
+                rounds: dict[str, list] = {name: [] for name in backends}
+                order = (list(backends) + list(backends)[::-1]) * args.rounds
+                for k, name in enumerate(order):
+                    rounds[name].append(timed(backends[name], configs, out / f"{name}_{k}"))
+                for name, backend in backends.items():
+                    settings[name] = summary(name.replace("local2", "local 2").replace(
+                        "ray2", "ray 2").replace("_default_threads", ", default threads"),
+                        rounds[name], backend)
             startup = {"ray": time_to_first_step(lambda: RayBackend(workers=1), start_config,
                                                  out / "start_ray")}
         finally:
