@@ -148,7 +148,8 @@ def main() -> int:
             settings["local1"] = summary("local 1", [timed(backend, configs, out / "local1")],
                                          backend)
         t0 = time.perf_counter()
-        ray.init(num_cpus=os.cpu_count(), include_dashboard=False, log_to_driver=False,
+        ray.init(address="local", num_cpus=os.cpu_count(), include_dashboard=False,
+                 log_to_driver=False,
                  runtime_env={"env_vars": {"PYTHONPATH": str(HERE.parent)}})
         ray_start = time.perf_counter() - t0
         try:

@@ -83,8 +83,11 @@ class RayBackend:
         self._started = False
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"log_to_driver": False}
-            if address is None:  # a private instance: this machine's cores, no dashboard
-                kwargs.update(num_cpus=os.cpu_count() or 1, include_dashboard=False)
+            if address is None:  # a private instance: this machine's cores, no dashboard.
+                # "local", not None: ray.init(None) would join a `ray start` cluster found on
+                # this machine (or $RAY_ADDRESS) instead of starting one
+                kwargs.update(address="local", num_cpus=os.cpu_count() or 1,
+                              include_dashboard=False)
             else:  # the cluster's own settings (dashboard, CPUs) stay as its owner chose them
                 kwargs["address"] = address
             try:
