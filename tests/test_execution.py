@@ -229,3 +229,17 @@ def test_folder_commands_skip_staging_folders(tmp_path):
     (tmp_path / "branches" / "b.mcap").write_bytes(b"")
     assert [p.relative_to(tmp_path).as_posix() for p in episode_paths(tmp_path)] == [
         "a.mcap", "branches/b.mcap"]
+
+
+def count_items(path: tuple) -> int:
+    return len(path)
+
+
+def test_map_recordings_passes_non_path_items_and_reports_progress(tmp_path):
+    from objcomp_replay.replay.parallel import map_recordings
+
+    seen: list[tuple[int, int, object, str]] = []
+    items = [("a.mcap", "b.mcap"), ("c.mcap",)]
+    out = map_recordings(count_items, items, progress=lambda *a: seen.append(a))
+    assert out == [(("a.mcap", "b.mcap"), 2, ""), (("c.mcap",), 1, "")]
+    assert seen == [(1, 2, ("a.mcap", "b.mcap"), ""), (2, 2, ("c.mcap",), "")]

@@ -2,7 +2,7 @@
 
 A backend only says *where* jobs run. ``run_jobs`` owns what is the same everywhere: the progress
 bar on the driver, writing the files that came home, and the failure rule — a job that raised or
-whose worker was lost is reported by name in one line on stderr and run once more after the
+whose worker was lost is reported by name in one line (stdout) and run once more after the
 others; a job that fails twice is returned with its error, and the rest of the batch goes on.
 Bad input (an ``ObjcompError``: a damaged recording, an unknown option) is not retried: the same
 input fails the same way, and the command reports it once.
@@ -39,9 +39,15 @@ class Backend(Protocol):
 
 
 def run_jobs(backend: Backend, jobs: Sequence[Job], *, progress: bool = False,
-             unit: str = "job", report: Callable[[str], None] | None = None) -> list[JobResult]:
-    """Every job's final result, in the order of ``jobs``."""
-    say = report or (lambda line: print(line, file=sys.stderr))
+             unit: str = "job", report: Callable[[str], None] | None = None,
+             on_result: Callable[[int, JobResult], None] | None = None) -> list[JobResult]:
+    """Every job's final result, in the order of ``jobs``.
+
+    ``report`` receives the one-line retry notices (default: stdout, since stderr carries the
+    CLI's one-line error); ``on_result(index, result)`` is called as each job's final result
+    arrives (completion order), for callers that show their own progress.
+    """
+    say = report or (lambda line: print(line, flush=True))
     results: list[JobResult | None] = [None] * len(jobs)
     bar = _progress(len(jobs), unit, progress)
     pending = list(range(len(jobs)))
@@ -55,6 +61,8 @@ def run_jobs(backend: Backend, jobs: Sequence[Job], *, progress: bool = False,
             bring_home(jobs[i], res)
             results[i] = res
             if res.ok or not res.retry or attempt == RETRIES:
+                if on_result is not None:
+                    on_result(i, res)
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix_str(jobs[i].name[-40:])

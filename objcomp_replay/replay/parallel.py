@@ -14,7 +14,7 @@ from typing import Any
 import pandas as pd
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.execution import Backend, Job, LocalBackend, run_jobs
+from objcomp_replay.execution import Backend, Job, JobResult, LocalBackend, run_jobs
 from objcomp_replay.execution.jobs import STAGING_PREFIX
 
 
@@ -34,22 +34,39 @@ def episode_paths(target: str | Path) -> list[Path]:
     return [target]
 
 
-def map_recordings(func: Callable[..., Any], paths: Sequence[Path], *, workers: int = 1,
+def _job(func: Callable[..., Any], item: Any, kwargs: dict[str, Any], out_dir: Path | None) -> Job:
+    """A recording (a path) is an input file, shipped to workers that do not see it; any other
+    item (a pair of paths, a (path, key) tuple) is passed as it is."""
+    if isinstance(item, str | Path):
+        return Job(name=Path(item).name, func=func, kwargs=kwargs, inputs={"path": Path(item)},
+                   out_dir=out_dir)
+    return Job(name=str(item), func=func, kwargs={**kwargs, "path": item}, out_dir=out_dir)
+
+
+def map_recordings(func: Callable[..., Any], paths: Sequence[Any], *, workers: int = 1,
                    backend: Backend | None = None, out_dir: Path | None = None,
-                   progress: bool = False, **kwargs: Any) -> list[tuple[Path, Any, str]]:
+                   progress: Callable[[int, int, Any, str], None] | None = None,
+                   **kwargs: Any) -> list[tuple[Any, Any, str]]:
     """``func(path, **kwargs)`` for every path, in order; (path, result or None, error line).
 
     Runs on ``backend`` (default: ``workers`` local processes). ``out_dir``: the function writes
     files there (it receives a staging folder as ``out_dir=``; the files land in ``out_dir``).
+    ``progress(done, total, path, error)`` is called as each recording finishes.
     """
-    jobs = [Job(name=Path(p).name, func=func, kwargs=kwargs, inputs={"path": Path(p)},
-                out_dir=out_dir) for p in paths]
+    jobs = [_job(func, p, kwargs, out_dir) for p in paths]
+    done: list[int] = []
+
+    def finished(i: int, res: JobResult) -> None:
+        done.append(i)
+        if progress is not None:
+            progress(len(done), len(paths), paths[i], res.error)
+
     if backend is None:
         with LocalBackend(min(workers, max(len(paths), 1)) if workers >= 1 else workers) as local:
-            results = run_jobs(local, jobs, progress=progress, unit="recording")
+            results = run_jobs(local, jobs, unit="recording", on_result=finished)
     else:
-        results = run_jobs(backend, jobs, progress=progress, unit="recording")
-    return [(Path(p), r.value if r.ok else None, r.error) for p, r in zip(paths, results)]
+        results = run_jobs(backend, jobs, unit="recording", on_result=finished)
+    return [(p, r.value if r.ok else None, r.error) for p, r in zip(paths, results)]
 
 
 def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True,
