@@ -68,10 +68,11 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
     proc = _simulate(out, "--scenes", "4", "--max-steps", "2")
     deadline = time.monotonic() + 600
     try:
-        # wait until one episode has finished and the next one has started recording
+        # wait until one episode has finished and the next one has started recording (in its
+        # staging folder: an episode reaches its final name only when it ends)
         while time.monotonic() < deadline and proc.poll() is None:
             rows = list(out.glob("*.row.json")) if out.is_dir() else []
-            if rows and len(list(out.glob("*.mcap"))) > len(rows):
+            if rows and list(out.glob(".incoming-*/*.mcap")):
                 break
             time.sleep(0.05)
         assert proc.poll() is None, "the batch finished before it could be killed"
@@ -79,8 +80,9 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
     finally:
         proc.wait(timeout=60)
     finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
-    recordings = {p.stem for p in out.glob("*.mcap")}
-    assert finished and recordings > finished
+    assert finished == {p.stem for p in out.glob("*.mcap")}  # only whole episodes in place
+    recordings = finished | {p.stem for p in out.glob(".incoming-*/*.mcap")}
+    assert recordings > finished
     # the table already holds every finished episode (merged as each one ended)
     table = pd.read_parquet(out / "episodes.parquet")
     assert set(table["episode"]) == finished

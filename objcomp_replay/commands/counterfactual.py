@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from objcomp_replay import options as opt
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -28,12 +29,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--n-ess", type=opt.count, help="N_ESS, target minimum effective sample size")
     g.add_argument("--n-start", type=opt.count, help="N_start, CFTP start states")
     g.add_argument("--t-max", type=opt.count, help="T_max, horizon limit")
-    p.add_argument("--workers", type=opt.count, default=1, help="processes for a folder")
+    p.add_argument("--workers", type=opt.count, default=None, help=f"for a folder: {WORKERS_HELP}")
+    add_backend_options(p, what="a folder's replays")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
+    from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, parse_methods, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
@@ -73,9 +76,10 @@ def run(args: argparse.Namespace) -> int:
         if result.read_error is not None:
             errors.append(str(result.read_error))
     else:
-        table, results = counterfactual_many(paths, methods, workers=args.workers,
-                                             resample=resample,
-                                             progress=print_progress("counterfactual"))
+        with backend_from_args(args) as backend:
+            table, results = counterfactual_many(paths, methods, resample=resample,
+                                                 backend=backend,
+                                                 progress=print_progress("counterfactual"))
         for path, res, err in results:
             if res is None:
                 errors.append(f"{path.name}: {err}")

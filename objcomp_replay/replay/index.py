@@ -7,6 +7,11 @@ and outcomes, stop reason and stage timings from the episode summary. A recordin
 reach its end (cut off, corrupt, interrupted) gets ``complete = False`` and its ``problems``, so
 ``compare`` leaves it out and says so; a file that is not a readable episode gets no row and is
 reported.
+
+A batch writes each episode in a staging folder (``DIR/.incoming-*``, objcomp_replay.execution)
+and moves it into ``DIR`` when the episode ends, so an episode whose batch was killed is left
+there: it is indexed too, flagged incomplete, under its staging path (while a batch is still
+running, its episodes in progress are flagged the same way).
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import pandas as pd
 
 from objcomp_replay.episodes_table import replace_table
 from objcomp_replay.errors import RecordingError
+from objcomp_replay.execution.jobs import STAGING_PREFIX
 
 
 @dataclass
@@ -71,6 +77,20 @@ def index_folder(folder: Path) -> IndexResult:
             rows.append(recording_row(path))
         except (RecordingError, OSError) as exc:
             unreadable.append(f"{path.name}: {exc}")
+    placed = {str(r["episode"]) for r in rows}
+    for path in sorted(folder.glob(f"{STAGING_PREFIX}*/*.mcap")):
+        if path.stem in placed:  # a later run finished the same episode
+            continue
+        rel = path.relative_to(folder)
+        try:
+            row = recording_row(path)
+        except (RecordingError, OSError) as exc:
+            unreadable.append(f"{rel}: {exc}")
+            continue
+        reason = f"left in {rel.parent} by a batch that did not finish it"
+        row.update(mcap=str(rel), complete=False, stop_reason="incomplete",
+                   problems=f"{reason}; {row['problems']}" if row["problems"] else reason)
+        rows.append(row)
     if not rows:
         if unreadable:
             raise RecordingError(f"{folder}: no readable episode recording; {unreadable[0]}")

@@ -1,29 +1,31 @@
-"""Replays over folders of recordings, one recording per worker process.
+"""Replays over folders of recordings, one recording per job on an execution backend.
 
-Every replay derives its seeds from the recording alone, so results do not depend on the worker
-or the order; processes are spawned (not forked) so no pybullet/open3d/numba state is inherited.
-A recording that fails is reported by name with one line, and the others still run.
+Every replay derives its seeds from the recording alone, so results do not depend on the worker,
+the backend or the order. A recording that fails is reported by name with one line, and the
+others still run (``objcomp_replay.execution``: retried once, then reported).
 """
 
 from __future__ import annotations
 
-import multiprocessing
-import traceback
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.execution import Backend, Job, JobResult, LocalBackend, run_jobs
+from objcomp_replay.execution.jobs import STAGING_PREFIX
 
 
 def episode_paths(target: str | Path) -> list[Path]:
-    """A file as itself; a folder as every ``*.mcap`` under it (sorted, branches included)."""
+    """A file as itself; a folder as every ``*.mcap`` under it (sorted, branches included), not
+    counting the staging folders of batches still running (or killed) there."""
     target = Path(target)
     if target.is_dir():
-        paths = sorted(target.rglob("*.mcap"))
+        paths = sorted(p for p in target.rglob("*.mcap")
+                       if not any(part.startswith(STAGING_PREFIX)
+                                  for part in p.relative_to(target).parts))
         if not paths:
             raise InputError(f"{target}: no .mcap recordings in this folder")
         return paths
@@ -32,45 +34,41 @@ def episode_paths(target: str | Path) -> list[Path]:
     return [target]
 
 
-def _one_line(exc: BaseException) -> str:
-    return traceback.format_exception_only(type(exc), exc)[-1].strip()
-
-
-def _guarded(func: Callable[..., Any], path: Path, kwargs: dict[str, Any]) -> tuple[Path, Any, str]:
-    """Worker entry: never raises, so one broken recording cannot stop the others."""
-    try:
-        return path, func(path, **kwargs), ""
-    except Exception as exc:  # noqa: BLE001 - reported per recording
-        return path, None, _one_line(exc)
+def _job(func: Callable[..., Any], item: Any, kwargs: dict[str, Any], out_dir: Path | None) -> Job:
+    """A recording (a path) is an input file, shipped to workers that do not see it, given as
+    ``path=``; any other item (a pair of paths, a (path, key) tuple) is passed as it is, as the
+    first positional argument."""
+    if isinstance(item, str | Path):
+        return Job(name=Path(item).name, func=func, kwargs=kwargs, inputs={"path": Path(item)},
+                   out_dir=out_dir)
+    return Job(name=str(item), func=func, args=(item,), kwargs=kwargs, out_dir=out_dir)
 
 
 def map_recordings(func: Callable[..., Any], paths: Sequence[Any], *, workers: int = 1,
+                   backend: Backend | None = None, out_dir: Path | None = None,
                    progress: Callable[[int, int, Any, str], None] | None = None,
                    **kwargs: Any) -> list[tuple[Any, Any, str]]:
     """``func(path, **kwargs)`` for every path, in order; (path, result or None, error line).
+    A recording is passed as ``path=`` (its parameter must be named so); other items positionally.
 
-    ``progress(done, total, path, error)`` is called as each recording finishes (in completion
-    order), so a long batch shows it is alive.
+    Runs on ``backend`` (default: ``workers`` local processes). ``out_dir``: the function writes
+    files there (it receives a staging folder as ``out_dir=``; the files land in ``out_dir``).
+    ``progress(done, total, path, error)`` is called as each recording finishes.
     """
-    if workers < 1:
-        raise InputError(f"--workers must be at least 1, got {workers}")
-    out: list[tuple[Any, Any, str] | None] = [None] * len(paths)
+    jobs = [_job(func, p, kwargs, out_dir) for p in paths]
+    done: list[int] = []
 
-    def finished(i: int, item: tuple[Any, Any, str]) -> None:
-        out[i] = item
+    def finished(i: int, res: JobResult) -> None:
+        done.append(i)
         if progress is not None:
-            progress(sum(o is not None for o in out), len(paths), item[0], item[2])
+            progress(len(done), len(paths), paths[i], res.error)
 
-    if workers == 1 or len(paths) <= 1:
-        for i, p in enumerate(paths):
-            finished(i, _guarded(func, p, kwargs))
-        return out  # type: ignore[return-value]
-    ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=min(workers, len(paths)), mp_context=ctx) as pool:
-        futures = {pool.submit(_guarded, func, p, kwargs): i for i, p in enumerate(paths)}
-        for fut in as_completed(futures):
-            finished(futures[fut], fut.result())
-    return out  # type: ignore[return-value]
+    if backend is None:
+        with LocalBackend(min(workers, max(len(paths), 1)) if workers >= 1 else workers) as local:
+            results = run_jobs(local, jobs, unit="recording", on_result=finished)
+    else:
+        results = run_jobs(backend, jobs, unit="recording", on_result=finished)
+    return [(p, r.value if r.ok else None, r.error) for p, r in zip(paths, results)]
 
 
 def print_progress(what: str) -> Callable[[int, int, Any, str], None]:
@@ -83,21 +81,23 @@ def print_progress(what: str) -> Callable[[int, int, Any, str], None]:
     return report
 
 
-def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True
-                ) -> list[tuple[Path, Any, str]]:
+def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True,
+                backend: Backend | None = None) -> list[tuple[Path, Any, str]]:
     from objcomp_replay.replay.verify import verify_episode
 
-    return map_recordings(verify_episode, paths, workers=workers, perception=perception)
+    return map_recordings(verify_episode, paths, workers=workers, backend=backend,
+                          perception=perception)
 
 
 def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, workers: int = 1,
-                        resample: dict[str, Any] | None = None,
+                        resample: dict[str, Any] | None = None, backend: Backend | None = None,
                         progress: Callable[[int, int, Any, str], None] | None = None
                         ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
     """One table over many recordings (rows keep their ``episode``), and each recording's result."""
     from objcomp_replay.replay.counterfactual import counterfactual_episode
 
-    results = map_recordings(counterfactual_episode, paths, workers=workers, progress=progress,
+    results = map_recordings(counterfactual_episode, paths, workers=workers, backend=backend,
+                             progress=progress,
                              methods=list(methods), resample=resample)
     tables = [r.table for _, r, _ in results if r is not None and not r.table.empty]
     table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
@@ -105,19 +105,19 @@ def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, worker
 
 
 def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path, *,
-                runs: int = 1, workers: int = 1, rrd: bool = False,
+                runs: int = 1, workers: int = 1, rrd: bool = False, backend: Backend | None = None,
                 progress: Callable[[int, int, Any, str], None] | None = None
                 ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
     """Branch every recording at the same step; the tables are merged in the calling process.
 
-    Workers write the branch recordings only; the shared tables are written once here, so no
-    two processes ever write the same file.
+    Workers write the branch recordings only (they come home through the execution layer); the
+    shared tables are written once here, so no two processes ever write the same file.
     """
     from objcomp_replay.replay.branch import BRANCHES_TABLE, EPISODES_TABLE, merge_table
 
-    results = map_recordings(_branch_no_tables, list(paths), workers=workers, progress=progress,
-                             at_step=at_step,
-                             method=method, out_dir=str(out_dir), runs=runs, rrd=rrd)
+    results = map_recordings(_branch_no_tables, list(paths), workers=workers, backend=backend,
+                             progress=progress, out_dir=Path(out_dir), at_step=at_step,
+                             method=method, runs=runs, rrd=rrd)
     tables = [t for _, t, _ in results if t is not None]
     table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
     if not table.empty:
@@ -126,7 +126,7 @@ def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path,
     return table, results
 
 
-def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: str, runs: int,
+def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: Path, runs: int,
                       rrd: bool) -> pd.DataFrame:
     from objcomp_replay.replay.branch import branch_episode
 

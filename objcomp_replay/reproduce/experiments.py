@@ -17,8 +17,6 @@ RUN_SEED_STRIDE * run`` as ``simulate`` derives them, and the model rollouts der
 
 from __future__ import annotations
 
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.execution import Backend, Job
 from objcomp_replay.types import METHODS
 
 RUN_SEED_STRIDE = 100_000  # run r of scene i uses episode seed S + i + r * RUN_SEED_STRIDE
@@ -78,32 +77,35 @@ def check_scenes(exp: Experiment, first: int, n: int) -> range:
 
 def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path, *,
                 workers: int = 1, agreement: bool = True, progress: bool = True,
-                rrd: bool = False, max_steps: int | None = None
+                rrd: bool = False, max_steps: int | None = None, backend: Backend | None = None
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
-    """Episodes of every method, then every method's decisions on every recorded step."""
+    """Episodes of every method, then every method's decisions on every recorded step (on
+    ``backend``; default: ``workers`` local processes)."""
     from objcomp_replay.episode.batch import run_batch
     from objcomp_replay.replay.parallel import counterfactual_many
 
     rec = out / "episodes"
     result = run_batch(episode_configs(exp, scenes, seed, runs, max_steps=max_steps), rec,
-                       workers=workers, rrd=rrd, progress=progress)
+                       workers=workers, rrd=rrd, progress=progress, backend=backend)
     cf = pd.DataFrame()
     if agreement and not result.table.empty:
         paths = [rec / m for m in result.table["mcap"]]
-        cf, _ = counterfactual_many(paths, exp.methods, workers=workers)
+        cf, _ = counterfactual_many(paths, exp.methods, workers=workers, backend=backend)
     return result.table, cf, result.errors
 
 
 # ------------------------------------------------------------------------------ model experiment
 
 def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, *,
-                          workers: int = 1, progress: bool = True) -> list[Path]:
+                          workers: int = 1, progress: bool = True,
+                          backend: Backend | None = None) -> list[Path]:
     """One-move Best-segmentation recordings of the scenes: their first step is the initial scene
     (frame, ground truth, percept, belief) the model experiment starts from."""
     from objcomp_replay.episode.batch import run_batch
 
     configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1)
-    result = run_batch(configs, out, workers=workers, rrd=False, progress=progress)
+    result = run_batch(configs, out, workers=workers, rrd=False, progress=progress,
+                       backend=backend)
     if result.errors:
         raise InputError(f"recording initial scene {result.errors[0][0]} failed: {result.errors[0][1]}")
     return [out / m for m in result.table["mcap"]]
@@ -151,14 +153,22 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
 
 
 def run_model(exp: Experiment, paths: list[Path], seed: int, runs: int, *, workers: int = 1,
-              max_steps: int | None = None) -> pd.DataFrame:
-    """Model rollouts of every method from every recording, in ``workers`` processes."""
+              max_steps: int | None = None, backend: Backend | None = None) -> pd.DataFrame:
+    """Model rollouts of every method from every recording, one job per recording on
+    ``backend`` (default: ``workers`` local processes); a failed recording is an InputError
+    naming it, after the others ran."""
+    from objcomp_replay.execution import LocalBackend, run_jobs
+
     steps = max_steps or exp.max_steps
-    args = [(str(p), exp.methods, seed, runs, steps) for p in sorted(paths)]
-    if workers <= 1:
-        rows = [row for a in args for row in model_rows(*a)]
+    jobs = [Job(name=p.name, func=model_rows, inputs={"path": p},
+                kwargs={"methods": exp.methods, "seed": seed, "runs": runs, "max_steps": steps})
+            for p in sorted(paths)]
+    if backend is None:
+        with LocalBackend(workers) as local:
+            results = run_jobs(local, jobs, unit="recording")
     else:
-        ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-            rows = [row for part in pool.map(model_rows, *zip(*args)) for row in part]
-    return pd.DataFrame(rows)
+        results = run_jobs(backend, jobs, unit="recording")
+    failed = [r for r in results if not r.ok]
+    if failed:
+        raise InputError(f"model rollouts from {failed[0].name} failed: {failed[0].error}")
+    return pd.DataFrame([row for r in results for row in r.value])
