@@ -7,6 +7,9 @@ import sys
 import time
 from pathlib import Path
 
+from objcomp_replay import options as opt
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
+
 EXPERIMENT_NAMES = ("clearing", "search-model", "search-physics")
 
 
@@ -19,16 +22,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "(--recordings, or recorded first). Writes recordings, DIR/episodes.csv (one row per "
         "episode), DIR/report.txt, DIR/results.json and DIR/rewards.png.")
     p.add_argument("--experiment", required=True, choices=EXPERIMENT_NAMES)
-    p.add_argument("--scenes", type=int, required=True, help="number of scenes (from --first)")
-    p.add_argument("--first", type=int, default=0, help="index of the first scene of the suite")
-    p.add_argument("--seed", type=int, default=0, help="base seed (episode seed = seed + scene)")
-    p.add_argument("--runs", type=int, default=1, help="episodes per scene and method")
-    p.add_argument("--workers", type=int, default=1, help="processes")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR")
+    p.add_argument("--scenes", type=opt.count, required=True,
+                   help="number of scenes (from --first)")
+    p.add_argument("--first", type=opt.index, default=0,
+                   help="index of the first scene of the suite")
+    p.add_argument("--seed", type=opt.seed, default=0,
+                   help="base seed (episode seed = seed + scene)")
+    p.add_argument("--runs", type=opt.count, default=1, help="episodes per scene and method")
+    p.add_argument("--workers", type=opt.count, default=None, help=WORKERS_HELP)
+    add_backend_options(p, what="the experiment's episodes and replays")
+    p.add_argument("--out", type=opt.out_dir, required=True, metavar="DIR")
     p.add_argument("--recordings", type=Path, default=None, metavar="REC",
                    help="search-model: start from the first step of these recordings (a .mcap "
                         "or a folder; simulated or imported) instead of recording the suite's")
-    p.add_argument("--max-steps", type=int, default=None,
+    p.add_argument("--max-steps", type=opt.count, default=None,
                    help="moves per episode (default: the experiment's, clearing 6, search 8; "
                         "fewer only for smoke tests)")
     p.add_argument("--no-agreement", action="store_true",
@@ -45,36 +52,37 @@ def run(args: argparse.Namespace) -> int:
                                                       run_model, run_physics)
     from objcomp_replay.reproduce.report import write_report
 
+    from objcomp_replay.execution import backend_from_args
+
     exp = EXPERIMENTS[args.experiment]
-    if args.runs < 1 or args.workers < 1:
-        raise InputError("--runs and --workers must be at least 1")
-    if args.max_steps is not None and args.max_steps < 1:
-        raise InputError(f"--max-steps must be at least 1, got {args.max_steps}")
-    if args.out.exists() and not args.out.is_dir():
-        raise InputError(f"--out {args.out} exists and is not a folder")
     if args.recordings is not None and exp.kind != "model":
         raise InputError("--recordings only applies to --experiment search-model")
     t0 = time.perf_counter()
     errors: list[tuple[str, str]] = []
     extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else ""}
-    if exp.kind == "physics":
-        scenes = check_scenes(exp, args.first, args.scenes)
-        table, cf, errors = run_physics(exp, scenes, args.seed, args.runs, args.out,
-                                        workers=args.workers, agreement=not args.no_agreement,
-                                        progress=not args.quiet, max_steps=args.max_steps)
-    else:
-        from objcomp_replay.replay.parallel import episode_paths
-
-        if args.recordings is not None:
-            paths = episode_paths(args.recordings)
-        else:
+    workers = args.workers or 1
+    with backend_from_args(args) as backend:
+        if exp.kind == "physics":
             scenes = check_scenes(exp, args.first, args.scenes)
-            paths = record_initial_scenes(exp, scenes, args.seed, args.out / "initial",
-                                          workers=args.workers, progress=not args.quiet)
-        table = run_model(exp, paths, args.seed, args.runs, workers=args.workers,
-                          max_steps=args.max_steps)
-        cf = pd.DataFrame()
-        extra["truth_source"] = table["truth_source"].value_counts().to_dict() if len(table) else {}
+            table, cf, errors = run_physics(exp, scenes, args.seed, args.runs, args.out,
+                                            workers=workers, agreement=not args.no_agreement,
+                                            progress=not args.quiet, max_steps=args.max_steps,
+                                            backend=backend)
+        else:
+            from objcomp_replay.replay.parallel import episode_paths
+
+            if args.recordings is not None:
+                paths = episode_paths(args.recordings)
+            else:
+                scenes = check_scenes(exp, args.first, args.scenes)
+                paths = record_initial_scenes(exp, scenes, args.seed, args.out / "initial",
+                                              workers=workers, progress=not args.quiet,
+                                              backend=backend)
+            table = run_model(exp, paths, args.seed, args.runs, workers=workers,
+                              max_steps=args.max_steps, backend=backend)
+            cf = pd.DataFrame()
+            extra["truth_source"] = (table["truth_source"].value_counts().to_dict()
+                                     if len(table) else {})
     if table.empty:
         raise InputError("no episode finished; nothing to report")
     extra["seconds"] = time.perf_counter() - t0

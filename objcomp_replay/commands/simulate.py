@@ -7,6 +7,7 @@ import sys
 
 from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
+from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
 from objcomp_replay.types import METHODS, TASKS
 
 
@@ -27,11 +28,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=opt.seed, default=0)
     p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
     p.add_argument("--max-steps", type=opt.count, default=None)
-    p.add_argument("--workers", type=opt.count, default=1)
+    p.add_argument("--workers", type=opt.count, default=None, help=WORKERS_HELP)
     p.add_argument("--resolution", choices=("640x480", "320x240"), default="640x480")
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_backend_options(p, what="the episodes")
     p.set_defaults(func=run)
 
 
@@ -59,10 +61,12 @@ def build_configs(args: argparse.Namespace) -> list:
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.episode.batch import run_batch, summarise
+    from objcomp_replay.execution import backend_from_args
 
     configs = build_configs(args)
-    result = run_batch(configs, args.out, workers=args.workers, rrd=not args.no_rrd,
-                       progress=not args.quiet)
+    with backend_from_args(args) as backend:
+        result = run_batch(configs, args.out, rrd=not args.no_rrd, progress=not args.quiet,
+                           backend=backend)
     summary = summarise(result.table)
     if not summary.empty:
         print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
