@@ -67,12 +67,15 @@ def test_cli_perceive_writes_overlay(osd, tmp_path, capsys):
     import cv2
 
     img = cv2.imread(str(out))
-    assert img.shape == (480, 1280, 3)  # patches and pair probabilities | most likely composition
+    # patches and pair probabilities | most likely composition, the legend strip underneath
+    from objcomp_replay.perception.overlay import LEGEND_HEIGHT
+
+    assert img.shape == (480 + LEGEND_HEIGHT, 1280, 3)
     alone = tmp_path / "p.png"
     assert main(["perceive", "--rgb", str(osd / "test42_rgb.png"), "--depth",
                  str(osd / "test42_depth_mm.png"), "--fx", "525", "--fy", "525", "--cx", "319.5",
                  "--cy", "239.5", "--png", str(alone), "--no-belief"]) == 0
-    assert cv2.imread(str(alone)).shape == (480, 640, 3)
+    assert cv2.imread(str(alone)).shape == (480 + LEGEND_HEIGHT, 640, 3)
 
 
 def test_cli_perceive_bad_input(tmp_path, capsys):

@@ -63,16 +63,27 @@ def test_concurrent_and_successive_simulate_runs_keep_every_row(tmp_path):
         f"{e}.row.json" for e in table["episode"])
 
 
+def _complete_steps(path) -> int:
+    """Complete steps of a recording still being written (0 while not even its first is)."""
+    from objcomp_replay.errors import RecordingError
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    try:
+        return EpisodeReader(path).n_steps
+    except (RecordingError, OSError):
+        return 0
+
+
 def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path, capsys):
     out = tmp_path / "killed"
     proc = _simulate(out, "--scenes", "4", "--max-steps", "2")
     deadline = time.monotonic() + 600
     try:
-        # wait until one episode has finished and the next one has started recording (in its
-        # staging folder: an episode reaches its final name only when it ends)
+        # wait until one episode has finished and the next one has recorded a complete step (in
+        # its staging folder: an episode reaches its final name only when it ends)
         while time.monotonic() < deadline and proc.poll() is None:
             rows = list(out.glob("*.row.json")) if out.is_dir() else []
-            if rows and list(out.glob(".incoming-*/*.mcap")):
+            if rows and any(_complete_steps(p) for p in out.glob(".incoming-*/*.mcap")):
                 break
             time.sleep(0.05)
         assert proc.poll() is None, "the batch finished before it could be killed"
