@@ -7,6 +7,11 @@ from pathlib import Path
 
 import pytest
 
+# The local Ray the tests start runs without token authentication (a private test instance, never
+# a shared cluster). Ray 2.61 reads this when `ray` is imported (2.60 read it at ray.init), so it
+# is set here, before any test module imports ray; subprocesses inherit it.
+os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("OBJCOMP_SHARED_DATA", REPO.parent / "shared" / "data"))
 
