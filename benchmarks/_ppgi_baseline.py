@@ -76,8 +76,9 @@ class GenerativeModel(Protocol):
              rng: np.random.Generator) -> tuple[Any, Hashable, float, bool]: ...
 
 
-# The policy graph types and two helpers did not change; they are imported, not copied.
+# The policy graph types and the helpers that did not change are imported, not copied.
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode  # noqa: E402
+from objcomp_replay.planning.ppgi.solver import PPGI as _Current  # noqa: E402
 from objcomp_replay.planning.ppgi.solver import _merge_duplicates, _systematic_resample  # noqa: E402
 
 
@@ -203,8 +204,10 @@ class PPGI:
                            root_action_values=best_root_values, stats=stats)
 
     # --------------------------------------------------------------- particles
-    def _rng(self, purpose: int, index: int = 0, sub: int = 0) -> np.random.Generator:
-        return np.random.default_rng(np.random.SeedSequence([self.seed & 0xFFFFFFFFFFFFFFFF, purpose, index, sub]))
+    # seed streams and the random initial graph did not change: the current solver's are used
+    _rng = _Current._rng
+    _random_layers = _Current._random_layers
+    _random_node = _Current._random_node
 
     def _prepare_particles(self, particles: Any) -> tuple[list, np.ndarray]:
         """Normalise the caller's belief to ``n_particles`` weighted states."""
@@ -253,19 +256,6 @@ class PPGI:
         return ns, obs, rew, term
 
     # ------------------------------------------------------------------ graphs
-    def _random_layers(self, rng: np.random.Generator) -> tuple[tuple[PolicyNode, ...], ...]:
-        """A random initial graph: random actions, every edge the default to a random next node."""
-        layers = []
-        for t in range(self.horizon):
-            n_nodes = 1 if t == 0 else self.width
-            n_next = self.width if t + 1 < self.horizon else 0
-            layers.append(tuple(self._random_node(rng, n_next) for _ in range(n_nodes)))
-        return tuple(layers)
-
-    def _random_node(self, rng: np.random.Generator, n_next: int) -> PolicyNode:
-        a = self.actions[int(rng.integers(len(self.actions)))]
-        return PolicyNode(action=a, edges={}, default=int(rng.integers(n_next)) if n_next else 0)
-
     def _warm_layers(self, graph: PolicyGraph, rng: np.random.Generator) -> tuple[tuple[PolicyNode, ...], ...]:
         """Shift a previous graph's remaining layers to the root and fit them to this planner.
 
