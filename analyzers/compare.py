@@ -86,17 +86,14 @@ def step_timings(recordings: Recordings, skipped: list[str] | None = None) -> pd
     appended to ``skipped`` (the CLI turns a non-empty list into exit 2).
     """
     table = recordings.timings
-    damaged: set[str] = set()
     for problem in recordings.problems:
         name, _, reason = problem.partition(": ")
-        damaged.add(Path(name).stem)
         text = f"{name}: left out of the timings: {reason}"
         warnings.warn(text, stacklevel=2)
         if skipped is not None:
             skipped.append(text)
-    if damaged and not table.empty:
-        keep = ~table["episode"].map(lambda e: Path(str(e)).stem in damaged)
-        table = table[keep].reset_index(drop=True)
+    if recordings.damaged and not table.empty:
+        table = table[~table["episode"].isin(recordings.damaged)].reset_index(drop=True)
     return table
 
 

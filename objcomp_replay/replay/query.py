@@ -181,6 +181,8 @@ class Recordings:
     source: str | Path | Iterable[str | Path]
     workers: int = 1
     problems: list[str] = field(default_factory=list)  # recordings (partly) unreadable, and why
+    # ``episode`` keys of the recordings whose per-step tables are missing or partial
+    damaged: set[str] = field(default_factory=set)
 
     def __post_init__(self) -> None:
         from objcomp_replay.replay.parallel import episode_paths
@@ -215,14 +217,16 @@ class Recordings:
             from objcomp_replay.replay.parallel import map_recordings
 
             parts: dict[str, list[pd.DataFrame]] = {name: [] for name in STEP_TABLES}
-            for (path, _), res, err in map_recordings(load_recording, self._items,
-                                                      workers=self.workers):
+            for (path, name), res, err in map_recordings(load_recording, self._items,
+                                                         workers=self.workers):
                 if res is None:
                     self.problems.append(f"{Path(path).name}: {err}")
+                    self.damaged.add(name)
                     continue
                 tables, problem = res
                 if problem:
                     self.problems.append(f"{Path(path).name}: {problem}")
+                    self.damaged.add(name)
                 for name in STEP_TABLES:
                     if not tables[name].empty:
                         parts[name].append(tables[name])
