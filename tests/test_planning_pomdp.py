@@ -222,3 +222,30 @@ def test_a_blocked_grasp_waits_for_its_blocker_and_leaves_no_failure_behind() ->
     cleared = [s for s, o in zip(ns, obs) if model.decode_observation(o)[0] == 1]
     _, _, rew, _ = model.step_batch(cleared, bottom, rng)
     assert rew.mean() > 0.5
+
+
+@pytest.mark.parametrize("task,hallucinate", [("clearing", False), ("search", True)])
+def test_step_array_with_mixed_actions_is_the_grouped_step_batch(task: str, hallucinate: bool) -> None:
+    """One compiled call per layer (step_array) gives every row exactly what one step_batch call per
+    action group gives it, random numbers included: the solver's two paths plan alike."""
+    model = model_for(task, hallucinate)
+    states = model.initial_particles(300, np.random.default_rng(11))
+    # walk a few layers so that failures, moved and revealed objects are in the states
+    pick = np.random.default_rng(12)
+    S = model.states_array(states)
+    for layer in range(4):
+        acts = pick.integers(0, len(model.actions()), size=S.shape[0])
+        rng_a, rng_b = np.random.default_rng(layer), np.random.default_rng(layer)
+        NS, codes, rew, term = model.step_array(S, acts, rng_a)
+        rows = list(S)
+        for ai in np.unique(acts):  # the reference: increasing action index, array order within
+            sel = np.flatnonzero(acts == ai)
+            ns, obs, r, t = model.step_batch([rows[i].tobytes() for i in sel], model.actions()[ai], rng_b)
+            for j, i in enumerate(sel):
+                assert ns[j] == NS[i].tobytes()
+                assert obs[j] == model.observation(int(codes[i]))
+                assert r[j] == rew[i] and t[j] == term[i]
+        assert rng_a.random() == rng_b.random()  # both paths drew the same amount
+        S = NS
+    with pytest.raises(InputError, match="action index"):
+        model.step_array(S[:2], np.array([0, len(model.actions())]), np.random.default_rng(0))

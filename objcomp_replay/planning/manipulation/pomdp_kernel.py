@@ -1,10 +1,16 @@
-"""The compiled inner loop of the manipulation POMDP's grasp step (numba).
+"""The compiled inner loop of the manipulation POMDP's step (numba).
 
-PPGI steps about a million particles per decision at paper-like sizes; a vectorised numpy step
-still costs tens of microseconds per particle there (dense (P, H) arithmetic where each particle
-touches a handful of hypotheses), so the grasp step loops per particle in compiled code, visiting
-only the hypotheses the grasp can act on, the moved ones and the ones it may uncover. Random numbers
-are drawn by the caller from its numpy Generator, so results stay a function of the seed.
+PPGI steps millions of particles per decision at paper-like sizes; a vectorised numpy step still
+costs tens of microseconds per particle there (dense (P, H) arithmetic where each particle touches
+a handful of hypotheses), so the step loops per particle in compiled code, visiting only the
+hypotheses the grasp can act on, the moved ones and the ones the move uncovers. One call steps a
+whole layer of a pass, every row with its own action. Random numbers are drawn by the caller from
+its numpy Generator (one block, laid out as documented in ``step_rows``), so results stay a
+function of the seed.
+
+The per-row logic is written out inside the loop on purpose: as a separate jitted function called
+per row, numba's reference counting of its ~15 array arguments doubled the cost of a step
+(measured: 116 -> 250 ns per particle on a 37-hypothesis pile).
 
 Per-hypothesis state code (one int16): bits 0-2 location + 1 (0 not in the composition, 1 table,
 2 red box, 3 green box, 4 off table), bit 3 fully red, bits 4-5 hidden object + 1 (0 none,
@@ -23,6 +29,8 @@ ATTR_BIT = 8
 HID_SHIFT = 4
 HRED_BIT = 64
 
+KIND_STOP, KIND_GRASP, KIND_REVEALED = 0, 1, 2
+
 
 @njit(cache=True)
 def _occlusion(h, occ0, drop, moved, n_moved):
@@ -37,16 +45,86 @@ def _occlusion(h, occ0, drop, moved, n_moved):
 
 
 @njit(cache=True)
-def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, drop, p_max, decay,
-               tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc, hallucinate, u, u_hid, u_read,
-               obs, rew):
-    """Step every row of ``S`` (P, D) int16 in place for the grasp in ``slot`` (hypothesis ``k``)."""
-    P = S.shape[0]
+def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
+    """Per (slot, candidate): the success ``step_rows`` computes while nothing covering the
+    candidate has moved -- the same expression in the same compiled code, so using it is exact."""
+    out = np.empty(cand_flat.shape[0], np.float64)
+    for i in range(cand_off.shape[0] - 1):
+        for c in range(cand_off[i], cand_off[i + 1]):
+            x = cand_flat[c]
+            o = occ0[x]
+            if o < 0.0:
+                o = 0.0
+            elif o > 1.0:
+                o = 1.0
+            out[c] = quality[i, x] * p_max * math.exp(-decay * o)
+    return out
+
+
+@njit(cache=True)
+def step_rows(S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
+              cand, cand_off, succ0, blk, blk_off, unc, unc_drop, unc_off, quality, grasp_h,
+              occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
+              hallucinate, rev_success, invalid_penalty, U, obs, rew, term, radix_off, radix_mult,
+              codes):
+    """Step every row of ``S`` (P, D) int16 in place with its own action index ``acts[p]``.
+
+    ``kind`` per action: 0 stop, 1 grasp (slot ``slot_of``, destination code ``dest_of``),
+    2 grasp the revealed object. Random numbers: one stream ``U`` in which the rows of action a
+    (in array order; ``group_size[a]`` of them) own the block starting at ``group_base[a]`` --
+    for a grasp its ``u`` (n), then ``u_hid`` (n), then ``u_read`` (n, max(n_read, 1)) row-major;
+    for a revealed-object grasp its ``u`` (n). That is exactly what one ``rng.random`` call per
+    block in increasing action order draws, so one call here equals one call per action group.
+
+    A grasp acts on the on-table candidate with the highest success; success is
+    quality x p_max x exp(-decay x occlusion), the occlusion lowered by what has moved; a blocked
+    grasp does nothing; a repeat of a failed grasp at an unchanged occlusion cannot succeed. On
+    success the object moves, a hidden object behind it is revealed (and read), and the up to
+    ``n_read`` hypotheses the move uncovers most are read, reported in hypothesis order.
+
+    With ``radix_mult`` non-empty, ``codes[p]`` receives row p's observation as one int (its digits
+    plus ``radix_off`` in that mixed radix), which is what the solver routes particles by.
+    """
     H = occ0.shape[0]
+    Rm = max(n_read, 1)
     moved = np.empty(H, np.int64)
-    top_h = np.empty(max(n_read, 1), np.int64)
-    top_v = np.empty(max(n_read, 1), np.float64)
-    for p in range(P):
+    top_h = np.empty(Rm, np.int64)
+    top_v = np.empty(Rm, np.float64)
+    seen = np.zeros(kind.shape[0], np.int64)  # rows of each action so far: a row's rank in its group
+    for p in range(S.shape[0]):
+        a = acts[p]
+        kd = kind[a]
+        if kd == KIND_STOP:
+            obs[p, 0] = -3
+            term[p] = True
+            continue
+        r = seen[a]
+        seen[a] = r + 1
+        base = group_base[a]
+        dest = dest_of[a]
+        if kd == KIND_REVEALED:  # the first revealed object still on the table
+            h = -1
+            for g in range(H):
+                if ((S[p, 1 + g] >> HID_SHIFT) & 3) == 2:
+                    h = g
+                    break
+            if h < 0:
+                rew[p] = -invalid_penalty
+                continue
+            if not U[base + r] < rev_success:
+                continue
+            c0 = S[p, 1 + h]
+            S[p, 1 + h] = (c0 & ~(3 << HID_SHIFT)) | (3 << HID_SHIFT)
+            if dest == 3:
+                rew[p] = 1.0
+            elif dest == 1:
+                rew[p] = 1.0 if (c0 & HRED_BIT) != 0 else -1.0
+            obs[p, 0] = -2 - h
+            continue
+        # ---- a grasp of slot i
+        n = group_size[a]
+        i = slot_of[a]
+        k = grasp_h[i]
         n_moved = 0
         for g in range(H):
             if (S[p, 1 + g] & LOC_MASK) > 1:
@@ -55,12 +133,22 @@ def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, 
         best = -1
         pb = 0.0
         bocc = 0.0
-        for c in range(cand.shape[0]):
+        for c in range(cand_off[i], cand_off[i + 1]):
             x = cand[c]
             if (S[p, 1 + x] & LOC_MASK) != 1:
                 continue
-            o = _occlusion(x, occ0, drop, moved, n_moved)
-            pr = quality_k[x] * p_max * math.exp(-decay * o)
+            o = occ0[x]
+            changed = False
+            for m in range(n_moved):
+                d = drop[x, moved[m]]
+                if d != 0.0:
+                    changed = True
+                    o -= d
+            if o < 0.0:
+                o = 0.0
+            elif o > 1.0:
+                o = 1.0
+            pr = quality[i, x] * p_max * math.exp(-decay * o) if changed else succ0[c]
             if pr > pb:
                 pb = pr
                 best = x
@@ -68,41 +156,40 @@ def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, 
         if best < 0:
             continue
         blocked = False
-        for b in range(blk.shape[0]):
+        for b in range(blk_off[i], blk_off[i + 1]):
             if (S[p, 1 + blk[b]] & LOC_MASK) == 1:
                 blocked = True
                 break
         if blocked:  # the fingers cannot get down: nothing is tried, nothing enters the history
             continue
-        fx = S[p, o_fx + slot]
+        fx = S[p, o_fx + i]
         if fx == -2 or fx == best:
             ref = _occlusion(k, occ0, drop, moved, n_moved) if fx == -2 else bocc
-            if abs(round(ref * occ_scale) - S[p, o_fo + slot]) <= tol_q:
+            if abs(round(ref * occ_scale) - S[p, o_fo + i]) <= tol_q:
                 pb = 0.0
-        if not u[p] < pb:
-            S[p, o_fx + slot] = best
-            S[p, o_fo + slot] = int(round(bocc * occ_scale))
+        if not U[base + r] < pb:
+            S[p, o_fx + i] = best
+            S[p, o_fo + i] = int(round(bocc * occ_scale))
             continue
         code = S[p, 1 + best]
         S[p, 1 + best] = (code & ~LOC_MASK) | (dest + 1)
-        red = (code & ATTR_BIT) != 0
         if dest == 3:
             rew[p] = 1.0
         elif dest == 1:
-            rew[p] = 1.0 if red else -1.0
+            rew[p] = 1.0 if (code & ATTR_BIT) != 0 else -1.0
         obs[p, 0] = best
         if hallucinate and ((code >> HID_SHIFT) & 3) == 1:
             code = S[p, 1 + best]
             S[p, 1 + best] = (code & ~(3 << HID_SHIFT)) | (2 << HID_SHIFT)
             truth = 1 if (code & HRED_BIT) != 0 else 0
-            obs[p, 1] = truth if u_hid[p] < rev_acc else 1 - truth
+            obs[p, 1] = truth if U[base + n + r] < rev_acc else 1 - truth
         if n_read == 0:
             continue
         n_top = 0
-        for c in range(reads.shape[0]):
-            h = reads[c]
-            d = drop[h, best]
-            if d <= 0.0 or (S[p, 1 + h] & LOC_MASK) != 1:
+        for c in range(unc_off[best], unc_off[best + 1]):  # uncovered by the move, ascending
+            h = unc[c]
+            d = unc_drop[c]
+            if (S[p, 1 + h] & LOC_MASK) != 1:
                 continue
             # insert into the top list (descending value, earlier index first on ties)
             pos = n_top
@@ -118,12 +205,14 @@ def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, 
             top_h[pos] = h
             if n_top < n_read:
                 n_top += 1
-        # report readings in hypothesis order
-        for a in range(1, n_top):
-            j = a
+        for q in range(1, n_top):  # report readings in hypothesis order
+            j = q
             while j > 0 and top_h[j - 1] > top_h[j]:
-                top_h[j - 1], top_h[j] = top_h[j], top_h[j - 1]
+                tmp = top_h[j - 1]
+                top_h[j - 1] = top_h[j]
+                top_h[j] = tmp
                 j -= 1
+        ub = base + 2 * n + r * Rm
         for j in range(n_top):
             h = top_h[j]
             o = _occlusion(h, occ0, drop, moved, n_moved) - drop[h, best]
@@ -132,4 +221,10 @@ def grasp_step(S, slot, o_fx, o_fo, dest, cand, blk, reads, quality_k, k, occ0, 
             acc = 1.0 - 0.5 * math.exp(acc_a + acc_b * 100.0 * (1.0 - o))
             truth = 1 if (S[p, 1 + h] & ATTR_BIT) != 0 else 0
             obs[p, 2 + 2 * j] = h
-            obs[p, 3 + 2 * j] = truth if u_read[p, j] < acc else 1 - truth
+            obs[p, 3 + 2 * j] = truth if U[ub + j] < acc else 1 - truth
+    if radix_mult.shape[0]:
+        for p in range(S.shape[0]):
+            v = 0
+            for c in range(radix_mult.shape[0]):
+                v += (np.int64(obs[p, c]) + radix_off[c]) * radix_mult[c]
+            codes[p] = v

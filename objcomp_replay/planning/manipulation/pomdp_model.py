@@ -39,7 +39,8 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.attributes import reading_accuracy
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable
-from objcomp_replay.planning.manipulation.pomdp_kernel import ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, grasp_step
+from objcomp_replay.planning.manipulation.pomdp_kernel import (
+    ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, step_rows, unoccluded_success)
 from objcomp_replay.planning.manipulation.success import occlusion_factor
 from objcomp_replay.tasks import TASK_OBJECTS, get_task
 from objcomp_replay.types import Action
@@ -124,20 +125,17 @@ class ManipulationPOMDP:
 
     # ------------------------------------------------------------------ tables
     def _prepare(self) -> None:
-        """Per offered grasp: the hypotheses it can act on, its blockers, the ones it may uncover."""
+        """Per offered grasp: the hypotheses it can act on and its blockers."""
         t = self.table
         self._drop = np.ascontiguousarray(t.occlusion_drop, dtype=np.float64)  # [x, g]
         self._occ0 = np.ascontiguousarray(t.occlusion, dtype=np.float64)
         self._quality = np.ascontiguousarray(t.quality, dtype=np.float64)
-        self._cand, self._blk, self._reads = [], [], []
+        self._cand, self._blk = [], []
         for k in self.grasps:
             # repeats are handled per particle: they expire when the occlusion changes
             cand = np.flatnonzero(t.quality[k] > 0) if t.feasible[k] else np.zeros(0, np.int64)
-            reads = (np.flatnonzero((t.occlusion_drop[:, cand] > 0).any(axis=1)) if cand.size
-                     else np.zeros(0, np.int64))
             self._cand.append(cand.astype(np.int64))
             self._blk.append(np.flatnonzero(t.blockers[k]).astype(np.int64))
-            self._reads.append(reads.astype(np.int64))
         self._rev_success = float(occlusion_factor(self.attr_params.revealed_occlusion,
                                                    self.success_params))
         self._rev_accuracy = float(reading_accuracy(self.attr_params.revealed_occlusion,
@@ -147,6 +145,47 @@ class ManipulationPOMDP:
         self._obs_index: dict[bytes, int] = {}  # step_array's observation codes and their bytes
         self._obs_keys: list[bytes] = []
         self._obs_radix = self._observation_radix()
+        self._no_radix = np.zeros(0, np.int64)
+        self._action_index = {a: i for i, a in enumerate(self._actions)}
+        self._action_tables()
+
+    def _action_tables(self) -> None:
+        """Per action index: kind, grasp slot and destination; the per-slot hypothesis lists as
+        flat arrays with offsets -- what ``step_rows`` needs to step a whole layer in one call."""
+        A = len(self._actions)
+        self._kind = np.zeros(A, np.int64)
+        self._slot_of = np.full(A, -1, np.int64)
+        self._dest_of = np.full(A, -1, np.int64)
+        for ai, a in enumerate(self._actions):
+            if a in self._grasp_of:
+                self._kind[ai] = 1
+                self._slot_of[ai], self._dest_of[ai] = self._grasp_of[a]
+            elif a.kind == GRASP_REVEALED:
+                self._kind[ai] = 2
+                self._dest_of[ai] = DEST_CODE[a.destination]
+        Rm = max(self.attr_params.max_readings, 1)
+        # random numbers one row of an action's group takes: u, u_hid, u_read (grasp); u (revealed)
+        self._draws = np.where(self._kind == 1, 2 + Rm, np.where(self._kind == 2, 1, 0)).astype(np.int64)
+
+        def ragged(lists: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+            off = np.zeros(len(lists) + 1, np.int64)
+            off[1:] = np.cumsum([x.size for x in lists])
+            flat = np.concatenate(lists).astype(np.int64) if lists else np.zeros(0, np.int64)
+            return np.ascontiguousarray(flat), off
+
+        self._cand_r, self._blk_r = ragged(self._cand), ragged(self._blk)
+        g = np.asarray(self.grasps, dtype=np.int64)
+        self._grasp_h = g
+        self._quality_k = (np.ascontiguousarray(self._quality[g]) if g.size
+                           else np.zeros((0, self.H), np.float64))
+        sp = self.success_params
+        self._succ0 = unoccluded_success(self._cand_r[0], self._cand_r[1], self._quality_k,
+                                         sp.p_max, sp.occlusion_decay, self._occ0)
+        # per hypothesis b: the hypotheses its move uncovers (ascending) and by how much
+        unc = [np.flatnonzero(self._drop[:, b] > 0) for b in range(self.H)]
+        self._unc_flat, self._unc_off = ragged(unc)
+        self._unc_drop = np.ascontiguousarray(
+            np.concatenate([self._drop[h, b] for b, h in enumerate(unc)]) if unc else np.zeros(0))
 
     def actions(self) -> tuple[Action, ...]:
         return self._actions
@@ -251,12 +290,42 @@ class ManipulationPOMDP:
     def _step_rows(self, S: np.ndarray, action: Action, rng: np.random.Generator
                    ) -> tuple[np.ndarray, np.ndarray]:
         """Step the (P, D) rows of ``S`` in place with one grasp action: (observation rows, rewards)."""
-        if action.kind == GRASP_REVEALED and self.hallucinate:
-            return self._grasp_revealed(S, DEST_CODE[action.destination], rng)
-        if action in self._grasp_of:
-            i, dest = self._grasp_of[action]
-            return self._grasp(S, i, dest, rng)
-        raise InputError(f"action {action!r} is not an action of this model")
+        ai = self._action_index.get(action)
+        if ai is None or self._kind[ai] == 0:
+            raise InputError(f"action {action!r} is not an action of this model")
+        obs, rew, _, _ = self._kernel(S, np.full(S.shape[0], ai, np.int64), rng)
+        return obs, rew
+
+    def _kernel(self, S: np.ndarray, a: np.ndarray, rng: np.random.Generator, *, codes: bool = False
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
+        """Step the rows of ``S`` in place, row p with action index ``a[p]``: (obs rows, rewards,
+        terminals, observation codes if asked for and the radix fits). The random numbers are
+        drawn as one block per action group in increasing action order (``pomdp_kernel.step_rows``
+        lays them out), a fixed number per row whatever the scene, so streams depend on the seed
+        and the rows' actions only."""
+        P = S.shape[0]
+        obs = np.full((P, self._obs_len), -1, dtype=_DT)
+        rew = np.zeros(P)
+        term = np.zeros(P, dtype=bool)
+        radix = self._obs_radix if codes else None
+        out = np.empty(P if radix is not None else 0, dtype=np.int64)
+        if P == 0:
+            return obs, rew, term, out if radix is not None else None
+        size = np.bincount(a, minlength=len(self._actions))
+        draws = size * self._draws
+        base = np.concatenate(([0], np.cumsum(draws)[:-1]))
+        U = rng.random(int(draws.sum()))
+        sp, ap = self.success_params, self.attr_params
+        (cf, co), (bf, bo) = self._cand_r, self._blk_r
+        r_off, r_mult = radix if radix is not None else (self._no_radix, self._no_radix)
+        step_rows(S, a, self._kind, self._slot_of, self._dest_of, base, size, self.o_fx,
+                  self.o_fo, cf, co, self._succ0, bf, bo, self._unc_flat, self._unc_drop,
+                  self._unc_off, self._quality_k, self._grasp_h, self._occ0, self._drop,
+                  sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
+                  float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
+                  self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
+                  U, obs, rew, term, r_off, r_mult, out)
+        return obs, rew, term, out if radix is not None else None
 
     # ------------------------------------------- the solver's array protocol
     def states_array(self, states: Sequence[bytes]) -> np.ndarray:
@@ -276,35 +345,23 @@ class ManipulationPOMDP:
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``step_batch`` on a (P, D) state array, row i taking action ``actions()[actions[i]]``.
 
-        Rows are grouped by action (increasing index, array order within a group) and every group
-        is one ``step_batch`` step, so the random numbers are exactly those of the solver's
-        per-action path. Observations come back as int codes of this model (``observation``).
+        One compiled call for the whole array (``pomdp_kernel.step_rows``). The random numbers are
+        one draw laid out as the per-action path takes them -- rows grouped by action (increasing
+        index, array order within a group), each group's blocks as ``pomdp_kernel.step_rows`` reads them -- so the
+        result is exactly that of one ``step_batch`` call per group (a test holds the two paths to
+        the same plans). Observations come back as int codes of this model (``observation``).
         """
         S = np.array(S, dtype=_DT, copy=True)
-        a = np.asarray(actions).reshape(-1).astype(np.int16 if len(self._actions) < 1 << 15 else np.int64)
+        a = np.asarray(actions).reshape(-1).astype(np.int64)
         P = S.shape[0]
         if S.ndim != 2 or S.shape[1] != self.size or a.size != P:
             raise InputError(f"step_array needs ({P}, {self.size}) states and {P} actions")
-        obs = np.empty((P, self._obs_len), dtype=_DT)
-        rew = np.zeros(P)
-        term = np.zeros(P, dtype=bool)
-        order = np.argsort(a, kind="stable")
-        sa = a[order]
-        bounds = np.concatenate(([0], np.flatnonzero(sa[1:] != sa[:-1]) + 1, [P]))
-        for g in range(bounds.size - 1):
-            sel = order[bounds[g]:bounds[g + 1]]
-            ai = int(sa[bounds[g]])
-            if not 0 <= ai < len(self._actions):
-                raise InputError(f"action index {ai} is not one of the {len(self._actions)} actions")
-            action = self._actions[ai]
-            if action.kind == "stop":
-                obs[sel] = np.frombuffer(self._stop_obs, dtype=_DT)
-                term[sel] = True
-                continue
-            sub = S[sel]
-            o, r = self._step_rows(sub, action, rng)
-            S[sel], obs[sel], rew[sel] = sub, o, r
-        return S, self._obs_codes(obs), rew, term
+        A = len(self._actions)
+        if P and (int(a.min()) < 0 or int(a.max()) >= A):
+            bad = int(a.min()) if int(a.min()) < 0 else int(a.max())
+            raise InputError(f"action index {bad} is not one of the {A} actions")
+        obs, rew, term, codes = self._kernel(S, a, rng, codes=True)
+        return S, (codes if codes is not None else self._obs_codes(obs)), rew, term
 
     def _obs_codes(self, obs: np.ndarray) -> np.ndarray:
         """Int code per observation row: its digits in a mixed radix when the code fits in int64,
@@ -343,43 +400,3 @@ class ManipulationPOMDP:
             mult.append(m)
             m *= v
         return (np.array(offsets, np.int64), np.array(mult[::-1], np.int64))
-
-    def _grasp(self, S: np.ndarray, i: int, dest: int, rng: np.random.Generator
-               ) -> tuple[np.ndarray, np.ndarray]:
-        P = S.shape[0]
-        R = self.attr_params.max_readings
-        obs = np.full((P, self._obs_len), -1, dtype=_DT)
-        rew = np.zeros(P)
-        # a fixed number of draws per call, whatever the scene: streams depend on the seed only
-        u = rng.random(P)
-        u_hid = rng.random(P)
-        u_read = rng.random((P, max(R, 1)))
-        sp = self.success_params
-        k = self.grasps[i]
-        grasp_step(S, i, self.o_fx, self.o_fo, dest, self._cand[i], self._blk[i], self._reads[i],
-                   self._quality[k], k, self._occ0, self._drop, sp.p_max, sp.occlusion_decay,
-                   sp.same_occlusion_tol * OCC_SCALE, float(OCC_SCALE), R,
-                   self.attr_params.obs_a, self.attr_params.obs_b, self._rev_accuracy,
-                   self.hallucinate, u, u_hid, u_read, obs, rew)
-        return obs, rew
-
-    def _grasp_revealed(self, S: np.ndarray, dest: int, rng: np.random.Generator
-                        ) -> tuple[np.ndarray, np.ndarray]:
-        P, H = S.shape[0], self.H
-        obs = np.full((P, self._obs_len), -1, dtype=_DT)
-        u = rng.random(P)
-        codes = S[:, self.o_code:self.o_code + H].astype(np.int64)
-        avail = ((codes >> HID_SHIFT) & 3) == 2  # revealed, still on the table
-        has = avail.any(axis=1)
-        rew = np.where(has, 0.0, -self.config.invalid_action_penalty)
-        h = np.argmax(avail, axis=1)
-        ok = has & (u < self._rev_success)
-        rs, hs = np.flatnonzero(ok), h[ok]
-        if rs.size:
-            c = codes[rs, hs]
-            S[rs, self.o_code + hs] = ((c & ~(3 << HID_SHIFT)) | (3 << HID_SHIFT)).astype(_DT)
-            red = (c & HRED_BIT) != 0
-            rew[rs] = (np.ones(rs.size) if dest == LOC_OFF else
-                       np.where(red, 1.0, -1.0) if dest == LOC_RED else np.zeros(rs.size))
-            obs[rs, 0] = -2 - hs
-        return obs, rew

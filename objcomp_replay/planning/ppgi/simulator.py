@@ -25,6 +25,7 @@ from collections.abc import Hashable, Sequence
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from objcomp_replay.errors import InputError
 
@@ -184,15 +185,28 @@ class Simulator:
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
             return np.asarray(out, dtype=np.int64)
-        uniq, inv = np.unique(obs, return_inverse=True)
+        inv, uniq = pd.factorize(obs)  # distinct codes in order of first appearance (hashing)
         known = self._model_codes
-        for m in _in_first_appearance(obs):
-            if m not in known:
-                known[m] = self.code(self.model.observation(m))
-        return np.array([known[m] for m in uniq.tolist()], dtype=np.int64)[inv.reshape(-1)]
+        mapped = np.empty(len(uniq), dtype=np.int64)
+        for j, m in enumerate(uniq.tolist()):
+            c = known.get(m)
+            if c is None:
+                c = known[m] = self.code(self.model.observation(m))
+            mapped[j] = c
+        return mapped[inv]
+
+
+def unique_inverse(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(values, return_inverse=True)`` for int arrays, by hashing: the solver calls it
+    on every layer of every pass with 10^5 keys, where the sort of ``np.unique`` was a fifth of a
+    manipulation plan; the sort here is of the distinct keys only."""
+    inv, uniq = pd.factorize(values)
+    order = np.argsort(uniq)
+    rank = np.empty(order.size, dtype=np.int64)
+    rank[order] = np.arange(order.size)
+    return np.asarray(uniq)[order], rank[inv]
 
 
 def _in_first_appearance(values: np.ndarray) -> list[int]:
     """The distinct values of an int array in the order they first appear."""
-    uniq, first = np.unique(values, return_index=True)
-    return [int(v) for v in uniq[np.argsort(first)]]
+    return [int(v) for v in pd.unique(values)]

@@ -54,7 +54,7 @@ import numpy as np
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
-from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator
+from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator, unique_inverse
 
 # a policy graph's layers as the passes hand them around (root layer first)
 _Layers = tuple[tuple[PolicyNode, ...], ...]
@@ -143,7 +143,7 @@ class _Routes:
             return np.asarray(np.where(inside, table[nodes, np.minimum(codes, width - 1)],
                                        self._default[t][nodes]))
         big = int(codes.max(initial=0)) + 1
-        uniq, inv = np.unique(nodes * big + codes, return_inverse=True)
+        uniq, inv = unique_inverse(nodes * big + codes)
         default = self._default[t]
         tgt = np.array([table[v // big].get(v % big, default[v // big]) for v in uniq.tolist()],
                        dtype=np.int64)
@@ -531,8 +531,7 @@ class PPGI:
                 R = self._simulate(sim, routes, t + 1, start, ns[alive][np.tile(np.arange(nA), n_next)],
                                    rng).reshape(n_next, nA)
                 C = max(len(sim.keys), 1)
-                key_u, inv = np.unique(grp_i[alive] * C + codes[alive], return_inverse=True)
-                inv = inv.reshape(-1)
+                key_u, inv = unique_inverse(grp_i[alive] * C + codes[alive])
                 K = key_u.size
                 wa = W[alive]
                 sums = np.empty((K, n_next))
