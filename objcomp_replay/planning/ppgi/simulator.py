@@ -185,7 +185,8 @@ class Simulator:
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
             return np.asarray(out, dtype=np.int64)
-        inv, uniq = pd.factorize(obs)  # distinct codes in order of first appearance (hashing)
+        inv_any, uniq = pd.factorize(obs)  # distinct codes in order of first appearance (hashing)
+        inv: np.ndarray = np.asarray(inv_any, dtype=np.int64)
         known = self._model_codes
         mapped = np.empty(len(uniq), dtype=np.int64)
         for j, m in enumerate(uniq.tolist()):
@@ -200,7 +201,8 @@ def unique_inverse(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``np.unique(values, return_inverse=True)`` for int arrays, by hashing: the solver calls it
     on every layer of every pass with 10^5 keys, where the sort of ``np.unique`` was a fifth of a
     manipulation plan; the sort here is of the distinct keys only."""
-    inv, uniq = pd.factorize(values)
+    inv_any, uniq = pd.factorize(values)
+    inv: np.ndarray = np.asarray(inv_any, dtype=np.int64)
     order = np.argsort(uniq)
     rank = np.empty(order.size, dtype=np.int64)
     rank[order] = np.arange(order.size)
