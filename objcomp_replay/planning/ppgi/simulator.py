@@ -194,7 +194,7 @@ class Simulator:
             if c is None:
                 c = known[m] = self.code(self.model.observation(m))
             mapped[j] = c
-        return mapped[inv]
+        return np.take(mapped, inv)
 
 
 def unique_inverse(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

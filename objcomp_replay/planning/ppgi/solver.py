@@ -147,7 +147,7 @@ class _Routes:
         default = self._default[t]
         tgt = np.array([table[v // big].get(v % big, default[v // big]) for v in uniq.tolist()],
                        dtype=np.int64)
-        return tgt[inv.reshape(-1)]
+        return np.take(tgt, inv)
 
 
 class PPGI:
