@@ -42,6 +42,12 @@ def agreement_matrix(cf: pd.DataFrame) -> pd.DataFrame:
     column = "action_key" if "action_key" in cf.columns else "action"
     wide = cf.pivot_table(index=["episode", "step"], columns="method", values=column,
                           aggfunc="first")
+    return agreement_of_choices(wide)
+
+
+def agreement_of_choices(wide: pd.DataFrame) -> pd.DataFrame:
+    """Share of rows (decision points) at which two columns (methods) hold the same choice;
+    a method's missing entries (NaN) leave those rows out of its pairs."""
     methods = method_order(wide.columns)
     out = pd.DataFrame(np.nan, index=pd.Index(methods, name="method"),
                        columns=pd.Index(methods, name="other"))

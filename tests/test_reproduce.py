@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -59,6 +60,14 @@ def test_reproduce_search_model_on_two_scenes_is_deterministic(tmp_path):
     table, results = _outputs(out, METHODS, [0, 1])
     assert set(table["truth_source"]) == {TRUTH_GROUND}
     assert results["truth_source"] == {TRUTH_GROUND: len(table)}
+    # the first decisions of the methods on the same initial belief, compared pairwise
+    first = pd.DataFrame(results["first_decision_agreement"])
+    assert sorted(first.index) == sorted(METHODS) and (np.diag(first.loc[METHODS, METHODS]) == 1).all()
+    firsts = table.assign(a=table["actions"].str.split(" | ", regex=False).str[0])
+    wide = firsts.pivot_table(index="scene", columns="method", values="a", aggfunc="first")
+    assert first.loc["pomdp", "max-utility"] == (wide["pomdp"] == wide["max-utility"]).mean()
+    assert "first-decision agreement" in (out / "report.txt").read_text()
+    assert (out / "agreement.png").stat().st_size > 0
     # the same recorded initial scenes again: the same rollouts, bit for bit
     again = tmp_path / "again"
     assert main(["reproduce", "--experiment", "search-model", "--scenes", "2", "--max-steps", "2",

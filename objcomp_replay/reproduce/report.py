@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from analyzers.compare import build_report, format_report
-from analyzers.decisions import finished_early
+from analyzers.decisions import agreement_of_choices, finished_early
 from analyzers.plots import new_figure, plot_agreement, plot_rewards, save_figure
 from analyzers.rewards import method_order
 
@@ -42,6 +42,22 @@ def early_by_executed(cf: pd.DataFrame) -> pd.DataFrame:
     return out.sort_values(["executed_method"], key=lambda s: s.map(order), kind="stable"
                            ).reset_index(drop=True)[["executed_method", "method", "episodes",
                                                      "steps", "early_steps", "early_episodes"]]
+
+
+def first_decision_agreement(table: pd.DataFrame) -> pd.DataFrame:
+    """Model experiment: how often two methods make the same first move from the same initial
+    belief (per scene and run). Later steps have no common belief to compare on -- each method's
+    rollout has moved different objects by then -- so the model protocol's agreement is the first
+    decision's; the physics experiments compare every step counterfactually instead."""
+    if table.empty or "actions" not in table.columns:
+        return pd.DataFrame()
+    first = table.assign(first=table["actions"].fillna("").str.split(" | ", regex=False).str[0],
+                         point=table["scene"].astype(str) + "/" + table["run"].astype(str))
+    first = first[first["first"] != ""]
+    if first.empty:
+        return pd.DataFrame()
+    return agreement_of_choices(first.pivot_table(index="point", columns="method", values="first",
+                                                  aggfunc="first"))
 
 
 def counts_by_method(table: pd.DataFrame) -> pd.DataFrame:
@@ -76,6 +92,10 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
              f"{len(table)} episodes", format_report(rep)]
     if not early.empty:
         parts += ["", "== would have finished early, per executed method", early.to_string(index=False)]
+    first = first_decision_agreement(table) if cf.empty and "run" in table.columns else pd.DataFrame()
+    if not first.empty:
+        parts += ["", "== first-decision agreement (same initial belief; share of scenes x runs)",
+                  first.to_string(float_format=lambda v: f"{v:.2f}")]
     parts += ["", "== counts per method", counts.to_string(index=False)]
     parts += ["", f"== the paper: {PAPER.get(experiment, '')}"]
     text = "\n".join(parts) + "\n"
@@ -84,9 +104,10 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
     fig = new_figure(5.0, 3.6)
     plot_rewards(rep.summary, fig.add_subplot(1, 1, 1))
     save_figure(fig, out / "rewards.png")
-    if not rep.agreement.empty:
+    agreement = rep.agreement if not rep.agreement.empty else first
+    if not agreement.empty:
         fig = new_figure(4.6, 3.8)
-        plot_agreement(rep.agreement, fig.add_subplot(1, 1, 1))
+        plot_agreement(agreement, fig.add_subplot(1, 1, 1))
         save_figure(fig, out / "agreement.png")
     results = {
         "experiment": experiment, "n_scenes": int(table["scene"].nunique()),
@@ -96,6 +117,7 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
                     if not k.conover.empty},
         "mann_whitney": rep.significance.mann_whitney_table().to_dict(orient="records"),
         "agreement": rep.agreement.to_dict() if not rep.agreement.empty else {},
+        "first_decision_agreement": first.to_dict() if not first.empty else {},
         "finished_early": early.to_dict(orient="records"),
         "counts": counts.to_dict(orient="records"),
         "paper": PAPER.get(experiment, ""), **(extra or {}),
