@@ -249,3 +249,112 @@ def test_step_array_with_mixed_actions_is_the_grouped_step_batch(task: str, hall
         S = NS
     with pytest.raises(InputError, match="action index"):
         model.step_array(S[:2], np.array([0, len(model.actions())]), np.random.default_rng(0))
+
+
+def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: int, u: float,
+                    u_hid: float, u_read: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """§5.2's grasp written plainly, one particle (the compiled kernel's shortcuts must agree)."""
+    from objcomp_replay.planning.manipulation.pomdp_kernel import ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK
+
+    H, t, sp, ap = model.H, model.table, model.success_params, model.attr_params
+    row = row.copy()
+    obs = np.full(model._obs_len, -1, np.int16)
+    code = row[1:1 + H].astype(np.int64)
+    moved = [g for g in range(H) if (code[g] & LOC_MASK) > 1]
+
+    def occ(h: int) -> float:
+        o = t.occlusion[h]
+        for g in moved:
+            o -= t.occlusion_drop[h, g]
+        return min(max(o, 0.0), 1.0)
+
+    k = model.grasps[slot]
+    best, pb, bocc = -1, 0.0, 0.0
+    for x in model._cand[slot]:  # candidate order, the first of equals
+        if (code[x] & LOC_MASK) == 1:
+            pr = t.quality[k, x] * sp.p_max * np.exp(-sp.occlusion_decay * occ(x))
+            if pr > pb:
+                best, pb, bocc = int(x), pr, occ(x)
+    if best < 0 or any((code[b] & LOC_MASK) == 1 for b in model._blk[slot]):
+        return row, obs, 0.0
+    fx = row[model.o_fx + slot]
+    if fx in (-2, best):
+        ref = occ(k) if fx == -2 else bocc
+        if abs(round(ref * OCC) - row[model.o_fo + slot]) <= sp.same_occlusion_tol * OCC:
+            pb = 0.0
+    if not u < pb:
+        row[model.o_fx + slot], row[model.o_fo + slot] = best, int(round(bocc * OCC))
+        return row, obs, 0.0
+    row[1 + best] = (code[best] & ~LOC_MASK) | (dest + 1)
+    red = (code[best] & ATTR_BIT) != 0
+    reward = 1.0 if dest == LOC_OFF else (1.0 if red else -1.0) if dest == LOC_RED else 0.0
+    obs[0] = best
+    if model.hallucinate and ((code[best] >> HID_SHIFT) & 3) == 1:
+        row[1 + best] = (row[1 + best] & ~(3 << HID_SHIFT)) | (2 << HID_SHIFT)
+        truth = int((code[best] & HRED_BIT) != 0)
+        obs[1] = truth if u_hid < model._rev_accuracy else 1 - truth
+    up = [(t.occlusion_drop[h, best], h) for h in range(H)
+          if t.occlusion_drop[h, best] > 0 and (code[h] & LOC_MASK) == 1]
+    up.sort(key=lambda v: (-v[0], v[1]))  # most uncovered first, lower index among equals
+    for j, (_, h) in enumerate(sorted(up[:ap.max_readings], key=lambda v: v[1])):
+        o = max(occ(h) - t.occlusion_drop[h, best], 0.0)
+        acc = 1.0 - 0.5 * np.exp(ap.obs_a + ap.obs_b * 100.0 * (1.0 - o))
+        truth = int((code[h] & ATTR_BIT) != 0)
+        obs[2 + 2 * j], obs[3 + 2 * j] = h, truth if u_read[j] < acc else 1 - truth
+    return row, obs, reward
+
+
+OCC = 10_000
+
+
+def clutter_model(task: str, hallucinate: bool) -> ManipulationPOMDP:
+    """A 4x2 synthetic pile and its sampled belief (about 40 overlapping hypotheses, so moves
+    change other candidates' occlusion and ties and blockers occur)."""
+    from objcomp_replay.belief import estimate_belief
+    from objcomp_replay.planning import HistorySuccessModel
+    from objcomp_replay.planning.action_set import restrict_action_set
+    from objcomp_replay.planning.synthetic import pile as synthetic_pile
+    from objcomp_replay.types import Workspace
+
+    boxes, pair = synthetic_pile(4, 2, seed=0)
+    pc = make_percept(boxes, pair_prob=pair)
+    belief = estimate_belief(pc, [], success_model=HistorySuccessModel(), hallucinate=True,
+                             workspace=Workspace(), seed=0)
+    cfg = PlannerConfig()
+    table = build_hypothesis_table(pc, belief, [], cfg)
+    grasps = restrict_action_set(table.root_success(), table.hyp_prob, cfg.max_grasps).grasps
+    kw = dict(hidden_prob=belief.hidden_prob, hidden_p_red=belief.hidden_p_red) if hallucinate else {}
+    return ManipulationPOMDP(table, task, grasps, cfg, **kw)
+
+
+@pytest.mark.parametrize("task,hallucinate,pile_kind", [("clearing", False, "small"),
+                                                        ("search", True, "small"),
+                                                        ("search", True, "clutter"),
+                                                        ("clearing", False, "clutter")])
+def test_compiled_grasp_is_the_plain_rule(task: str, hallucinate: bool, pile_kind: str) -> None:
+    model = model_for(task, hallucinate) if pile_kind == "small" else clutter_model(task, hallucinate)
+    S = model.states_array(model.initial_particles(400, np.random.default_rng(21)))
+    grasps = [i for i, a in enumerate(model.actions()) if a.kind == "grasp"]
+    pick = np.random.default_rng(22)
+    R = max(model.attr_params.max_readings, 1)
+    checked = moved_rows = rechosen = 0
+    for layer in range(5):
+        ai = grasps[int(pick.integers(len(grasps)))]
+        slot, dest = model._grasp_of[model.actions()[ai]]
+        U = np.random.default_rng(layer).random(S.shape[0] * (2 + R))
+        NS, codes, rew, _ = model.step_array(S, np.full(S.shape[0], ai), np.random.default_rng(layer))
+        P = S.shape[0]
+        for p in range(P):
+            row, obs, r = reference_grasp(model, S[p], slot, dest, U[p], U[P + p],
+                                          U[2 * P + p * R:2 * P + (p + 1) * R])
+            assert np.array_equal(row, NS[p]) and r == rew[p]
+            assert obs.tobytes() == model.observation(int(codes[p]))
+            checked += 1
+            moved_rows += int(any((S[p, 1:1 + model.H] & 7) > 1))
+            rechosen += int(obs[0] >= 0 and moved_rows and any(
+                model.table.occlusion_drop[obs[0], g] != 0 for g in np.flatnonzero((S[p, 1:1 + model.H] & 7) > 1)))
+        # walk on with random actions so that later layers see moved and failed hypotheses
+        S, *_ = model.step_array(NS, pick.integers(1, len(model.actions()), P), np.random.default_rng(99))
+    assert checked == 2000 and moved_rows > 500
+    if pile_kind == "clutter":  # grasps of objects whose occlusion an earlier move changed
+        assert rechosen > 50, rechosen
