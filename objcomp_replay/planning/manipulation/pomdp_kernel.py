@@ -62,13 +62,16 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
 
 
 @njit(cache=True)
-def step_rows(S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
+def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
               cand, cand_off, succ0, order, cand_pos, blk, blk_off, unc, unc_drop, unc_off,
               cov, cov_off, quality, grasp_h,
               occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
               hallucinate, rev_success, invalid_penalty, U, obs, rew, term, radix_off, radix_mult,
               codes):
-    """Step every row of ``S`` (P, D) int16 in place with its own action index ``acts[p]``.
+    """Step every row of ``S_in`` (P, D) int16 with its own action index ``acts[p]`` into ``S``
+    (which may be ``S_in`` itself); ``obs``, ``rew`` and ``term`` are written whole (they may come
+    uninitialised): a row is copied, cleared and stepped while it is in cache, instead of numpy
+    passes over the whole layer first.
 
     ``kind`` per action: 0 stop, 1 grasp (slot ``slot_of``, destination code ``dest_of``),
     2 grasp the revealed object. Random numbers: one stream ``U`` in which the rows of action a
@@ -92,7 +95,14 @@ def step_rows(S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_f
     top_h = np.empty(Rm, np.int64)
     top_v = np.empty(Rm, np.float64)
     seen = np.zeros(kind.shape[0], np.int64)  # rows of each action so far: a row's rank in its group
+    D = S.shape[1]
     for p in range(S.shape[0]):
+        for c in range(D):
+            S[p, c] = S_in[p, c]
+        for c in range(obs.shape[1]):
+            obs[p, c] = -1
+        rew[p] = 0.0
+        term[p] = False
         a = acts[p]
         kd = kind[a]
         if kd == KIND_STOP:

@@ -308,21 +308,22 @@ class ManipulationPOMDP:
         obs, rew, _, _ = self._kernel(S, np.full(S.shape[0], ai, np.int64), rng)
         return obs, rew
 
-    def _kernel(self, S: np.ndarray, a: np.ndarray, rng: np.random.Generator, *, codes: bool = False
+    def _kernel(self, S: np.ndarray, a: np.ndarray, rng: np.random.Generator, *, codes: bool = False,
+                out: np.ndarray | None = None
                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray | None]:
-        """Step the rows of ``S`` in place, row p with action index ``a[p]``: (obs rows, rewards,
-        terminals, observation codes if asked for and the radix fits). The random numbers are
-        drawn as one block per action group in increasing action order (``pomdp_kernel.step_rows``
-        lays them out), a fixed number per row whatever the scene, so streams depend on the seed
-        and the rows' actions only."""
+        """Step the rows of ``S``, row p with action index ``a[p]``, into ``out`` (default: ``S``
+        itself): (obs rows, rewards, terminals, observation codes if asked for and the radix
+        fits). The random numbers are drawn as one block per action group in increasing action
+        order (``pomdp_kernel.step_rows`` lays them out), a fixed number per row whatever the
+        scene, so streams depend on the seed and the rows' actions only."""
         P = S.shape[0]
-        obs = np.full((P, self._obs_len), -1, dtype=_DT)
-        rew = np.zeros(P)
-        term = np.zeros(P, dtype=bool)
+        obs = np.empty((P, self._obs_len), dtype=_DT)
+        rew = np.empty(P)
+        term = np.empty(P, dtype=bool)
         radix = self._obs_radix if codes else None
-        out = np.empty(P if radix is not None else 0, dtype=np.int64)
+        code_out = np.empty(P if radix is not None else 0, dtype=np.int64)
         if P == 0:
-            return obs, rew, term, out if radix is not None else None
+            return obs, rew, term, code_out if radix is not None else None
         size = np.bincount(a, minlength=len(self._actions))
         draws = size * self._draws
         base = np.concatenate(([0], np.cumsum(draws)[:-1]))
@@ -330,15 +331,15 @@ class ManipulationPOMDP:
         sp, ap = self.success_params, self.attr_params
         (cf, co), (bf, bo) = self._cand_r, self._blk_r
         r_off, r_mult = radix if radix is not None else (self._no_radix, self._no_radix)
-        step_rows(S, a, self._kind, self._slot_of, self._dest_of, base, size, self.o_fx,
+        step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base, size, self.o_fx,
                   self.o_fo, cf, co, self._succ0, self._order, self._cand_pos, bf, bo,
                   self._unc_flat, self._unc_drop, self._unc_off, self._cov_flat, self._cov_off,
                   self._quality_k, self._grasp_h, self._occ0, self._drop,
                   sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
                   float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
                   self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
-                  U, obs, rew, term, r_off, r_mult, out)
-        return obs, rew, term, out if radix is not None else None
+                  U, obs, rew, term, r_off, r_mult, code_out)
+        return obs, rew, term, code_out if radix is not None else None
 
     # ------------------------------------------- the solver's array protocol
     def states_array(self, states: Sequence[bytes]) -> np.ndarray:
@@ -364,7 +365,7 @@ class ManipulationPOMDP:
         result is exactly that of one ``step_batch`` call per group (a test holds the two paths to
         the same plans). Observations come back as int codes of this model (``observation``).
         """
-        S = np.array(S, dtype=_DT, copy=True)
+        S = np.ascontiguousarray(S, dtype=_DT)  # read only: the rows are stepped into a new array
         a = np.asarray(actions).reshape(-1).astype(np.int64)
         P = S.shape[0]
         if S.ndim != 2 or S.shape[1] != self.size or a.size != P:
@@ -373,8 +374,9 @@ class ManipulationPOMDP:
         if P and (int(a.min()) < 0 or int(a.max()) >= A):
             bad = int(a.min()) if int(a.min()) < 0 else int(a.max())
             raise InputError(f"action index {bad} is not one of the {A} actions")
-        obs, rew, term, codes = self._kernel(S, a, rng, codes=True)
-        return S, (codes if codes is not None else self._obs_codes(obs)), rew, term
+        nxt = np.empty_like(S)
+        obs, rew, term, codes = self._kernel(S, a, rng, codes=True, out=nxt)
+        return nxt, (codes if codes is not None else self._obs_codes(obs)), rew, term
 
     def _obs_codes(self, obs: np.ndarray) -> np.ndarray:
         """Int code per observation row: its digits in a mixed radix when the code fits in int64,
