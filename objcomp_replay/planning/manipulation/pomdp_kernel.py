@@ -180,7 +180,7 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
                 pos = cand_pos[i, x]
                 if pos < 0 or (S[p, 1 + x] & LOC_MASK) != 1:
                     continue
-                o = occ0[x]
+                o = occ0[x]  # _occlusion(x, ...) written out: the call costs ~5 % of a step
                 for mm in range(n_moved):
                     o -= drop[x, moved[mm]]
                 if o < 0.0:
