@@ -63,8 +63,8 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
 
 @njit(cache=True)
 def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
-              cand, cand_off, succ0, order, cand_pos, blk, blk_off, unc, unc_drop, unc_off,
-              cov, cov_off, quality, grasp_h,
+              cand, cand_off, succ0, order, bound, blk, blk_off, unc, unc_drop, unc_off,
+              quality, grasp_h,
               occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
               hallucinate, rev_success, invalid_penalty, U, obs, rew, term, radix_off, radix_mult,
               codes):
@@ -142,57 +142,40 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
                 moved[n_moved] = g
                 n_moved += 1
         # The best candidate: highest success, the first in candidate order among equals (as a
-        # scan in candidate order with ">" finds it). Candidates whose occlusion nothing moved has
-        # changed keep their unoccluded success ``succ0``: the first of them on the table in
-        # ``order`` (succ0 descending, candidate order among equals) is their best, so the scan
-        # stops there. Candidates a move uncovered (``cov`` of the moved ones) are valued anew.
+        # scan in candidate order with ">" finds it). Candidates are visited in ``order`` (by
+        # unoccluded success, highest first); one whose occlusion nothing moved has changed keeps
+        # that success ``succ0``, the others are valued anew. No success can exceed quality x
+        # p_max, so the visit stops once the best so far beats ``bound[c]``, the largest
+        # quality x p_max among the candidates still to visit: the same choice, usually after a
+        # handful of candidates instead of all of them.
         best = -1
         pb = 0.0
         bocc = 0.0
         bpos = 0
         for c in range(cand_off[i], cand_off[i + 1]):
-            x = cand[order[c]]
+            if pb > bound[c]:
+                break
+            pos = order[c]
+            x = cand[pos]
             if (S[p, 1 + x] & LOC_MASK) != 1:
                 continue
+            o = occ0[x]  # _occlusion(x, ...) written out: the call costs ~5 % of a step
             changed = False
             for m in range(n_moved):
-                if drop[x, moved[m]] != 0.0:
+                d = drop[x, moved[m]]
+                if d != 0.0:
                     changed = True
-                    break
-            if changed:
-                continue
-            pr = succ0[order[c]]
-            if pr > 0.0:
-                o = occ0[x]
-                if o < 0.0:
-                    o = 0.0
-                elif o > 1.0:
-                    o = 1.0
+                    o -= d
+            if o < 0.0:
+                o = 0.0
+            elif o > 1.0:
+                o = 1.0
+            pr = quality[i, x] * p_max * math.exp(-decay * o) if changed else succ0[pos]
+            if pr > pb or (pr == pb and best >= 0 and pos < bpos):
                 pb = pr
                 best = x
                 bocc = o
-                bpos = order[c]
-            break
-        for m in range(n_moved):
-            g = moved[m]
-            for e in range(cov_off[g], cov_off[g + 1]):
-                x = cov[e]
-                pos = cand_pos[i, x]
-                if pos < 0 or (S[p, 1 + x] & LOC_MASK) != 1:
-                    continue
-                o = occ0[x]  # _occlusion(x, ...) written out: the call costs ~5 % of a step
-                for mm in range(n_moved):
-                    o -= drop[x, moved[mm]]
-                if o < 0.0:
-                    o = 0.0
-                elif o > 1.0:
-                    o = 1.0
-                pr = quality[i, x] * p_max * math.exp(-decay * o)
-                if pr > pb or (pr == pb and best >= 0 and pos < bpos):
-                    pb = pr
-                    best = x
-                    bocc = o
-                    bpos = pos
+                bpos = pos
         if best < 0:
             continue
         blocked = False

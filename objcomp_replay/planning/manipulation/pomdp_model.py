@@ -182,17 +182,19 @@ class ManipulationPOMDP:
         self._succ0 = unoccluded_success(self._cand_r[0], self._cand_r[1], self._quality_k,
                                          sp.p_max, sp.occlusion_decay, self._occ0)
         # per slot: its candidates by unoccluded success, highest first (candidate order among
-        # equals), as flat indices; and where each hypothesis sits in the slot's candidates
+        # equals), as flat indices; and per position in that order the largest success any
+        # candidate from there on could reach (quality x p_max: no occlusion), the kernel's
+        # stopping bound (no bound when a negative decay would let occlusion raise success)
         cf, co = self._cand_r
         order = np.arange(cf.size, dtype=np.int64)
-        pos = np.full((len(self.grasps), self.H), -1, np.int64)
+        bound = np.full(cf.size, np.inf)
         for i in range(len(self.grasps)):
             lo, hi = int(co[i]), int(co[i + 1])
             order[lo:hi] = lo + np.lexsort((np.arange(hi - lo), -self._succ0[lo:hi]))
-            pos[i, cf[lo:hi]] = np.arange(lo, hi)
-        self._order, self._cand_pos = order, pos
-        # per hypothesis g: the hypotheses whose occlusion its move changes at all
-        self._cov_flat, self._cov_off = ragged([np.flatnonzero(self._drop[:, g] != 0) for g in range(self.H)])
+            if sp.occlusion_decay >= 0 and hi > lo:
+                best = self._quality_k[i, cf[order[lo:hi]]] * sp.p_max
+                bound[lo:hi] = np.maximum.accumulate(best[::-1])[::-1]
+        self._order, self._bound = order, bound
         # per hypothesis b: the hypotheses its move uncovers (ascending) and by how much
         unc = [np.flatnonzero(self._drop[:, b] > 0) for b in range(self.H)]
         self._unc_flat, self._unc_off = ragged(unc)
@@ -332,9 +334,8 @@ class ManipulationPOMDP:
         (cf, co), (bf, bo) = self._cand_r, self._blk_r
         r_off, r_mult = radix if radix is not None else (self._no_radix, self._no_radix)
         step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base, size, self.o_fx,
-                  self.o_fo, cf, co, self._succ0, self._order, self._cand_pos, bf, bo,
-                  self._unc_flat, self._unc_drop, self._unc_off, self._cov_flat, self._cov_off,
-                  self._quality_k, self._grasp_h, self._occ0, self._drop,
+                  self.o_fo, cf, co, self._succ0, self._order, self._bound, bf, bo,
+                  self._unc_flat, self._unc_drop, self._unc_off, self._quality_k, self._grasp_h, self._occ0, self._drop,
                   sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
                   float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
                   self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
