@@ -54,3 +54,22 @@ def test_budgeted_decision_replays_from_its_recorded_pass_count():
     assert not again.info["stopped_by_budget"] and again.info["iterations"] == d.info["iterations"]
     assert again.action == d.action and np.array_equal(again.values, d.values, equal_nan=True)
     assert again.value == d.value
+
+
+def test_a_restricted_action_set_plans_through_the_array_path_as_through_lists():
+    """The model experiment's restricted view passes the array protocol on; its plans are the
+    list path's, bit for bit (its action indices map monotonically onto the model's)."""
+    from objcomp_replay.reproduce.model_rollout import RestrictedActions
+
+    pc, belief = pile()
+    table = build_hypothesis_table(pc, belief)
+    model = ManipulationPOMDP(table, "search", range(table.n_hypotheses), PlannerConfig(),
+                              hidden_prob=belief.hidden_prob, hidden_p_red=belief.hidden_p_red)
+    view = RestrictedActions(model, [1, 3, 4])
+    assert 2 < len(view.actions()) < len(model.actions())
+    parts = model.initial_particles(100, np.random.default_rng(2))
+    settings = {"horizon": 3, "width": 3, "n_particles": 100, "iterations": 4, "discount": 0.9, "seed": 8}
+    a = PPGI(view, **settings).plan(parts)
+    b = PPGI(BatchOnly(view), **settings).plan(parts)
+    assert signature(a) == signature(b) and a.action_values == b.action_values
+    assert all(n.action in view.actions() for layer in a.layers for n in layer)

@@ -76,13 +76,21 @@ class Rollout:
 
 
 class RestrictedActions:
-    """A model seen through a restricted action set (what the POMDP methods plan with)."""
+    """A model seen through a restricted action set (what the POMDP methods plan with).
+
+    It passes the model's array protocol on (``states_array``/``step_array``/``observation``),
+    mapping its action indices to the model's. The restricted actions keep the model's order, so
+    rows grouped by increasing restricted index are grouped by increasing model index too: the
+    random numbers, and so the plans, are those of the list path, only faster.
+    """
 
     def __init__(self, model: ManipulationPOMDP, grasps: list[int]) -> None:
         self._m = model
         keep = set(grasps)
+        index = {a: i for i, a in enumerate(model.actions())}
         self._actions = tuple(a for a in model.actions()
                               if a.kind in ("stop", GRASP_REVEALED) or a.target in keep)
+        self._to_model = np.array([index[a] for a in self._actions], dtype=np.int64)
 
     def actions(self):
         return self._actions
@@ -92,6 +100,15 @@ class RestrictedActions:
 
     def step_batch(self, states, a, rng):
         return self._m.step_batch(states, a, rng)
+
+    def states_array(self, states):
+        return self._m.states_array(states)
+
+    def step_array(self, S, actions, rng):
+        return self._m.step_array(S, self._to_model[np.asarray(actions, dtype=np.int64)], rng)
+
+    def observation(self, code):
+        return self._m.observation(code)
 
 
 def _with_codes(model: ManipulationPOMDP, state: bytes, codes: np.ndarray) -> bytes:
