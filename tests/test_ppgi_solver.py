@@ -281,3 +281,52 @@ def test_same_plan_in_fresh_processes_with_different_hash_seeds():
                              check=True)
         outs.append(res.stdout)
     assert outs[0] == outs[1] and outs[0].strip()
+
+
+class _ListView(StepOnly):
+    """A model seen through ``step_batch`` only (the grouped list path)."""
+
+    def step_batch(self, states, action, rng):
+        return self._inner.step_batch(states, action, rng)
+
+
+@pytest.mark.parametrize("dense", [True, False])
+def test_array_and_grouped_paths_number_new_observations_alike(dense):
+    """A mixed-action array step meets new observations in array order, the grouped paths in
+    action order; the simulator numbers them in action order on both, so the solver's sampling
+    over observations (which follows the numbering) cannot tell the paths apart."""
+    from objcomp_replay.planning.ppgi.simulator import Simulator
+
+    rs = RockSample(RockSampleConfig())
+    big = 0 if dense else 1 << 40  # beyond the dense table: the hashing path
+
+    class Shifted:  # RockSample whose observation codes are large ints (like a mixed radix)
+        def actions(self):
+            return rs.actions()
+
+        def step(self, s, a, rng):
+            return rs.step(s, a, rng)
+
+        def step_batch(self, states, a, rng):
+            return rs.step_batch(states, a, rng)
+
+        def states_array(self, states):
+            return rs.states_array(states)
+
+        def step_array(self, S, acts, rng):
+            ns, obs, rew, term = rs.step_array(S, acts, rng)
+            return ns, obs + big, rew, term
+
+        def observation(self, code):
+            return rs.observation(int(code) - big)
+
+    model = Shifted()
+    states = rs.initial_particles(6, np.random.default_rng(0))
+    check_bad, check_good, move = len(rs.actions()) - 1, len(rs.actions()) - 2, 0
+    # array order: checks ("good"/"bad") first; action order: the move ("none", index 0) first
+    acts = np.array([check_bad, check_good, move, check_bad, check_good, move])
+    a_sim, l_sim = Simulator(model, model.actions()), Simulator(_ListView(model), model.actions())
+    _, ca, _, _ = a_sim.step(a_sim.states(states), acts, np.random.default_rng(1))
+    _, cl, _, _ = l_sim.step(l_sim.states(states), acts, np.random.default_rng(1))
+    assert a_sim.keys == l_sim.keys and np.array_equal(ca, cl)
+    assert a_sim.keys[0] == "none"  # numbered in action order, not array order

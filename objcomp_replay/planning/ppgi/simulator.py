@@ -99,7 +99,7 @@ class Simulator:
         if self.array:  # the model takes per-particle actions: one call, no grouping
             self.particle_steps += n
             ns, obs, rew, term = self.model.step_array(S, acts, rng)
-            return self._checked(np.asarray(ns), self._codes_of_model(np.asarray(obs, np.int64).reshape(-1)),
+            return self._checked(np.asarray(ns), self._codes_of_model(np.asarray(obs, np.int64).reshape(-1), acts),
                                  rew, term, n)
         first = int(acts[0])
         if np.all(acts == first):  # the common case: the whole group takes one action
@@ -165,11 +165,14 @@ class Simulator:
             raise InputError(f"observations from the model must be hashable: {exc}") from exc
         return out
 
-    def _codes_of_model(self, obs: np.ndarray) -> np.ndarray:
+    def _codes_of_model(self, obs: np.ndarray, acts: np.ndarray) -> np.ndarray:
         """Solver codes of the model's int observation codes (a public observation per new code).
 
-        New codes are numbered in order of first appearance, as on the other paths, so the plan
-        does not depend on how the model happens to number its observations.
+        New codes are numbered in order of first appearance *in action-group order* (rows by
+        increasing action index, array order within an action) -- the order in which the grouped
+        paths (``step_batch``, ``step``) meet them -- so the plan depends neither on how the model
+        numbers its observations nor on which path stepped the particles: the numbering orders
+        the distinct observations the solver samples from (``_fill_unreached``).
         """
         if obs.size == 0:
             return obs
@@ -179,14 +182,17 @@ class Simulator:
             if hi >= lut.size:
                 lut = self._model_lut = np.concatenate((lut, np.full(hi + 1 - lut.size, -1, np.int64)))
             out = lut[obs]
-            miss = out < 0
-            if miss.any():
-                for m in _in_first_appearance(obs[miss]):
+            miss = np.flatnonzero(out < 0)
+            if miss.size:
+                grouped = miss[_group_order(acts[miss])]
+                for m in _in_first_appearance(obs[grouped]):
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
             return np.asarray(out, dtype=np.int64)
-        inv_any, uniq = pd.factorize(obs)  # distinct codes in order of first appearance (hashing)
-        inv: np.ndarray = np.asarray(inv_any, dtype=np.int64)
+        order = _group_order(acts)
+        inv_any, uniq = pd.factorize(obs[order])  # distinct codes, first appearance in group order
+        inv = np.empty(obs.size, dtype=np.int64)
+        inv[order] = np.asarray(inv_any, dtype=np.int64)
         known = self._model_codes
         mapped = np.empty(len(uniq), dtype=np.int64)
         for j, m in enumerate(uniq.tolist()):
@@ -195,6 +201,15 @@ class Simulator:
                 c = known[m] = self.code(self.model.observation(m))
             mapped[j] = c
         return np.take(mapped, inv)
+
+
+def _group_order(acts: np.ndarray) -> np.ndarray:
+    """Row order by increasing action index, array order within an action (a stable sort; int16
+    keys when they fit, which numpy sorts by radix)."""
+    a = np.asarray(acts)
+    if a.size and int(a.min()) >= 0 and int(a.max()) < 1 << 15:
+        a = a.astype(np.int16)
+    return np.argsort(a, kind="stable")
 
 
 def unique_inverse(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
