@@ -21,11 +21,12 @@ class PlannerConfig:
 
     # PPGI (paper-like sizes; time_budget_s stays None by default: a wall-clock budget would
     # make decisions depend on machine load and break replay determinism). Kept after measuring
-    # the vectorised solver's value-versus-time curve (benchmarks/planning_model_eval.py --curve
+    # the value-versus-time curve (benchmarks/planning_model_eval.py --curve
     # "4,4,300,12;6,4,300,12;5,6,300,16" --scenes 2 --trials 3; synthetic training-safe piles):
-    # mean reward 1.75 / 1.75 / 1.58 (+-0.5) at 0.96 / 2.10 / 2.47 s CPU per decision -- deeper or
-    # wider plans gained nothing measurable and broke the 2 s per decision, because on this model
-    # the POMDP step, not the solver, dominates a pass (the solver is only ~1.2x faster here).
+    # mean reward 1.75 / 1.75 / 1.58 (+-0.5). With the compiled layer step (issue 14) these cost
+    # 0.38 / 0.71 / 0.81 s CPU per decision (before it 0.96 / 2.10 / 2.47 s), so all three now fit
+    # the 2 s per decision; the deeper and the wider plan still gain nothing measurable, so the
+    # cheapest stays the default.
     horizon: int = 4
     width: int = 4
     n_particles: int = 300
