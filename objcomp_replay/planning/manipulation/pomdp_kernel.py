@@ -63,9 +63,8 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
 
 @njit(cache=True)
 def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
-              cand, cand_off, succ0, order, bound, blk, blk_off, unc, unc_drop, unc_off,
-              quality, grasp_h,
-              occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
+              cand, cand_off, succ0, order, bound, blk, blk_off, unc, unc_drop, unc_off, quality,
+              grasp_h, occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
               hallucinate, rev_success, invalid_penalty, U, obs, rew, term, radix_off, radix_mult,
               codes):
     """Step every row of ``S_in`` (P, D) int16 with its own action index ``acts[p]`` into ``S``

@@ -303,7 +303,8 @@ class ManipulationPOMDP:
 
     def _step_rows(self, S: np.ndarray, action: Action, rng: np.random.Generator
                    ) -> tuple[np.ndarray, np.ndarray]:
-        """Step the (P, D) rows of ``S`` in place with one grasp action: (observation rows, rewards)."""
+        """Step the (P, D) rows of ``S`` in place with one grasp action: (observation rows, rewards).
+        The same compiled step as ``step_array``, on a group of one action."""
         ai = self._action_index.get(action)
         if ai is None or self._kind[ai] == 0:
             raise InputError(f"action {action!r} is not an action of this model")
@@ -333,12 +334,13 @@ class ManipulationPOMDP:
         sp, ap = self.success_params, self.attr_params
         (cf, co), (bf, bo) = self._cand_r, self._blk_r
         r_off, r_mult = radix if radix is not None else (self._no_radix, self._no_radix)
-        step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base, size, self.o_fx,
-                  self.o_fo, cf, co, self._succ0, self._order, self._bound, bf, bo,
-                  self._unc_flat, self._unc_drop, self._unc_off, self._quality_k, self._grasp_h, self._occ0, self._drop,
-                  sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
-                  float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
-                  self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
+        step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base,
+                  size, self.o_fx, self.o_fo, cf, co, self._succ0, self._order, self._bound, bf, bo,
+                  self._unc_flat, self._unc_drop, self._unc_off, self._quality_k, self._grasp_h,
+                  self._occ0, self._drop, sp.p_max, sp.occlusion_decay,
+                  sp.same_occlusion_tol * OCC_SCALE, float(OCC_SCALE), ap.max_readings, ap.obs_a,
+                  ap.obs_b, self._rev_accuracy, self.hallucinate, self._rev_success,
+                  float(self.config.invalid_action_penalty),
                   U, obs, rew, term, r_off, r_mult, code_out)
         return obs, rew, term, code_out if radix is not None else None
 
@@ -362,9 +364,10 @@ class ManipulationPOMDP:
 
         One compiled call for the whole array (``pomdp_kernel.step_rows``). The random numbers are
         one draw laid out as the per-action path takes them -- rows grouped by action (increasing
-        index, array order within a group), each group's blocks as ``pomdp_kernel.step_rows`` reads them -- so the
-        result is exactly that of one ``step_batch`` call per group (a test holds the two paths to
-        the same plans). Observations come back as int codes of this model (``observation``).
+        index, array order within a group), each group's blocks in the order the kernel reads
+        them -- so the result is exactly that of one ``step_batch`` call per group (a test holds
+        the two paths to the same plans). Observations come back as int codes of this model
+        (``observation``).
         """
         S = np.ascontiguousarray(S, dtype=_DT)  # read only: the rows are stepped into a new array
         a = np.asarray(actions).reshape(-1).astype(np.int64)
