@@ -74,13 +74,12 @@ def _complete_steps(path) -> int:
         return 0
 
 
-def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path, capsys):
-    out = tmp_path / "killed"
-    proc = _simulate(out, "--scenes", "4", "--max-steps", "2")
+def _kill_mid_batch(out: Path) -> None:
+    """Start a batch and SIGKILL it once one episode has finished and the next one has recorded a
+    complete step (in its staging folder: an episode reaches its final name only when it ends)."""
+    proc = _simulate(out, "--scenes", "4", "--max-steps", "3")
     deadline = time.monotonic() + 600
     try:
-        # wait until one episode has finished and the next one has recorded a complete step (in
-        # its staging folder: an episode reaches its final name only when it ends)
         while time.monotonic() < deadline and proc.poll() is None:
             rows = list(out.glob("*.row.json")) if out.is_dir() else []
             if rows and any(_complete_steps(p) for p in out.glob(".incoming-*/*.mcap")):
@@ -90,9 +89,19 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait(timeout=60)
-    finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
-    assert finished == {p.stem for p in out.glob("*.mcap")}  # only whole episodes in place
-    recordings = finished | {p.stem for p in out.glob(".incoming-*/*.mcap")}
+
+
+def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path, capsys):
+    # The episode in progress can still end (its last step, or its method stopping) between the
+    # check and the kill; then nothing is cut off and the batch is killed again from scratch.
+    for attempt in range(3):
+        out = tmp_path / f"killed{attempt}"
+        _kill_mid_batch(out)
+        finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
+        assert finished == {p.stem for p in out.glob("*.mcap")}  # only whole episodes in place
+        recordings = finished | {p.stem for p in out.glob(".incoming-*/*.mcap")}
+        if recordings > finished:
+            break
     assert recordings > finished
     # the table already holds every finished episode (merged as each one ended)
     table = pd.read_parquet(out / "episodes.parquet")
