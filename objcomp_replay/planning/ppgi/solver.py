@@ -150,6 +150,26 @@ class _Routes:
         return np.take(tgt, inv)
 
 
+def checked_settings(model: Any, horizon: Any, width: Any, n_particles: Any, iterations: Any,
+                     discount: Any, time_budget_s: Any) -> tuple[Hashable, ...]:
+    """The model's actions, after checking the model and the planner settings (one clear
+    ``InputError`` for the first bad one)."""
+    if not callable(getattr(model, "actions", None)) or not callable(getattr(model, "step", None)):
+        raise InputError("model must have actions() and step(state, action, rng)")
+    actions = tuple(model.actions())
+    if not actions:
+        raise InputError("model.actions() returned no actions")
+    for name, v, lo in (("horizon", horizon, 1), ("width", width, 1),
+                        ("n_particles", n_particles, 1), ("iterations", iterations, 0)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
+            raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
+    if not (isinstance(discount, (int, float)) and 0.0 < float(discount) <= 1.0):
+        raise InputError(f"discount must be in (0, 1], got {discount!r}")
+    if time_budget_s is not None and not (float(time_budget_s) > 0.0):
+        raise InputError(f"time_budget_s must be positive or None, got {time_budget_s!r}")
+    return actions
+
+
 class PPGI:
     """Particle-based policy graph improvement over a generative POMDP model.
 
@@ -167,19 +187,7 @@ class PPGI:
     def __init__(self, model: Any, horizon: int = 5, width: int = 5, n_particles: int = 500,
                  iterations: int = 20, discount: float = 1.0, seed: int = 0,
                  time_budget_s: float | None = None) -> None:
-        if not callable(getattr(model, "actions", None)) or not callable(getattr(model, "step", None)):
-            raise InputError("model must have actions() and step(state, action, rng)")
-        actions = tuple(model.actions())
-        if not actions:
-            raise InputError("model.actions() returned no actions")
-        for name, v, lo in (("horizon", horizon, 1), ("width", width, 1),
-                            ("n_particles", n_particles, 1), ("iterations", iterations, 0)):
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < lo:
-                raise InputError(f"{name} must be an integer >= {lo}, got {v!r}")
-        if not (isinstance(discount, (int, float)) and 0.0 < float(discount) <= 1.0):
-            raise InputError(f"discount must be in (0, 1], got {discount!r}")
-        if time_budget_s is not None and not (float(time_budget_s) > 0.0):
-            raise InputError(f"time_budget_s must be positive or None, got {time_budget_s!r}")
+        actions = checked_settings(model, horizon, width, n_particles, iterations, discount, time_budget_s)
         try:
             self._action_index = {a: i for i, a in enumerate(actions)}
         except TypeError as exc:
