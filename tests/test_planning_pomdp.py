@@ -9,7 +9,7 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.config import PlannerConfig
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_NONE, LOC_OFF,
-                                                 LOC_RED, LOC_TABLE, ManipulationPOMDP)
+                                                 LOC_RED, LOC_TABLE, OCC_SCALE, ManipulationPOMDP)
 from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
 from objcomp_replay.types import Action
 
@@ -280,10 +280,10 @@ def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: 
     fx = row[model.o_fx + slot]
     if fx in (-2, best):
         ref = occ(k) if fx == -2 else bocc
-        if abs(round(ref * OCC) - row[model.o_fo + slot]) <= sp.same_occlusion_tol * OCC:
+        if abs(round(ref * OCC_SCALE) - row[model.o_fo + slot]) <= sp.same_occlusion_tol * OCC_SCALE:
             pb = 0.0
     if not u < pb:
-        row[model.o_fx + slot], row[model.o_fo + slot] = best, int(round(bocc * OCC))
+        row[model.o_fx + slot], row[model.o_fo + slot] = best, int(round(bocc * OCC_SCALE))
         return row, obs, 0.0
     row[1 + best] = (code[best] & ~LOC_MASK) | (dest + 1)
     red = (code[best] & ATTR_BIT) != 0
@@ -303,8 +303,6 @@ def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: 
         obs[2 + 2 * j], obs[3 + 2 * j] = h, truth if u_read[j] < acc else 1 - truth
     return row, obs, reward
 
-
-OCC = 10_000
 
 
 def clutter_model(task: str, hallucinate: bool) -> ManipulationPOMDP:

@@ -375,9 +375,9 @@ class ManipulationPOMDP:
         if S.ndim != 2 or S.shape[1] != self.size or a.size != P:
             raise InputError(f"step_array needs ({P}, {self.size}) states and {P} actions")
         A = len(self._actions)
-        if P and (int(a.min()) < 0 or int(a.max()) >= A):
-            bad = int(a.min()) if int(a.min()) < 0 else int(a.max())
-            raise InputError(f"action index {bad} is not one of the {A} actions")
+        lo, hi = (int(a.min()), int(a.max())) if P else (0, 0)
+        if lo < 0 or hi >= A:
+            raise InputError(f"action index {lo if lo < 0 else hi} is not one of the {A} actions")
         nxt = np.empty_like(S)
         obs, rew, term, codes = self._kernel(S, a, rng, codes=True, out=nxt)
         return nxt, (codes if codes is not None else self._obs_codes(obs)), rew, term
