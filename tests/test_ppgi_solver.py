@@ -256,8 +256,9 @@ def test_solver_imports_nothing_from_manipulation():
         names |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     project = {m for m in names if m.startswith("objcomp_replay")}
-    assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.graph",
-                       "objcomp_replay.planning.ppgi.simulator", "objcomp_replay.planning.ppgi.solver"}, project
+    assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.code_table",
+                       "objcomp_replay.planning.ppgi.graph", "objcomp_replay.planning.ppgi.simulator",
+                       "objcomp_replay.planning.ppgi.solver"}, project
 
 
 def test_same_plan_in_fresh_processes_with_different_hash_seeds():
@@ -330,3 +331,28 @@ def test_array_and_grouped_paths_number_new_observations_alike(dense):
     _, cl, _, _ = l_sim.step(l_sim.states(states), acts, np.random.default_rng(1))
     assert a_sim.keys == l_sim.keys and np.array_equal(ca, cl)
     assert a_sim.keys[0] == "none"  # numbered in action order, not array order
+
+
+def test_code_table_grows_and_answers_every_key():
+    """The compiled observation-code table (large, negative and colliding keys, several growths):
+    every inserted key gives its value, every other key -1, and the miss count says how many."""
+    from objcomp_replay.planning.ppgi.code_table import CodeTable
+
+    rng = np.random.default_rng(3)
+    keys = np.unique(np.concatenate([rng.integers(-(1 << 62), 1 << 62, 5000),
+                                     np.arange(0, 1 << 20, 1 << 10),  # same low bits
+                                     [-1, 0, 1 << 62]]))
+    rng.shuffle(keys)
+    table = CodeTable(bits=4)
+    truth = {}
+    for part in np.array_split(keys, 7):  # grows from 16 slots to > 2 x len(keys)
+        vals = rng.integers(0, 1 << 40, part.size)
+        table.insert(part.tolist(), vals.tolist())
+        truth.update(zip(part.tolist(), vals.tolist()))
+    assert len(table) == keys.size == len(truth)
+    unknown = np.setdiff1d(rng.integers(-(1 << 62), 1 << 62, 2000), keys)
+    query = np.concatenate([keys, unknown, keys[:10]])
+    out, misses = table.lookup(query)
+    assert misses == unknown.size
+    expected = [truth.get(k, -1) for k in query.tolist()]
+    assert out.tolist() == expected

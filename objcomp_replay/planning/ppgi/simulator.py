@@ -28,6 +28,7 @@ import numpy as np
 import pandas as pd
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi.code_table import CodeTable
 
 _DENSE_CODES = 1 << 12  # model observation codes below this are mapped through a dense table
 
@@ -59,7 +60,7 @@ class Simulator:
         self.keys: list[Hashable] = []
         self._model_lut = np.full(0, -1, dtype=np.int64)  # model code -> solver code (array path)
         self.particle_steps = 0
-        self._model_codes: dict[int, int] = {}  # the same for codes beyond the dense table
+        self._model_codes = CodeTable()  # the same for codes beyond the dense table
         self.deadline: float | None = None  # perf_counter time after which a step raises OutOfTime
 
     # ------------------------------------------------------------------ states
@@ -189,18 +190,13 @@ class Simulator:
                     lut[m] = self.code(self.model.observation(m))
                 out = lut[obs]
             return np.asarray(out, dtype=np.int64)
-        order = _group_order(acts)
-        inv_any, uniq = pd.factorize(obs[order])  # distinct codes, first appearance in group order
-        inv = np.empty(obs.size, dtype=np.int64)
-        inv[order] = np.asarray(inv_any, dtype=np.int64)
-        known = self._model_codes
-        mapped = np.empty(len(uniq), dtype=np.int64)
-        for j, m in enumerate(uniq.tolist()):
-            c = known.get(m)
-            if c is None:
-                c = known[m] = self.code(self.model.observation(m))
-            mapped[j] = c
-        return np.take(mapped, inv)
+        out, misses = self._model_codes.lookup(obs)
+        if misses:
+            miss = np.flatnonzero(out < 0)
+            new = _in_first_appearance(obs[miss[_group_order(acts[miss])]])
+            self._model_codes.insert(new, [self.code(self.model.observation(m)) for m in new])
+            out[miss] = self._model_codes.lookup(obs[miss])[0]
+        return out
 
 
 def _group_order(acts: np.ndarray) -> np.ndarray:
