@@ -17,11 +17,13 @@ Printed: mean reward per method with a 95% bootstrap CI, and the paired differen
 best-segmentation (the baseline, measured in the same run) with its 95% bootstrap CI.
 
     .venv/bin/python benchmarks/planning_model_eval.py [--scenes N] [--trials T]
+    .venv/bin/python benchmarks/planning_model_eval.py --curve "4,4,300,12" --warm both
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import time
 from pathlib import Path
@@ -33,7 +35,7 @@ from objcomp_replay.planning import HistorySuccessModel, PlannerConfig
 from objcomp_replay.planning.action_set import restrict_action_set
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
-from objcomp_replay.planning.ppgi import PPGI
+from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.reproduce.model_rollout import RestrictedActions
 from objcomp_replay.planning.synthetic import make_percept, pile
 from objcomp_replay.types import Action
@@ -48,7 +50,10 @@ def _mean_rewards(model, particles, actions, rng) -> np.ndarray:
 
 
 def choose(method: str, model: ManipulationPOMDP, restricted: RestrictedActions, particles: list,
-           config: PlannerConfig, rng: np.random.Generator, seed: int) -> Action:
+           config: PlannerConfig, rng: np.random.Generator, seed: int,
+           warm: PolicyGraph | None = None) -> tuple[Action, PolicyGraph | None]:
+    """The method's action and, for pomdp, its plan (``warm``: the last plan advanced along the
+    executed action and the world's observation, the new plan's warm start)."""
     grasps = [a for a in model.actions() if a.kind == "grasp"]
     if method == "pomdp":
         # the restricted action set of the belief now (the loop re-decides every step, as the
@@ -61,10 +66,12 @@ def choose(method: str, model: ManipulationPOMDP, restricted: RestrictedActions,
         planner = PPGI(restricted, horizon=config.horizon, width=config.width,
                        n_particles=config.n_particles, iterations=config.iterations,
                        discount=config.discount, seed=seed)
-        graph = planner.plan(particles)
+        graph = planner.plan(particles, warm_start=warm)
         values = graph.action_values
         best = graph.action
-        return best if values.get(best, 0.0) > values.get(Action.stop(), 0.0) + 1e-9 else Action.stop()
+        if values.get(best, 0.0) > values.get(Action.stop(), 0.0) + 1e-9:
+            return best, graph
+        return Action.stop(), None
     if method == "max-utility":
         v = _mean_rewards(model, particles, grasps, rng)
     else:
@@ -80,12 +87,15 @@ def choose(method: str, model: ManipulationPOMDP, restricted: RestrictedActions,
         else:
             v = _mean_rewards(model, mine, grasps, rng)
     if not grasps or v.max() <= 1e-9:
-        return Action.stop()
-    return grasps[int(np.argmax(v))]
+        return Action.stop(), None
+    return grasps[int(np.argmax(v))], None
 
 
 def episode(model: ManipulationPOMDP, restricted: RestrictedActions, method: str, config: PlannerConfig,
-            seed: int) -> tuple[float, int]:
+            seed: int, warm_start: bool = False) -> tuple[float, int]:
+    """One closed-loop episode; with ``warm_start`` every plan of the pomdp method starts from the
+    previous one advanced along what happened (``PolicyGraph.advance``, default edge for an
+    observation the plan never sampled) instead of from a random graph."""
     # separate streams for the world and the agent: every method meets the same world and the
     # same world randomness (common random numbers), whatever its own sampling consumes
     world = np.random.default_rng([seed, 1])
@@ -94,11 +104,15 @@ def episode(model: ManipulationPOMDP, restricted: RestrictedActions, method: str
     truth = model.initial_particles(1, world)[0]
     particles = model.initial_particles(n, rng)
     total, moves = 0.0, 0
+    graph: PolicyGraph | None = None
     for t in range(MAX_MOVES):
-        a = choose(method, model, restricted, particles, config, rng, seed * 100 + t)
+        a, graph = choose(method, model, restricted, particles, config, rng, seed * 100 + t,
+                          warm=graph if warm_start else None)
         if a.kind == "stop":
             break
         truth, obs, r, _ = model.step(truth, a, world)
+        if graph is not None:
+            graph = graph.advance(obs, use_default=True)
         total += r
         moves += 1
         ns, obs_p, _, _ = model.step_batch(particles, a, rng)
@@ -128,12 +142,13 @@ def scene_models(scene: int, task: str, config: PlannerConfig) -> tuple[Manipula
     return model, RestrictedActions(model, grasps)
 
 
-def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, trials: int) -> dict:
+def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, trials: int,
+                     warm_modes: tuple[bool, ...] = (False,)) -> dict:
     """Mean reward and CPU seconds per decision of the pomdp method for each (horizon, width,
-    particles, iterations), on the same synthetic piles and worlds (training-safe scenes: no
-    evaluation suite is read)."""
+    particles, iterations) and each warm-start mode, on the same synthetic piles and worlds
+    (training-safe scenes: no evaluation suite is read)."""
     out = {}
-    for h, w, p, it in settings:
+    for (h, w, p, it), warm in itertools.product(settings, warm_modes):
         config = PlannerConfig(horizon=h, width=w, n_particles=p, iterations=it)
         rewards, cpu, decisions = [], 0.0, 0
         for task in ("clearing", "search"):
@@ -141,14 +156,16 @@ def value_time_curve(settings: list[tuple[int, int, int, int]], n_scenes: int, t
                 model, restricted = scene_models(scene, task, config)
                 for trial in range(trials):
                     c = time.process_time()
-                    r, moves = episode(model, restricted, "pomdp", config, seed=1000 * scene + trial)
+                    r, moves = episode(model, restricted, "pomdp", config, seed=1000 * scene + trial,
+                                       warm_start=warm)
                     cpu += time.process_time() - c
                     decisions += moves + (moves < MAX_MOVES)  # every move and the final stop
                     rewards.append(r)
         x = np.array(rewards)
-        key = f"h{h} w{w} p{p} i{it}"
+        key = f"h{h} w{w} p{p} i{it}" + (" warm" if warm else "")
         out[key] = {"mean_reward": float(x.mean()), "se": float(x.std(ddof=1) / np.sqrt(x.size)),
-                    "cpu_s_per_decision": cpu / max(decisions, 1), "episodes": int(x.size)}
+                    "cpu_s_per_decision": cpu / max(decisions, 1), "episodes": int(x.size),
+                    "warm_start": warm, "rewards": x.tolist()}
         print(f"  {key:22s} mean reward {x.mean():6.3f} +- {out[key]['se']:.3f}  "
               f"{out[key]['cpu_s_per_decision']:6.3f} s CPU per decision", flush=True)
     return out
@@ -161,12 +178,22 @@ def main() -> None:
     ap.add_argument("--discount", type=float, default=PlannerConfig().discount)
     ap.add_argument("--curve", default="", help="value-versus-time curve of the pomdp method instead: "
                     "semicolon-separated horizon,width,particles,iterations settings")
+    ap.add_argument("--warm", choices=("off", "on", "both"), default="off",
+                    help="curve: plan each step from a random graph (off), from the previous plan "
+                    "advanced along what happened (on), or both on the same worlds")
     args = ap.parse_args()
     if args.curve:
         settings = [tuple(int(v) for v in item.split(",")) for item in args.curve.split(";") if item]
         print(f"pomdp method, {args.scenes} synthetic piles x {args.trials} worlds x 2 tasks, "
               f"at most {MAX_MOVES} moves")
-        curve = value_time_curve(settings, args.scenes, args.trials)
+        modes = {"off": (False,), "on": (True,), "both": (False, True)}[args.warm]
+        curve = value_time_curve(settings, args.scenes, args.trials, modes)
+        if args.warm == "both":
+            for key in [k for k in curve if not k.endswith(" warm")]:
+                d = np.array(curve[key + " warm"]["rewards"]) - np.array(curve[key]["rewards"])
+                lo, hi = bootstrap_ci(d, np.random.default_rng(0))
+                curve[key]["warm_minus_cold"] = {"mean": float(d.mean()), "ci95": [lo, hi]}
+                print(f"  {key:22s} warm - cold {d.mean():+6.3f}  95% CI [{lo:+.3f}, {hi:+.3f}] (paired)")
         path = OUT.with_name("planning_model_curve.json")
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(curve, indent=2))
