@@ -251,34 +251,6 @@ def test_step_array_with_mixed_actions_is_the_grouped_step_batch(task: str, hall
         model.step_array(S[:2], np.array([0, len(model.actions())]), np.random.default_rng(0))
 
 
-@pytest.mark.parametrize("task,hallucinate", [("clearing", False), ("search", True)])
-def test_step_array_does_not_depend_on_the_thread_count(task: str, hallucinate: bool) -> None:
-    """The compiled step shares its rows out among numba's threads; every row reads only its own
-    random numbers, so one thread and all of them give the same layers bit for bit."""
-    import numba
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("numba has one thread here")
-    model = model_for(task, hallucinate)
-    start = model.states_array(model.initial_particles(997, np.random.default_rng(5)))
-    before = numba.get_num_threads()
-    runs = []
-    try:
-        for threads in (1, numba.config.NUMBA_NUM_THREADS):
-            numba.set_num_threads(threads)
-            pick, rng, S, out = np.random.default_rng(6), np.random.default_rng(7), start, []
-            for _ in range(4):
-                S, codes, rew, term = model.step_array(S, pick.integers(0, len(model.actions()), S.shape[0]), rng)
-                out.append((S.copy(), codes, rew, term))
-            runs.append(out)
-    finally:
-        numba.set_num_threads(before)
-    for (s1, c1, r1, t1), (s2, c2, r2, t2) in zip(*runs):
-        assert np.array_equal(s1, s2) and np.array_equal(c1, c2)
-        assert np.array_equal(r1, r2) and np.array_equal(t1, t2)
-    assert any(np.any(r != 0) for _, _, r, _ in runs[0])  # the layers did something
-
-
 def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: int, u: float,
                     u_hid: float, u_read: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
     """§5.2's grasp written plainly, one particle (the compiled kernel's shortcuts must agree)."""

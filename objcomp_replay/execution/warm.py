@@ -6,12 +6,11 @@ both are paid here, once per worker process. The numba kernels are compiled (or 
 disk cache) on the worker's first episode and stay compiled in the process for every later one,
 which is why workers are long-lived (pool processes, Ray actors) rather than one per job.
 
-One thread per worker. A backend runs one worker per core, so a worker's BLAS, OpenCV or numba
-thread pool would only oversubscribe the cores. Ray already sets ``OMP_NUM_THREADS=1`` in its
-workers (OpenBLAS follows it; OpenCV and numba do not); the local pool's spawned processes
-inherit the driver's environment. ``limit_threads`` gives both the same configuration, so the two
-backends run the same arithmetic on the same number of threads and their throughputs compare
-like with like.
+One thread per worker. A backend runs one worker per core, so a worker's BLAS or OpenCV thread
+pool would only oversubscribe the cores. Ray already sets ``OMP_NUM_THREADS=1`` in its workers
+(OpenBLAS follows it; OpenCV does not); the local pool's spawned processes inherit the driver's
+environment. ``limit_threads`` gives both the same configuration, so the two backends run the
+same arithmetic on the same number of threads and their throughputs compare like with like.
 (The results do not depend on it: the tests compare a threaded driver with single-threaded
 workers, bit for bit.)
 """
@@ -31,17 +30,14 @@ WORKER_THREADS = 1
 
 
 def limit_threads(n: int = WORKER_THREADS) -> dict[str, int]:
-    """Cap this process's BLAS/OpenMP pools, OpenCV's pool and numba's parallel kernels (the
-    manipulation step) at ``n`` threads; what was set."""
+    """Cap this process's BLAS/OpenMP pools and OpenCV's pool at ``n`` threads; what was set."""
     import cv2
-    import numba
     from threadpoolctl import threadpool_info, threadpool_limits
 
     threadpool_limits(n)
     cv2.setNumThreads(n)
-    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))  # type: ignore[attr-defined]
     pools = {i["internal_api"]: int(i["num_threads"]) for i in threadpool_info()}
-    return {**pools, "opencv": int(cv2.getNumThreads()), "numba": int(numba.get_num_threads())}
+    return {**pools, "opencv": int(cv2.getNumThreads())}
 
 
 def warm_worker(threads: int | None = WORKER_THREADS) -> float:

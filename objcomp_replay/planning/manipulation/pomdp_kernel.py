@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 LOC_MASK = 7
 ATTR_BIT = 8
@@ -30,7 +30,6 @@ HID_SHIFT = 4
 HRED_BIT = 64
 
 KIND_STOP, KIND_GRASP, KIND_REVEALED = 0, 1, 2
-_CHUNKS = 64  # row chunks per step_rows call (enough to balance 2-16 threads)
 
 
 @njit(cache=True)
@@ -62,7 +61,7 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
               cand, cand_off, succ0, order, bound, blk, blk_off, unc, unc_drop, unc_off, quality,
               grasp_h, occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
@@ -91,171 +90,162 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
     """
     H = occ0.shape[0]
     Rm = max(n_read, 1)
-    P = S.shape[0]
+    moved = np.empty(H, np.int64)
+    top_h = np.empty(Rm, np.int64)
+    top_v = np.empty(Rm, np.float64)
+    seen = np.zeros(kind.shape[0], np.int64)  # rows of each action so far: a row's rank in its group
     D = S.shape[1]
-    # a row's rank among the rows of its action: where its numbers sit in the action's blocks
-    rank = np.empty(P, np.int64)
-    seen = np.zeros(kind.shape[0], np.int64)
-    for p in range(P):
-        rank[p] = seen[acts[p]]
-        seen[acts[p]] += 1
-    # rows are independent given their random numbers: contiguous chunks shared out among the
-    # threads, each with its own scratch lists (the result does not depend on the thread count)
-    n_chunks = min(P, _CHUNKS)
-    for ch in prange(n_chunks):
-        moved = np.empty(H, np.int64)
-        top_h = np.empty(Rm, np.int64)
-        top_v = np.empty(Rm, np.float64)
-        for p in range(ch * P // n_chunks, (ch + 1) * P // n_chunks):
-            for c in range(D):
-                S[p, c] = S_in[p, c]
-            for c in range(obs.shape[1]):
-                obs[p, c] = -1
-            rew[p] = 0.0
-            term[p] = False
-            a = acts[p]
-            kd = kind[a]
-            if kd == KIND_STOP:
-                obs[p, 0] = -3
-                term[p] = True
-                continue
-            r = rank[p]
-            base = group_base[a]
-            dest = dest_of[a]
-            if kd == KIND_REVEALED:  # the first revealed object still on the table
-                h = -1
-                for g in range(H):
-                    if ((S[p, 1 + g] >> HID_SHIFT) & 3) == 2:
-                        h = g
-                        break
-                if h < 0:
-                    rew[p] = -invalid_penalty
-                    continue
-                if not U[base + r] < rev_success:
-                    continue
-                c0 = S[p, 1 + h]
-                S[p, 1 + h] = (c0 & ~(3 << HID_SHIFT)) | (3 << HID_SHIFT)
-                if dest == 3:
-                    rew[p] = 1.0
-                elif dest == 1:
-                    rew[p] = 1.0 if (c0 & HRED_BIT) != 0 else -1.0
-                obs[p, 0] = -2 - h
-                continue
-            # ---- a grasp of slot i
-            n = group_size[a]
-            i = slot_of[a]
-            k = grasp_h[i]
-            n_moved = 0
+    for p in range(S.shape[0]):
+        for c in range(D):
+            S[p, c] = S_in[p, c]
+        for c in range(obs.shape[1]):
+            obs[p, c] = -1
+        rew[p] = 0.0
+        term[p] = False
+        a = acts[p]
+        kd = kind[a]
+        if kd == KIND_STOP:
+            obs[p, 0] = -3
+            term[p] = True
+            continue
+        r = seen[a]
+        seen[a] = r + 1
+        base = group_base[a]
+        dest = dest_of[a]
+        if kd == KIND_REVEALED:  # the first revealed object still on the table
+            h = -1
             for g in range(H):
-                if (S[p, 1 + g] & LOC_MASK) > 1:
-                    moved[n_moved] = g
-                    n_moved += 1
-            # The best candidate: highest success, the first in candidate order among equals (as a
-            # scan in candidate order with ">" finds it). Candidates are visited in ``order`` (by
-            # unoccluded success, highest first); one whose occlusion nothing moved has changed keeps
-            # that success ``succ0``, the others are valued anew. No success can exceed quality x
-            # p_max, so the visit stops once the best so far beats ``bound[c]``, the largest
-            # quality x p_max among the candidates still to visit: the same choice, usually after a
-            # handful of candidates instead of all of them.
-            best = -1
-            pb = 0.0
-            bocc = 0.0
-            bpos = 0
-            for c in range(cand_off[i], cand_off[i + 1]):
-                if pb > bound[c]:
+                if ((S[p, 1 + g] >> HID_SHIFT) & 3) == 2:
+                    h = g
                     break
-                pos = order[c]
-                x = cand[pos]
-                if (S[p, 1 + x] & LOC_MASK) != 1:
-                    continue
-                o = occ0[x]  # _occlusion(x, ...) written out: the call costs ~5 % of a step
-                changed = False
-                for m in range(n_moved):
-                    d = drop[x, moved[m]]
-                    if d != 0.0:
-                        changed = True
-                        o -= d
-                if o < 0.0:
-                    o = 0.0
-                elif o > 1.0:
-                    o = 1.0
-                pr = quality[i, x] * p_max * math.exp(-decay * o) if changed else succ0[pos]
-                if pr > pb or (pr == pb and best >= 0 and pos < bpos):
-                    pb = pr
-                    best = x
-                    bocc = o
-                    bpos = pos
-            if best < 0:
+            if h < 0:
+                rew[p] = -invalid_penalty
                 continue
-            blocked = False
-            for b in range(blk_off[i], blk_off[i + 1]):
-                if (S[p, 1 + blk[b]] & LOC_MASK) == 1:
-                    blocked = True
-                    break
-            if blocked:  # the fingers cannot get down: nothing is tried, nothing enters the history
+            if not U[base + r] < rev_success:
                 continue
-            fx = S[p, o_fx + i]
-            if fx == -2 or fx == best:
-                ref = _occlusion(k, occ0, drop, moved, n_moved) if fx == -2 else bocc
-                if abs(round(ref * occ_scale) - S[p, o_fo + i]) <= tol_q:
-                    pb = 0.0
-            if not U[base + r] < pb:
-                S[p, o_fx + i] = best
-                S[p, o_fo + i] = int(round(bocc * occ_scale))
-                continue
-            code = S[p, 1 + best]
-            S[p, 1 + best] = (code & ~LOC_MASK) | (dest + 1)
+            c0 = S[p, 1 + h]
+            S[p, 1 + h] = (c0 & ~(3 << HID_SHIFT)) | (3 << HID_SHIFT)
             if dest == 3:
                 rew[p] = 1.0
             elif dest == 1:
-                rew[p] = 1.0 if (code & ATTR_BIT) != 0 else -1.0
-            obs[p, 0] = best
-            if hallucinate and ((code >> HID_SHIFT) & 3) == 1:
-                code = S[p, 1 + best]
-                S[p, 1 + best] = (code & ~(3 << HID_SHIFT)) | (2 << HID_SHIFT)
-                truth = 1 if (code & HRED_BIT) != 0 else 0
-                obs[p, 1] = truth if U[base + n + r] < rev_acc else 1 - truth
-            if n_read == 0:
+                rew[p] = 1.0 if (c0 & HRED_BIT) != 0 else -1.0
+            obs[p, 0] = -2 - h
+            continue
+        # ---- a grasp of slot i
+        n = group_size[a]
+        i = slot_of[a]
+        k = grasp_h[i]
+        n_moved = 0
+        for g in range(H):
+            if (S[p, 1 + g] & LOC_MASK) > 1:
+                moved[n_moved] = g
+                n_moved += 1
+        # The best candidate: highest success, the first in candidate order among equals (as a
+        # scan in candidate order with ">" finds it). Candidates are visited in ``order`` (by
+        # unoccluded success, highest first); one whose occlusion nothing moved has changed keeps
+        # that success ``succ0``, the others are valued anew. No success can exceed quality x
+        # p_max, so the visit stops once the best so far beats ``bound[c]``, the largest
+        # quality x p_max among the candidates still to visit: the same choice, usually after a
+        # handful of candidates instead of all of them.
+        best = -1
+        pb = 0.0
+        bocc = 0.0
+        bpos = 0
+        for c in range(cand_off[i], cand_off[i + 1]):
+            if pb > bound[c]:
+                break
+            pos = order[c]
+            x = cand[pos]
+            if (S[p, 1 + x] & LOC_MASK) != 1:
                 continue
-            n_top = 0
-            for c in range(unc_off[best], unc_off[best + 1]):  # uncovered by the move, ascending
-                h = unc[c]
-                d = unc_drop[c]
-                if (S[p, 1 + h] & LOC_MASK) != 1:
-                    continue
-                # insert into the top list (descending value, earlier index first on ties)
-                pos = n_top
-                while pos > 0 and top_v[pos - 1] < d:
-                    pos -= 1
-                if pos >= n_read:
-                    continue
-                last = min(n_top, n_read - 1)
-                for j in range(last, pos, -1):
-                    top_v[j] = top_v[j - 1]
-                    top_h[j] = top_h[j - 1]
-                top_v[pos] = d
-                top_h[pos] = h
-                if n_top < n_read:
-                    n_top += 1
-            for q in range(1, n_top):  # report readings in hypothesis order
-                j = q
-                while j > 0 and top_h[j - 1] > top_h[j]:
-                    tmp = top_h[j - 1]
-                    top_h[j - 1] = top_h[j]
-                    top_h[j] = tmp
-                    j -= 1
-            ub = base + 2 * n + r * Rm
-            for j in range(n_top):
-                h = top_h[j]
-                o = _occlusion(h, occ0, drop, moved, n_moved) - drop[h, best]
-                if o < 0.0:
-                    o = 0.0
-                acc = 1.0 - 0.5 * math.exp(acc_a + acc_b * 100.0 * (1.0 - o))
-                truth = 1 if (S[p, 1 + h] & ATTR_BIT) != 0 else 0
-                obs[p, 2 + 2 * j] = h
-                obs[p, 3 + 2 * j] = truth if U[ub + j] < acc else 1 - truth
+            o = occ0[x]  # _occlusion(x, ...) written out: the call costs ~5 % of a step
+            changed = False
+            for m in range(n_moved):
+                d = drop[x, moved[m]]
+                if d != 0.0:
+                    changed = True
+                    o -= d
+            if o < 0.0:
+                o = 0.0
+            elif o > 1.0:
+                o = 1.0
+            pr = quality[i, x] * p_max * math.exp(-decay * o) if changed else succ0[pos]
+            if pr > pb or (pr == pb and best >= 0 and pos < bpos):
+                pb = pr
+                best = x
+                bocc = o
+                bpos = pos
+        if best < 0:
+            continue
+        blocked = False
+        for b in range(blk_off[i], blk_off[i + 1]):
+            if (S[p, 1 + blk[b]] & LOC_MASK) == 1:
+                blocked = True
+                break
+        if blocked:  # the fingers cannot get down: nothing is tried, nothing enters the history
+            continue
+        fx = S[p, o_fx + i]
+        if fx == -2 or fx == best:
+            ref = _occlusion(k, occ0, drop, moved, n_moved) if fx == -2 else bocc
+            if abs(round(ref * occ_scale) - S[p, o_fo + i]) <= tol_q:
+                pb = 0.0
+        if not U[base + r] < pb:
+            S[p, o_fx + i] = best
+            S[p, o_fo + i] = int(round(bocc * occ_scale))
+            continue
+        code = S[p, 1 + best]
+        S[p, 1 + best] = (code & ~LOC_MASK) | (dest + 1)
+        if dest == 3:
+            rew[p] = 1.0
+        elif dest == 1:
+            rew[p] = 1.0 if (code & ATTR_BIT) != 0 else -1.0
+        obs[p, 0] = best
+        if hallucinate and ((code >> HID_SHIFT) & 3) == 1:
+            code = S[p, 1 + best]
+            S[p, 1 + best] = (code & ~(3 << HID_SHIFT)) | (2 << HID_SHIFT)
+            truth = 1 if (code & HRED_BIT) != 0 else 0
+            obs[p, 1] = truth if U[base + n + r] < rev_acc else 1 - truth
+        if n_read == 0:
+            continue
+        n_top = 0
+        for c in range(unc_off[best], unc_off[best + 1]):  # uncovered by the move, ascending
+            h = unc[c]
+            d = unc_drop[c]
+            if (S[p, 1 + h] & LOC_MASK) != 1:
+                continue
+            # insert into the top list (descending value, earlier index first on ties)
+            pos = n_top
+            while pos > 0 and top_v[pos - 1] < d:
+                pos -= 1
+            if pos >= n_read:
+                continue
+            last = min(n_top, n_read - 1)
+            for j in range(last, pos, -1):
+                top_v[j] = top_v[j - 1]
+                top_h[j] = top_h[j - 1]
+            top_v[pos] = d
+            top_h[pos] = h
+            if n_top < n_read:
+                n_top += 1
+        for q in range(1, n_top):  # report readings in hypothesis order
+            j = q
+            while j > 0 and top_h[j - 1] > top_h[j]:
+                tmp = top_h[j - 1]
+                top_h[j - 1] = top_h[j]
+                top_h[j] = tmp
+                j -= 1
+        ub = base + 2 * n + r * Rm
+        for j in range(n_top):
+            h = top_h[j]
+            o = _occlusion(h, occ0, drop, moved, n_moved) - drop[h, best]
+            if o < 0.0:
+                o = 0.0
+            acc = 1.0 - 0.5 * math.exp(acc_a + acc_b * 100.0 * (1.0 - o))
+            truth = 1 if (S[p, 1 + h] & ATTR_BIT) != 0 else 0
+            obs[p, 2 + 2 * j] = h
+            obs[p, 3 + 2 * j] = truth if U[ub + j] < acc else 1 - truth
     if radix_mult.shape[0]:
-        for p in prange(P):
+        for p in range(S.shape[0]):
             v = 0
             for c in range(radix_mult.shape[0]):
                 v += (np.int64(obs[p, c]) + radix_off[c]) * radix_mult[c]
