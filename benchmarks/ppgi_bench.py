@@ -11,8 +11,9 @@ Four parts, each measured in this run:
    pomdp-py's POMCP on the same episodes (same true rocks, same environment noise) with the
    planning time PPGI actually used per step.
 3. **Tiger** closed loop, PPGI and POMCP at matched planning time, against the exact optimum.
-4. **Manipulation:** one pomdp decision (solver time) at today's default PlannerConfig, previous
-   vs current solver, on the scenes of ``planning_bench.py``.
+4. **Manipulation:** one pomdp decision at today's default PlannerConfig, previous vs current
+   solver, on the scenes of ``planning_bench.py``: solver CPU and wall seconds (median of three
+   runs each).
 
     .venv/bin/python benchmarks/ppgi_bench.py [--episodes N] [--budget S] [--quick]
 
@@ -484,14 +485,20 @@ def manipulation(n_scenes: int) -> dict[str, Any]:
                   "discount": cfg.discount, "seed": seed}
             PPGI(model, iterations=1, **kw).plan(parts)  # compile kernels before timing
             old = _cpu_plan(OldPPGI, model, parts, kw, cfg.iterations)
-            t = time.perf_counter()
-            new = _cpu_plan(PPGI, model, parts, kw, cfg.iterations)
-            wall = time.perf_counter() - t
-            rows.append({"scene": seed, "task": task, "old_cpu_s": old, "new_cpu_s": new, "new_wall_s": wall})
-            print(f"  scene {seed} {task:8s} previous {old:6.3f} s  vectorised {new:6.3f} s (wall {wall:6.3f} s)"
-                  f"  x{old / max(new, 1e-9):5.1f}", flush=True)
+            cpu, wall = [], []
+            for _ in range(3):  # the median of three: wall time on a shared machine is noisy
+                t = time.perf_counter()
+                cpu.append(_cpu_plan(PPGI, model, parts, kw, cfg.iterations))
+                wall.append(time.perf_counter() - t)
+            new, new_wall = float(np.median(cpu)), float(np.median(wall))
+            rows.append({"scene": seed, "task": task, "old_cpu_s": old, "new_cpu_s": new, "new_wall_s": new_wall})
+            print(f"  scene {seed} {task:8s} previous {old:6.3f} s  vectorised {new:6.3f} s CPU, "
+                  f"{new_wall:6.3f} s wall  x{old / max(new, 1e-9):5.1f}",
+                  flush=True)
     new = [r["new_cpu_s"] for r in rows]
-    return {"rows": rows, "new_cpu_s_median": float(np.median(new)), "new_cpu_s_max": float(np.max(new))}
+    wall = [r["new_wall_s"] for r in rows]
+    return {"rows": rows, "new_cpu_s_median": float(np.median(new)), "new_cpu_s_max": float(np.max(new)),
+            "new_wall_s_median": float(np.median(wall)), "new_wall_s_max": float(np.max(wall))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -535,8 +542,9 @@ def main(argv: list[str] | None = None) -> int:
               f"(optimum {t['exact_optimum']:.2f})")
     if "manipulation" in out:
         m = out["manipulation"]
-        print(f"  manipulation decision solver CPU median {m['new_cpu_s_median']:.3f} s, max "
-              f"{m['new_cpu_s_max']:.3f} s (target <= 0.25)")
+        print(f"  manipulation decision: wall median {m['new_wall_s_median']:.3f} s, max "
+              f"{m['new_wall_s_max']:.3f} s (target <= 0.25); solver CPU "
+              f"median {m['new_cpu_s_median']:.3f} s, max {m['new_cpu_s_max']:.3f} s")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(out, indent=2, default=float))
     print(f"wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}")
