@@ -249,6 +249,39 @@ def test_terminal_particles_stop_collecting_reward():
     assert g.action_values["east"] == pytest.approx(10.0)
 
 
+def test_leaf_value_counts_beyond_the_horizon_exactly_once():
+    """A model's ``leaf_value`` is what its states are worth after the last layer, discounted once
+    more; terminal states get none. Exit-leaf RockSample two cells from the exit with a horizon of
+    one: east (then two moves from the exit, leaf 10 gamma) beats west (four moves, 10 gamma^3)."""
+    from objcomp_replay.planning.problems.rocksample import RockSampleExitLeaf
+
+    cfg = RockSampleConfig(size=4, rocks=((0, 0),), start=(1, 1))
+    rs, gamma = RockSampleExitLeaf(cfg), 0.9
+    parts = [rs.encode(1, 1, 0)] * 20
+    g = PPGI(rs, horizon=1, width=1, n_particles=20, iterations=2, discount=gamma, seed=0).plan(parts)
+    assert g.action == "east"
+    assert g.action_values["east"] == pytest.approx(gamma * 10 * gamma)
+    assert g.action_values["west"] == pytest.approx(gamma * 10 * gamma ** 3)
+    r_sample = rs.step(parts[0], "sample", np.random.default_rng(0))[2]  # no rock here: a penalty
+    assert g.action_values["sample"] == pytest.approx(r_sample + gamma * 10 * gamma ** 2)
+    assert g.value == pytest.approx(10 * gamma ** 2)
+    # from next to the exit the east move ends the episode: +10 and no leaf after it
+    g = PPGI(rs, horizon=2, width=2, n_particles=20, iterations=4, discount=gamma, seed=0).plan(
+        [rs.encode(3, 1, 0)] * 20)
+    assert g.action_values["east"] == pytest.approx(10.0)
+    # without leaf values nothing beyond the horizon counts
+    g = PPGI(RockSample(cfg), horizon=1, width=1, n_particles=20, iterations=2, discount=gamma,
+             seed=0).plan(parts)
+    assert g.action_values["east"] == 0.0
+
+    class BadLeaf(RockSample):
+        def leaf_value(self, states, discount):
+            return np.full(len(states), np.nan)
+
+    with pytest.raises(InputError, match="leaf_value"):
+        PPGI(BadLeaf(cfg), horizon=1, width=1, n_particles=5, iterations=1).plan(parts[:5])
+
+
 def test_solver_imports_nothing_from_manipulation():
     names: set[str] = set()
     for path in Path(ppgi_module.__file__).parent.glob("*.py"):

@@ -84,6 +84,18 @@ class Simulator:
             self.keys.append(observation)
         return c
 
+    def leaf(self, S: np.ndarray, discount: float) -> np.ndarray | None:
+        """The model's estimate of the discounted return from each state of ``S`` on, after the
+        plan's last layer (``leaf_value``), or None when the model has none (the plan then values
+        nothing beyond its horizon)."""
+        leaf = getattr(self.model, "leaf_value", None)
+        if not callable(leaf):
+            return None
+        v = np.asarray(leaf(S, discount), dtype=np.float64).reshape(-1)
+        if v.size != S.shape[0] or not np.all(np.isfinite(v)):
+            raise InputError(f"model.leaf_value returned {v.size} values (finite?) for {S.shape[0]} states")
+        return v
+
     # ------------------------------------------------------------------- steps
     def step(self, S: np.ndarray, acts: np.ndarray, rng: np.random.Generator
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

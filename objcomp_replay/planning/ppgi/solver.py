@@ -82,7 +82,9 @@ class GenerativeModel(Protocol):
     Optional, used when present: ``step_batch(states, action, rng) -> (next_states, observations,
     rewards, terminals)`` for a list of states, or the array protocol (``states_array``,
     ``step_array``, ``observation``; see ``simulator.py``), because per-state Python calls dominate
-    the cost of a particle solver.
+    the cost of a particle solver. Also optional: ``leaf_value(states, discount) -> values``, the
+    discounted return a default policy would collect from each state after the plan's last layer
+    (states as the solver holds them; without it a finite-horizon plan values nothing beyond).
     """
 
     def actions(self) -> Sequence[Hashable]: ...
@@ -414,9 +416,10 @@ class PPGI:
         """
         for t in range(t0, self.horizon):
             ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
-            yield t, S, nodes, tag, rew
             if t + 1 >= self.horizon:
+                yield t, S, nodes, tag, self._with_leaf(sim, rew, ns, term)
                 return
+            yield t, S, nodes, tag, rew
             if term.any():
                 keep = ~term
                 ns, codes, tag, nodes = ns[keep], codes[keep], tag[keep], nodes[keep]
@@ -424,6 +427,14 @@ class PPGI:
                     return
             nodes = routes.route(t, nodes, codes)
             S = ns
+
+    def _with_leaf(self, sim: Simulator, rew: np.ndarray, ns: np.ndarray, term: np.ndarray) -> np.ndarray:
+        """Last-layer rewards plus the discounted leaf value of the states still running (a
+        model's ``leaf_value``; unchanged without one)."""
+        leaf = sim.leaf(ns, self.discount) if ns.shape[0] else None
+        if leaf is None:
+            return rew
+        return rew + self.discount * np.where(term, 0.0, leaf)
 
     def _fill_unreached(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
                         rng: np.random.Generator) -> list[list[_Belief | None]]:
@@ -526,6 +537,8 @@ class PPGI:
         W = w_all[src_i]
         G = len(todo) * A
         ns, codes, rew, term = sim.step(S_all[src_i], act_i, rng)
+        if not has_next:
+            rew = self._with_leaf(sim, rew, ns, term)
         q: np.ndarray = np.bincount(grp_i, weights=W * rew, minlength=G).astype(np.float64)
         default = np.repeat(np.array([nodes[n].default for n in todo], np.int64), A)
         key_u = np.zeros(0, np.int64)

@@ -217,3 +217,17 @@ def _step_kernel(s, a, kinds, args, u, n, rock_grid, accuracy, exit_reward, good
         else:
             good = (mask >> arg) & 1
             obs[i] = 1 if (good == 1) == (u[i] < accuracy[x, y, arg]) else 2
+
+
+class RockSampleExitLeaf(RockSample):
+    """RockSample whose plans value what lies beyond their horizon by the simplest policy there is:
+    drive east and exit (``leaf_value``). A lower bound of the true value, and the default policy
+    that online solvers (POMCP's rollouts, DESPOT's lower bound) use on RockSample; without it a
+    finite-horizon plan sees no reward in the exit until the exit is within its horizon."""
+
+    def leaf_value(self, states: np.ndarray, discount: float) -> np.ndarray:
+        """Discounted return from each state on of moving east until the rover leaves the map."""
+        n = self.config.size
+        x = np.asarray(states, dtype=np.int64) % (n + 1)
+        steps = np.maximum(n - x, 1)  # east moves to leave; the last one pays the exit reward
+        return np.where(x >= n, 0.0, float(self.config.exit_reward) * float(discount) ** (steps - 1))

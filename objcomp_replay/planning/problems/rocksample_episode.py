@@ -20,6 +20,7 @@ from objcomp_replay.planning.problems.rocksample import (
     MOVES,
     RockSample,
     RockSampleConfig,
+    RockSampleExitLeaf,
 )
 
 # The standard RockSample(7, 8) instance (Smith & Simmons 2004; the layout POMCP and DESPOT use).
@@ -37,6 +38,7 @@ class PlannerSettings:
     iterations: int = 10_000
     time_budget_s: float | None = 1.0
     warm_start: bool = True
+    exit_leaf: bool = False  # value beyond the horizon by driving east (RockSampleExitLeaf)
 
 
 @dataclass
@@ -86,7 +88,7 @@ def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfi
                 discount: float = 0.95, max_steps: int = 100) -> EpisodeResult:
     """One episode: the true rocks and all noise depend on ``seed`` only (plans on the budget also
     depend on the clock)."""
-    model = RockSample(config)
+    model = RockSampleExitLeaf(config) if settings.exit_leaf else RockSample(config)
     env = np.random.default_rng([seed, 1])
     agent = np.random.default_rng([seed, 2])
     state = model.initial_particles(1, env)[0]
