@@ -38,7 +38,11 @@ class PlannerSettings:
     iterations: int = 10_000
     time_budget_s: float | None = 1.0
     warm_start: bool = True
-    exit_leaf: bool = False  # value beyond the horizon by driving east (RockSampleExitLeaf)
+    # Value beyond the horizon by driving east (RockSampleExitLeaf). Measured on training seeds
+    # 0-9 with 25 passes per step (benchmarks/rocksample_sweep.py), horizon 10, width 6, 100
+    # particles: 15.81 with it, 14.61 without (paired +1.2 +- 1.1, not significant), so the
+    # evaluation's settings (ppgi_bench.RS_SETTINGS) do not use it.
+    exit_leaf: bool = False
 
 
 @dataclass
