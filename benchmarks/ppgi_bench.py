@@ -33,6 +33,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -43,7 +44,7 @@ from objcomp_replay.planning.action_set import restrict_action_set
 from objcomp_replay.planning.hypotheses import build_hypothesis_table
 from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
-from objcomp_replay.planning.problems import RockSample, Tiger
+from objcomp_replay.planning.problems import RockSample, RockSampleMDPLeaf, Tiger
 from objcomp_replay.planning.problems.rocksample_episode import (
     ROCKSAMPLE_7_8,
     PlannerSettings,
@@ -80,6 +81,8 @@ class Problem:
     ppgi_particles: int  # particles PPGI plans with (resampled from the belief's --particles)
     pomcp_depth: int
     exploration_const: float
+    # POMCP's rollout action for a (not terminal) model state; None: uniformly random actions
+    rollout_action: Callable[[Any], Any] | None = None
 
 
 @dataclass
@@ -271,14 +274,17 @@ if pomdp_py is not None:
             return last[4]
 
     class _Policy(pomdp_py.RolloutPolicy):
-        def __init__(self, actions: list) -> None:
+        def __init__(self, actions: list, rollout_action: Callable[[Any], Any] | None = None) -> None:
             self.actions = actions
+            self.rollout_action = rollout_action
 
         def sample(self, state):
             return random.choice(self.actions)
 
         def rollout(self, state, history=None):
-            return random.choice(self.actions)
+            if self.rollout_action is None or state.done:
+                return random.choice(self.actions)
+            return _Action(self.rollout_action(state.value))
 
         def get_all_actions(self, state=None, history=None):
             return self.actions
@@ -296,7 +302,7 @@ class POMCPAgent:
         self.n = n_particles
         joint = _Joint(problem.model, seed + 1)
         self.actions = [_Action(a) for a in problem.model.actions()]
-        self.policy = _Policy(self.actions)
+        self.policy = _Policy(self.actions, problem.rollout_action)
         init = pomdp_py.Particles([_State(s) for s in problem.model.initial_particles(n_particles, self.rng)])
         self.agent = pomdp_py.Agent(init, self.policy, _T(joint), _O(joint), _R(joint))
         self.planner = pomdp_py.POMCP(max_depth=problem.pomcp_depth, planning_time=budget_s,
@@ -417,7 +423,7 @@ def pass_speed(quick: bool) -> dict[str, Any]:
 # --------------------------------------------------------------------------- 2. RockSample(7,8)
 def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> dict[str, Any]:
     print(f"2. RockSample(7,8), {episodes} episodes, {budget:.2f} s budget per step, PPGI horizon "
-          f"{settings.horizon} width {settings.width} particles {settings.n_particles}, warm starts")
+          f"{settings.horizon} width {settings.width} particles {settings.n_particles}, leaf {settings.leaf}, warm starts")
     rs = RockSample(ROCKSAMPLE_7_8)
     PPGI(rs, horizon=2, width=2, n_particles=10, iterations=1).plan([rs.encode(0, 3, 0)])  # compile
     eps = []
@@ -435,8 +441,15 @@ def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> di
     print(_line("rocksample(7,8)", "ppgi", res["ppgi"]) + f"  max {res['ppgi']['plan_s_max']:.3f} s", flush=True)
     if pomdp_py is not None:
         matched = max(budget, res["ppgi"]["planning_s_per_decision"])
+        # POMCP gets the knowledge PPGI's leaf values carry: with the fully observable values,
+        # rollouts follow the fully observable policy (the published POMCP used domain rollouts too)
+        rollout = None
+        if settings.leaf == "mdp":
+            mdp = RockSampleMDPLeaf(ROCKSAMPLE_7_8)
+            rollout = partial(mdp.greedy_action, discount=0.95)
         prob = Problem("rocksample(7,8)", rs, steps=100, discount=0.95, ppgi_horizon=settings.horizon,
-                       ppgi_particles=settings.n_particles, pomcp_depth=30, exploration_const=20.0)
+                       ppgi_particles=settings.n_particles, pomcp_depth=30, exploration_const=20.0,
+                       rollout_action=rollout)
         pe, dep = [], 0
         for e in range(episodes):
             ep, d = run_closed_loop(prob, POMCPAgent, matched, 1000, seed=1000 + e)
@@ -551,8 +564,14 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-# PPGI settings of the RockSample(7,8) evaluation (chosen on seeds 0-2, evaluated on 1000+)
-RS_SETTINGS = PlannerSettings(horizon=20, width=6, n_particles=100)
+# PPGI settings of the RockSample(7,8) evaluation, chosen on training seeds 0-19 with 25 passes
+# per step (benchmarks/rocksample_sweep.py; evaluated on seeds 1000+): with the fully observable
+# leaf value, horizon 5 width 10 300 particles 21.35 and horizon 4 width 6 100 particles 20.96
+# mean return, against 16.71 for horizon 10 width 6 100 particles without a leaf; longer
+# horizons did worse with the leaf (horizon 20: -3.9 +- 0.7 against 10, paired, seeds 0-9).
+# Until stop 3 the evaluation ran horizon 20, width 6, 100 particles, no leaf (chosen on seeds
+# 0-2): 14.91 and 15.26.
+RS_SETTINGS = PlannerSettings(horizon=5, width=10, n_particles=300, leaf="mdp")
 
 
 if __name__ == "__main__":

@@ -8,10 +8,11 @@ mean discounted return, its standard error, and the paired difference to the fir
 the same seeds (same true rocks, same environment noise).
 
     .venv/bin/python benchmarks/rocksample_sweep.py --seeds 0-9 \\
-        --settings "10,6,100,25;10,6,100,25,leaf;10,6,100,75,leaf"
+        --settings "10,6,100,25;10,6,100,25,exit;10,6,100,25,mdp"
 
-A setting is ``horizon,width,particles,passes`` with optional flags ``leaf`` (value beyond the
-horizon by driving east, ``RockSampleExitLeaf``) and ``cold`` (no warm start between steps).
+A setting is ``horizon,width,particles,passes`` with optional flags for the value beyond the
+horizon, ``exit`` (driving east, ``RockSampleExitLeaf``) or ``mdp`` (the fully observable value,
+``RockSampleMDPLeaf``), and ``cold`` (no warm start between steps).
 """
 
 from __future__ import annotations
@@ -33,12 +34,12 @@ def parse_setting(text: str) -> tuple[str, PlannerSettings]:
     parts = [p.strip() for p in text.split(",") if p.strip()]
     h, w, p, it = (int(v) for v in parts[:4])
     flags = set(parts[4:])
-    unknown = flags - {"leaf", "cold"}
+    unknown = flags - {"exit", "mdp", "cold"}
     if unknown:
         raise SystemExit(f"rocksample_sweep: unknown flag(s) {sorted(unknown)} in {text!r}")
     return text.strip(), PlannerSettings(horizon=h, width=w, n_particles=p, iterations=it,
                                          time_budget_s=None, warm_start="cold" not in flags,
-                                         exit_leaf="leaf" in flags)
+                                         leaf="mdp" if "mdp" in flags else "exit" if "exit" in flags else "none")
 
 
 def parse_seeds(text: str) -> list[int]:
@@ -55,8 +56,8 @@ def parse_seeds(text: str) -> list[int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default="0-9", help="training seeds: 'a-b' or a comma list (< 1000)")
-    ap.add_argument("--settings", default="10,6,100,25;10,6,100,25,leaf",
-                    help="semicolon-separated horizon,width,particles,passes[,leaf][,cold]")
+    ap.add_argument("--settings", default="10,6,100,25;10,6,100,25,exit;10,6,100,25,mdp",
+                    help="semicolon-separated horizon,width,particles,passes[,exit|,mdp][,cold]")
     args = ap.parse_args()
     seeds = parse_seeds(args.seeds)
     settings = [parse_setting(s) for s in args.settings.split(";") if s.strip()]

@@ -282,6 +282,29 @@ def test_leaf_value_counts_beyond_the_horizon_exactly_once():
         PPGI(BadLeaf(cfg), horizon=1, width=1, n_particles=5, iterations=1).plan(parts[:5])
 
 
+def test_mdp_leaf_is_the_fully_observable_value():
+    """RockSampleMDPLeaf's values by hand on RockSample(7, 8): no good rock left -> drive east;
+    standing on the only good rock -> sample it, then drive east; and a plan with horizon 1 on
+    that rock samples (the leaf sees the exit behind the sample)."""
+    from objcomp_replay.planning.problems.rocksample import RockSampleMDPLeaf
+    from objcomp_replay.planning.problems.rocksample_episode import ROCKSAMPLE_7_8
+
+    rs, g = RockSampleMDPLeaf(ROCKSAMPLE_7_8), 0.95
+    v = rs.mdp_values(g)
+    assert v[rs.encode(0, 3, 0)] == pytest.approx(10 * g ** 6)  # seven moves east, the last pays
+    assert v[rs.encode(6, 3, 0)] == pytest.approx(10.0)
+    on_rock0 = rs.encode(2, 0, 1)  # rock 0 sits at (2, 0)
+    assert v[on_rock0] == pytest.approx(10 + g * 10 * g ** 4)
+    assert np.all(v[rs.states_array([rs.encode(0, 3, m) for m in range(256)])] >= 10 * g ** 6 - 1e-9)
+    plan = PPGI(rs, horizon=1, width=1, n_particles=10, iterations=2, discount=g, seed=0).plan([on_rock0] * 10)
+    assert plan.action == "sample"
+    assert plan.action_values["sample"] == pytest.approx(10 + g * v[rs.encode(2, 0, 0)])
+    # the same knowledge as a rollout policy (for tree searches): sample here, then head east
+    assert rs.greedy_action(on_rock0, g) == "sample"
+    assert rs.greedy_action(rs.encode(2, 0, 0), g) == "east"
+    assert rs.greedy_action(rs.encode(2, 1, 1), g) == "south"  # one cell north of the good rock
+
+
 def test_solver_imports_nothing_from_manipulation():
     names: set[str] = set()
     for path in Path(ppgi_module.__file__).parent.glob("*.py"):

@@ -6,7 +6,8 @@ planner gives bit-identical results with either). RockSample also has the array 
 (``step_array`` with per-particle actions, one uniform per particle in array order).
 """
 
-from objcomp_replay.planning.problems.rocksample import RockSample, RockSampleConfig, RockSampleExitLeaf
+from objcomp_replay.planning.problems.rocksample import RockSample, RockSampleConfig, RockSampleExitLeaf, RockSampleMDPLeaf
 from objcomp_replay.planning.problems.tiger import Tiger, TigerConfig
 
-__all__ = ["Tiger", "TigerConfig", "RockSample", "RockSampleConfig", "RockSampleExitLeaf"]
+__all__ = ["Tiger", "TigerConfig", "RockSample", "RockSampleConfig", "RockSampleExitLeaf",
+           "RockSampleMDPLeaf"]

@@ -231,3 +231,54 @@ class RockSampleExitLeaf(RockSample):
         x = np.asarray(states, dtype=np.int64) % (n + 1)
         steps = np.maximum(n - x, 1)  # east moves to leave; the last one pays the exit reward
         return np.where(x >= n, 0.0, float(self.config.exit_reward) * float(discount) ** (steps - 1))
+
+
+class RockSampleMDPLeaf(RockSample):
+    """RockSample whose plans value each state beyond their horizon by its fully observable value
+    (the QMDP approximation): the best discounted return were the rocks' qualities known, by value
+    iteration over every (cell, good-rock mask) with the model's own moves and samples. An upper
+    bound of what a policy that must still check can collect; the estimate DESPOT-style solvers use
+    as their upper bound and that makes a finite horizon see the rocks and the exit behind it."""
+
+    def __init__(self, config: RockSampleConfig | None = None) -> None:
+        super().__init__(config)
+        self._values: dict[float, np.ndarray] = {}
+        self._greedy: dict[float, np.ndarray] = {}
+
+    def mdp_values(self, discount: float) -> np.ndarray:
+        """V[state] for every int state (exited states 0), computed once per discount."""
+        key = float(discount)
+        if key not in self._values:
+            c = self.config
+            all_states = np.arange((1 << self.n_rocks) * c.size * (c.size + 1), dtype=np.int64)
+            rng = np.random.default_rng(0)  # moves and samples draw no noise that matters
+            steps = [self.step_array(all_states, np.full(all_states.size, a, np.int64), rng)
+                     for a in range(len(MOVES) + 1)]  # the moves, then sample (checks change nothing)
+            exited = all_states % (c.size + 1) == c.size
+            v = np.zeros(all_states.size)
+            for _ in range(all_states.size):  # deterministic: exact after the longest path
+                q = np.max([r + key * np.where(t, 0.0, v[ns]) for ns, _, r, t in steps], axis=0)
+                q[exited] = 0.0
+                if np.array_equal(q, v):
+                    break
+                v = q
+            self._values[key] = v
+        return self._values[key]
+
+    def leaf_value(self, states: np.ndarray, discount: float) -> np.ndarray:
+        """The fully observable value of each state (``mdp_values``)."""
+        return self.mdp_values(discount)[np.asarray(states, dtype=np.int64)]
+
+    def greedy_action(self, state: int, discount: float) -> str:
+        """The best action were the rocks' qualities known (a move or a sample; a check never
+        gains there): the default policy that gives a tree search's rollouts the same knowledge
+        as ``leaf_value`` gives PPGI. A table over all states, built once per discount."""
+        key = float(discount)
+        if key not in self._greedy:
+            v = self.mdp_values(key)
+            all_states = np.arange(v.size, dtype=np.int64)
+            rng = np.random.default_rng(0)
+            q = [r + key * np.where(t, 0.0, v[ns]) for ns, _, r, t in
+                 (self.step_array(all_states, np.full(v.size, a, np.int64), rng) for a in range(len(MOVES) + 1))]
+            self._greedy[key] = np.argmax(np.array(q), axis=0)  # first best: moves, then sample
+        return self._actions[int(self._greedy[key][int(state)])]

@@ -15,17 +15,23 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems.rocksample import (
     MOVES,
     RockSample,
     RockSampleConfig,
     RockSampleExitLeaf,
+    RockSampleMDPLeaf,
 )
 
 # The standard RockSample(7, 8) instance (Smith & Simmons 2004; the layout POMCP and DESPOT use).
 ROCKSAMPLE_7_8 = RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3), (2, 4), (3, 4),
                                                  (5, 5), (1, 6)), start=(0, 3))
+
+
+LEAF_MODELS: dict[str, type[RockSample]] = {"none": RockSample, "exit": RockSampleExitLeaf,
+                                            "mdp": RockSampleMDPLeaf}
 
 
 @dataclass(frozen=True)
@@ -38,11 +44,12 @@ class PlannerSettings:
     iterations: int = 10_000
     time_budget_s: float | None = 1.0
     warm_start: bool = True
-    # Value beyond the horizon by driving east (RockSampleExitLeaf). Measured on training seeds
-    # 0-9 with 25 passes per step (benchmarks/rocksample_sweep.py), horizon 10, width 6, 100
-    # particles: 15.81 with it, 14.61 without (paired +1.2 +- 1.1, not significant), so the
-    # evaluation's settings (ppgi_bench.RS_SETTINGS) do not use it.
-    exit_leaf: bool = False
+    # What a plan counts beyond its horizon: nothing ("none"), driving east ("exit",
+    # RockSampleExitLeaf) or the fully observable value ("mdp", RockSampleMDPLeaf). Measured on
+    # training seeds 0-9, 25 passes per step (benchmarks/rocksample_sweep.py): horizon 10 none
+    # 14.61, exit 15.81; horizon 5 exit 13.21, mdp 17.11; the evaluation's choice is in
+    # benchmarks/ppgi_bench.py (RS_SETTINGS).
+    leaf: str = "none"
 
 
 @dataclass
@@ -92,7 +99,9 @@ def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfi
                 discount: float = 0.95, max_steps: int = 100) -> EpisodeResult:
     """One episode: the true rocks and all noise depend on ``seed`` only (plans on the budget also
     depend on the clock)."""
-    model = RockSampleExitLeaf(config) if settings.exit_leaf else RockSample(config)
+    if settings.leaf not in LEAF_MODELS:
+        raise InputError(f"leaf must be one of {sorted(LEAF_MODELS)}, got {settings.leaf!r}")
+    model = LEAF_MODELS[settings.leaf](config)
     env = np.random.default_rng([seed, 1])
     agent = np.random.default_rng([seed, 2])
     state = model.initial_particles(1, env)[0]
