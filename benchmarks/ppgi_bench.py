@@ -9,7 +9,8 @@ Four parts, each measured in this run:
 2. **RockSample(7, 8) at 1 s per step** (the standard layout, discount 0.95, exact belief outside
    the solver, warm starts, ``--episodes`` episodes): mean discounted return and plan time per step;
    pomdp-py's POMCP on the same episodes (same true rocks, same environment noise) with the
-   planning time PPGI actually used per step.
+   planning time PPGI actually used per step (its rollouts follow the fully observable policy
+   when PPGI's leaf values are the fully observable values, so both know the same).
 3. **Tiger** closed loop, PPGI and POMCP at matched planning time, against the exact optimum.
 4. **Manipulation:** one pomdp decision at today's default PlannerConfig, previous vs current
    solver, on the scenes of ``planning_bench.py``: solver CPU and wall seconds (median of three

@@ -221,9 +221,9 @@ def _step_kernel(s, a, kinds, args, u, n, rock_grid, accuracy, exit_reward, good
 
 class RockSampleExitLeaf(RockSample):
     """RockSample whose plans value what lies beyond their horizon by the simplest policy there is:
-    drive east and exit (``leaf_value``). A lower bound of the true value, and the default policy
-    that online solvers (POMCP's rollouts, DESPOT's lower bound) use on RockSample; without it a
-    finite-horizon plan sees no reward in the exit until the exit is within its horizon."""
+    drive east and exit (``leaf_value``). A lower bound of the true value (DESPOT's usual default
+    policy on RockSample); without it a finite-horizon plan sees no reward in the exit until the
+    exit is within its horizon."""
 
     def leaf_value(self, states: np.ndarray, discount: float) -> np.ndarray:
         """Discounted return from each state on of moving east until the rover leaves the map."""
@@ -244,20 +244,27 @@ class RockSampleMDPLeaf(RockSample):
         super().__init__(config)
         self._values: dict[float, np.ndarray] = {}
         self._greedy: dict[float, np.ndarray] = {}
+        self._steps: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] | None = None
+
+    def _q_values(self, v: np.ndarray, discount: float) -> np.ndarray:
+        """(moves + sample, states): reward plus discounted ``v`` of the next state, every state
+        (moves and samples draw no noise that matters; checks change nothing when all is known)."""
+        all_states = np.arange(v.size, dtype=np.int64)
+        if self._steps is None:
+            rng = np.random.default_rng(0)
+            self._steps = [self.step_array(all_states, np.full(v.size, a, np.int64), rng)
+                           for a in range(len(MOVES) + 1)]
+        return np.array([r + discount * np.where(t, 0.0, v[ns]) for ns, _, r, t in self._steps])
 
     def mdp_values(self, discount: float) -> np.ndarray:
         """V[state] for every int state (exited states 0), computed once per discount."""
         key = float(discount)
         if key not in self._values:
             c = self.config
-            all_states = np.arange((1 << self.n_rocks) * c.size * (c.size + 1), dtype=np.int64)
-            rng = np.random.default_rng(0)  # moves and samples draw no noise that matters
-            steps = [self.step_array(all_states, np.full(all_states.size, a, np.int64), rng)
-                     for a in range(len(MOVES) + 1)]  # the moves, then sample (checks change nothing)
-            exited = all_states % (c.size + 1) == c.size
-            v = np.zeros(all_states.size)
-            for _ in range(all_states.size):  # deterministic: exact after the longest path
-                q = np.max([r + key * np.where(t, 0.0, v[ns]) for ns, _, r, t in steps], axis=0)
+            v = np.zeros((1 << self.n_rocks) * c.size * (c.size + 1))
+            exited = np.arange(v.size) % (c.size + 1) == c.size
+            for _ in range(v.size):  # deterministic: exact after the longest path
+                q = self._q_values(v, key).max(axis=0)
                 q[exited] = 0.0
                 if np.array_equal(q, v):
                     break
@@ -274,11 +281,6 @@ class RockSampleMDPLeaf(RockSample):
         gains there): the default policy that gives a tree search's rollouts the same knowledge
         as ``leaf_value`` gives PPGI. A table over all states, built once per discount."""
         key = float(discount)
-        if key not in self._greedy:
-            v = self.mdp_values(key)
-            all_states = np.arange(v.size, dtype=np.int64)
-            rng = np.random.default_rng(0)
-            q = [r + key * np.where(t, 0.0, v[ns]) for ns, _, r, t in
-                 (self.step_array(all_states, np.full(v.size, a, np.int64), rng) for a in range(len(MOVES) + 1))]
-            self._greedy[key] = np.argmax(np.array(q), axis=0)  # first best: moves, then sample
+        if key not in self._greedy:  # first best: the moves, then sample
+            self._greedy[key] = np.argmax(self._q_values(self.mdp_values(key), key), axis=0)
         return self._actions[int(self._greedy[key][int(state)])]
