@@ -347,15 +347,15 @@ class _ListView(StepOnly):
         return self._inner.step_batch(states, action, rng)
 
 
-@pytest.mark.parametrize("dense", [True, False])
-def test_array_and_grouped_paths_number_new_observations_alike(dense):
+@pytest.mark.parametrize("large_codes", [False, True])
+def test_array_and_grouped_paths_number_new_observations_alike(large_codes):
     """A mixed-action array step meets new observations in array order, the grouped paths in
     action order; the simulator numbers them in action order on both, so the solver's sampling
     over observations (which follows the numbering) cannot tell the paths apart."""
     from objcomp_replay.planning.ppgi.simulator import Simulator
 
     rs = RockSample(RockSampleConfig())
-    big = 0 if dense else 1 << 40  # beyond the dense table: the hashing path
+    big = 1 << 40 if large_codes else 0  # codes like a mixed radix, or RockSample's own 0-2
 
     class Shifted:  # RockSample whose observation codes are large ints (like a mixed radix)
         def actions(self):

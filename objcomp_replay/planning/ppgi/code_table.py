@@ -1,10 +1,12 @@
 """A compiled int64 -> int64 hash table: the solver's map from a model's observation codes to its own.
 
-Models whose observation codes are large (the manipulation POMDP packs a whole observation row
-into one mixed-radix int64) cannot use a dense look-up table, and interning them per layer with
-``pandas.factorize`` plus a Python dictionary was a sixth of a manipulation plan (564 calls,
-0.08 s of 0.47 s). Almost every code a layer makes has been seen before in the same plan, so
-the table answers those in compiled code and hands only the new ones back to Python.
+Model codes may be small (RockSample's 0-2) or large (the manipulation POMDP packs a whole
+observation row into one mixed-radix int64, beyond any dense look-up table); interning the large
+ones per layer with ``pandas.factorize`` plus a Python dictionary was a sixth of a manipulation
+plan (564 calls, 0.08 s of 0.47 s). Almost every code a layer makes has been seen before in the
+same plan, so the table answers those in compiled code and hands only the new ones back to
+Python; it serves small codes as fast as the dense table it replaced (RockSample h20 w6 p100:
+0.058-0.063 s per pass with the dense table, 0.059 s with this one).
 
 Open addressing with linear probing and Fibonacci hashing; the table never holds more than half
 its slots, growing by re-insertion (``CodeTable.insert``).

@@ -30,8 +30,6 @@ import pandas as pd
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.code_table import CodeTable
 
-_DENSE_CODES = 1 << 12  # model observation codes below this are mapped through a dense table
-
 
 class OutOfTime(Exception):
     """Raised by a step when the plan's deadline has passed (the running pass is discarded)."""
@@ -58,9 +56,8 @@ class Simulator:
         self._batch = batch if callable(batch) else None
         self.intern: dict[Hashable, int] = {}
         self.keys: list[Hashable] = []
-        self._model_lut = np.full(0, -1, dtype=np.int64)  # model code -> solver code (array path)
         self.particle_steps = 0
-        self._model_codes = CodeTable()  # the same for codes beyond the dense table
+        self._model_codes = CodeTable()  # model code -> solver code (array path)
         self.deadline: float | None = None  # perf_counter time after which a step raises OutOfTime
 
     # ------------------------------------------------------------------ states
@@ -189,19 +186,6 @@ class Simulator:
         """
         if obs.size == 0:
             return obs
-        lo, hi = int(obs.min()), int(obs.max())
-        if lo >= 0 and hi < _DENSE_CODES:
-            lut = self._model_lut
-            if hi >= lut.size:
-                lut = self._model_lut = np.concatenate((lut, np.full(hi + 1 - lut.size, -1, np.int64)))
-            out = lut[obs]
-            miss = np.flatnonzero(out < 0)
-            if miss.size:
-                grouped = miss[_group_order(acts[miss])]
-                for m in _in_first_appearance(obs[grouped]):
-                    lut[m] = self.code(self.model.observation(m))
-                out = lut[obs]
-            return np.asarray(out, dtype=np.int64)
         out, misses = self._model_codes.lookup(obs)
         if misses:
             miss = np.flatnonzero(out < 0)
