@@ -71,7 +71,7 @@ def main() -> None:
                      "se": float(x.std(ddof=1) / np.sqrt(x.size)) if x.size > 1 else float("nan"),
                      "seconds": time.perf_counter() - t0}
         line = f"  {name:28s} mean return {x.mean():6.2f} +- {out[name]['se']:.2f}"
-        if out and name != settings[0][0]:
+        if name != settings[0][0]:
             d = x - np.array(out[settings[0][0]]["returns"])
             se = d.std(ddof=1) / np.sqrt(d.size) if d.size > 1 else float("nan")
             out[name]["minus_first"] = {"mean": float(d.mean()), "se": float(se)}
