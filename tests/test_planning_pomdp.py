@@ -207,6 +207,21 @@ def test_bad_inputs() -> None:
                          Action("grasp", 1, "red_box"), np.random.default_rng(0))
 
 
+def test_a_state_whose_composition_is_not_in_the_belief_is_refused() -> None:
+    # the kernel's scans are cut per composition: an index outside the belief must not be read
+    pc, belief = pile()
+    model = ManipulationPOMDP(build_hypothesis_table(pc, belief), "search", [0])
+    S = model.states_array(model.initial_particles(3, np.random.default_rng(0)))
+    grasp = next(i for i, a in enumerate(model.actions()) if a.kind == "grasp")
+    for bad in (-1, model.table.membership.shape[0]):
+        T = S.copy()
+        T[1, 0] = bad
+        with pytest.raises(InputError, match=f"state 1 holds composition {bad}"):
+            model.step_array(T, np.full(3, grasp), np.random.default_rng(0))
+        with pytest.raises(InputError, match="composition"):
+            model.step_batch(model._split(T), model.actions()[grasp], np.random.default_rng(0))
+
+
 def test_a_blocked_grasp_waits_for_its_blocker_and_leaves_no_failure_behind() -> None:
     boxes = [BoxPatch(-0.04, -0.015, 0.04, 0.015, 0.03),  # bottom object
              BoxPatch(-0.01, 0.005, 0.01, 0.03, 0.07)]  # taller object over one of its contacts

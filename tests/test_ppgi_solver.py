@@ -314,7 +314,7 @@ def test_solver_imports_nothing_from_manipulation():
     project = {m for m in names if m.startswith("objcomp_replay")}
     assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.code_table",
                        "objcomp_replay.planning.ppgi.graph", "objcomp_replay.planning.ppgi.simulator",
-                       "objcomp_replay.planning.ppgi.solver"}, project
+                       "objcomp_replay.planning.ppgi.solver", "objcomp_replay.planning.ppgi.uniforms"}, project
 
 
 def test_same_plan_in_fresh_processes_with_different_hash_seeds():
@@ -412,3 +412,15 @@ def test_code_table_grows_and_answers_every_key():
     assert misses == unknown.size
     expected = [truth.get(k, -1) for k in query.tolist()]
     assert out.tolist() == expected
+
+
+def test_uniform_buffer_draws_what_the_generator_draws_and_leaves_it_alike():
+    from objcomp_replay.planning.ppgi.uniforms import UniformBuffer
+
+    buf, a, b = UniformBuffer(), np.random.default_rng(5), np.random.default_rng(5)
+    for n in (3, 0, 50, 7, 200):  # growing, shrinking, empty
+        assert np.array_equal(buf.draw(n, a), b.random(n))
+    assert a.bit_generator.state == b.bit_generator.state
+    first = buf.draw(4, a)
+    buf.draw(4, a)  # the view is reused: callers read it before the next draw
+    assert np.shares_memory(first, buf.draw(4, a))

@@ -63,10 +63,10 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
 
 @njit(cache=True)
 def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
-              cand, cand_off, succ0, order, bound, blk, blk_off, unc, unc_drop, unc_off, quality,
-              grasp_h, occ0, drop, p_max, decay, tol_q, occ_scale, n_read, acc_a, acc_b, rev_acc,
-              hallucinate, rev_success, invalid_penalty, U, obs, rew, term, radix_off, radix_mult,
-              codes):
+              n_comp, mem, mem_off, cand, succ0, sc_pos, sc_bound, sc_off, blk, blk_off, unc,
+              unc_drop, unc_off, quality, grasp_h, occ0, drop, p_max, decay, tol_q, occ_scale,
+              n_read, acc_a, acc_b, rev_acc, hallucinate, rev_success, invalid_penalty, U, obs, rew,
+              term, radix_off, radix_mult, codes):
     """Step every row of ``S_in`` (P, D) int16 with its own action index ``acts[p]`` into ``S``
     (which may be ``S_in`` itself); ``obs``, ``rew`` and ``term`` are written whole (they may come
     uninitialised): a row is copied, cleared and stepped while it is in cache, instead of numpy
@@ -87,6 +87,19 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
 
     With ``radix_mult`` non-empty, ``codes[p]`` receives row p's observation as one int (its digits
     plus ``radix_off`` in that mixed radix), which is what the solver routes particles by.
+
+    A row's hypotheses outside its composition (column 0, one of ``n_comp``) never move, so every
+    per-row scan runs over tables cut per composition: ``mem`` (its hypotheses ascending, offsets
+    ``mem_off[c]``), ``sc_pos`` (per slot and composition, index ``i * n_comp + c``: the slot's
+    candidate positions in the composition, by unoccluded success, with the stopping bound
+    ``sc_bound``) and ``unc`` (per composition and moved hypothesis, index ``c * H + b``: the
+    composition's hypotheses b's move uncovers, ascending, by ``unc_drop``). They visit the same
+    hypotheses in the same order as scans over all H minus those that could only be skipped, so
+    results are those of the full scans (measured: 11 candidates visited per grasp row before, most
+    of them hypotheses of other compositions).
+
+    Returns -1, or the first row whose composition index is not one of ``n_comp`` (that row and
+    the rest are left as they were copied: the caller raises).
     """
     H = occ0.shape[0]
     Rm = max(n_read, 1)
@@ -95,6 +108,7 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
     top_v = np.empty(Rm, np.float64)
     seen = np.zeros(kind.shape[0], np.int64)  # rows of each action so far: a row's rank in its group
     D = S.shape[1]
+    bad = -1
     for p in range(S.shape[0]):
         for c in range(D):
             S[p, c] = S_in[p, c]
@@ -102,6 +116,10 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
             obs[p, c] = -1
         rew[p] = 0.0
         term[p] = False
+        comp = np.int64(S[p, 0])
+        if comp < 0 or comp >= n_comp:
+            bad = p
+            break
         a = acts[p]
         kd = kind[a]
         if kd == KIND_STOP:
@@ -114,7 +132,8 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         dest = dest_of[a]
         if kd == KIND_REVEALED:  # the first revealed object still on the table
             h = -1
-            for g in range(H):
+            for q in range(mem_off[comp], mem_off[comp + 1]):  # only members hide objects
+                g = mem[q]
                 if ((S[p, 1 + g] >> HID_SHIFT) & 3) == 2:
                     h = g
                     break
@@ -136,25 +155,27 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         i = slot_of[a]
         k = grasp_h[i]
         n_moved = 0
-        for g in range(H):
+        for q in range(mem_off[comp], mem_off[comp + 1]):
+            g = mem[q]
             if (S[p, 1 + g] & LOC_MASK) > 1:
                 moved[n_moved] = g
                 n_moved += 1
         # The best candidate: highest success, the first in candidate order among equals (as a
-        # scan in candidate order with ">" finds it). Candidates are visited in ``order`` (by
-        # unoccluded success, highest first); one whose occlusion nothing moved has changed keeps
+        # scan in candidate order with ">" finds it). The composition's candidates are visited by
+        # unoccluded success, highest first; one whose occlusion nothing moved has changed keeps
         # that success ``succ0``, the others are valued anew. No success can exceed quality x
-        # p_max, so the visit stops once the best so far beats ``bound[c]``, the largest
+        # p_max, so the visit stops once the best so far beats ``sc_bound[c]``, the largest
         # quality x p_max among the candidates still to visit: the same choice, usually after a
         # handful of candidates instead of all of them.
         best = -1
         pb = 0.0
         bocc = 0.0
         bpos = 0
-        for c in range(cand_off[i], cand_off[i + 1]):
-            if pb > bound[c]:
+        j = i * n_comp + comp
+        for c in range(sc_off[j], sc_off[j + 1]):
+            if pb > sc_bound[c]:
                 break
-            pos = order[c]
+            pos = sc_pos[c]
             x = cand[pos]
             if (S[p, 1 + x] & LOC_MASK) != 1:
                 continue
@@ -208,7 +229,8 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         if n_read == 0:
             continue
         n_top = 0
-        for c in range(unc_off[best], unc_off[best + 1]):  # uncovered by the move, ascending
+        j = comp * H + best
+        for c in range(unc_off[j], unc_off[j + 1]):  # uncovered by the move, ascending
             h = unc[c]
             d = unc_drop[c]
             if (S[p, 1 + h] & LOC_MASK) != 1:
@@ -244,9 +266,10 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
             truth = 1 if (S[p, 1 + h] & ATTR_BIT) != 0 else 0
             obs[p, 2 + 2 * j] = h
             obs[p, 3 + 2 * j] = truth if U[ub + j] < acc else 1 - truth
-    if radix_mult.shape[0]:
+    if radix_mult.shape[0] and bad < 0:
         for p in range(S.shape[0]):
             v = 0
             for c in range(radix_mult.shape[0]):
                 v += (np.int64(obs[p, c]) + radix_off[c]) * radix_mult[c]
             codes[p] = v
+    return bad

@@ -42,6 +42,7 @@ from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable
 from objcomp_replay.planning.manipulation.pomdp_kernel import (
     ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, step_rows, unoccluded_success)
 from objcomp_replay.planning.manipulation.success import occlusion_factor
+from objcomp_replay.planning.ppgi.uniforms import UniformBuffer
 from objcomp_replay.tasks import TASK_OBJECTS, get_task
 from objcomp_replay.types import Action
 
@@ -57,6 +58,18 @@ _DT = np.int16
 def task_destinations(task: str) -> tuple[str, ...]:
     """Where a grasp may carry an object in ``task`` (``tasks.Task.destinations``)."""
     return get_task(task).destinations
+
+
+def _offsets(counts: np.ndarray) -> np.ndarray:
+    """Start offsets (and the end) of consecutive groups of these sizes in a flat array."""
+    off = np.zeros(len(counts) + 1, np.int64)
+    off[1:] = np.cumsum(counts)
+    return off
+
+
+def _flat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
+    """Arrays joined end to end (empty when there are none), contiguous, for the kernel."""
+    return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(0), dtype=dtype)
 
 
 def pack_codes(loc: np.ndarray, attr: np.ndarray, hidden: np.ndarray, hidden_red: np.ndarray
@@ -146,6 +159,7 @@ class ManipulationPOMDP:
         self._obs_keys: list[bytes] = []
         self._obs_radix = self._observation_radix()
         self._no_radix = np.zeros(0, np.int64)
+        self._uniforms = UniformBuffer()  # the kernel's uniforms, drawn into kept memory
         self._action_index = {a: i for i, a in enumerate(self._actions)}
         self._action_tables()
 
@@ -181,25 +195,50 @@ class ManipulationPOMDP:
         sp = self.success_params
         self._succ0 = unoccluded_success(self._cand_r[0], self._cand_r[1], self._quality_k,
                                          sp.p_max, sp.occlusion_decay, self._occ0)
-        # per slot: its candidates by unoccluded success, highest first (candidate order among
-        # equals), as flat indices; and per position in that order the largest success any
-        # candidate from there on could reach (quality x p_max: no occlusion), the kernel's
-        # stopping bound (no bound when a negative decay would let occlusion raise success)
+        self._scan_tables()
+
+    def _scan_tables(self) -> None:
+        """What the kernel's per-row scans visit, cut per composition (a row's hypotheses outside
+        its composition never move, so scans over them could only skip them; see ``step_rows``).
+
+        * per composition: its hypotheses, ascending;
+        * per (slot, composition), flat index i * C + c: the slot's candidates in the composition
+          by unoccluded success, highest first (candidate order among equals), as flat candidate
+          positions, and per visit the largest success any candidate from there on could reach
+          (quality x p_max: no occlusion), the stopping bound (none when a negative decay would
+          let occlusion raise success);
+        * per (composition, hypothesis b), flat index c * H + b: the composition's hypotheses b's
+          move uncovers (ascending) and by how much.
+        """
+        sp = self.success_params
+        member = np.asarray(self.table.membership, dtype=bool)
+        C, H = member.shape[0], self.H
+        self._n_comp = C
+        c_idx, h_idx = np.nonzero(member)  # row-major: grouped by composition, ascending within
+        self._mem_r = (np.ascontiguousarray(h_idx, dtype=np.int64), _offsets(np.bincount(c_idx, minlength=C)))
         cf, co = self._cand_r
-        order = np.arange(cf.size, dtype=np.int64)
-        bound = np.full(cf.size, np.inf)
+        pos_l, bound_l, count_l = [], [], []
         for i in range(len(self.grasps)):
             lo, hi = int(co[i]), int(co[i + 1])
-            order[lo:hi] = lo + np.lexsort((np.arange(hi - lo), -self._succ0[lo:hi]))
-            if sp.occlusion_decay >= 0 and hi > lo:
-                best = self._quality_k[i, cf[order[lo:hi]]] * sp.p_max
-                bound[lo:hi] = np.maximum.accumulate(best[::-1])[::-1]
-        self._order, self._bound = order, bound
-        # per hypothesis b: the hypotheses its move uncovers (ascending) and by how much
-        unc = [np.flatnonzero(self._drop[:, b] > 0) for b in range(self.H)]
-        self._unc_flat, self._unc_off = ragged(unc)
-        self._unc_drop = np.ascontiguousarray(
-            np.concatenate([self._drop[h, b] for b, h in enumerate(unc)]) if unc else np.zeros(0))
+            visit = lo + np.lexsort((np.arange(hi - lo), -self._succ0[lo:hi]))
+            keep = member[:, cf[visit]]  # (C, this slot's candidates in visiting order)
+            if sp.occlusion_decay >= 0:
+                own = np.where(keep, (self._quality_k[i, cf[visit]] * sp.p_max)[None, :], -np.inf)
+                reach = np.maximum.accumulate(own[:, ::-1], axis=1)[:, ::-1]
+            else:
+                reach = np.full(keep.shape, np.inf)
+            rows, cols = np.nonzero(keep)
+            pos_l.append(visit[cols])
+            bound_l.append(reach[rows, cols])
+            count_l.append(keep.sum(axis=1))
+        self._sc_pos, self._sc_bound = _flat(pos_l, np.int64), _flat(bound_l, np.float64)
+        self._sc_off = _offsets(_flat(count_l, np.int64))
+        # (c, b, h): h in composition c, uncovered when b (also in c) moves
+        cov = member[:, :, None] & member[:, None, :] & (self._drop.T > 0)[None, :, :]
+        c_i, b_i, h_i = np.nonzero(cov)
+        self._unc_flat = np.ascontiguousarray(h_i, dtype=np.int64)
+        self._unc_drop = np.ascontiguousarray(self._drop[h_i, b_i], dtype=np.float64)
+        self._unc_off = _offsets(np.bincount(c_i * H + b_i, minlength=C * H))
 
     def actions(self) -> tuple[Action, ...]:
         return self._actions
@@ -330,18 +369,22 @@ class ManipulationPOMDP:
         size = np.bincount(a, minlength=len(self._actions))
         draws = size * self._draws
         base = np.concatenate(([0], np.cumsum(draws)[:-1]))
-        U = rng.random(int(draws.sum()))
+        U = self._uniforms.draw(int(draws.sum()), rng)
         sp, ap = self.success_params, self.attr_params
-        (cf, co), (bf, bo) = self._cand_r, self._blk_r
+        cf, (bf, bo) = self._cand_r[0], self._blk_r
         r_off, r_mult = radix if radix is not None else (self._no_radix, self._no_radix)
-        step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base,
-                  size, self.o_fx, self.o_fo, cf, co, self._succ0, self._order, self._bound, bf, bo,
-                  self._unc_flat, self._unc_drop, self._unc_off, self._quality_k, self._grasp_h,
-                  self._occ0, self._drop, sp.p_max, sp.occlusion_decay,
-                  sp.same_occlusion_tol * OCC_SCALE, float(OCC_SCALE), ap.max_readings, ap.obs_a,
-                  ap.obs_b, self._rev_accuracy, self.hallucinate, self._rev_success,
-                  float(self.config.invalid_action_penalty),
-                  U, obs, rew, term, r_off, r_mult, code_out)
+        mf, mo = self._mem_r
+        bad = step_rows(S, S if out is None else out, a, self._kind, self._slot_of, self._dest_of, base,
+                        size, self.o_fx, self.o_fo, self._n_comp, mf, mo, cf, self._succ0,
+                        self._sc_pos, self._sc_bound, self._sc_off, bf, bo, self._unc_flat,
+                        self._unc_drop, self._unc_off, self._quality_k, self._grasp_h, self._occ0,
+                        self._drop, sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
+                        float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
+                        self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
+                        U, obs, rew, term, r_off, r_mult, code_out)
+        if bad >= 0:
+            raise InputError(f"state {bad} holds composition {int(S[bad, 0])}, not one of the "
+                             f"belief's {self._n_comp} (a state of another model?)")
         return obs, rew, term, code_out if radix is not None else None
 
     # ------------------------------------------- the solver's array protocol

@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi.uniforms import UniformBuffer
 
 MOVES = {"north": (0, 1), "south": (0, -1), "east": (1, 0), "west": (-1, 0)}
 OBSERVATIONS = ("none", "good", "bad")
@@ -67,6 +68,7 @@ class RockSample:
         # check accuracy per cell (x = size: the rover has left) and rock, as check_accuracy gives it
         self._accuracy = np.array([[[self.check_accuracy(x, y, r) for r in range(len(cells))]
                                     for y in range(c.size)] for x in range(c.size + 1)])
+        self._uniforms = UniformBuffer()  # step_array's check noise, drawn into kept memory
 
     @property
     def n_rocks(self) -> int:
@@ -151,7 +153,7 @@ class RockSample:
         a = np.ascontiguousarray(actions, dtype=np.int64)
         if a.shape != s.shape or (a.size and (a.min() < 0 or a.max() >= len(self._actions))):
             raise InputError(f"actions must be {s.shape} indices into the {len(self._actions)} actions")
-        u = rng.random(s.size)
+        u = self._uniforms.draw(s.size, rng)
         c = self.config
         nxt = np.empty_like(s)
         obs = np.empty(s.size, np.int64)
