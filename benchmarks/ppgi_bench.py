@@ -5,7 +5,10 @@ Four parts, each measured in this run:
 1. **Pass speed.** Seconds per improvement pass of the previous implementation (kept here only,
    ``_ppgi_baseline.py``) and of the current one on the same model, settings and particles:
    RockSample(7, 8), Tiger and a manipulation POMDP of a synthetic pile. Per pass = (plan with k
-   passes - plan with 0 passes) / k, CPU time of this process (the machine is shared).
+   passes - plan with 0 passes) / k, CPU time of this process (the machine is shared). Beside
+   it the model's own steps of those passes, replayed alone on the recorded inputs and random
+   states: the old pass time over that is the speed-up a solver costing nothing would reach with
+   today's models.
 2. **RockSample(7, 8) at 1 s per step** (the standard layout, discount 0.95, exact belief outside
    the solver, warm starts, ``--episodes`` episodes): mean discounted return and plan time per step;
    pomdp-py's POMCP on the same episodes (same true rocks, same environment noise) with the
@@ -14,7 +17,7 @@ Four parts, each measured in this run:
 3. **Tiger** closed loop, PPGI and POMCP at matched planning time, against the exact optimum.
 4. **Manipulation:** one pomdp decision at today's default PlannerConfig, previous vs current
    solver, on the scenes of ``planning_bench.py``: solver CPU and wall seconds (median of three
-   runs each).
+   runs each), and the CPU seconds of the plan's model steps alone (replayed as in part 1).
 
     .venv/bin/python benchmarks/ppgi_bench.py [--episodes N] [--budget S] [--quick]
 
@@ -381,6 +384,44 @@ def _cpu_plan(planner_cls: type, model: Any, particles: list, kw: dict, iteratio
     return time.process_time() - c
 
 
+class _RecordedSteps:
+    """The model as the solver sees it, keeping a copy of every step call (inputs and the
+    generator's state before it) so that the model's own share of a plan can be timed alone.
+    ``step_array`` is only used when the model has the rest of the array protocol, as for the
+    model itself (the simulator looks for ``states_array`` and ``observation`` too)."""
+
+    def __init__(self, model: Any) -> None:
+        self._model = model
+        self.calls: list[tuple[str, Any, Any, dict]] = []
+
+    def __getattr__(self, name: str) -> Any:  # everything but the steps is the model's own
+        return getattr(self._model, name)
+
+    def step_array(self, S: np.ndarray, actions: np.ndarray, rng: np.random.Generator) -> Any:
+        self.calls.append(("step_array", np.array(S), np.array(actions), rng.bit_generator.state))
+        return self._model.step_array(S, actions, rng)
+
+    def step_batch(self, states: list, action: Any, rng: np.random.Generator) -> Any:
+        self.calls.append(("step_batch", list(states), action, rng.bit_generator.state))
+        return self._model.step_batch(states, action, rng)
+
+
+def _model_cpu(model: Any, parts: list, kw: dict, iterations: int) -> float:
+    """CPU seconds of the model's own step calls in one plan, replayed alone on the same inputs
+    and random states: what the plan would cost with a solver that cost nothing."""
+    rec = _RecordedSteps(model)
+    PPGI(rec, iterations=iterations, **kw).plan(parts)
+    rngs = []
+    for _, _, _, state in rec.calls:
+        rng = np.random.default_rng()
+        rng.bit_generator.state = state
+        rngs.append(rng)
+    c = time.process_time()
+    for (method, x, a, _), rng in zip(rec.calls, rngs):
+        getattr(model, method)(x, a, rng)
+    return time.process_time() - c
+
+
 def pass_speed(quick: bool) -> dict[str, Any]:
     rs = RockSample(ROCKSAMPLE_7_8)
     tiger = Tiger()
@@ -415,9 +456,11 @@ def pass_speed(quick: bool) -> dict[str, Any]:
         old = (_cpu_plan(OldPPGI, old_model, parts, kw, k_old)
                - _cpu_plan(OldPPGI, old_model, parts, kw, 0)) / k_old
         new = (_cpu_plan(PPGI, model, parts, kw, k_new) - _cpu_plan(PPGI, model, parts, kw, 0)) / k_new
-        out[name] = {"old_s_per_pass": old, "new_s_per_pass": new, "speedup": old / max(new, 1e-9)}
-        print(f"  {name:40s} previous {old:8.3f} s  vectorised {new:8.4f} s  x{old / max(new, 1e-9):6.1f}",
-              flush=True)
+        floor = (_model_cpu(model, parts, kw, k_new) - _model_cpu(model, parts, kw, 0)) / k_new
+        out[name] = {"old_s_per_pass": old, "new_s_per_pass": new, "speedup": old / max(new, 1e-9),
+                     "model_s_per_pass": floor, "speedup_bound": old / max(floor, 1e-9)}
+        print(f"  {name:40s} previous {old:8.3f} s  vectorised {new:8.4f} s  x{old / max(new, 1e-9):6.1f}"
+              f"   model steps alone {floor:8.4f} s: bound x{old / max(floor, 1e-9):6.1f}", flush=True)
     return out
 
 
@@ -505,14 +548,18 @@ def manipulation(n_scenes: int) -> dict[str, Any]:
                 cpu.append(_cpu_plan(PPGI, model, parts, kw, cfg.iterations))
                 wall.append(time.perf_counter() - t)
             new, new_wall = float(np.median(cpu)), float(np.median(wall))
-            rows.append({"scene": seed, "task": task, "old_cpu_s": old, "new_cpu_s": new, "new_wall_s": new_wall})
+            floor = _model_cpu(model, parts, kw, cfg.iterations)
+            rows.append({"scene": seed, "task": task, "old_cpu_s": old, "new_cpu_s": new, "new_wall_s": new_wall,
+                         "model_cpu_s": floor})
             print(f"  scene {seed} {task:8s} previous {old:6.3f} s  vectorised {new:6.3f} s CPU, "
-                  f"{new_wall:6.3f} s wall  x{old / max(new, 1e-9):5.1f}",
+                  f"{new_wall:6.3f} s wall  x{old / max(new, 1e-9):5.1f}   model steps alone {floor:6.3f} s",
                   flush=True)
     new = [r["new_cpu_s"] for r in rows]
     wall = [r["new_wall_s"] for r in rows]
+    floor = [r["model_cpu_s"] for r in rows]
     return {"rows": rows, "new_cpu_s_median": float(np.median(new)), "new_cpu_s_max": float(np.max(new)),
-            "new_wall_s_median": float(np.median(wall)), "new_wall_s_max": float(np.max(wall))}
+            "new_wall_s_median": float(np.median(wall)), "new_wall_s_max": float(np.max(wall)),
+            "model_cpu_s_median": float(np.median(floor))}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -544,7 +591,8 @@ def main(argv: list[str] | None = None) -> int:
     print("summary (targets of issue 14):")
     if "pass_speed" in out:
         for k, v in out["pass_speed"].items():
-            print(f"  pass speed-up {k}: x{v['speedup']:.1f} (target >= 20)")
+            print(f"  pass speed-up {k}: x{v['speedup']:.1f} (target >= 20; x{v['speedup_bound']:.1f} "
+                  "if the solver cost nothing beyond the model's steps)")
     if "rocksample_7_8" in out:
         r = out["rocksample_7_8"]
         print(f"  RockSample(7,8) PPGI mean return {r['ppgi']['mean_return']:.2f} (target >= 20), mean plan "
@@ -558,7 +606,8 @@ def main(argv: list[str] | None = None) -> int:
         m = out["manipulation"]
         print(f"  manipulation decision: wall median {m['new_wall_s_median']:.3f} s, max "
               f"{m['new_wall_s_max']:.3f} s (target <= 0.25); solver CPU "
-              f"median {m['new_cpu_s_median']:.3f} s, max {m['new_cpu_s_max']:.3f} s")
+              f"median {m['new_cpu_s_median']:.3f} s, max {m['new_cpu_s_max']:.3f} s; the model's steps "
+              f"alone median {m['model_cpu_s_median']:.3f} s")
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     RESULTS.write_text(json.dumps(out, indent=2, default=float))
     print(f"wrote {RESULTS.relative_to(Path(__file__).resolve().parents[1])}")
