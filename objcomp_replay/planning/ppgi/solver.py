@@ -549,8 +549,8 @@ class PPGI:
             if alive.size:
                 nA = alive.size
                 start = np.repeat(np.arange(n_next, dtype=np.int64), nA)
-                R = self._simulate(sim, routes, t + 1, start, ns[alive][np.tile(np.arange(nA), n_next)],
-                                   rng).reshape(n_next, nA)
+                R = self._simulate(sim, routes, t + 1, start, ns[np.tile(alive, n_next)],
+                                   rng).reshape(n_next, nA)  # one gather of the alive rows per next node
                 C = max(len(sim.keys), 1)
                 key_u, inv = unique_inverse(grp_i[alive] * C + codes[alive])
                 K = key_u.size
