@@ -171,8 +171,8 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         pb = 0.0
         bocc = 0.0
         bpos = 0
-        j = i * n_comp + comp
-        for c in range(sc_off[j], sc_off[j + 1]):
+        sc_j = i * n_comp + comp
+        for c in range(sc_off[sc_j], sc_off[sc_j + 1]):
             if pb > sc_bound[c]:
                 break
             pos = sc_pos[c]
@@ -229,8 +229,8 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         if n_read == 0:
             continue
         n_top = 0
-        j = comp * H + best
-        for c in range(unc_off[j], unc_off[j + 1]):  # uncovered by the move, ascending
+        unc_j = comp * H + best
+        for c in range(unc_off[unc_j], unc_off[unc_j + 1]):  # uncovered by the move, ascending
             h = unc[c]
             d = unc_drop[c]
             if (S[p, 1 + h] & LOC_MASK) != 1:
