@@ -424,3 +424,7 @@ def test_uniform_buffer_draws_what_the_generator_draws_and_leaves_it_alike():
     first = buf.draw(4, a)
     buf.draw(4, a)  # the view is reused: callers read it before the next draw
     assert np.shares_memory(first, buf.draw(4, a))
+    import pickle
+
+    assert pickle.loads(pickle.dumps(buf)).draw(3, np.random.default_rng(1)).tolist() == \
+        np.random.default_rng(1).random(3).tolist()  # pickles carry no buffer, draw the same

@@ -26,6 +26,12 @@ class UniformBuffer:
     def __init__(self) -> None:
         self._buf = np.empty(0, dtype=np.float64)
 
+    def __getstate__(self) -> dict:  # a model sent to another process carries no scratch numbers
+        return {}
+
+    def __setstate__(self, state: dict) -> None:
+        self._buf = np.empty(0, dtype=np.float64)
+
     def draw(self, n: int, rng: np.random.Generator) -> np.ndarray:
         if self._buf.size < n:  # grow geometrically: a few allocations per model at most
             self._buf = np.empty(max(n, 2 * self._buf.size), dtype=np.float64)
