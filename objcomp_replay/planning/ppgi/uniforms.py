@@ -26,10 +26,10 @@ class UniformBuffer:
     def __init__(self) -> None:
         self._buf = np.empty(0, dtype=np.float64)
 
-    def __getstate__(self) -> dict:  # a model sent to another process carries no scratch numbers
+    def __getstate__(self) -> dict[str, object]:  # a model sent to another process carries no scratch numbers
         return {}
 
-    def __setstate__(self, state: dict) -> None:
+    def __setstate__(self, state: dict[str, object]) -> None:
         self._buf = np.empty(0, dtype=np.float64)
 
     def draw(self, n: int, rng: np.random.Generator) -> np.ndarray:
