@@ -72,6 +72,11 @@ def _flat(parts: list[np.ndarray], dtype: type) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate(parts) if parts else np.zeros(0), dtype=dtype)
 
 
+def _ragged(lists: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Int lists as one flat array and their offsets (list i is ``flat[off[i]:off[i + 1]]``)."""
+    return _flat(lists, np.int64), _offsets(np.array([x.size for x in lists], np.int64))
+
+
 def pack_codes(loc: np.ndarray, attr: np.ndarray, hidden: np.ndarray, hidden_red: np.ndarray
                ) -> np.ndarray:
     """Per-hypothesis state codes from location, colour, hidden-object state and its colour."""
@@ -180,14 +185,7 @@ class ManipulationPOMDP:
         Rm = max(self.attr_params.max_readings, 1)
         # random numbers one row of an action's group takes: u, u_hid, u_read (grasp); u (revealed)
         self._draws = np.where(self._kind == 1, 2 + Rm, np.where(self._kind == 2, 1, 0)).astype(np.int64)
-
-        def ragged(lists: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-            off = np.zeros(len(lists) + 1, np.int64)
-            off[1:] = np.cumsum([x.size for x in lists])
-            flat = np.concatenate(lists).astype(np.int64) if lists else np.zeros(0, np.int64)
-            return np.ascontiguousarray(flat), off
-
-        self._cand_r, self._blk_r = ragged(self._cand), ragged(self._blk)
+        self._cand_r, self._blk_r = _ragged(self._cand), _ragged(self._blk)
         g = np.asarray(self.grasps, dtype=np.int64)
         self._grasp_h = g
         self._quality_k = (np.ascontiguousarray(self._quality[g]) if g.size
