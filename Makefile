@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 SYSTEM_PACKAGES := libusb-1.0-0 libgl1 libgomp1
 export MPLBACKEND := Agg
 
-.PHONY: setup system-packages demo test test-all bench clean
+.PHONY: setup system-packages demo test test-all bench lock clean
 
 setup: system-packages $(STAMP)
 
@@ -19,10 +19,12 @@ system-packages:
 	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq $$missing; \
 	fi
 
-$(STAMP): pyproject.toml
+# every package at the version in constraints.txt, so each fresh machine (and CI) gets the same
+# type checker, linter, simulator and numerics; `make lock` refreshes the file
+$(STAMP): pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,ray]'   # ray: the tests run the Ray backend on a real local Ray
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev,ray]'   # ray: the tests run the Ray backend on a real local Ray
 	@touch $(STAMP)
 
 demo: setup
@@ -38,8 +40,20 @@ test: setup
 test-all: test
 
 bench: setup
-	$(PY) -m pip install -q -e '.[dev,bench]'
+	$(PY) -m pip install -q -c constraints.txt -e '.[dev,bench]'
 	@for b in benchmarks/*.py; do echo "== $$b"; $(PY) $$b || exit 1; done
+
+# re-resolve every dependency at its newest allowed version in a scratch venv and write the pins;
+# then run `make clean test` to check the refreshed set before committing constraints.txt
+lock:
+	rm -rf .venv-lock
+	python3 -m venv .venv-lock
+	.venv-lock/bin/python -m pip install -q --upgrade pip
+	.venv-lock/bin/python -m pip install -q -e '.[dev,ray,bench,screenshot]'
+	{ echo "# Exact versions of every package \`make setup\` installs (the dev tools and the packages that decide"; \
+	  echo "# results: pybullet, numba, numpy, ...). Refresh with \`make lock\` (docs/setup.md)."; \
+	  .venv-lock/bin/python -m pip freeze --exclude-editable | grep -v -i '^objcomp' | sort -f; } > constraints.txt
+	rm -rf .venv-lock
 
 clean:
 	rm -rf $(VENV) demo-output .pytest_cache

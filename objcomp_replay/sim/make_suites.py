@@ -423,6 +423,14 @@ def make_v2_suite(name: str, task: str, n_scenes: int, base_seed: int, workers: 
             "base_seed": base_seed, "role": "evaluation", "scenes": scenes}
 
 
+def _v2_builder(name: str, task: str, base_seed: int) -> Callable[[int, int], dict]:
+    """The builder(n_scenes, workers) of one v2 suite (a named function: mypy cannot type a
+    lambda with a default argument)."""
+    def build(n_scenes: int, workers: int = 1) -> dict:
+        return make_v2_suite(name, task, n_scenes, base_seed, workers)
+    return build
+
+
 #: every suite this script writes: name -> (task, builder(n_scenes) -> suite dict, default size,
 #: folder)
 SUITES: dict[str, tuple[str, Callable[..., Any], int, Path]] = {
@@ -430,9 +438,9 @@ SUITES: dict[str, tuple[str, Callable[..., Any], int, Path]] = {
                     SCENES_DIR),
     "search-v1": ("search", lambda n: make_suite("search-v1", "search", n, 2002), 60, SCENES_DIR),
     TRAINING_SUITE: ("clearing", lambda n: make_training_suite(n), 60, TRAINING_SCENES_DIR),
-    "clearing-v2": ("clearing", lambda n, w=1: make_v2_suite("clearing-v2", "clearing", n, 4004, w),
+    "clearing-v2": ("clearing", _v2_builder("clearing-v2", "clearing", 4004),
                     V2_SCENES, SCENES_DIR),
-    "search-v2": ("search", lambda n, w=1: make_v2_suite("search-v2", "search", n, 5005, w),
+    "search-v2": ("search", _v2_builder("search-v2", "search", 5005),
                   V2_SCENES, SCENES_DIR),
 }
 

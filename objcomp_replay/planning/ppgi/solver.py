@@ -434,7 +434,8 @@ class PPGI:
         leaf = sim.leaf(ns, self.discount) if ns.shape[0] else None
         if leaf is None:
             return rew
-        return rew + self.discount * np.where(term, 0.0, leaf)
+        out: np.ndarray = rew + self.discount * np.where(term, 0.0, leaf)
+        return out
 
     def _fill_unreached(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
                         rng: np.random.Generator) -> list[list[_Belief | None]]:
