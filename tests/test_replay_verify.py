@@ -83,10 +83,15 @@ def test_verify_catches_a_one_ulp_belief_change(search_episode, tmp_path):
         w[0] = np.nextafter(w[0], 2.0)  # the smallest possible change
         return replace(rec, belief=replace(rec.belief, weights=w))
 
-    result = verify_episode(rewrite_with(search_episode, tmp_path / "b.mcap", alter))
+    altered = rewrite_with(search_episode, tmp_path / "b.mcap", alter)
+    result = verify_episode(altered, exact=True)
     first = result.first_failure
     assert first.step == 0 and first.stage == "belief"
     assert first.differences[0].startswith("belief.weights: 1 of")
+    # the default comparison accepts one ulp (as another CPU gives) but never calls it bit-identical
+    tolerant = verify_episode(altered)
+    assert tolerant.ok and not tolerant.bit_identical and not tolerant.steps[0].bit_identical
+    assert tolerant.deviation.max_where == "belief.weights" and tolerant.deviation.n_forgiven >= 1
 
 
 def _folder_of_two(search_episode, clearing_episode, tmp_path) -> Path:
@@ -138,3 +143,48 @@ def test_sample_episode_still_verifies():
     for path in samples:
         result = verify_episode(path)
         assert result.ok, result.summary_line()
+
+
+def test_the_sample_episode_on_another_cpu_is_identical_within_tolerance_and_not_bit_for_bit():
+    """What a colleague's machine sees: the sample recorded on one x86-64 CPU re-computes with
+    floats equal in every discrete output and in all but the last digits. verify accepts it and
+    says how close it was; --exact would not. (On the recording machine the replay is
+    bit-identical and the phrase says so: both verdicts are accepted here.)"""
+    path = sorted((Path(__file__).resolve().parents[1] / "datasets" / "episodes").glob("*.mcap"))[0]
+    result = verify_episode(path)
+    assert result.ok
+    phrase = result.identity_phrase()
+    if result.bit_identical:
+        assert phrase == "bit-identical"
+    else:
+        assert phrase.startswith("identical within 1e-09 (decisions equal;")
+        assert result.deviation.max_rel < 1e-9
+        exact = verify_episode(path, exact=True)
+        assert not exact.ok and exact.first_failure is not None
+
+
+def test_tolerant_comparison_forgives_last_digit_floats_only():
+    import numpy as np
+
+    from objcomp_replay.replay.differences import Comparison, array_difference, value_difference
+
+    a = np.array([0.09731986004965842, 1.0, np.nan, np.inf])
+    b = a.copy()
+    b[0] = 0.09731986004965854
+    assert array_difference("x", a, b) is not None  # exact by default
+    cmp = Comparison.for_verify()
+    assert array_difference("x", a, b, cmp) is None
+    assert cmp.n_forgiven == 1 and 0 < cmp.max_rel < 1e-14 and cmp.max_where == "x"
+    # beyond the tolerance, NaN moved, an infinity's sign, integers and labels: never forgiven
+    far = a.copy()
+    far[1] = 1.0 + 1e-6
+    moved_nan = a.copy()
+    moved_nan[2], moved_nan[1] = 1.0, np.nan
+    neg_inf = a.copy()
+    neg_inf[3] = -np.inf
+    for other in (far, moved_nan, neg_inf):
+        assert array_difference("x", a, other, Comparison.for_verify()) is not None
+    assert array_difference("labels", np.array([0, 1]), np.array([0, 2]), Comparison.for_verify())
+    assert value_difference("action", "grasp h1", "grasp h2", Comparison.for_verify())
+    assert value_difference("value", 2.5, 2.5 + 1e-15, Comparison.for_verify()) is None
+    assert value_difference("value", 2.5, 2.5 + 1e-15, Comparison.for_verify(exact=True))

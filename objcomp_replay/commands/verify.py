@@ -11,14 +11,20 @@ from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("verify", help="re-run a recording and check it reproduces bit for bit",
+    p = sub.add_parser("verify", help="re-run a recording and check it reproduces",
                        description="Re-run perception on every recorded frame and belief + "
                        "decision from the recorded percept, history and seeds; exit 0 only if "
                        "every step is identical (1 if a step differs, 2 for an unreadable or "
-                       "damaged recording). A folder verifies every .mcap in it.")
+                       "damaged recording). Identical means every discrete output (labels, "
+                       "compositions, actions, candidates, seeds) equal and every float "
+                       "bit-identical or, as on another CPU, within a relative 1e-9; the "
+                       "verdict says which. A folder verifies every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--no-perception", action="store_true",
                    help="skip re-running perception (check belief and decisions only)")
+    p.add_argument("--exact", action="store_true",
+                   help="forgive no float difference (bit for bit, for checking that a code "
+                   "change left the numerics untouched on the recording machine)")
     p.add_argument("--workers", type=opt.count, default=None, help=f"for a folder: {WORKERS_HELP}")
     add_backend_options(p, what="a folder's replays")
     p.add_argument("--quiet", action="store_true", help="only the verdict line(s)")
@@ -30,7 +36,8 @@ def _print_steps(result, quiet: bool) -> None:
         return
     for s in result.steps:
         if s.ok:
-            print(f"  step {s.step}: identical ({s.action}) in {s.replay_s:.2f} s")
+            how = "identical" if s.bit_identical else "identical within tolerance"
+            print(f"  step {s.step}: {how} ({s.action}) in {s.replay_s:.2f} s")
         else:
             print(f"  step {s.step}: DIFFERS in {s.stage}")
             for d in s.differences:
@@ -45,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     paths = episode_paths(args.episode)
     perception = not args.no_perception
     if len(paths) == 1 and not args.episode.is_dir():
-        result = verify_episode(paths[0], perception=perception)
+        result = verify_episode(paths[0], perception=perception, exact=args.exact)
         _print_steps(result, args.quiet)
         print(result.summary_line())
         if result.read_error is not None:
@@ -54,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     worst = 0
     errors: list[str] = []
     with backend_from_args(args) as backend:
-        results = verify_many(paths, perception=perception, backend=backend)
+        results = verify_many(paths, perception=perception, backend=backend, exact=args.exact)
     for path, result, err in results:
         if result is None:
             errors.append(f"{path.name}: {err}")

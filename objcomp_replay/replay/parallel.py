@@ -82,11 +82,11 @@ def print_progress(what: str) -> Callable[[int, int, Any, str], None]:
 
 
 def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = True,
-                backend: Backend | None = None) -> list[tuple[Path, Any, str]]:
+                backend: Backend | None = None, exact: bool = False) -> list[tuple[Path, Any, str]]:
     from objcomp_replay.replay.verify import verify_episode
 
     return map_recordings(verify_episode, paths, workers=workers, backend=backend,
-                          perception=perception)
+                          perception=perception, exact=exact)
 
 
 def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, workers: int = 1,

@@ -3,8 +3,14 @@
 A recording is only evidence if the toolkit can reproduce it. For every step the recorded frame
 goes through perception again, the recorded percept and grasp history through
 ``believe_and_decide`` (the live loop's own belief+decision stage, seeds derived the same way),
-and each output is compared bit for bit with what was recorded. Perception is checked separately
-from belief, so a change in segmentation is not mistaken for a change in the sampler.
+and each output is compared with what was recorded. Perception is checked separately from
+belief, so a change in segmentation is not mistaken for a change in the sampler.
+
+What "identical" means: every discrete output (patch labels, edges, compositions, hypotheses,
+actions, candidates, stop flags, seeds) equal, and every float either bit-identical or, on
+another CPU, within ``replay.differences.VERIFY_RTOL`` (the verdict says which: "bit-identical"
+or "identical within 1e-09 ... decisions equal"). ``exact=True`` forgives no float at all, for
+checking that a code change left the numerics untouched on the machine that recorded.
 """
 
 from __future__ import annotations
@@ -16,8 +22,9 @@ from pathlib import Path
 
 from objcomp_replay.episode.step import STEP_STAGES, believe_and_decide, step_workspace
 from objcomp_replay.errors import RecordingError
-from objcomp_replay.replay.differences import (belief_differences, decision_differences,
-                                               percept_differences, value_difference)
+from objcomp_replay.replay.differences import (VERIFY_RTOL, Comparison, belief_differences,
+                                               decision_differences, percept_differences,
+                                               value_difference)
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import EpisodeConfig, StepRecord, Workspace
 
@@ -34,10 +41,16 @@ class StepVerdict:
     stage: str = ""
     replay_s: float = 0.0
     recorded_compute_s: float = 0.0  # perceive + belief + decide of the original step
+    #: the floats forgiven within the tolerance (none when bit-identical or compared exactly)
+    deviation: Comparison = field(default_factory=Comparison)
 
     @property
     def ok(self) -> bool:
         return not self.differences
+
+    @property
+    def bit_identical(self) -> bool:
+        return self.ok and self.deviation.n_forgiven == 0
 
 
 @dataclass
@@ -63,6 +76,26 @@ class VerifyResult:
     def recorded_compute_s(self) -> float:
         return sum(s.recorded_compute_s for s in self.steps)
 
+    @property
+    def bit_identical(self) -> bool:
+        return self.ok and all(s.bit_identical for s in self.steps)
+
+    @property
+    def deviation(self) -> Comparison:
+        """Every step's forgiven floats together: how far from bit-identical the replay was."""
+        total = Comparison()
+        for s in self.steps:
+            total.absorb(s.deviation)
+        return total
+
+    def identity_phrase(self) -> str:
+        """ "bit-identical", or how close the floats were when the discrete outputs all agree."""
+        dev = self.deviation
+        if dev.n_forgiven == 0:
+            return "bit-identical"
+        return (f"identical within {VERIFY_RTOL:.0e} (decisions equal; {dev.n_forgiven} float(s) "
+                f"differ in the last digits, largest {dev.max_rel:.1e} relative in {dev.max_where})")
+
     def summary_line(self) -> str:
         """One line: the verdict and, on failure, the first step that differs and how."""
         n = len(self.steps)
@@ -73,7 +106,7 @@ class VerifyResult:
                     + (f" (+{len(bad.differences) - 1} more)" if len(bad.differences) > 1 else ""))
         if not n:
             return f"{self.path.name}: no complete step to verify"
-        return (f"{self.path.name}: {n} step(s) identical ({self.config.method}, "
+        return (f"{self.path.name}: {n} step(s) {self.identity_phrase()} ({self.config.method}, "
                 f"{self.config.task}); replay {self.replay_s:.2f} s vs recorded compute "
                 f"{self.recorded_compute_s:.2f} s")
 
@@ -84,14 +117,17 @@ def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
 
 
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
-                  perception: bool = True) -> StepVerdict:
-    """Replay one recorded step and list every difference, stage by stage."""
+                  perception: bool = True, exact: bool = False) -> StepVerdict:
+    """Replay one recorded step and list every difference, stage by stage (floats within the
+    tolerance are not differences unless ``exact``; see the module docstring)."""
     from objcomp_replay.perception import perceive
 
     workspace = workspace or recorded_workspace(config, record)
     verdict = StepVerdict(step=record.step, action=record.decision.action.label,
                           recorded_compute_s=sum(record.timings.get(s, 0.0)
                                                  for s in COMPUTE_STAGES))
+    cmp = Comparison.for_verify(exact)
+    verdict.deviation = cmp
     t = time.perf_counter()
     by_stage: list[tuple[str, list[str]]] = []
     expected_seeds = {s: stage_seed(config.seed, record.step, s) for s in STEP_STAGES}
@@ -100,13 +136,13 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
     if perception:
         f = record.frame
         replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
-        by_stage.append(("percept", percept_differences(record.percept, replayed)))
+        by_stage.append(("percept", percept_differences(record.percept, replayed, cmp)))
     budgeted = bool(config.planner and config.planner.get("time_budget_s"))
     iterations = record.decision.info.get("iterations") if budgeted else None
     belief, decision, _, _ = believe_and_decide(config, record.step, record.percept,
                                                 record.history, workspace, solver_iterations=iterations)
-    by_stage.append(("belief", belief_differences(record.belief, belief)))
-    by_stage.append(("decision", decision_differences(record.decision, decision)))
+    by_stage.append(("belief", belief_differences(record.belief, belief, cmp)))
+    by_stage.append(("decision", decision_differences(record.decision, decision, cmp)))
     verdict.replay_s = time.perf_counter() - t
     for stage, diffs in by_stage:
         if diffs and not verdict.stage:
@@ -116,7 +152,8 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
 
 
 def verify_episode(path: str | Path, *, perception: bool = True, workspace: Workspace | None = None,
-                   on_step: Callable[[StepVerdict], None] | None = None) -> VerifyResult:
+                   on_step: Callable[[StepVerdict], None] | None = None,
+                   exact: bool = False) -> VerifyResult:
     """Verify every complete step of a recording.
 
     Opening errors (missing file, not an episode, unknown schema) raise. A cut or corrupt tail does
@@ -131,7 +168,7 @@ def verify_episode(path: str | Path, *, perception: bool = True, workspace: Work
     try:
         for record in reader.steps():
             verdict = verify_record(record, reader.config, workspace=workspace,
-                                    perception=perception)
+                                    perception=perception, exact=exact)
             result.steps.append(verdict)
             if on_step is not None:
                 on_step(verdict)
