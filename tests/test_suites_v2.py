@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pybullet as p
 import pytest
 
 from objcomp_replay.cli import main
 from objcomp_replay.errors import InputError
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, load_suite
-from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR, v2_scene
+from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR, v2_recipe
 from objcomp_replay.sim.scene_spec import EVALUATION_SUITES, SCENES_DIR, is_evaluation_suite
+from objcomp_replay.sim.settled import stored_scene
 from objcomp_replay.sim.visibility import HIDDEN_VISIBLE_SHARE, scene_visibility
 
 TRAINING_SUITES = ("clearing-v1", "search-v1", "training-v1")
@@ -73,10 +76,71 @@ def test_train_pair_model_refuses_evaluation_suites(tmp_path, capsys):
 
 @pytest.mark.parametrize("name,task,base", [("search-v2", "search", 5005),
                                             ("clearing-v2", "clearing", 4004)])
-def test_committed_v2_scenes_are_what_the_generator_writes(name, task, base):
+def test_committed_v2_recipes_are_what_the_generator_draws(name, task, base):
+    """Every committed recipe is the generator's draw at its recorded attempt (numpy alone, so
+    this holds on any machine; which attempt settled was decided once, on the generator's)."""
     committed = _raw(name)
     assert committed["base_seed"] == base
-    assert json.loads(json.dumps(v2_scene(name, task, base, 0))) == committed["scenes"][0]
+    for scene in committed["scenes"]:
+        recipe = {k: v for k, v in scene.items() if k != "annotation"}
+        drawn = v2_recipe(task, base, scene["index"], scene["annotation"]["attempt"])
+        assert json.loads(json.dumps(drawn)) == recipe, (name, scene["index"])
+
+
+def _readback(world: SimWorld) -> np.ndarray:
+    """Every body's pose and velocity as pybullet holds them now (not the world's cached array)."""
+    vals = []
+    for b in [*world.object_ids, world.gripper.body]:
+        pos, orn = p.getBasePositionAndOrientation(b, physicsClientId=world.cid)
+        lin, ang = p.getBaseVelocity(b, physicsClientId=world.cid)
+        vals += [*pos, *orn, *lin, *ang]
+    return np.array(vals)
+
+
+#: scenes whose hidden objects differed between the generator's CPU and a second x86-64 CPU when
+#: the pile was dropped at run time (issue: search-v2 2, 22, 23, 27, 29, 69, 72, 81), plus the
+#: first of each suite: their annotation is re-measured in full (each object rendered alone)
+FULLY_REMEASURED = {"search-v2": (0, 2, 22, 23, 27, 29, 69, 72, 81), "clearing-v2": (0, 1)}
+
+
+@pytest.mark.parametrize("name", EVALUATION_SUITES)
+def test_every_evaluation_scene_restores_its_stored_state_and_annotation(name):
+    """A scene is its settled state: every scene of every evaluation suite starts from the stored
+    bits (not a drop here), at rest with every object on the table, and the camera sees in it
+    exactly the pixels of every object that the stored annotation counted, so its hidden objects
+    are the stored ones on this machine too."""
+    specs = load_suite(name)
+    assert len(specs) >= 100
+    for spec in specs:
+        stored = stored_scene(spec)
+        assert stored is not None, (name, spec.index)
+        ann = stored.annotation
+        assert spec.annotation == ann
+        with SimWorld(spec, camera=CameraConfig(), seed=0) as world:
+            assert world.restored and world.redrops == stored.redrops
+            assert world.n_steps == int(stored.state[1])
+            body_part = stored.state[4:4 + 13 * (len(world.object_ids) + 1)]
+            np.testing.assert_allclose(_readback(world), body_part, rtol=0, atol=1e-15)
+            assert world.at_rest() and sorted(world.on_table()) == sorted(world.objects)
+            seen = world.render(noise=False).gt_body
+            names = {b: world.objects[b].name for b in world.object_ids}
+            visible = {names[b]: int(np.count_nonzero(seen == b)) for b in world.object_ids}
+            assert visible == ann["visible_px"], (name, spec.index)
+            hidden = {n for n, px in visible.items()
+                      if (px / ann["alone_px"][n] if ann["alone_px"][n] else 0.0) < HIDDEN_VISIBLE_SHARE}
+            assert hidden == set(ann["hidden"]), (name, spec.index)
+            if spec.index in FULLY_REMEASURED[name]:
+                vis = scene_visibility(world)
+                assert {v.name: v.alone_px for v in vis} == ann["alone_px"], (name, spec.index)
+                assert {v.name for v in vis if v.hidden} == set(ann["hidden"])
+
+
+def test_a_recipe_that_does_not_match_its_stored_state_is_dropped_instead():
+    spec = load_scene("search-v2", 3)
+    spec.drop_radius = spec.drop_radius + 0.01  # an edited recipe is another scene
+    assert stored_scene(spec) is None
+    with SimWorld(spec, camera=CameraConfig(), seed=0) as world:
+        assert not world.restored
 
 
 def test_a_v2_pile_is_the_same_for_every_episode_seed_and_matches_its_annotation():

@@ -377,7 +377,8 @@ def _settle_and_annotate(suite: str, scene: dict) -> dict | None:
     from objcomp_replay.sim.world import SimError, SimWorld
 
     try:
-        with SimWorld(SceneSpec.from_dict(suite, scene), camera=CameraConfig(), seed=0) as world:
+        with SimWorld(SceneSpec.from_dict(suite, scene), camera=CameraConfig(), seed=0,
+                      restore_settled=False) as world:
             if not world.at_rest() or sorted(world.on_table()) != sorted(world.objects):
                 return None
             ann = visibility_annotation(scene_visibility(world))
@@ -387,17 +388,23 @@ def _settle_and_annotate(suite: str, scene: dict) -> dict | None:
         return None
 
 
+def v2_recipe(task: str, base_seed: int, index: int, attempt: int) -> dict:
+    """The recipe of draw ``attempt`` of scene ``index`` (numpy's generator alone: the same on
+    every machine, unlike the settle that decides which attempt is kept)."""
+    draw = search_v2_objects if task == "search" else clearing_v2_objects
+    rng = np.random.default_rng([base_seed, index, attempt])
+    objects = draw(rng)
+    return {"index": index, "task": task, "seed": int(rng.integers(0, 2**31 - 1)),
+            "drop_radius": round(float(rng.uniform(0.11, 0.14) if task == "search"
+                                       else rng.uniform(0.05, 0.08)), 3),
+            "drop_seed": int(rng.integers(0, 2**31 - 1)),
+            "objects": [o.to_dict() for o in objects]}
+
+
 def v2_scene(name: str, task: str, base_seed: int, index: int, attempts: int = 20) -> dict:
     """Scene ``index``: the first draw from (base_seed, index, attempt) that settles."""
-    draw = search_v2_objects if task == "search" else clearing_v2_objects
     for attempt in range(attempts):
-        rng = np.random.default_rng([base_seed, index, attempt])
-        objects = draw(rng)
-        scene = {"index": index, "task": task, "seed": int(rng.integers(0, 2**31 - 1)),
-                 "drop_radius": round(float(rng.uniform(0.11, 0.14) if task == "search"
-                                            else rng.uniform(0.05, 0.08)), 3),
-                 "drop_seed": int(rng.integers(0, 2**31 - 1)),
-                 "objects": [o.to_dict() for o in objects]}
+        scene = v2_recipe(task, base_seed, index, attempt)
         ann = _settle_and_annotate(name, scene)
         if ann is not None:
             ann["attempt"] = attempt
@@ -464,9 +471,17 @@ def main(argv: list[str] | None = None) -> int:
                     help="suite to write (repeatable; default: clearing-v1 and search-v1)")
     ap.add_argument("--scenes", type=int, default=None, help="scenes per suite (default: its size)")
     ap.add_argument("--workers", type=int, default=1, help="processes for the v2 suites' drops")
+    ap.add_argument("--settled", action="store_true",
+                    help="instead of writing recipes, measure and store the settled start of every "
+                    "scene of each --suite (objcomp_replay.sim.settled)")
     args = ap.parse_args(argv)
     for name in args.suite or ["clearing-v1", "search-v1"]:
-        path = write_suite(name, args.out, args.scenes, args.workers)
+        if args.settled:
+            from objcomp_replay.sim.settled import write_settled
+
+            path = write_settled(name, workers=args.workers)
+        else:
+            path = write_suite(name, args.out, args.scenes, args.workers)
         print(f"wrote {path}")
     return 0
 

@@ -166,8 +166,9 @@ class SceneSpec:
     #: episode seed and every method (paired comparisons) and the hidden-object annotation holds
     #: for all of them; None (v1): the drop also depends on the world seed, as before
     drop_seed: int | None = None
-    #: what the generator measured on the settled pile (v2): per object its visible share of the
-    #: pixels it shows alone, which objects are hidden (< 10 %), whether a fully red one is
+    #: what was measured on the settled pile (v2): per object its visible share of the pixels it
+    #: shows alone, which objects are hidden (< 10 %), whether a fully red one is; ``load_suite``
+    #: gives the one measured on the stored settled state (sim.settled) where there is one
     annotation: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
@@ -218,7 +219,17 @@ def load_suite(name: str, scenes_dir: Path | None = None) -> list[SceneSpec]:
     path = scenes_dir / f"{name}.json"
     if not path.is_file():
         raise InputError(f"unknown scene suite {name!r}; choose from {', '.join(available_suites(scenes_dir)) or '(none)'}")
-    return copy.deepcopy(list(_load_suite_cached(str(path), name)))  # callers may edit their copy
+    specs = copy.deepcopy(list(_load_suite_cached(str(path), name)))  # callers may edit their copy
+    if scenes_dir == SCENES_DIR:
+        # the annotation of the state the world starts from (sim.settled), not the generator's
+        # measurement on the machine that wrote the recipe
+        from objcomp_replay.sim.settled import stored_scene
+
+        for spec in specs:
+            stored = stored_scene(spec)
+            if stored is not None:
+                spec.annotation = copy.deepcopy(stored.annotation)
+    return specs
 
 
 def load_scene(suite: str, index: int, scenes_dir: Path | None = None) -> SceneSpec:

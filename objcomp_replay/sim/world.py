@@ -23,6 +23,7 @@ from objcomp_replay.sim.grasping import run_top_down_grasp
 from objcomp_replay.sim.gripper import FloatingGripper, GripperConfig
 from objcomp_replay.sim.objects import ObjectInfo, build_object
 from objcomp_replay.sim.scene_spec import SceneSpec
+from objcomp_replay.sim.settled import stored_scene
 from objcomp_replay.types import DESTINATIONS, Frame, GraspExecution, Workspace
 
 TIME_STEP = 1.0 / 240.0
@@ -61,7 +62,11 @@ class SimWorld:
 
     def __init__(self, spec: SceneSpec, camera: CameraConfig | None = None, seed: int = 0,
                  workspace: Workspace | None = None, gripper: GripperConfig | None = None,
-                 noise: KinectNoiseConfig | None = None, max_settle_s: float = 6.0) -> None:
+                 noise: KinectNoiseConfig | None = None, max_settle_s: float = 6.0,
+                 restore_settled: bool = True) -> None:
+        """``restore_settled``: start from the scene's stored settled state when its suite has one
+        for this recipe (``sim.settled``: the same bits on every machine); False drops and
+        settles the pile from its recipe here, as the measuring tool does."""
         self.spec = spec
         self.camera = camera if camera is not None else CameraConfig()
         self.seed = int(seed)
@@ -90,9 +95,15 @@ class SimWorld:
                 lo, hi = self.body_aabb(info.body_id)  # built unrotated at the origin
                 self._diagonal[info.body_id] = float(np.linalg.norm(hi - lo))
             self._object_ids = np.array(sorted(self.objects), dtype=np.int64)
-            drop_seed = self.seed if spec.drop_seed is None else int(spec.drop_seed)
-            self._drop_all(stage_rng(drop_seed, 0, f"drop:{spec.suite}:{spec.index}:{spec.seed}"))
-            self._flush_contacts()
+            stored = stored_scene(spec) if restore_settled else None
+            self.restored = stored is not None  # started from the stored state, not a drop here
+            if stored is not None:
+                self.restore_snapshot(stored.state)
+                self.redrops = stored.redrops
+            else:
+                drop_seed = self.seed if spec.drop_seed is None else int(spec.drop_seed)
+                self._drop_all(stage_rng(drop_seed, 0, f"drop:{spec.suite}:{spec.index}:{spec.seed}"))
+                self._flush_contacts()
         except Exception:
             p.disconnect(self.cid)
             # pybullet reuses client ids: a stale id would let this half-built world's __del__
