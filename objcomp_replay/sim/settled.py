@@ -38,6 +38,12 @@ from objcomp_replay.sim.scene_spec import SCENES_DIR, SceneSpec
 
 SETTLED_DIR = SCENES_DIR / "settled"
 FORMAT = 1
+#: measuring re-drops what landed outside the workspace up to this many times, not the run-time
+#: 10: on a second CPU search-v2 scene 98 did not come to rest inside the workspace within 10
+#: re-drops although it did on the generator's machine. The re-drop loop is deterministic, so a
+#: larger budget changes nothing for a scene that settles sooner, and keeps every committed
+#: scene (none dropped or replaced); the re-drops each scene took are stored with it.
+MEASURE_MAX_REDROPS = 40
 
 
 @dataclass(frozen=True)
@@ -99,7 +105,8 @@ def measure_scene(spec: SceneSpec) -> dict[str, Any]:
     from objcomp_replay.sim.visibility import scene_visibility, visibility_annotation
     from objcomp_replay.sim.world import SimWorld
 
-    with SimWorld(spec, camera=CameraConfig(), seed=0, restore_settled=False) as world:
+    with SimWorld(spec, camera=CameraConfig(), seed=0, restore_settled=False,
+                  max_redrops=MEASURE_MAX_REDROPS) as world:
         state = world.snapshot()  # aligned: the world now holds exactly these bits
         vis = scene_visibility(world)
         ann = visibility_annotation(vis)
@@ -111,19 +118,31 @@ def measure_scene(spec: SceneSpec) -> dict[str, Any]:
                 "state": [float(v) for v in state], "annotation": ann}
 
 
-def _measure(args: tuple[str, int]) -> dict[str, Any]:
+def _measure(args: tuple[str, int, str]) -> dict[str, Any]:
+    """One scene, cached as its own file so an interrupted or failed run loses no finished scene."""
     from objcomp_replay.sim.scene_spec import load_scene
 
-    return measure_scene(load_scene(*args))
+    suite, index, cache = args
+    path = Path(cache) / f"{suite}-{index:04d}.json"
+    if path.is_file():
+        return dict(json.loads(path.read_text()))
+    scene = measure_scene(load_scene(suite, index))
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(scene))
+    tmp.replace(path)
+    return scene
 
 
 def write_settled(suite: str, workers: int = 1, folder: Path | None = None) -> Path:
     """Measure every scene of ``suite`` and write its settled file (scenes are independent, so
-    any number of workers writes the same file)."""
+    any number of workers writes the same file; finished scenes are kept in
+    ``<folder>/.cache`` until the file is written, so a re-run resumes)."""
     from objcomp_replay.sim.scene_spec import load_suite
 
     specs = load_suite(suite)
-    jobs = [(suite, s.index) for s in specs]
+    cache = settled_path(suite, folder).parent / ".cache"
+    cache.mkdir(parents=True, exist_ok=True)
+    jobs = [(suite, s.index, str(cache)) for s in specs]
     if workers <= 1:
         scenes = [_measure(j) for j in jobs]
     else:
@@ -141,5 +160,7 @@ def write_settled(suite: str, workers: int = 1, folder: Path | None = None) -> P
                    "objcomp_replay.sim.settled; SimWorld restores it instead of dropping",
            "scenes": scenes}
     out.write_text(json.dumps(doc, indent=0) + "\n")
+    for j in jobs:
+        (cache / f"{suite}-{j[1]:04d}.json").unlink(missing_ok=True)
     _load.cache_clear()
     return out

@@ -37,6 +37,7 @@ GREEN_BOX_CENTRE = (0.05, -0.33)
 OFF_TABLE_DROP = (0.62, 0.0)  # beyond the far edge of the table: dropped objects land on the floor
 SNAPSHOT_LAYOUT = 1.0  # value of a snapshot's third slot
 REST_LIN = 0.005  # m/s: below this (and REST_ANG) a body counts as at rest
+MAX_REDROPS = 10  # rounds of re-dropping what landed outside the workspace (the recipes' rule)
 REST_ANG = 0.2  # rad/s (a brick flat on the table chatters at ~0.05 rad/s, < 1 mm/s at its corners)
 
 
@@ -63,16 +64,18 @@ class SimWorld:
     def __init__(self, spec: SceneSpec, camera: CameraConfig | None = None, seed: int = 0,
                  workspace: Workspace | None = None, gripper: GripperConfig | None = None,
                  noise: KinectNoiseConfig | None = None, max_settle_s: float = 6.0,
-                 restore_settled: bool = True) -> None:
+                 restore_settled: bool = True, max_redrops: int = MAX_REDROPS) -> None:
         """``restore_settled``: start from the scene's stored settled state when its suite has one
         for this recipe (``sim.settled``: the same bits on every machine); False drops and
-        settles the pile from its recipe here, as the measuring tool does."""
+        settles the pile from its recipe here, as the measuring tool does. ``max_redrops``: how
+        many times the objects left outside the workspace are dropped again before giving up."""
         self.spec = spec
         self.camera = camera if camera is not None else CameraConfig()
         self.seed = int(seed)
         self.workspace = workspace if workspace is not None else Workspace()
         self.noise_cfg = noise if noise is not None else KinectNoiseConfig()
         self.max_settle_s = float(max_settle_s)
+        self.max_redrops = int(max_redrops)
         self.n_steps = 0
         self.n_renders = 0  # frames rendered so far (information only: noise is keyed on n_steps)
         self._epoch = 0  # bumped by everything that changes the physical state
@@ -183,7 +186,7 @@ class SimWorld:
                                               physicsClientId=self.cid)
         self._drop(order, rng, self.spec.drop_radius)
         radius = self.spec.drop_radius
-        for _ in range(10):
+        for _ in range(self.max_redrops):
             outside = [b for b in self._object_ids if not self._inside_workspace(int(b))]
             if not outside:
                 return
