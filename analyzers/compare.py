@@ -24,6 +24,7 @@ from analyzers.loading import (
     load_counterfactual_tables,
     load_episode_tables,
 )
+from analyzers.paired import PairedReport, paired_analysis
 from analyzers.plots import comparison_figure
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
@@ -44,6 +45,7 @@ class CompareReport:
     agreement_executed: pd.DataFrame
     early: pd.DataFrame  # "would have finished early" counts
     effects: pd.DataFrame | None = None  # counterfactual rollouts: mean effect of switching method
+    paired: PairedReport = field(default_factory=PairedReport)  # where methods share scenes
     skipped: list[str] = field(default_factory=list)  # what was left out, one sentence each
 
     def figure(self):
@@ -54,12 +56,17 @@ class CompareReport:
 def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,
                  step_timings: pd.DataFrame | None = None, *, p_adjust: str = "holm",
                  stages: tuple[str, ...] = COMPUTE_STAGES,
-                 branches: pd.DataFrame | None = None) -> CompareReport:
-    """The report from tables already in memory (the notebook's entry point)."""
+                 branches: pd.DataFrame | None = None, seed: int = 0) -> CompareReport:
+    """The report from tables already in memory (the notebook's entry point).
+
+    ``seed`` seeds the paired analysis's bootstrap intervals (the report is a function of the
+    tables and the seed).
+    """
     has_cf = not counterfactual.empty
     return CompareReport(
         episodes=episodes, summary=reward_summary(episodes),
         significance=significance_tests(episodes, p_adjust=p_adjust),
+        paired=paired_analysis(episodes, seed=seed),
         step_timings=step_timings,
         mean_timings=(mean_step_timings(step_timings, stages)
                       if step_timings is not None and not step_timings.empty else None),
@@ -98,7 +105,7 @@ def step_timings(recordings: Recordings, skipped: list[str] | None = None) -> pd
 
 
 def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "holm",
-                      workers: int = 1) -> CompareReport:
+                      workers: int = 1, seed: int = 0) -> CompareReport:
     """Load every table under ``folder`` and build the report (timings read from the MCAPs
     through the query API, ``workers`` recordings at a time).
 
@@ -120,7 +127,7 @@ def compare_directory(folder: Path, *, timings: bool = True, p_adjust: str = "ho
     step_times = (step_timings(episode_recordings(folder, episodes, workers=workers), skipped)
                   if timings else None)
     report = build_report(episodes, cf, step_times, p_adjust=p_adjust,
-                          branches=load_branch_tables(folder))
+                          branches=load_branch_tables(folder), seed=seed)
     report.skipped = skipped
     return report
 
@@ -129,19 +136,45 @@ def _fmt(df: pd.DataFrame) -> str:
     return df.to_string(index=False, float_format=lambda v: f"{v:.4g}")
 
 
+def format_paired(paired: PairedReport) -> list[str]:
+    """The paired analysis as report lines (empty when no task pairs by scene)."""
+    parts: list[str] = []
+    fr = paired.friedman_table()
+    if not fr.empty:
+        parts += ["", "== paired analysis: Friedman over scenes x methods (every method on the "
+                  "same scenes; runs averaged within a scene)", _fmt(fr)]
+    ct = paired.contrast_table()
+    if not ct.empty:
+        parts += ["", f"== paired contrasts (H1: greater earns more per scene): one-sided "
+                  f"Wilcoxon signed-rank, p_holm = Holm across all {len(ct)} contrasts; "
+                  f"mean_diff with {paired.level:.0%} BCa bootstrap interval (seed "
+                  f"{paired.seed}); d_z and matched rank-biserial effect sizes; power of a "
+                  f"one-sided paired t at alpha {paired.alpha:g} for the observed d_z "
+                  f"(noncentral t), and the scenes 80 % power would need", _fmt(ct)]
+    for task, reason in paired.unpaired.items():
+        parts += ["", f"== no paired analysis for {task}: {reason}"]
+    return parts
+
+
 def format_report(report: CompareReport) -> str:
     """The plain-text form the CLI prints."""
-    parts = ["== reward per method (mean, 95% CI)", _fmt(report.summary)]
+    parts = ["== reward per method (mean and 95% CI over scenes, runs of a scene averaged)",
+             _fmt(report.summary)]
+    parts += format_paired(report.paired)
     kw = report.significance.kruskal_table()
     if not kw.empty:
-        parts += ["", "== Kruskal-Wallis across methods", _fmt(kw)]
+        parts += ["", "== the paper's tests (unpaired; samples are scene means), for comparison "
+                  "with its p-values", "", "== the paper's test: Kruskal-Wallis across methods",
+                  _fmt(kw)]
     for k in report.significance.kruskal:
         if not k.conover.empty:
-            parts += ["", f"== Conover post-hoc p-values ({k.task}, {k.p_adjust} adjusted)",
+            parts += ["", f"== the paper's test: Conover post-hoc p-values ({k.task}, "
+                      f"{k.p_adjust} adjusted)",
                       k.conover.to_string(float_format=lambda v: f"{v:.4g}")]
     mw = report.significance.mann_whitney_table()
     if not mw.empty:
-        parts += ["", "== one-sided Mann-Whitney U (H1: greater earns more)", _fmt(mw)]
+        parts += ["", "== the paper's test: one-sided Mann-Whitney U (H1: greater earns more; "
+                  "unadjusted)", _fmt(mw)]
     if report.mean_timings is not None:
         parts += ["", "== mean seconds per step and stage",
                   report.mean_timings.to_string(float_format=lambda v: f"{v:.3f}")]

@@ -16,14 +16,24 @@ from objcomp_replay.types import METHODS
 REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
 
 
+def paper_order() -> tuple[str, ...]:
+    """The paper's methods, simplest first: the one place every one-sided test takes its direction.
+
+    Each method should beat those before it (the paper's hypothesis, fixed before any data).
+    Kept in one function so that a method registry can supply the order later.
+    """
+    return tuple(METHODS)
+
+
 def method_order(methods: list[str] | pd.Index | np.ndarray) -> list[str]:
     """Methods in the paper's order (simplest first), unknown names after them alphabetically.
 
     The order is also the one-sided hypothesis of the paper: each method should beat those before it.
     """
     present = list(dict.fromkeys(str(m) for m in methods))
-    known = [m for m in METHODS if m in present]
-    return known + sorted(m for m in present if m not in METHODS)
+    order = paper_order()
+    known = [m for m in order if m in present]
+    return known + sorted(m for m in present if m not in order)
 
 
 def check_episode_table(table: pd.DataFrame) -> None:
@@ -49,18 +59,45 @@ def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, floa
 
 
 def reward_summary(table: pd.DataFrame, level: float = 0.95) -> pd.DataFrame:
-    """One row per (task, method): episodes, mean reward, its CI, standard deviation, mean steps."""
+    """One row per (task, method): episodes, scenes, mean reward, its CI and standard deviation
+    over scenes (runs of a scene averaged first, ``analyzers.scenes``), mean steps and moves.
+
+    ``steps_mean`` counts every decision, the final stop included; ``moves_mean`` only the moves
+    (grasps) when the table says which decisions were moves (``moves`` column, or
+    ``successes + failures``).
+    """
+    from analyzers.scenes import scene_groups
+
     check_episode_table(table)
     rows = []
     for task in sorted(table["task"].unique()):
         sub = table[table["task"] == task]
+        groups = scene_groups(table, task)
         for method in method_order(sub["method"].unique()):
-            rewards = sub.loc[sub["method"] == method, "reward"].to_numpy(dtype=np.float64)
+            mine = sub[sub["method"] == method]
+            rewards = groups[method].to_numpy(dtype=np.float64)
             mean, low, high = mean_ci(rewards, level)
-            row = {"task": task, "method": method, "episodes": int(rewards.size),
+            row = {"task": task, "method": method, "episodes": len(mine),
+                   "scenes": int(rewards.size),
                    "reward_mean": mean, "reward_ci_low": low, "reward_ci_high": high,
                    "reward_std": float(rewards.std(ddof=1)) if rewards.size > 1 else float("nan")}
             if "steps" in sub.columns:
-                row["steps_mean"] = float(sub.loc[sub["method"] == method, "steps"].mean())
+                row["steps_mean"] = float(mine["steps"].mean())
+            moves = episode_moves(mine)
+            if moves is not None:
+                row["moves_mean"] = float(moves.mean())
             rows.append(row)
     return pd.DataFrame(rows)
+
+
+def episode_moves(table: pd.DataFrame) -> pd.Series | None:
+    """Moves (grasps executed) per episode, the stop decision not counted; None when unknown.
+
+    The physics tables count each grasp as a success or a failure; the model tables carry
+    ``moves`` themselves.
+    """
+    if "moves" in table.columns:
+        return table["moves"].astype(float)
+    if {"successes", "failures"} <= set(table.columns):
+        return (table["successes"] + table["failures"]).astype(float)
+    return None

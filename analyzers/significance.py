@@ -3,6 +3,11 @@
 Rank tests because rewards are small integers with many ties and no reason to be normal. A test
 that has no answer (one method, identical rewards everywhere) returns NaN with the reason rather
 than raising: a comparison report should still show everything else.
+
+These are unpaired tests, kept so the paper's p-values have a like-for-like counterpart; where
+every method ran on the same scenes, ``analyzers.paired`` is the analysis the design supports.
+Their samples are scenes, not episodes: the runs of a scene are averaged first
+(``analyzers.scenes``), so ``--runs R`` never adds independent samples.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import scikit_posthocs as sp
 from scipy import stats
 
 from analyzers.rewards import check_episode_table, method_order
+from analyzers.scenes import scene_groups
 
 
 @dataclass
@@ -45,9 +51,8 @@ class MannWhitney:
 
 
 def _groups(table: pd.DataFrame, task: str) -> dict[str, np.ndarray]:
-    sub = table[table["task"] == task]
-    return {m: sub.loc[sub["method"] == m, "reward"].to_numpy(dtype=np.float64)
-            for m in method_order(sub["method"].unique())}
+    """Per method its samples: one mean reward per scene (runs of a scene are one sample)."""
+    return {m: g.to_numpy(dtype=np.float64) for m, g in scene_groups(table, task).items()}
 
 
 def kruskal_conover(table: pd.DataFrame, task: str, *, p_adjust: str = "holm") -> KruskalConover:
@@ -106,8 +111,9 @@ class SignificanceReport:
 def significance_tests(table: pd.DataFrame, *, p_adjust: str = "holm") -> SignificanceReport:
     """Per task: Kruskal-Wallis (+ Conover) over all methods, and a one-sided U test for each pair.
 
-    The U tests take the paper's order as the hypothesis (a later method in ``METHODS`` earns more),
-    fixed before looking at the data, so their p-values mean what they say.
+    The U tests take the paper's order as the hypothesis (a later method in
+    ``analyzers.rewards.paper_order()`` earns more), fixed before looking at the data, so their
+    p-values mean what they say. They are unadjusted, as the paper reported them.
     """
     check_episode_table(table)
     report = SignificanceReport()

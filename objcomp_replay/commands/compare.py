@@ -1,4 +1,5 @@
-"""`objcomp-replay compare DIR`: rewards with CIs, the paper's significance tests, timings, agreement."""
+"""`objcomp-replay compare DIR`: rewards with CIs, the paired analysis where methods share scenes,
+the paper's significance tests, timings, agreement."""
 
 from __future__ import annotations
 
@@ -11,10 +12,14 @@ from objcomp_replay import options as opt
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare methods over a folder of episodes",
-                       description="Per task and method mean reward with 95%% CI, Kruskal-Wallis "
-                       "and Conover post-hoc tests, one-sided Mann-Whitney U tests, running time "
-                       "per step and stage, and decision agreement from counterfactual tables "
-                       "found under DIR.")
+                       description="Per task and method mean reward with 95%% CI over scenes; "
+                       "where every method ran on the same scenes, the paired analysis (Friedman, "
+                       "one-sided Wilcoxon signed-rank tests with Holm, bootstrap intervals of the "
+                       "paired differences, effect sizes, power); the paper's unpaired tests "
+                       "(Kruskal-Wallis and Conover post-hoc, one-sided Mann-Whitney U); running "
+                       "time per step and stage, and decision agreement from counterfactual "
+                       "tables found under DIR. Repeated runs of a scene are averaged within the "
+                       "scene before any test.")
     p.add_argument("dir", type=Path, metavar="DIR", help="folder with episodes.parquet (any depth)")
     p.add_argument("--plot", type=opt.out_file(".png", ".pdf", ".svg"), metavar="FIG.png",
                    help="write the comparison figure")

@@ -36,8 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="search-model: start from the first step of these recordings (a .mcap "
                         "or a folder; simulated or imported) instead of recording the suite's")
     p.add_argument("--max-steps", type=opt.count, default=None,
-                   help="moves per episode (default: the experiment's, clearing 6, search 8; "
-                        "fewer only for smoke tests)")
+                   help="moves per episode, the search cap (default: the experiment's, clearing "
+                        "6, search 8; the registered secondary analysis runs search at 12 and "
+                        "16; fewer only for smoke tests)")
     p.add_argument("--no-agreement", action="store_true",
                    help="physics: skip the per-step counterfactual decisions of every method")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -48,8 +49,9 @@ def run(args: argparse.Namespace) -> int:
     import pandas as pd
 
     from objcomp_replay.errors import InputError
-    from objcomp_replay.reproduce.experiments import (EXPERIMENTS, check_scenes, record_initial_scenes,
-                                                      run_model, run_physics)
+    from objcomp_replay.reproduce.experiments import (EXPERIMENTS, check_scenes, phase,
+                                                      record_initial_scenes, run_model,
+                                                      run_physics)
     from objcomp_replay.reproduce.report import write_report
 
     from objcomp_replay.execution import backend_from_args
@@ -59,7 +61,9 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--recordings only applies to --experiment search-model")
     t0 = time.perf_counter()
     errors: list[tuple[str, str]] = []
-    extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else ""}
+    extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else "",
+                   "max_steps": args.max_steps or exp.max_steps, "runs": args.runs,
+                   "seed": args.seed}
     workers = args.workers or 1
     with backend_from_args(args) as backend:
         if exp.kind == "physics":
@@ -79,14 +83,16 @@ def run(args: argparse.Namespace) -> int:
                                               workers=workers, progress=not args.quiet,
                                               backend=backend)
             table = run_model(exp, paths, args.seed, args.runs, workers=workers,
-                              max_steps=args.max_steps, backend=backend)
+                              max_steps=args.max_steps, backend=backend,
+                              progress=not args.quiet)
             cf = pd.DataFrame()
             extra["truth_source"] = (table["truth_source"].value_counts().to_dict()
                                      if len(table) else {})
     if table.empty:
         raise InputError("no episode finished; nothing to report")
     extra["seconds"] = time.perf_counter() - t0
-    print(write_report(args.out, exp.name, table, cf, extra))
+    phase("statistics, tables and figures", not args.quiet)
+    print(write_report(args.out, exp.name, table, cf, extra, seed=args.seed))
     print(f"tables and figures in {args.out}/ (episodes.csv, report.txt, results.json, "
           f"rewards.png); {extra['seconds']:.0f} s")
     for name, err in errors:

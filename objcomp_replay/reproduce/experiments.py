@@ -17,8 +17,11 @@ RUN_SEED_STRIDE * run`` as ``simulate`` derives them, and the model rollouts der
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -29,7 +32,9 @@ from objcomp_replay.types import METHODS
 
 RUN_SEED_STRIDE = 100_000  # run r of scene i uses episode seed S + i + r * RUN_SEED_STRIDE
 #: search episodes: the paper gives no cap for search; 8 moves clear the 2-3 occluders and 2-4
-#: targets of a search-v2 scene with a few failures to spare (the runner's default)
+#: targets of a search-v2 scene with a few failures to spare (the runner's default). The cap
+#: binds for the POMDP methods, so 12 and 16 are a registered secondary analysis
+#: (``reproduce --max-steps``, ``reproduce.registration.SEARCH_CAPS``)
 SEARCH_MAX_STEPS = 8
 CLEARING_MAX_STEPS = 6  # the paper: "a maximum of six moves per scene"
 
@@ -75,23 +80,55 @@ def check_scenes(exp: Experiment, first: int, n: int) -> range:
     return range(first, first + n)
 
 
+def phase(text: str, enabled: bool = True) -> None:
+    """One line naming the phase that starts (stderr, beside the progress bars)."""
+    if enabled:
+        print(f"objcomp-replay reproduce: {text}", file=sys.stderr, flush=True)
+
+
+def progress_bar(total: int, unit: str, enabled: bool
+                 ) -> tuple[Callable[[int, int, Any, str], None] | None, Callable[[], None]]:
+    """A ``map_recordings`` progress callback drawing a tqdm bar, and the function closing it."""
+    if not enabled or total == 0:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, unit=unit, file=sys.stderr, dynamic_ncols=True)
+
+    def update(done: int, _total: int, path: Any, _error: str) -> None:
+        bar.update(done - bar.n)
+        bar.set_postfix_str(f"last finished: {Path(path).name}")
+
+    return update, bar.close
+
+
 def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path, *,
                 workers: int = 1, agreement: bool = True, progress: bool = True,
                 rrd: bool = False, max_steps: int | None = None, backend: Backend | None = None
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
     """Episodes of every method, then every method's decisions on every recorded step (on
-    ``backend``; default: ``workers`` local processes)."""
+    ``backend``; default: ``workers`` local processes). The table gains ``run`` (from the seed)."""
     from objcomp_replay.episode.batch import run_batch
     from objcomp_replay.replay.parallel import counterfactual_many
 
     rec = out / "episodes"
+    phase("1/2: episodes of every method" if agreement else "episodes of every method", progress)
     result = run_batch(episode_configs(exp, scenes, seed, runs, max_steps=max_steps), rec,
                        workers=workers, rrd=rrd, progress=progress, backend=backend)
+    table = result.table
+    if not table.empty:
+        table = table.assign(run=(table["seed"] - seed - table["scene"]) // RUN_SEED_STRIDE)
     cf = pd.DataFrame()
-    if agreement and not result.table.empty:
-        paths = [rec / m for m in result.table["mcap"]]
-        cf, _ = counterfactual_many(paths, exp.methods, workers=workers, backend=backend)
-    return result.table, cf, result.errors
+    if agreement and not table.empty:
+        paths = [rec / m for m in table["mcap"]]
+        phase("2/2: every method's decision at every recorded step (counterfactual)", progress)
+        update, close = progress_bar(len(paths), "recording", progress)
+        try:
+            cf, _ = counterfactual_many(paths, exp.methods, workers=workers, backend=backend,
+                                        progress=update)
+        finally:
+            close()
+    return table, cf, result.errors
 
 
 # ------------------------------------------------------------------------------ model experiment
@@ -104,6 +141,7 @@ def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, 
     from objcomp_replay.episode.batch import run_batch
 
     configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1)
+    phase("1/2: recording the initial scenes", progress)
     result = run_batch(configs, out, workers=workers, rrd=False, progress=progress,
                        backend=backend)
     if result.errors:
@@ -141,6 +179,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
                 "episode": f"{Path(path).stem}_model_{method}_r{run}", "recording": Path(path).name,
                 "task": config.task, "suite": config.suite, "scene": config.scene_index,
                 "method": method, "run": run, "seed": s, "reward": r.reward, "steps": r.steps,
+                "moves": len(r.rewards),  # grasps executed; steps also counts a final stop
                 "stop_reason": r.stop_reason, "occluders_removed": r.occluders_removed,
                 "revealed_grasps": r.revealed_grasps, "filter_misses": r.filter_misses,
                 "actions": " | ".join(r.actions), "truth_source": scene.truth_source,
@@ -153,7 +192,8 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
 
 
 def run_model(exp: Experiment, paths: list[Path], seed: int, runs: int, *, workers: int = 1,
-              max_steps: int | None = None, backend: Backend | None = None) -> pd.DataFrame:
+              max_steps: int | None = None, backend: Backend | None = None,
+              progress: bool = False) -> pd.DataFrame:
     """Model rollouts of every method from every recording, one job per recording on
     ``backend`` (default: ``workers`` local processes); a failed recording is an InputError
     naming it, after the others ran."""
@@ -163,11 +203,12 @@ def run_model(exp: Experiment, paths: list[Path], seed: int, runs: int, *, worke
     jobs = [Job(name=p.name, func=model_rows, inputs={"path": p},
                 kwargs={"methods": exp.methods, "seed": seed, "runs": runs, "max_steps": steps})
             for p in sorted(paths)]
+    phase("2/2: every method's rollouts in the POMDP from each initial scene", progress)
     if backend is None:
         with LocalBackend(workers) as local:
-            results = run_jobs(local, jobs, unit="recording")
+            results = run_jobs(local, jobs, unit="recording", progress=progress)
     else:
-        results = run_jobs(backend, jobs, unit="recording")
+        results = run_jobs(backend, jobs, unit="recording", progress=progress)
     failed = [r for r in results if not r.ok]
     if failed:
         raise InputError(f"model rollouts from {failed[0].name} failed: {failed[0].error}")

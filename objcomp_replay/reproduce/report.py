@@ -1,9 +1,12 @@
 """An experiment's figures and tables, written next to its recordings.
 
-Everything is computed by ``analyzers`` (rewards with 95% CIs, Kruskal-Wallis + Conover, one-sided
-Mann-Whitney U in the paper's method order, decision agreement, "would have finished early");
-this module adds the counts the paper reports per executed method (early stops and occluders
-removed) and writes ``DIR/episodes.csv`` (one row per episode, at least method and reward),
+Everything is computed by ``analyzers`` (rewards with 95% CIs; the paired analysis -- Friedman,
+one-sided Wilcoxon signed-rank with Holm, bootstrap intervals, effect sizes, power; the paper's
+unpaired tests -- Kruskal-Wallis + Conover, one-sided Mann-Whitney U in the paper's method order;
+decision agreement, "would have finished early"); this module adds the counts the paper reports
+per executed method (early stops and occluders removed), the registered hypotheses with their
+verdicts by the wording rule and the registered subgroup test (``reproduce.registration``), and
+writes ``DIR/episodes.csv`` (one row per episode, at least method and reward),
 ``DIR/report.txt``, ``DIR/results.json`` and ``DIR/rewards.png`` (+ ``agreement.png``).
 """
 
@@ -18,7 +21,9 @@ import pandas as pd
 from analyzers.compare import build_report, format_report
 from analyzers.decisions import agreement_of_choices, finished_early
 from analyzers.plots import new_figure, plot_agreement, plot_rewards, save_figure
-from analyzers.rewards import method_order
+from analyzers.rewards import episode_moves, method_order
+from objcomp_replay.reproduce.registration import (SUBGROUP, hides_fully_red,
+                                                   subgroup_interaction, verdict_table)
 
 PAPER = {
     "clearing": "Maximum utility > Best segmentation, one-sided Mann-Whitney U p = 0.014 (20 "
@@ -61,11 +66,21 @@ def first_decision_agreement(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def counts_by_method(table: pd.DataFrame) -> pd.DataFrame:
-    """Per method: episodes, total and mean occluders removed, multi-lifts, stop reasons."""
+    """Per method: episodes, decisions and moves, occluders removed, multi-lifts, stop reasons.
+
+    ``decisions_total`` counts every recorded step (a final stop decision included: the steps
+    the counterfactual tables cover); ``moves_total`` / ``moves_mean`` only the grasps executed.
+    """
     rows = []
     for method in method_order(table["method"].unique()):
         sub = table[table["method"] == method]
-        row = {"method": method, "episodes": len(sub)}
+        row: dict[str, object] = {"method": method, "episodes": len(sub)}
+        if "steps" in sub.columns:
+            row["decisions_total"] = int(sub["steps"].sum())
+        moves = episode_moves(sub)
+        if moves is not None:
+            row["moves_total"] = int(moves.sum())
+            row["moves_mean"] = round(float(moves.mean()), 2) if len(moves) else 0.0
         for col in ("occluders_removed", "multi_lifts", "successes", "failures",
                     "revealed_grasps"):
             if col in sub.columns:
@@ -78,18 +93,44 @@ def counts_by_method(table: pd.DataFrame) -> pd.DataFrame:
 
 
 def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFrame,
-                 extra: dict | None = None) -> str:
-    """Write the tables, plots and the text report; returns the text."""
+                 extra: dict | None = None, *, seed: int = 0) -> str:
+    """Write the tables, plots and the text report; returns the text.
+
+    ``seed`` seeds the bootstrap and permutation tests (the report is a function of the tables
+    and the seed).
+    """
     out.mkdir(parents=True, exist_ok=True)
     table = table.sort_values(["method", "scene", "episode"], kind="stable").reset_index(drop=True)
+    flags = hides_fully_red(table)
+    if flags is not None:
+        table[SUBGROUP] = flags
     table.to_csv(out / "episodes.csv", index=False)
     if not cf.empty:
         cf.to_parquet(out / "counterfactual.parquet", index=False)
-    rep = build_report(table, cf)
+    rep = build_report(table, cf, seed=seed)
     early = early_by_executed(cf)
     counts = counts_by_method(table)
-    parts = [f"# experiment {experiment}: {table['scene'].nunique()} scenes, "
-             f"{len(table)} episodes", format_report(rep)]
+    task = str(table["task"].iloc[0])
+    verdicts = verdict_table(rep.paired, experiment, task)
+    inter = subgroup_interaction(table, task, seed=seed)
+    runs = int(table["run"].nunique()) if "run" in table.columns else None
+    head = f"# experiment {experiment}: {table['scene'].nunique()} scenes, {len(table)} episodes"
+    if extra and extra.get("max_steps"):
+        head += f", at most {extra['max_steps']} moves"
+    parts = [head + (f", {runs} runs per scene (averaged within the scene)" if runs else "")]
+    if not verdicts.empty:
+        parts += ["", "== registered hypotheses (docs/reproduction.md): verdict by the wording "
+                  "rule -- reproduced iff Holm-adjusted one-sided Wilcoxon p < "
+                  f"{rep.paired.alpha:g}; not reproduced iff the interval's upper end <= 0 "
+                  "(10 scenes or more); unresolved otherwise",
+                  verdicts.to_string(index=False, float_format=lambda v: f"{v:.4g}")]
+    parts += ["", format_report(rep)]
+    if inter is not None:
+        parts += ["", f"== registered subgroup ({SUBGROUP}, suite annotation): "
+                  f"{inter.greater} - {inter.less} per scene, inside vs outside; one-sided "
+                  f"permutation test of the labels (H1: larger inside)",
+                  pd.DataFrame([inter.__dict__]).to_string(
+                      index=False, float_format=lambda v: f"{v:.4g}")]
     if not early.empty:
         parts += ["", "== would have finished early, per executed method", early.to_string(index=False)]
     first = first_decision_agreement(table) if cf.empty and "run" in table.columns else pd.DataFrame()
@@ -112,6 +153,11 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
     results = {
         "experiment": experiment, "n_scenes": int(table["scene"].nunique()),
         "summary": rep.summary.to_dict(orient="records"),
+        "verdicts": verdicts.to_dict(orient="records"),
+        "paired": rep.paired.to_dict(),
+        "subgroup_interaction": inter.__dict__ if inter is not None else {},
+        "paper_tests": "kruskal, conover and mann_whitney are the paper's unpaired tests "
+                       "(samples: scene means), for comparison with its p-values",
         "kruskal": rep.significance.kruskal_table().to_dict(orient="records"),
         "conover": {k.task: k.conover.to_dict() for k in rep.significance.kruskal
                     if not k.conover.empty},
@@ -131,4 +177,6 @@ def _json_default(v):
         return int(v)
     if isinstance(v, (np.floating,)):
         return float(v)
+    if isinstance(v, (np.bool_,)):
+        return bool(v)
     return str(v)
