@@ -205,8 +205,8 @@ def bootstrap_mean_ci(diff: np.ndarray, seed: int | list[int], level: float = LE
     """BCa bootstrap interval of the mean (scipy), seeded; NaN with a reason when undefined."""
     if diff.size < 2:
         return NAN, NAN, "fewer than two scenes"
-    if np.all(diff == diff[0]):
-        return NAN, NAN, "every paired difference is the same"
+    if np.all(diff == diff[0]):  # every resample has this mean: the interval is the point
+        return float(diff[0]), float(diff[0]), "every paired difference is the same"
     res = stats.bootstrap((diff,), np.mean, n_resamples=n_resamples, confidence_level=level,
                           method="BCa", rng=np.random.default_rng(seed))
     low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -223,9 +223,11 @@ def contrast(wide: pd.DataFrame, task: str, greater: str, less: str, *, seed: in
     low, high, note = bootstrap_mean_ci(diff, seed, level, n_resamples)
     sd = float(diff.std(ddof=1)) if n > 1 else NAN
     d_z = mean / sd if n > 1 and sd > 0 else NAN
-    if np.all(diff == 0):
+    if n and np.all(diff == 0):  # no evidence for H1; p = 1 keeps the contrast in the family
+        w, p = 0.0, 1.0
+        note = "every paired difference is zero (p set to 1)"
+    elif n < 2:
         w, p = NAN, NAN
-        note = note or "every paired difference is zero"
     else:
         res = stats.wilcoxon(diff, alternative="greater")
         w, p = float(res.statistic), float(res.pvalue)

@@ -169,3 +169,16 @@ def test_compare_report_prints_the_paired_analysis_and_labels_the_papers_tests()
     assert "paired analysis: Friedman" in text and "Wilcoxon signed-rank" in text
     assert "the paper's test: Kruskal-Wallis" in text
     assert "the paper's test: one-sided Mann-Whitney U" in text
+
+
+def test_identical_rewards_stay_in_the_family_with_p_one():
+    values = np.c_[HAND[:, 0], HAND[:, 0], HAND[:, 0] + 1.0]  # max-utility ties, pomdp +1 always
+    rep = paired_analysis(long_table(values))
+    tie = rep.contrast("search", "max-utility", "best-segmentation")
+    assert tie is not None and tie.p_value == 1.0 and (tie.ci_low, tie.ci_high) == (0.0, 0.0)
+    plus = rep.contrast("search", "pomdp", "best-segmentation")
+    assert plus is not None and (plus.ci_low, plus.ci_high) == (1.0, 1.0)
+    # three contrasts in the family: the smallest p is multiplied by 3
+    smallest = min(c.p_value for c in rep.contrasts)
+    assert min(c.p_holm for c in rep.contrasts) == pytest.approx(min(1.0, 3 * smallest))
+    assert verdict(tie.p_holm, tie.ci_high, tie.n_scenes) == UNRESOLVED  # 8 scenes < 10

@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from objcomp_replay.cli import main
 from objcomp_replay.planning.config import PlannerConfig
@@ -33,6 +34,14 @@ def _outputs(out, methods, scenes):
     assert len(results["summary"]) == len(methods)
     assert "kruskal" in results and "mann_whitney" in results
     assert "== reward per method" in (out / "report.txt").read_text()
+    # the paired analysis: every pair of methods, Holm over all of them, a verdict per hypothesis
+    paired = results["paired"]
+    k = len(methods)
+    assert len(paired["contrasts"]) == k * (k - 1) // 2
+    assert all(c["scenes"] == len(scenes) for c in paired["contrasts"])
+    assert results["verdicts"] and all(v["verdict"] in ("reproduced", "not reproduced",
+                                                        "unresolved") for v in results["verdicts"])
+    assert "paired contrasts" in (out / "report.txt").read_text()
     return table, results
 
 
@@ -59,6 +68,20 @@ def test_reproduce_search_model_on_two_scenes_is_deterministic(tmp_path):
     assert main(args) == 0
     table, results = _outputs(out, METHODS, [0, 1])
     assert set(table["truth_source"]) == {TRUTH_GROUND}
+    # Friedman over the 2 scenes x 4 methods, and Wilcoxon per pair, as scipy computes them
+    wide = table.pivot_table(index="scene", columns="method", values="reward").loc[:, METHODS]
+    fr = results["paired"]["friedman"][0]
+    if wide.nunique(axis=1).gt(1).any():
+        assert fr["p_value"] == pytest.approx(
+            stats.friedmanchisquare(*wide.to_numpy().T).pvalue)
+    for c in results["paired"]["contrasts"]:
+        d = (wide[c["greater"]] - wide[c["less"]]).to_numpy()
+        assert c["mean_diff"] == pytest.approx(d.mean())
+        if np.any(d != 0):
+            assert c["p_value"] == pytest.approx(stats.wilcoxon(d, alternative="greater").pvalue)
+    # moves count the grasps, not a final stop decision
+    assert ((table["steps"] - table["moves"]) == (table["stop_reason"] == "method stopped")).all()
+    assert results["max_steps"] == 2 and results["runs"] == 1
     assert results["truth_source"] == {TRUTH_GROUND: len(table)}
     # the first decisions of the methods on the same initial belief, compared pairwise
     first = pd.DataFrame(results["first_decision_agreement"])

@@ -89,7 +89,10 @@ def counts_by_method(table: pd.DataFrame) -> pd.DataFrame:
             for reason, k in sub["stop_reason"].value_counts().sort_index().items():
                 row[f"stop: {reason}"] = int(k)
         rows.append(row)
-    return pd.DataFrame(rows).fillna(0)
+    out = pd.DataFrame(rows).fillna(0)
+    stops = [c for c in out.columns if c.startswith("stop: ")]
+    out[stops] = out[stops].astype(int)  # counts (NaN where a method never ended so made floats)
+    return out
 
 
 def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFrame,
@@ -117,7 +120,9 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
     head = f"# experiment {experiment}: {table['scene'].nunique()} scenes, {len(table)} episodes"
     if extra and extra.get("max_steps"):
         head += f", at most {extra['max_steps']} moves"
-    parts = [head + (f", {runs} runs per scene (averaged within the scene)" if runs else "")]
+    if runs:
+        head += f", {runs} run{'s' if runs > 1 else ''} per scene (averaged within the scene)"
+    parts = [head]
     if not verdicts.empty:
         parts += ["", "== registered hypotheses (docs/reproduction.md): verdict by the wording "
                   "rule -- reproduced iff Holm-adjusted one-sided Wilcoxon p < "
