@@ -6,7 +6,9 @@ every p-value by about sqrt(runs) (pseudo-replication). Every test in ``analyzer
 one number per scene and method: the mean reward over that scene's runs.
 
 A scene is named by ``(suite, scene)`` when the table has a ``suite`` column, else by ``scene``;
-a table without ``scene`` has no nesting to exploit and each episode stands for itself.
+a table without ``scene`` (or a row whose scene is missing) has no nesting to exploit and each
+such episode stands for itself. Imported sessions name their bag as the suite, so two sessions
+are never taken for one scene.
 """
 
 from __future__ import annotations
@@ -23,6 +25,13 @@ def scene_columns(table: pd.DataFrame) -> list[str]:
     return ["suite", "scene"] if "suite" in table.columns else ["scene"]
 
 
+def _name(value: object) -> str:
+    """A key as text; integer-valued floats (a column with a missing scene) without ".0"."""
+    if isinstance(value, float) and value.is_integer():
+        return str(int(value))
+    return str(value)
+
+
 def per_scene(table: pd.DataFrame, task: str, value: str = "reward") -> pd.DataFrame:
     """One row per (scene, method) of ``task``: the mean of ``value`` over its runs, and ``runs``.
 
@@ -34,7 +43,11 @@ def per_scene(table: pd.DataFrame, task: str, value: str = "reward") -> pd.DataF
         out = sub[["method", value]].copy()
         out["unit"] = range(len(out))
         return out.assign(runs=1)[["unit", "method", value, "runs"]]
-    unit = sub[keys].astype(str).agg("/".join, axis=1) if len(keys) > 1 else sub[keys[0]].astype(str)
+    columns = [sub[k].tolist() for k in keys]
+    unit = pd.Series(["/".join(_name(v) for v in values) if not pd.isna(values[-1])
+                      else f"episode {i}"  # an episode that does not say its scene: its own unit
+                      for i, values in zip(sub.index, zip(*columns))],
+                     index=sub.index, dtype=object)
     grouped = sub.assign(unit=unit).groupby(["unit", "method"], sort=True)[value]
     out = grouped.agg(["mean", "size"]).reset_index().rename(columns={"mean": value,
                                                                       "size": "runs"})

@@ -182,3 +182,15 @@ def test_identical_rewards_stay_in_the_family_with_p_one():
     smallest = min(c.p_value for c in rep.contrasts)
     assert min(c.p_holm for c in rep.contrasts) == pytest.approx(min(1.0, 3 * smallest))
     assert verdict(tie.p_holm, tie.ci_high, tie.n_scenes) == UNRESOLVED  # 8 scenes < 10
+
+
+def test_episodes_without_a_scene_are_units_of_their_own():
+    from analyzers.scenes import per_scene
+
+    t = pd.DataFrame({"task": "search", "suite": "s", "method": ["pomdp"] * 3,
+                      "scene": [1, np.nan, np.nan], "reward": [1.0, 2.0, 3.0]})
+    long = per_scene(t, "search")
+    assert len(long) == 3 and list(long["runs"]) == [1, 1, 1]
+    assert "s/1" in set(long["unit"])
+    no_column = per_scene(t.drop(columns=["scene"]), "search")
+    assert len(no_column) == 3
