@@ -233,7 +233,7 @@ def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
 
 def test_episodes_table_name_is_the_one_simulate_and_compare_use() -> None:
     from analyzers.loading import EPISODES_TABLE as compare_name
-    from objcomp_replay.bags.episodes_table import EPISODES_TABLE
+    from objcomp_replay.sources.importer import EPISODES_TABLE  # every import writes this table
     from objcomp_replay.episode.batch import EPISODES_TABLE as simulate_name
 
     assert EPISODES_TABLE == simulate_name == compare_name

@@ -1,5 +1,8 @@
 """One simulated episode: capture, perceive, believe, decide, grasp, observe, reward, record.
 
+The steps are the one step loop (``episode.loop.run_loop``) fed by the simulator's frame and
+outcome sources (``sources.sim``); this module builds the world and the recorders around it.
+
 Every random stage draws from a seed derived from (episode seed, step, stage) and every stage's
 output goes into the recorders before the next step starts, so a process killed mid-episode still
 leaves a readable recording and the replay engine can re-enter the loop at any stage.
@@ -17,16 +20,17 @@ import numpy as np
 
 from objcomp_replay import __version__
 from objcomp_replay.belief import MCMCParams
-from objcomp_replay.depth_codec import quantise_depth
+from objcomp_replay.episode.loop import loop_summary, run_loop
 from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop's old names)
     MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
     moved_points, perceive_frame, record_step, run_step, step_workspace)
+from objcomp_replay.episode_rows import Tally, episode_row
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
+from objcomp_replay.sources.sim import SimFrames, SimOutcomes, capture  # noqa: F401
 from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task  # noqa: F401  (re-exported)
-from objcomp_replay.types import (METHODS, TASKS, Decision, EpisodeConfig, Frame,
-                                  GraspRecord, Outcome, StepRecord)
+from objcomp_replay.types import (METHODS, TASKS, EpisodeConfig, GraspRecord, StepRecord)
 
 if TYPE_CHECKING:
     from recorders.lineage import Lineage
@@ -38,37 +42,48 @@ DEFAULT_SUITE = {"clearing": "clearing-v2", "search": "search-v2"}
 
 @dataclass
 class EpisodeResult:
-    """What one episode did, in the form of one row of the episodes table."""
+    """What one episode did; ``row()`` is its row of the episodes table (``episode_rows``)."""
 
     name: str
     config: EpisodeConfig
     mcap_path: Path
     rrd_path: Path | None
-    total_reward: float = 0.0
-    steps: int = 0
-    successes: int = 0
-    failures: int = 0
-    multi_lifts: int = 0
-    occluders_removed: int = 0  # successful moves into the green box (search)
+    tally: Tally = field(default_factory=Tally)
     stop_reason: str = ""
     rewards: list[float] = field(default_factory=list)
     actions: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)  # stage -> total seconds
 
+    @property
+    def total_reward(self) -> float:
+        return self.tally.reward
+
+    @property
+    def steps(self) -> int:
+        return self.tally.steps
+
+    @property
+    def successes(self) -> int:
+        return self.tally.successes
+
+    @property
+    def failures(self) -> int:
+        return self.tally.failures
+
+    @property
+    def multi_lifts(self) -> int:
+        return self.tally.multi_lifts
+
+    @property
+    def occluders_removed(self) -> int:
+        return self.tally.occluders_removed
+
     def row(self) -> dict[str, object]:
-        """Flat dict for the episodes table (timings as ``time_<stage>_s`` per step on average)."""
-        row: dict[str, object] = {
-            "episode": self.name, "task": self.config.task, "method": self.config.method,
-            "suite": self.config.suite, "scene": self.config.scene_index, "seed": self.config.seed,
-            "reward": self.total_reward, "steps": self.steps, "successes": self.successes,
-            "failures": self.failures, "multi_lifts": self.multi_lifts,
-            "occluders_removed": self.occluders_removed, "stop_reason": self.stop_reason,
-            "mcap": self.mcap_path.name,
-            "rrd": self.rrd_path.name if self.rrd_path else "",
-        }
-        for stage, total in sorted(self.timings.items()):
-            row[f"time_{stage}_s"] = total / max(self.steps, 1)
-        return row
+        """The episode's row of the episodes table (timings as ``time_<stage>_s`` per step)."""
+        return episode_row(self.name, self.config, self.tally, stop_reason=self.stop_reason,
+                           mcap=self.mcap_path.name,
+                           rrd=self.rrd_path.name if self.rrd_path else "",
+                           timings=self.timings)
 
 
 def episode_name(config: EpisodeConfig) -> str:
@@ -92,18 +107,6 @@ def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: s
         seed=seed, max_steps=max_steps or DEFAULT_MAX_STEPS[task], width=width, height=height,
         camera_noise=camera_noise, mcmc=asdict(mcmc or MCMCParams()),
         planner=asdict(planner or PlannerConfig()), software_version=__version__)
-
-
-def capture(world: SimWorld) -> Frame:
-    """Render a frame with depth quantised to millimetres, as a Kinect and the recording store it."""
-    frame = world.render()
-    frame.depth = quantise_depth(frame.depth)
-    return frame
-
-
-def _stop_outcome(sim_time: float) -> Outcome:
-    return Outcome(success=False, lifted_bodies=[], destination="", reward=0.0, stopped=True,
-                   sim_time=sim_time)
 
 
 def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
@@ -143,85 +146,15 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     mcap = McapEpisodeWriter(result.mcap_path, config, lineage=lineage)
     rerun = RerunEpisodeWriter(result.rrd_path, config, lineage=lineage) if result.rrd_path else None
     try:
-        t = time.perf_counter()
-        frame = capture(world)
-        pending_render = time.perf_counter() - t
-        for step in range(start_step, config.max_steps):
-            step_times: dict[str, float] = {"render": pending_render}
-            sim_state = world.snapshot()
-            percept, step_times["perceive"] = perceive_frame(frame)
-            empty = task.over_before_deciding(percept)
-            if empty:  # nothing left to see: ends before a decision is made
-                result.stop_reason = empty
-                break
-            out_step = run_step(config, step, percept, history, world.workspace)
-            belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
-            step_times.update(out_step.timings)
-            history_before = list(history)
-            if decision.stop or decision.grasp is None:
-                outcome = _stop_outcome(frame.stamp)
-                next_frame = None
-                pending_render = 0.0
-            else:
-                t = time.perf_counter()
-                execution = world.execute_grasp(decision.grasp.position, decision.grasp.yaw,
-                                                decision.grasp.opening,
-                                                decision.action.destination)
-                reward = task.reward(execution, world)
-                step_times["execute"] = time.perf_counter() - t
-                t = time.perf_counter()
-                next_frame = capture(world)
-                pending_render = time.perf_counter() - t
-                outcome = Outcome(success=execution.success,
-                                  lifted_bodies=list(execution.lifted_bodies),
-                                  destination=execution.destination, reward=float(reward),
-                                  sim_time=next_frame.stamp)
-                patch_set = belief.hypotheses[decision.action.target]
-                history.append(grasp_record(
-                    step, decision.grasp, execution.success, percept, patch_set,
-                    moved_points(percept, frame, next_frame) if execution.success else None))
-            record = StepRecord(step=step, frame=frame, percept=percept, belief=belief,
-                                decision=decision, outcome=outcome, history=history_before,
-                                seeds=seeds, timings=step_times, sim_state=sim_state)
-            record_step(record, (mcap, rerun), timings)
-            _account(result, decision, outcome)
-            if on_step is not None:
-                on_step(record)
-            reason = task.finished(decision)
-            if reason:
-                result.stop_reason = reason
-                break
-            frame = next_frame
-        else:
-            result.stop_reason = "step limit"
-        mcap.write_summary(_summary(result))
+        loop = run_loop(config, SimFrames(world), SimOutcomes(world, task), (mcap, rerun),
+                        ends=task, start_step=start_step, history=history, timings=timings,
+                        on_step=on_step)
+        result.tally, result.stop_reason = loop.tally, loop.stop_reason
+        result.rewards, result.actions = loop.rewards, loop.actions
+        mcap.write_summary(loop_summary(result.name, loop))
     finally:
         mcap.close()
         if rerun is not None:
             rerun.close()
         world.close()
     return result
-
-
-def _account(result: EpisodeResult, decision: Decision, outcome: Outcome) -> None:
-    result.steps += 1
-    result.actions.append(decision.action.label)
-    result.rewards.append(outcome.reward)
-    result.total_reward += outcome.reward
-    if not outcome.stopped:
-        if outcome.success:
-            result.successes += 1
-            if len(outcome.lifted_bodies) > 1:
-                result.multi_lifts += 1
-            if outcome.destination == "green_box":
-                result.occluders_removed += 1
-        else:
-            result.failures += 1
-
-
-def _summary(result: EpisodeResult) -> dict[str, object]:
-    return {"episode": result.name, "total_reward": result.total_reward, "steps": result.steps,
-            "successes": result.successes, "failures": result.failures,
-            "multi_lifts": result.multi_lifts, "stop_reason": result.stop_reason,
-            "rewards": result.rewards, "actions": result.actions, "timings": result.timings}
-

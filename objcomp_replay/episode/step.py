@@ -111,9 +111,13 @@ def grasp_record(step: int, grasp: Grasp, success: bool, percept: Percept,
                        moved_points=moved)
 
 
+#: suite prefixes of imported real sessions: a ROS bag, a PNG folder (``import-frames``), OSD frames
+REAL_SUITE_PREFIXES = ("bag:", "frames:", "osd:")
+
+
 def is_real_session(config: EpisodeConfig) -> bool:
-    """True for an episode imported from a bag (its suite is ``bag:<name>``)."""
-    return str(config.suite).startswith("bag:")
+    """True for an imported real session (its suite is ``bag:``, ``frames:`` or ``osd:<name>``)."""
+    return str(config.suite).startswith(REAL_SUITE_PREFIXES)
 
 
 def real_workspace(percept: Percept) -> Workspace:

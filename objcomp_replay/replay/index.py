@@ -21,6 +21,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from objcomp_replay.episode_rows import Tally, episode_row
 from objcomp_replay.episodes_table import replace_table
 from objcomp_replay.errors import RecordingError
 from objcomp_replay.execution.jobs import STAGING_PREFIX
@@ -42,26 +43,19 @@ def recording_row(path: Path) -> dict[str, object]:
     from objcomp_replay.replay.reader import EpisodeReader
 
     reader = EpisodeReader(path)
-    c = reader.config
-    steps = reader.step_summaries()
-    outcomes = [s.outcome for s in steps if s.outcome is not None and not s.outcome.stopped]
+    tally = Tally()
+    for s in reader.step_summaries():
+        tally.add(s.outcome, s.reward)
     summary = reader.summary or {}
     complete = not reader.truncated
-    row: dict[str, object] = {
-        "episode": path.stem, "task": c.task, "method": c.method, "suite": c.suite,
-        "scene": c.scene_index, "seed": c.seed, "reward": float(sum(s.reward for s in steps)),
-        "steps": len(steps), "successes": sum(o.success for o in outcomes),
-        "failures": sum(not o.success for o in outcomes),
-        "multi_lifts": sum(o.success and len(o.lifted_bodies) > 1 for o in outcomes),
-        "stop_reason": str(summary.get("stop_reason", "")) if complete else "incomplete",
-        "mcap": path.name,
-        "rrd": path.with_suffix(".rrd").name if path.with_suffix(".rrd").exists() else "",
-        "complete": complete, "problems": reader.cut_reason}
     timings = summary.get("timings") if complete else None
-    if isinstance(timings, dict):
-        for stage, total in sorted(timings.items()):
-            row[f"time_{stage}_s"] = float(total) / max(len(steps), 1)
-    return row
+    rrd = path.with_suffix(".rrd")
+    return episode_row(
+        path.stem, reader.config, tally,
+        stop_reason=str(summary.get("stop_reason", "")) if complete else "incomplete",
+        mcap=path.name, rrd=rrd.name if rrd.exists() else "",
+        timings={str(k): float(v) for k, v in timings.items()} if isinstance(timings, dict)
+        else None, complete=complete, problems=reader.cut_reason)
 
 
 def index_folder(folder: Path) -> IndexResult:
