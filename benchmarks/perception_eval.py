@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 from objcomp_replay.perception import PerceptionConfig, apply_pair_model, segment_frame  # noqa: E402
 from objcomp_replay.perception.metrics import (pair_labels, patch_truth,  # noqa: E402
                                                probability_quality, segmentation_quality)
-from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names  # noqa: E402
+from objcomp_replay.sources.osd import load_osd_frame, osd_frame_names  # noqa: E402
 from objcomp_replay.perception.pipeline import get_pair_model  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]

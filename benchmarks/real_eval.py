@@ -268,7 +268,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from objcomp_replay.belief import MCMCParams
     from objcomp_replay.errors import ObjcompError
-    from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names
+    from objcomp_replay.sources.osd import load_osd_frame, osd_frame_names
 
     cv2.setNumThreads(1)
     params = MCMCParams(n_samples=500, n_ess=50, n_start=20) if args.quick else MCMCParams()

@@ -37,6 +37,9 @@ class Frame:
     stamp: float = 0.0  # seconds (sim time or sensor time stamp)
     gt_body: np.ndarray | None = None  # (H, W) int32 body id per pixel, -1 = background
     gt_part: np.ndarray | None = None  # (H, W) int32 part (link) id per pixel, -1 = none
+    # (H, W) int32 instance labels of an external segmenter (0 = none): perception then takes its
+    # patches from these masks (perception.segmenters "masks"); recorded with the frame
+    masks: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.rgb.shape[:2] != self.depth.shape[:2]:

@@ -51,7 +51,7 @@ def _bag(tmp_path: Path, kind: str, name: str, **layout: object) -> tuple[Path, 
 
 @pytest.mark.parametrize("name", ["osd_rgbd_2frames.bag", "osd_rgbd_2frames_ros2"])
 def test_shared_bags_pair_both_frames_and_match_the_osd_pngs(shared_data: Path, name: str) -> None:
-    from objcomp_replay.perception.osd import load_osd_frame
+    from objcomp_replay.sources.osd import load_osd_frame
 
     frames = read_frames(shared_data / "rosbags" / name, SHARED_TOPICS)
     assert [f.index for f in frames] == [0, 1]

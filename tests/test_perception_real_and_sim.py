@@ -8,7 +8,7 @@ import pytest
 from objcomp_replay.cli import main
 from objcomp_replay.perception import perceive
 from objcomp_replay.perception.metrics import patch_truth, segmentation_quality
-from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names
+from objcomp_replay.sources.osd import load_osd_frame, osd_frame_names
 
 
 @pytest.fixture(scope="module")

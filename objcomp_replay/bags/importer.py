@@ -11,19 +11,17 @@ to bags: the options (topics, pairing tolerance) and the episode config (suite `
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay import __version__
 from objcomp_replay.bags.frames import DEFAULT_TOLERANCE_S, FrameTopics, plan_frames
 from objcomp_replay.bags.reader import BagSource
 from objcomp_replay.bags.sidecar import SidecarGrasp, assign_steps
 from objcomp_replay.episode.step import is_real_session, real_workspace
-from objcomp_replay.errors import InputError
-from objcomp_replay.sources.importer import ImportResult, check_out, import_episode
-from objcomp_replay.types import METHODS, TASKS, EpisodeConfig
+from objcomp_replay.sources.importer import ImportResult, check_out, import_episode, real_config
+from objcomp_replay.types import EpisodeConfig
 
 __all__ = ["ImportOptions", "ImportResult", "import_bag", "is_real_session", "make_real_config",
            "real_workspace"]  # is_real_session/real_workspace live in episode.step (re-exported)
@@ -48,22 +46,9 @@ class ImportOptions:
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
                      height: int) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
-    from objcomp_replay.belief import MCMCParams
-    from objcomp_replay.planning.manipulation.policies import PlannerConfig
-
-    if options.task not in TASKS:
-        raise InputError(f"unknown task {options.task!r}; choose one of {', '.join(TASKS)}")
-    if options.method not in METHODS:
-        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
-    try:
-        mcmc = asdict(MCMCParams(**options.mcmc))
-        planner = asdict(PlannerConfig(**options.planner))
-    except TypeError as exc:
-        raise InputError(f"bad MCMC or planner setting: {exc}") from None
-    return EpisodeConfig(task=options.task, method=options.method, suite=f"bag:{bag.name}",
-                         scene_index=0, seed=int(options.seed), max_steps=int(n_frames),
-                         width=int(width), height=int(height), camera_noise=False, mcmc=mcmc,
-                         planner=planner, software_version=__version__)
+    return real_config(f"bag:{bag.name}", task=options.task, method=options.method,
+                       seed=options.seed, n_frames=n_frames, width=width, height=height,
+                       mcmc=options.mcmc, planner=options.planner)
 
 
 def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,

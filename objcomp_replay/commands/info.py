@@ -21,11 +21,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               description="Print an episode recording's config, steps, channels "
                               "and whether it was cut off.")
     p.add_argument("file", type=Path, metavar="FILE.mcap",
-                   help="episode recording written by simulate")
+                   help="episode recording written by simulate, or a ROS bag (.bag, rosbag2 "
+                   "folder, .mcap, .db3): lists its topics and message types")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    from objcomp_replay.bags.listing import bag_listing, is_bag
+
+    if is_bag(args.file):  # a ROS bag: its topics and types (what import-bag needs)
+        print("\n".join(bag_listing(args.file)))
+        return 0
     reader = EpisodeReader(args.file)
     c = reader.config
     print(f"episode  {reader.path}")

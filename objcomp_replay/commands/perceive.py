@@ -27,6 +27,12 @@ def register(subparsers) -> None:
     p.add_argument("--suite", help="sim scene suite instead of image files, e.g. clearing-v1")
     p.add_argument("--index", type=opt.index, default=0, help="scene index in --suite")
     p.add_argument("--noise", action="store_true", help="sim: Kinect-like camera noise")
+    p.add_argument("--masks", type=Path, metavar="PNG",
+                   help="instance label image of an external segmenter (8/16-bit, 0 = none; e.g. "
+                   "SAM or UOIS output): its instances become the patches the belief groups")
+    p.add_argument("--segmenter", default=None,
+                   help="segmenter of the registry (auto, surface, colour, masks or an installed "
+                   "plugin's; default auto: masks when --masks is given, else by camera pose)")
     p.add_argument("--png", type=opt.out_file(".png"), required=True, help="overlay to write")
     p.add_argument("--no-belief", action="store_true",
                    help="patches and pair probabilities only (no MCMC, no composition panel)")
@@ -67,7 +73,14 @@ def run(args: argparse.Namespace) -> int:
     else:
         rgb, depth, K = _read_pair(args)
         T = None
-    pc = perceive(rgb, depth, K, T)
+    masks = None
+    if args.masks is not None:
+        from objcomp_replay.sources.folder import read_mask
+
+        if not args.masks.is_file():
+            raise FileNotFoundError(f"no such file: {args.masks}")
+        masks = read_mask(args.masks, depth.shape)
+    pc = perceive(rgb, depth, K, T, segmenter=args.segmenter, masks=masks)
     belief = None
     if not args.no_belief:
         from objcomp_replay.belief import estimate_belief

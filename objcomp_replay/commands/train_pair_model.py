@@ -51,7 +51,7 @@ def _real_frames(folder: Path | None) -> tuple[str, ...]:
     """Names of the labelled frames in ``folder``; OSD test frames are evaluation data, refused."""
     if folder is None:
         return ()
-    from objcomp_replay.perception.osd import osd_frame_names
+    from objcomp_replay.sources.osd import osd_frame_names
 
     if not folder.is_dir():
         raise InputError(f"--real-frames folder not found: {folder}")

@@ -51,11 +51,12 @@ class StepWriter(Protocol):
 
 
 def perceive_frame(frame: Frame) -> tuple[Percept, float]:
-    """Perception of a recorded or rendered frame and its wall time (s)."""
+    """Perception of a recorded or rendered frame and its wall time (s); a frame carrying
+    external instance masks gets its patches from them (``perception.segmenters``)."""
     from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
 
     t = time.perf_counter()
-    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera, masks=frame.masks)
     return percept, time.perf_counter() - t
 
 

@@ -95,15 +95,18 @@ class PerceptionConfig:
 
     def uses_surfaces(self, has_pose: bool) -> bool:
         """Whether a frame (with or without a known camera pose) gets surface patches."""
-        if self.segmenter not in ("auto", "surface", "colour"):
-            from objcomp_replay.errors import InputError
+        return self.segmenter_for(has_pose).name == "surface"
 
-            raise InputError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
-        return self.segmenter == "surface" or (self.segmenter == "auto" and not has_pose)
+    def segmenter_for(self, has_pose: bool, has_masks: bool = False):  # -> segmenters.Segmenter
+        """The segmenter a frame gets (``perception.segmenters.resolve``; InputError for an
+        unknown name)."""
+        from objcomp_replay.perception.segmenters import resolve
 
-    def pair_model_for(self, has_pose: bool) -> Path:
-        """The pair model file scoring the patches a frame gets (see ``uses_surfaces``)."""
-        return self.surface_pair_model_path if self.uses_surfaces(has_pose) else self.pair_model_path
+        return resolve(self.segmenter, has_pose=has_pose, has_masks=has_masks)
+
+    def pair_model_for(self, has_pose: bool, has_masks: bool = False) -> Path:
+        """The pair model file scoring the patches a frame gets (see ``segmenter_for``)."""
+        return Path(self.segmenter_for(has_pose, has_masks).pair_model(self, has_pose))
 
     def scaled_px(self, value: int, height: int, width: int) -> int:
         """A pixel-count setting scaled from 640x480 to the actual image area (at least 1)."""

@@ -9,19 +9,20 @@ in ``Percept.timings`` because the paper reports segmentation time per step.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay.perception import (boundaries, candidates, geometry, oversegment, surfaces,
-                                       table_plane)
+from objcomp_replay.perception import (boundaries, candidates, geometry, oversegment, table_plane)
 from objcomp_replay.perception.colour import red_membership
+from objcomp_replay.perception.masks import check_masks
 from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.perception.pair_features import FEATURE_NAMES, pair_features, pairs_in_groups
 from objcomp_replay.perception.pair_model import PairModel, load_pair_model
 from objcomp_replay.perception.patches import build_patches, patch_table
+from objcomp_replay.perception.segmenters import SegmenterInput
 from objcomp_replay.types import Percept, Workspace
 
 
@@ -72,9 +73,12 @@ class Segmentation:
 
 def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
                   T_world_camera: np.ndarray | None = None,
-                  config: PerceptionConfig | None = None) -> Segmentation:
+                  config: PerceptionConfig | None = None, *, segmenter: str | None = None,
+                  masks: np.ndarray | None = None) -> Segmentation:
     """Everything of :func:`perceive` except the pair probabilities."""
     cfg = config or PerceptionConfig()
+    if segmenter is not None:
+        cfg = replace(cfg, segmenter=segmenter)
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     rgb, depth, K = geometry.validate_inputs(rgb, depth_m, K, T_world_camera)
@@ -100,16 +104,12 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     t1 = time.perf_counter()
     jump = geometry.depth_jump_pixels(depth, valid, cfg)
     lab = oversegment.lab_image(rgb, cfg.colour_blur_sigma)
-    if cfg.uses_surfaces(T_world_camera is not None):
-        labels, normals_cam, has_normal = surfaces.surface_patches(pts_cam, depth, valid, support,
-                                                                   jump, cfg)
-    else:
-        normals_cam, has_normal = geometry.smoothed_normals(pts_cam, valid, jump, cfg)
-        crease = geometry.crease_pixels(normals_cam, has_normal, cfg)
-        colour_edge = oversegment.colour_edge_pixels(lab, cfg.colour_edge)
-        lab_raw = oversegment.lab_image(rgb, 0.0)
-        labels = oversegment.oversegment(pts_cam, support, jump | crease | colour_edge, lab_raw,
-                                         cfg)
+    segmenter = cfg.segmenter_for(T_world_camera is not None, masks is not None)
+    out = segmenter.segment(SegmenterInput(
+        rgb=rgb, lab=lab, points_cam=pts_cam, depth=depth, valid=valid, support=support,
+        jump=jump, has_pose=T_world_camera is not None,
+        masks=None if masks is None else check_masks(masks, depth.shape)), cfg)
+    labels, normals_cam, has_normal = out.labels, out.normals_cam, out.has_normal
     n = int(labels.max()) + 1 if labels.size and labels.max() >= 0 else 0
     timings["segment"] = time.perf_counter() - t1
     if n == 0:
@@ -164,7 +164,8 @@ def apply_pair_model(seg: Segmentation, model: PairModel, eps: float) -> Percept
 
 def perceive(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
              T_world_camera: np.ndarray | None = None,
-             config: PerceptionConfig | None = None) -> Percept:
+             config: PerceptionConfig | None = None, *, segmenter: str | None = None,
+             masks: np.ndarray | None = None) -> Percept:
     """Segment one RGB-D frame into surface patches with calibrated same-object probabilities.
 
     Without ``T_world_camera`` the dominant plane is taken as the table (raises
@@ -172,8 +173,15 @@ def perceive(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     above it. Under the default ``segmenter="auto"`` such frames (real sensors) get surface
     patches scored by the model trained on real frames, frames with a pose (simulation)
     colour-edge patches scored by the simulation-trained model (``PerceptionConfig``). All patch geometry is in the world frame of ``Percept.T_world_camera``.
+
+    ``segmenter`` names a segmenter of the registry (``perception.segmenters``; default: the
+    config's, ``auto``); ``masks`` (H, W) integer instance labels of an external segmenter
+    (0 = none), which ``auto`` then turns into the patches.
     """
     cfg = config or PerceptionConfig()
+    if segmenter is not None:
+        cfg = replace(cfg, segmenter=segmenter)
     # fail before the work when it is missing
-    model = get_pair_model(cfg.pair_model_for(T_world_camera is not None))
-    return apply_pair_model(segment_frame(rgb, depth_m, K, T_world_camera, cfg), model, cfg.eps)
+    model = get_pair_model(cfg.pair_model_for(T_world_camera is not None, masks is not None))
+    return apply_pair_model(segment_frame(rgb, depth_m, K, T_world_camera, cfg, masks=masks),
+                            model, cfg.eps)

@@ -142,7 +142,7 @@ def collect_real_pairs(directory: str | Path, names: tuple[str, ...], cfg: Perce
     (table estimated; surface patches under ``segmenter="auto"``). The table (label 1) counts as
     an object of its own and unlabelled pixels (0) as no truth, as in ``bags.ground_truth``.
     """
-    from objcomp_replay.perception.osd import load_osd_frame
+    from objcomp_replay.sources.osd import load_osd_frame
 
     Xs, ys, ss = [], [], []
     t0 = time.perf_counter()

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from objcomp_replay.episode.loop import (RECORD_EVERY_FRAME, FrameSource, OutcomeSource,
@@ -39,6 +39,35 @@ class ImportResult:
     seconds: float = 0.0
     table: Path | None = None  # the episodes table the row went into
     damage: list[str] = field(default_factory=list)  # what of a damaged source could not be read
+
+
+def real_config(suite: str, *, task: str, method: str, seed: int, n_frames: int, width: int,
+                height: int, mcmc: Mapping[str, object] | None = None,
+                planner: Mapping[str, object] | None = None) -> EpisodeConfig:
+    """The EpisodeConfig of an imported session: one step per frame, suite ``<kind>:<name>``
+    (``episode.step.REAL_SUITE_PREFIXES``: a real session's workspace comes from its percepts)."""
+    from objcomp_replay import __version__
+    from objcomp_replay.belief import MCMCParams
+    from objcomp_replay.episode.step import is_real_session
+    from objcomp_replay.planning.manipulation.config import PlannerConfig
+    from objcomp_replay.types import METHODS, TASKS
+
+    if task not in TASKS:
+        raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    try:
+        mcmc_d = asdict(MCMCParams(**dict(mcmc or {})))
+        planner_d = asdict(PlannerConfig(**dict(planner or {})))
+    except TypeError as exc:
+        raise InputError(f"bad MCMC or planner setting: {exc}") from None
+    config = EpisodeConfig(task=task, method=method, suite=suite, scene_index=0, seed=int(seed),
+                           max_steps=int(n_frames), width=int(width), height=int(height),
+                           camera_noise=False, mcmc=mcmc_d, planner=planner_d,
+                           software_version=__version__)
+    if not is_real_session(config):  # pragma: no cover - a programming error
+        raise ValueError(f"suite {suite!r} does not name a real session")
+    return config
 
 
 def check_out(out: Path) -> None:

@@ -70,7 +70,10 @@ def frame_messages(frame: T.Frame) -> list[tuple[str, dict[str, Any]]]:
         "gt_body": image_msg(frame.gt_body, "32SC1", cam) if frame.gt_body is not None else empty,
         "has_gt_part": frame.gt_part is not None,
         "gt_part": image_msg(frame.gt_part, "32SC1", cam) if frame.gt_part is not None else empty,
-        "extra_json": _extras(frame, _FRAME_FIELDS),
+        # external instance masks travel as an extra only when present, so frames without them
+        # (every simulated one) are written byte for byte as before
+        "extra_json": _extras(frame, _FRAME_FIELDS | ({"masks"} if frame.masks is None
+                                                      else set())),
     }))
     return out
 
