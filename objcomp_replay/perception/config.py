@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from objcomp_replay.types import Workspace
 
@@ -17,6 +18,9 @@ from objcomp_replay.types import Workspace
 DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[2] / "datasets" / "models" / "pair_model.json"
 #: the pair model of surface patches, trained on the real OSD learn frames (datasets/models)
 DEFAULT_REAL_PAIR_MODEL = DEFAULT_PAIR_MODEL.with_name("pair_model_real.json")
+
+if TYPE_CHECKING:
+    from objcomp_replay.perception.segmenters import Segmenter
 
 
 @dataclass(frozen=True)
@@ -97,7 +101,7 @@ class PerceptionConfig:
         """Whether a frame (with or without a known camera pose) gets surface patches."""
         return self.segmenter_for(has_pose).name == "surface"
 
-    def segmenter_for(self, has_pose: bool, has_masks: bool = False):  # -> segmenters.Segmenter
+    def segmenter_for(self, has_pose: bool, has_masks: bool = False) -> Segmenter:
         """The segmenter a frame gets (``perception.segmenters.resolve``; InputError for an
         unknown name)."""
         from objcomp_replay.perception.segmenters import resolve

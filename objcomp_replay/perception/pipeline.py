@@ -104,8 +104,8 @@ def segment_frame(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
     t1 = time.perf_counter()
     jump = geometry.depth_jump_pixels(depth, valid, cfg)
     lab = oversegment.lab_image(rgb, cfg.colour_blur_sigma)
-    segmenter = cfg.segmenter_for(T_world_camera is not None, masks is not None)
-    out = segmenter.segment(SegmenterInput(
+    seg = cfg.segmenter_for(T_world_camera is not None, masks is not None)
+    out = seg.segment(SegmenterInput(
         rgb=rgb, lab=lab, points_cam=pts_cam, depth=depth, valid=valid, support=support,
         jump=jump, has_pose=T_world_camera is not None,
         masks=None if masks is None else check_masks(masks, depth.shape)), cfg)

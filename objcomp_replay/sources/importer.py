@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 from objcomp_replay.episode.loop import (RECORD_EVERY_FRAME, FrameSource, OutcomeSource,
                                          loop_summary, run_loop)
@@ -42,8 +43,8 @@ class ImportResult:
 
 
 def real_config(suite: str, *, task: str, method: str, seed: int, n_frames: int, width: int,
-                height: int, mcmc: Mapping[str, object] | None = None,
-                planner: Mapping[str, object] | None = None) -> EpisodeConfig:
+                height: int, mcmc: Mapping[str, Any] | None = None,
+                planner: Mapping[str, Any] | None = None) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: one step per frame, suite ``<kind>:<name>``
     (``episode.step.REAL_SUITE_PREFIXES``: a real session's workspace comes from its percepts)."""
     from objcomp_replay import __version__

@@ -10,6 +10,8 @@ the only source that imports the simulator (and with it pybullet).
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
+from typing import cast
 
 import numpy as np
 
@@ -65,7 +67,8 @@ class SimOutcomes:
         if decision.stop or decision.grasp is None:
             return stop_outcome(frame.stamp), {}
         t = time.perf_counter()
-        execution = self.world.execute_grasp(decision.grasp.position, decision.grasp.yaw,
+        position = cast(Sequence[float], decision.grasp.position)  # (3,) array, as ever
+        execution = self.world.execute_grasp(position, decision.grasp.yaw,
                                              decision.grasp.opening, decision.action.destination)
         reward = self.task.reward(execution, self.world)
         seconds = time.perf_counter() - t
