@@ -33,19 +33,19 @@ def test_builtins_are_registered_and_unknown_names_fail_in_one_line() -> None:
 
 
 def test_mask_pieces_become_patches_in_raster_order() -> None:
-    masks = np.zeros((40, 40), np.int32)
-    masks[2:12, 20:30] = 7  # one instance ...
-    masks[30:38, 2:12] = 7  # ... in two pieces (an occluder between them)
-    masks[15:25, 5:15] = 3
-    masks[0:2, 0:2] = 9  # below the fragment size: dropped
+    masks = np.zeros((480, 640), np.int32)  # full size: the fragment size is not scaled down
+    masks[20:120, 200:300] = 7  # one instance ...
+    masks[300:380, 20:120] = 7  # ... in two pieces (an occluder between them)
+    masks[150:250, 50:150] = 3
+    masks[0:4, 0:4] = 9  # 16 px, below the fragment size (20 px): dropped
     support = np.ones_like(masks, bool)
-    support[:, 25:] = False  # outside the support nothing becomes a patch
-    labels = mask_patches(masks, support, PerceptionConfig(min_patch_px=20))
+    support[:, 250:] = False  # outside the support nothing becomes a patch
+    labels = mask_patches(masks, support, PerceptionConfig())
     assert labels.max() == 2
-    assert set(np.unique(labels[2:12, 20:25])) == {0}  # first in raster order
-    assert set(np.unique(labels[15:25, 5:15])) == {1}
-    assert set(np.unique(labels[30:38, 2:12])) == {2}
-    assert (labels[0:2, 0:2] == -1).all() and (labels[:, 25:] == -1).all()
+    assert set(np.unique(labels[20:120, 200:250])) == {0}  # first in raster order
+    assert set(np.unique(labels[150:250, 50:150])) == {1}
+    assert set(np.unique(labels[300:380, 20:120])) == {2}
+    assert (labels[0:4, 0:4] == -1).all() and (labels[:, 250:] == -1).all()
 
 
 def _parts_and_objects(osd: Path, name: str):
