@@ -14,7 +14,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from objcomp_replay.episode.step import STEP_STAGES, believe_and_decide, step_workspace
+from objcomp_replay.episode.step import (STEP_STAGES, believe_and_decide, perceive_frame,
+                                         step_workspace)
 from objcomp_replay.errors import RecordingError
 from objcomp_replay.replay.differences import (belief_differences, decision_differences,
                                                percept_differences, value_difference)
@@ -86,8 +87,6 @@ def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
                   perception: bool = True) -> StepVerdict:
     """Replay one recorded step and list every difference, stage by stage."""
-    from objcomp_replay.perception import perceive
-
     workspace = workspace or recorded_workspace(config, record)
     verdict = StepVerdict(step=record.step, action=record.decision.action.label,
                           recorded_compute_s=sum(record.timings.get(s, 0.0)
@@ -98,8 +97,7 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
     by_stage.append(("seeds", [d for s, v in expected_seeds.items()
                                if (d := value_difference(f"seeds.{s}", record.seeds.get(s), v))]))
     if perception:
-        f = record.frame
-        replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
+        replayed, _ = perceive_frame(record.frame)  # as the loop perceived it (masks included)
         by_stage.append(("percept", percept_differences(record.percept, replayed)))
     budgeted = bool(config.planner and config.planner.get("time_budget_s"))
     iterations = record.decision.info.get("iterations") if budgeted else None
