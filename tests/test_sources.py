@@ -194,3 +194,28 @@ def test_bag_sources_and_info_lists_topics(shared_data: Path,
         out = capsys.readouterr().out
         assert "/camera/depth_registered/image_raw" in out and "sensor_msgs/msg/Image" in out
         assert "/ground_truth/instance_labels" in out
+
+
+def test_import_bag_takes_a_masks_folder(shared_data: Path, tmp_path: Path) -> None:
+    """The bag's first frame is OSD learn6: its raw part labels are that frame's masks."""
+    masks = tmp_path / "masks"
+    masks.mkdir()
+    shutil.copy(shared_data / "osd-learn" / "learn6_label_raw.png", masks / "000000.png")
+    out = tmp_path / "bag_masks.mcap"
+    assert main(["import-bag", str(shared_data / "rosbags" / "osd_rgbd_2frames.bag"),
+                 "--rgb", "/camera/rgb/image_raw", "--depth", "/camera/depth_registered/image_raw",
+                 "--info", "/camera/rgb/camera_info", "--masks", str(masks), "--max-frames", "1",
+                 "--samples", "300", "--out", str(out), "--quiet", "--no-table"]) == 0
+    reader, (rec,) = _read(out)
+    parts = cv2.imread(str(masks / "000000.png"), cv2.IMREAD_UNCHANGED).astype(np.int32)
+    np.testing.assert_array_equal(rec.frame.masks, parts)
+    assert rec.percept.n_patches >= 2 and reader.summary["masks_folder"] == "masks"
+    for i in range(rec.percept.n_patches):
+        assert len(np.unique(parts[rec.percept.patch_labels == i])) == 1
+    _verify(out)
+    # too few masks for the frames: one line, nothing written
+    assert main(["import-bag", str(shared_data / "rosbags" / "osd_rgbd_2frames.bag"),
+                 "--rgb", "/camera/rgb/image_raw", "--depth", "/camera/depth_registered/image_raw",
+                 "--info", "/camera/rgb/camera_info", "--masks", str(masks),
+                 "--out", str(tmp_path / "no.mcap")]) == 2
+    assert not (tmp_path / "no.mcap").exists()

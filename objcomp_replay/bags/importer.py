@@ -39,6 +39,7 @@ class ImportOptions:
     method: str = "max-utility"
     seed: int = 0
     max_frames: int | None = None
+    masks: Path | None = None  # folder of instance label PNGs, one per paired frame (name order)
     mcmc: dict = field(default_factory=dict)  # MCMCParams fields overriding the paper's values
     planner: dict = field(default_factory=dict)  # PlannerConfig fields
 
@@ -67,13 +68,15 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
     with BagSource(bag) as source:
         plan = plan_frames(source, options.topics, tolerance_s=options.tolerance_s,
                            max_frames=options.max_frames)
-        frames = bag_frames(source, plan, camera_pose=options.camera_pose)
+        frames = bag_frames(source, plan, camera_pose=options.camera_pose, masks=options.masks)
         outcomes = assign_steps(list(options.outcomes), frames.stamps(),
                                 tolerance_s=options.tolerance_s)
         h, w = frames.shape
         config = make_real_config(bag, options, plan.n_frames, w, h)
         return import_episode(frames, SidecarOutcomes(outcomes), config, out,
                               n_frames=plan.n_frames,
-                              source={"source_bag": bag.name, "topics": options.topics.roles()},
+                              source={"source_bag": bag.name, "topics": options.topics.roles(),
+                                      **({"masks_folder": options.masks.name}
+                                         if options.masks is not None else {})},
                               dropped=plan.dropped, damage=source.damage, rrd=rrd, table=table,
                               progress=progress)

@@ -28,6 +28,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--labels", help="ground-truth instance label topic (mono16: 0 none, 1 table, "
                    "2.. objects), stored as the frames' gt_body")
     p.add_argument("--outcomes", type=Path, help="outcomes sidecar (.json/.csv, docs/sidecar.md)")
+    p.add_argument("--masks", type=Path, metavar="MASKDIR",
+                   help="folder of instance label PNGs (0 = none; e.g. SAM or UOIS output), one "
+                   "per paired frame in name order: the belief runs on these masks as patches")
     p.add_argument("--out", required=True, type=opt.out_file(".mcap"),
                    help="episode file to write (.mcap)")
     p.add_argument("--rrd", type=opt.out_file(".rrd"), help="also write a Rerun recording")
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
                            labels=args.labels),
         tolerance_s=tolerance,
         camera_pose=load_camera_pose(args.camera_pose) if args.camera_pose else None,
-        outcomes=outcomes,
+        outcomes=outcomes, masks=args.masks,
         task=args.task, method=args.method, seed=args.seed, max_frames=args.max_frames,
         mcmc={"n_samples": args.samples} if args.samples else {})
 

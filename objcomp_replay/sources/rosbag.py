@@ -11,6 +11,7 @@ bare ``.mcap`` / ``.db3`` file).
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 
@@ -18,6 +19,7 @@ from objcomp_replay.bags.frames import BagFrame, FramePlan, iter_frames
 from objcomp_replay.bags.reader import BagSource, bag_kind
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.errors import InputError
+from objcomp_replay.sources.folder import read_mask
 from objcomp_replay.types import Frame, Workspace
 
 
@@ -28,11 +30,12 @@ class BagFrames:
     kind = ""  # "ros1" or "ros2" in the two sources below
 
     def __init__(self, source: BagSource, plan: FramePlan, *,
-                 camera_pose: np.ndarray | None = None) -> None:
+                 camera_pose: np.ndarray | None = None, masks: Path | None = None) -> None:
         if self.kind and source.kind != self.kind:
             raise InputError(f"{source.path.name} is a {source.kind} recording, not {self.kind}")
         self.source = source
         self.plan = plan
+        self.masks = mask_files(masks, plan.n_frames) if masks is not None else None
         self._frames: Iterator[BagFrame] = iter_frames(source, plan, camera_pose=camera_pose)
         # the first frame is decoded now: the episode config needs the image size
         self._first: BagFrame | None = next(self._frames, None)
@@ -58,8 +61,11 @@ class BagFrames:
             self.current = next(self._frames, None)
         if self.current is None:
             return None
-        self.current.frame.depth = quantise_depth(self.current.frame.depth)
-        return self.current.frame
+        frame = self.current.frame
+        frame.depth = quantise_depth(frame.depth)
+        if self.masks is not None:
+            frame.masks = read_mask(self.masks[self.current.index], frame.shape)
+        return frame
 
     def state(self) -> np.ndarray | None:
         return None
@@ -81,8 +87,22 @@ class Rosbag2Frames(BagFrames):
     kind = "ros2"
 
 
-def bag_frames(source: BagSource, plan: FramePlan, *,
-               camera_pose: np.ndarray | None = None) -> BagFrames:
-    """The frame source for an open bag of either kind."""
+def mask_files(folder: Path, n_frames: int) -> list[Path]:
+    """The instance mask PNGs of a bag's frames: the folder's ``.png`` files in name order, the
+    i-th for the i-th paired frame (name them by step, e.g. ``000000.png``)."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"--masks {folder}: no such folder")
+    files = sorted(folder.glob("*.png"))
+    if len(files) < n_frames:
+        raise InputError(f"--masks {folder}: {len(files)} mask image(s) for {n_frames} paired "
+                         "frame(s); give one label PNG per frame, in frame order by name")
+    return files[:n_frames]
+
+
+def bag_frames(source: BagSource, plan: FramePlan, *, camera_pose: np.ndarray | None = None,
+               masks: Path | None = None) -> BagFrames:
+    """The frame source for an open bag of either kind (``masks``: a folder of instance label
+    PNGs, one per paired frame in name order)."""
     cls = Ros1BagFrames if bag_kind(source.path) == "ros1" else Rosbag2Frames
-    return cls(source, plan, camera_pose=camera_pose)
+    return cls(source, plan, camera_pose=camera_pose, masks=masks)
