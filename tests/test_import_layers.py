@@ -21,7 +21,11 @@ def _loaded_after(code: str) -> list[str]:
 
 @pytest.mark.parametrize("module", ["objcomp_replay.replay.verify", "objcomp_replay.episode.step",
                                     "objcomp_replay.bags.importer", "objcomp_replay.tasks",
-                                    "objcomp_replay.replay.counterfactual"])
+                                    "objcomp_replay.replay.counterfactual",
+                                    "objcomp_replay.episode.loop", "objcomp_replay.sources.importer",
+                                    "objcomp_replay.sources.folder", "objcomp_replay.sources.rosbag",
+                                    "objcomp_replay.sources.osd", "objcomp_replay.sources.outcomes",
+                                    "objcomp_replay.perception.segmenters"])
 def test_replay_and_import_modules_do_not_import_the_simulator(module: str) -> None:
     assert _loaded_after(f"import {module}") == []
 

@@ -39,7 +39,7 @@ def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path) -> dict[str, ob
     """Job body: run one episode into ``out_dir`` (the worker's staging folder), return its row."""
     from objcomp_replay.episode.runner import run_episode
 
-    row = {**run_episode(config, Path(out_dir), rrd=rrd).row(), "complete": True, "problems": ""}
+    row = run_episode(config, Path(out_dir), rrd=rrd).row()  # complete, no problems: it ended
     write_row(Path(out_dir), row)  # the episode has ended: its row is safe on disk now
     return row
 

@@ -1,12 +1,12 @@
 """The sim-free step core: what every path through one decision step shares.
 
-The live simulated loop (``episode.runner``), the bag importer (``bags.importer``) and every
-replay (``replay.verify``, ``replay.counterfactual``) call these functions, so a recorded step
+The one step loop (``episode.loop``, behind ``simulate`` and every import) and every replay
+(``replay.verify``, ``replay.counterfactual``) call these functions, so a recorded step
 re-runs exactly what the episode ran. Nothing here imports the simulator: verifying or
 importing a real session never loads pybullet (``tests/test_import_layers.py`` checks it).
 
-Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.runner`` (sim
-loop), ``bags.importer`` (real sessions), ``replay``. See docs/architecture.md.
+Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.loop`` (fed by
+``objcomp_replay.sources``), ``replay``. See docs/architecture.md.
 """
 
 from __future__ import annotations
