@@ -219,3 +219,16 @@ def test_import_bag_takes_a_masks_folder(shared_data: Path, tmp_path: Path) -> N
                  "--info", "/camera/rgb/camera_info", "--masks", str(masks),
                  "--out", str(tmp_path / "no.mcap")]) == 2
     assert not (tmp_path / "no.mcap").exists()
+
+
+def test_info_of_a_cut_bag_lists_what_is_left_then_fails(shared_data: Path, tmp_path: Path,
+                                                        capsys: pytest.CaptureFixture[str]) -> None:
+    data = (shared_data / "rosbags" / "osd_rgbd_2frames.bag").read_bytes()
+    cut = tmp_path / "cut.bag"
+    cut.write_bytes(data[: len(data) * 6 // 10])
+    assert main(["info", str(cut)]) == 2
+    cap = capsys.readouterr()
+    assert "/camera/rgb/image_raw" in cap.out and "1 messages" in cap.out
+    assert len(cap.err.strip().splitlines()) == 1 and "cut off" in cap.err
+    # a bare MCAP that is not an episode stays an error of info (not taken for a bag silently)
+    assert main(["info", str(tmp_path)]) == 2

@@ -22,7 +22,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                               "and whether it was cut off.")
     p.add_argument("file", type=Path, metavar="FILE.mcap",
                    help="episode recording written by simulate, or a ROS bag (.bag, rosbag2 "
-                   "folder, .mcap, .db3): lists its topics and message types")
+                   "folder, .db3): lists its topics and message types")
     p.set_defaults(func=run)
 
 
@@ -30,7 +30,12 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.bags.listing import bag_listing, is_bag
 
     if is_bag(args.file):  # a ROS bag: its topics and types (what import-bag needs)
-        print("\n".join(bag_listing(args.file)))
+        from objcomp_replay.errors import BagError
+
+        lines, damage = bag_listing(args.file)
+        print("\n".join(lines))
+        if damage:  # everything readable was listed; the damage fails the command, as for episodes
+            raise BagError(f"{args.file} is damaged: {'; '.join(damage)}")
         return 0
     reader = EpisodeReader(args.file)
     c = reader.config
