@@ -1,12 +1,12 @@
 """The sim-free step core: what every path through one decision step shares.
 
-The live simulated loop (``episode.runner``), the bag importer (``bags.importer``) and every
-replay (``replay.verify``, ``replay.counterfactual``) call these functions, so a recorded step
+The one step loop (``episode.loop``, behind ``simulate`` and every import) and every replay
+(``replay.verify``, ``replay.counterfactual``) call these functions, so a recorded step
 re-runs exactly what the episode ran. Nothing here imports the simulator: verifying or
 importing a real session never loads pybullet (``tests/test_import_layers.py`` checks it).
 
-Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.runner`` (sim
-loop), ``bags.importer`` (real sessions), ``replay``. See docs/architecture.md.
+Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.loop`` (fed by
+``objcomp_replay.sources``), ``replay``. See docs/architecture.md.
 """
 
 from __future__ import annotations
@@ -51,11 +51,12 @@ class StepWriter(Protocol):
 
 
 def perceive_frame(frame: Frame) -> tuple[Percept, float]:
-    """Perception of a recorded or rendered frame and its wall time (s)."""
+    """Perception of a recorded or rendered frame and its wall time (s); a frame carrying
+    external instance masks gets its patches from them (``perception.segmenters``)."""
     from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
 
     t = time.perf_counter()
-    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera, masks=frame.masks)
     return percept, time.perf_counter() - t
 
 
@@ -111,9 +112,13 @@ def grasp_record(step: int, grasp: Grasp, success: bool, percept: Percept,
                        moved_points=moved)
 
 
+#: suite prefixes of imported real sessions: a ROS bag, a PNG folder (``import-frames``), OSD frames
+REAL_SUITE_PREFIXES = ("bag:", "frames:", "osd:")
+
+
 def is_real_session(config: EpisodeConfig) -> bool:
-    """True for an episode imported from a bag (its suite is ``bag:<name>``)."""
-    return str(config.suite).startswith("bag:")
+    """True for an imported real session (its suite is ``bag:``, ``frames:`` or ``osd:<name>``)."""
+    return str(config.suite).startswith(REAL_SUITE_PREFIXES)
 
 
 def real_workspace(percept: Percept) -> Workspace:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from objcomp_replay.types import Workspace
 
@@ -17,6 +18,9 @@ from objcomp_replay.types import Workspace
 DEFAULT_PAIR_MODEL = Path(__file__).resolve().parents[2] / "datasets" / "models" / "pair_model.json"
 #: the pair model of surface patches, trained on the real OSD learn frames (datasets/models)
 DEFAULT_REAL_PAIR_MODEL = DEFAULT_PAIR_MODEL.with_name("pair_model_real.json")
+
+if TYPE_CHECKING:
+    from objcomp_replay.perception.segmenters import Segmenter
 
 
 @dataclass(frozen=True)
@@ -95,15 +99,18 @@ class PerceptionConfig:
 
     def uses_surfaces(self, has_pose: bool) -> bool:
         """Whether a frame (with or without a known camera pose) gets surface patches."""
-        if self.segmenter not in ("auto", "surface", "colour"):
-            from objcomp_replay.errors import InputError
+        return self.segmenter_for(has_pose).name == "surface"
 
-            raise InputError(f"segmenter must be auto, surface or colour, not {self.segmenter!r}")
-        return self.segmenter == "surface" or (self.segmenter == "auto" and not has_pose)
+    def segmenter_for(self, has_pose: bool, has_masks: bool = False) -> Segmenter:
+        """The segmenter a frame gets (``perception.segmenters.resolve``; InputError for an
+        unknown name)."""
+        from objcomp_replay.perception.segmenters import resolve
 
-    def pair_model_for(self, has_pose: bool) -> Path:
-        """The pair model file scoring the patches a frame gets (see ``uses_surfaces``)."""
-        return self.surface_pair_model_path if self.uses_surfaces(has_pose) else self.pair_model_path
+        return resolve(self.segmenter, has_pose=has_pose, has_masks=has_masks)
+
+    def pair_model_for(self, has_pose: bool, has_masks: bool = False) -> Path:
+        """The pair model file scoring the patches a frame gets (see ``segmenter_for``)."""
+        return Path(self.segmenter_for(has_pose, has_masks).pair_model(self, has_pose))
 
     def scaled_px(self, value: int, height: int, width: int) -> int:
         """A pixel-count setting scaled from 640x480 to the actual image area (at least 1)."""
