@@ -102,8 +102,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         code = int(args.func(args) or 0)
         guard.flush()
         return code
-    except KeyboardInterrupt:
-        print("objcomp-replay: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # a batch says what it kept of the episodes in progress
+        print(f"objcomp-replay: interrupted{'; ' + str(exc) if str(exc) else ''}",
+              file=sys.stderr)
         return 130
     except INPUT_ERRORS as exc:
         guard.flush()

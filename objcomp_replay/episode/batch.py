@@ -67,17 +67,50 @@ def run_batch(configs: Sequence[EpisodeConfig], out_dir: Path, *, workers: int =
         if res.ok:
             merge_rows(out_dir, [res.value])
 
-    if backend is None:
-        with LocalBackend(workers) as local:
-            results = run_jobs(local, jobs, progress=progress, unit="episode", on_result=merge)
-    else:
-        results = run_jobs(backend, jobs, progress=progress, unit="episode", on_result=merge)
+    try:
+        if backend is None:
+            with LocalBackend(workers) as local:
+                results = run_jobs(local, jobs, progress=progress, unit="episode",
+                                   on_result=merge)
+        else:
+            results = run_jobs(backend, jobs, progress=progress, unit="episode",
+                               on_result=merge)
+    except KeyboardInterrupt:
+        kept = keep_interrupted(out_dir, jobs)
+        raise KeyboardInterrupt("; ".join(kept)) from None
     rows = [r.value for r in results if r.ok]
     errors = [(r.name, r.error) for r in results if not r.ok]
     table = pd.DataFrame(rows)
     if not table.empty:
         table = table.sort_values("episode", kind="stable").reset_index(drop=True)
     return BatchResult(table=table, errors=sorted(errors))
+
+
+def keep_interrupted(out_dir: Path, jobs: Sequence[Job]) -> list[str]:
+    """After Ctrl-C: the rows of this batch's episodes that were in progress, flagged incomplete.
+
+    The worker closed each such recording with a summary marked interrupted and moved it out of
+    its staging folder (``execution.jobs.execute``); its row is rebuilt from the recording alone
+    (``replay.index.recording_row``, complete=False) and merged into the episodes table, so the
+    table and ``objcomp-replay index`` list it. Returns one line per kept episode.
+    """
+    from objcomp_replay.episodes_table import ROW_SUFFIX
+    from objcomp_replay.errors import RecordingError
+    from objcomp_replay.replay.index import recording_row
+
+    rows, kept = [], []
+    for job in jobs:
+        path = out_dir / f"{job.name}.mcap"
+        if not path.is_file() or (out_dir / f"{job.name}{ROW_SUFFIX}").exists():
+            continue  # not started, or finished (its row is already there)
+        try:
+            row = recording_row(path)
+        except (RecordingError, OSError):
+            continue  # interrupted before its first message was on disk: nothing to keep
+        rows.append(row)
+        kept.append(f"kept {path} ({row['steps']} complete step(s), marked interrupted)")
+    merge_rows(out_dir, rows)  # also the row files of episodes that finished meanwhile
+    return kept
 
 
 def mean_ci(values: np.ndarray, level: float = 0.95) -> tuple[float, float, float]:

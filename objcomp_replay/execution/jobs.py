@@ -116,6 +116,12 @@ def execute(job: Job, *, shared: bool, shipped: Mapping[str, tuple[str, bytes]] 
         except Exception as exc:  # noqa: BLE001 - reported by name, retried once by the driver
             result.error = one_line(exc)
             result.retry = not isinstance(exc, ObjcompError)
+        except KeyboardInterrupt:
+            # Ctrl-C: the job closed its files on the way out (an episode's recording carries a
+            # summary marked interrupted); keep them, out of staging, then stop the batch
+            if staging is not None and shared:
+                move_into(staging, Path(job.out_dir))  # type: ignore[arg-type]
+            raise
         if staging is not None:  # a failed job's partial recording still comes home
             if shared:
                 move_into(staging, Path(job.out_dir))  # type: ignore[arg-type]
