@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -106,17 +108,62 @@ def out_file(*suffixes: str) -> Callable[[str], Path]:
                                              f"{' or '.join(suffixes)}")
         if path.suffix.lower() not in suffixes:
             raise argparse.ArgumentTypeError(f"{path} must end in {' or '.join(suffixes)}")
-        _check_parents(path.parent)
+        _check_parents(path.parent, path)
         return path
 
     parse.__name__ = "/".join(suffixes) + " file"
     return parse
 
 
-def _check_parents(path: Path) -> None:
-    """No ancestor of ``path`` may be an existing file (mkdir would fail after the work)."""
+def _check_parents(path: Path, target: Path | None = None) -> None:
+    """``path`` (a folder, made if missing) must be possible to make and write in, checked now,
+    before the work whose result goes there: no ancestor may be an existing file, and the
+    nearest existing ancestor must take a new entry. That is tried for real (a scratch folder
+    made and removed at once), since permission bits do not tell: root may write anywhere by
+    them, yet not under /proc or on a read-only mount."""
     for parent in [path, *path.parents]:
         if parent.exists():
             if not parent.is_dir():
-                raise argparse.ArgumentTypeError(f"{parent} is a file, so {path} cannot be made")
+                raise argparse.ArgumentTypeError(f"{parent} is a file, so {target or path} "
+                                                 "cannot be made")
+            if parent == path and not os.access(path, os.W_OK | os.X_OK):
+                raise argparse.ArgumentTypeError(f"cannot write in {path} (permission denied)")
+            try:
+                probe = tempfile.mkdtemp(prefix=".objcomp-probe-", dir=parent)
+            except OSError as exc:
+                raise argparse.ArgumentTypeError(
+                    f"cannot write {target or path}: {parent} takes no new files "
+                    f"({exc.strerror or type(exc).__name__})") from None
+            os.rmdir(probe)
             return
+
+
+PAIR_MODEL_HELP = ("same-object pair model (.json, written by train-pair-model) scoring every "
+                   "frame's patches, instead of the shipped one for the frame's kind "
+                   "(datasets/models/pair_model.json for simulated frames, pair_model_real.json "
+                   "for real frames without a camera pose)")
+
+
+def pair_model(text: str) -> Path:
+    """A trained pair model file, loaded now: a missing, foreign or stale model is refused at
+    parse time, before any frame is perceived."""
+    from objcomp_replay.errors import ObjcompError
+    from objcomp_replay.perception.pipeline import get_pair_model
+
+    path = Path(text)
+    if path.is_dir():
+        raise argparse.ArgumentTypeError(f"{path} is a folder; give a pair model .json file")
+    if not path.is_file():
+        raise argparse.ArgumentTypeError(f"no such pair model file: {path}")
+    try:
+        get_pair_model(path)
+    except (ObjcompError, OSError, ValueError, KeyError, TypeError) as exc:
+        raise argparse.ArgumentTypeError(f"{path} is not a usable pair model: "
+                                         f"{' '.join(str(exc).split())}") from None
+    return path.resolve()
+
+
+def add_pair_model_option(p: argparse.ArgumentParser) -> None:
+    """``--pair-model PATH`` on every command where perception runs (see PAIR_MODEL_HELP)."""
+    p.add_argument("--pair-model", type=pair_model, default=None, metavar="PATH",
+                   help=PAIR_MODEL_HELP)

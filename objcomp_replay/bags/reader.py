@@ -34,6 +34,40 @@ def bag_kind(path: Path) -> str:
     return "ros1" if path.suffix == ".bag" else "ros2"
 
 
+#: how each format's files begin: a ROS 1 bag, MCAP (rosbag2's default storage), SQLite (.db3)
+BAG_MAGICS = {"a ROS 1 bag": b"#ROSBAG V2.0\n", "MCAP": b"\x89MCAP0\r\n",
+              "SQLite": b"SQLite format 3\x00"}
+
+
+def not_a_bag_reason(path: Path) -> str:
+    """Why ``path`` cannot be any recording this reader opens ("" when it may be one).
+
+    Checked from the first bytes (a file) or the entries (a folder) before rosbags is asked,
+    whose errors for such input name a text encoding or a missing metadata file instead.
+    A file that starts like a bag but is cut or damaged is left to the readers and the recovery.
+    """
+    if path.is_dir():
+        entries = [p.name for p in path.iterdir()]
+        if not entries:
+            return (f"{path} is an empty folder, not a rosbag2 recording (which holds "
+                    "metadata.yaml and its .mcap or .db3 files)")
+        storage = [n for n in entries if n.endswith((".mcap", ".db3"))]
+        if "metadata.yaml" not in entries and not storage:
+            return (f"{path} is a folder without metadata.yaml or .mcap/.db3 files, not a "
+                    "rosbag2 recording")
+        return ""
+    if not path.is_file():
+        return ""
+    with open(path, "rb") as f:
+        head = f.read(16)
+    if not head:
+        return f"{path} is an empty file, not a ROS bag"
+    if any(head.startswith(m) for m in BAG_MAGICS.values()):
+        return ""
+    return (f"{path} is not a ROS bag: its first bytes are those of no ROS 1 bag, MCAP or "
+            "SQLite (.db3) file")
+
+
 class BagSource:
     """An open recording: topic listing, per-topic time stamps and message streams.
 
@@ -53,6 +87,9 @@ class BagSource:
         self.damage: list[str] = []  # what could not be read of a damaged bag (empty: whole)
 
     def __enter__(self) -> "BagSource":
+        not_a_bag = not_a_bag_reason(self.path)
+        if not_a_bag:  # before rosbags' errors about encodings and metadata files
+            raise BagError(not_a_bag)
         try:
             self._reader = AnyReader([self.path])
             self._reader.open()

@@ -37,6 +37,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.execution import backend_from_args
+    from objcomp_replay.printed_commands import rerun_command
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, parse_methods, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
@@ -88,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if not table.empty:
         write_table(table, args.out)
         _print_overview(table)
-        print(f"table: {args.out} ({len(table)} rows)" + (f"; viewer: rerun {args.rrd}"
+        print(f"table: {args.out} ({len(table)} rows)" + (f"; viewer: {rerun_command(args.rrd)}"
                                                         if args.rrd else ""))
     if errors:
         raise RecordingError(errors[0] if len(errors) == 1 else

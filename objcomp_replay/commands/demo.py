@@ -63,6 +63,8 @@ def run_demo_episodes(out: Path, *, seed: int, max_steps: int, workers: int, noi
 def run(args: argparse.Namespace) -> int:
     import sys
 
+    from objcomp_replay.printed_commands import rerun_command, toolkit_command
+
     out = args.out  # validated by opt.out_dir
     print("scene panels:")
     for path in write_scene_panels(out, args.scenes, args.seed, args.noise):
@@ -80,8 +82,8 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {row.method:<20} reward {row.reward:+.0f} in {row.steps} step(s): "
                   f"{out / row.mcap}  {out / row.rrd}")
         first = result.table.iloc[0]
-        print(f"\nopen one in the viewer:      rerun {out / first['rrd']}")
-        print(f"inspect the record of truth: .venv/bin/objcomp-replay info {out / first['mcap']}")
+        print(f"\nopen one in the viewer:      {rerun_command(out / first['rrd'])}")
+        print(f"inspect the record of truth: {toolkit_command('info', out / first['mcap'])}")
         print(f"episodes table:              {out / 'episodes.parquet'}")
     for name, err in result.errors:
         print(f"objcomp-replay demo: error: episode {name} failed: {err}", file=sys.stderr)

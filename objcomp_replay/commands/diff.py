@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _pair(args: argparse.Namespace, write_table) -> int:
+    from objcomp_replay.printed_commands import rerun_command
     from objcomp_replay.replay.diff import diff_episodes
 
     writer = None
@@ -79,7 +80,11 @@ def _pair(args: argparse.Namespace, write_table) -> int:
         write_table(result.table, args.out)
         print(f"table: {args.out} ({len(result.table)} steps)")
     if writer is not None:
-        print(f"viewer: rerun {args.rrd}")
+        print(f"viewer: {rerun_command(args.rrd)}")
+    if result.damage:  # the complete steps were compared and printed; the damage is an error
+        from objcomp_replay.errors import RecordingError
+
+        raise RecordingError(f"{'; '.join(result.damage)}; compared the complete steps only")
     return 0
 
 

@@ -15,7 +15,12 @@ from objcomp_replay.errors import InputError
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("perceive", help="segment one RGB-D frame and draw patches and "
-                              "candidate connections")
+                              "candidate connections",
+                              description="Perception of one RGB-D frame (two image files and "
+                              "the camera intrinsics, or a rendered scene of a simulated suite): "
+                              "patches, candidate connections with their P(same object) and, "
+                              "unless --no-belief, the belief's most likely composition, drawn "
+                              "into one overlay PNG.")
     p.add_argument("--rgb", type=Path, help="8-bit colour image")
     p.add_argument("--depth", type=Path, help="16-bit depth image in millimetres (0 = invalid)")
     p.add_argument("--fx", type=opt.positive_float)
@@ -31,11 +36,16 @@ def register(subparsers) -> None:
     p.add_argument("--no-belief", action="store_true",
                    help="patches and pair probabilities only (no MCMC, no composition panel)")
     p.add_argument("--seed", type=opt.seed, default=0, help="seed of the belief's MCMC")
+    opt.add_pair_model_option(p)
     p.set_defaults(func=run)
 
 
+DEPTH_DTYPES = (np.dtype(np.uint16), np.dtype(np.float32))
+FILE_OPTIONS = ("rgb", "depth", "fx", "fy", "cx", "cy")
+
+
 def _read_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    missing = [n for n in ("rgb", "depth", "fx", "fy", "cx", "cy") if getattr(args, n) is None]
+    missing = [n for n in FILE_OPTIONS if getattr(args, n) is None]
     if missing:
         raise InputError("without --suite, give " + ", ".join(f"--{m}" for m in missing))
     for path in (args.rgb, args.depth):
@@ -49,6 +59,17 @@ def _read_pair(args: argparse.Namespace) -> tuple[np.ndarray, np.ndarray, np.nda
     raw = cv2.imread(str(args.depth), cv2.IMREAD_UNCHANGED)
     if raw is None or raw.ndim != 2:
         raise InputError(f"cannot read {args.depth} as a single-channel depth image")
+    if raw.dtype not in DEPTH_DTYPES:  # an 8-bit PNG holds 0..255 mm: a picture, not depth
+        kind = "float" if raw.dtype.kind == "f" else "integer"
+        raise InputError(f"--depth {args.depth} is a {raw.dtype.itemsize * 8}-bit {kind} "
+                         "image; depth must be "
+                         "16-bit (units of --depth-scale, default millimetres) or 32-bit float")
+    height, width = raw.shape
+    for name, value, size in (("--cx", args.cx, width), ("--cy", args.cy, height)):
+        if not 0 <= value < size:  # a principal point outside the image: intrinsics of another size
+            raise InputError(f"{name} {value:g} lies outside the {width}x{height} depth image "
+                             f"(0 <= {name[2:]} < {size}); are the intrinsics for another "
+                             "resolution?")
     K = np.array([[args.fx, 0.0, args.cx], [0.0, args.fy, args.cy], [0.0, 0.0, 1.0]])
     return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), raw.astype(np.float32) * args.depth_scale, K
 
@@ -58,6 +79,10 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.perception.overlay import write_overlay
 
     if args.suite:
+        given = [f"--{n}" for n in FILE_OPTIONS if getattr(args, n) is not None]
+        if given:  # one frame source: never silently drop the files the user named
+            raise InputError(f"--suite renders a simulated frame; {', '.join(given)} "
+                             "describe an image pair: give one or the other")
         from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 
         with SimWorld(load_scene(args.suite, args.index), camera=CameraConfig(noise=args.noise),
@@ -67,7 +92,13 @@ def run(args: argparse.Namespace) -> int:
     else:
         rgb, depth, K = _read_pair(args)
         T = None
-    pc = perceive(rgb, depth, K, T)
+    config = None
+    if args.pair_model is not None:
+        from objcomp_replay.perception.config import PerceptionConfig
+
+        config = PerceptionConfig(pair_model_path=args.pair_model,
+                                  surface_pair_model_path=args.pair_model)
+    pc = perceive(rgb, depth, K, T, config)
     belief = None
     if not args.no_belief:
         from objcomp_replay.belief import estimate_belief

@@ -59,6 +59,16 @@ def build_configs(args: argparse.Namespace) -> list:
             for i in range(args.first, last) for m in methods]
 
 
+def opened(out, table) -> str:
+    """The command that opens the batch's first episode: the viewer, or ``info`` without .rrd."""
+    from objcomp_replay.printed_commands import rerun_command, toolkit_command
+
+    first = table.iloc[0]
+    if first["rrd"]:
+        return rerun_command(out / first["rrd"])
+    return toolkit_command("info", out / first["mcap"])
+
+
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.episode.batch import run_batch, summarise
     from objcomp_replay.execution import backend_from_args
@@ -71,8 +81,7 @@ def run(args: argparse.Namespace) -> int:
     if not summary.empty:
         print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"\n{len(result.table)} episode(s) in {args.out}/ (episodes table: "
-              f"{args.out}/episodes.parquet); open one with: rerun {args.out}/"
-              f"{result.table['rrd'].iloc[0] or result.table['mcap'].iloc[0]}")
+              f"{args.out}/episodes.parquet); open one with: {opened(args.out, result.table)}")
     for name, err in result.errors:
         print(f"objcomp-replay simulate: error: episode {name} failed: {err}", file=sys.stderr)
     return 1 if result.errors else 0

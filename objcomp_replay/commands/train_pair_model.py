@@ -7,13 +7,21 @@ import argparse
 import time
 from pathlib import Path
 
+import numpy as np
+
 from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
 
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("train-pair-model",
-                              help="train the same-object pair model on simulated scenes")
+                              help="train the same-object pair model on simulated scenes",
+                              description="Train the model of P(two patches are one object) "
+                              "that perception uses: boosted trees on pair features from "
+                              "simulated training suites and/or labelled real frames (OSD learn "
+                              "split), calibrated on out-of-fold scores; writes the model .json "
+                              "and a .meta.json with its settings and metrics. Evaluation "
+                              "suites (*-v2) and OSD test frames are refused.")
     p.add_argument("--scenes", type=opt.at_least(2), default=50,
                    help="first N scenes of each suite (the last 10 are kept for evaluation)")
     p.add_argument("--out", type=opt.out_file(".json"),
@@ -42,6 +50,9 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
+REAL_FRAME_FOLDS = 5  # folds of the by-frame cross-validation of real frames (one frame each at least)
+
+
 def settings_textured(args: argparse.Namespace) -> tuple[str, ...]:
     """The --textured-suites list (empty: no suite is painted)."""
     return tuple(s for s in args.textured_suites.split(",") if s)
@@ -58,6 +69,10 @@ def _real_frames(folder: Path | None) -> tuple[str, ...]:
     names = tuple(osd_frame_names(folder))
     if not names:
         raise InputError(f"--real-frames {folder} holds no labelled frames (<n>_rgb.png, ...)")
+    if len(names) < REAL_FRAME_FOLDS:
+        raise InputError(f"--real-frames {folder} holds {len(names)} labelled frame(s); the "
+                         f"real frames are cross-validated by frame in {REAL_FRAME_FOLDS} folds, "
+                         f"so at least {REAL_FRAME_FOLDS} are needed")
     test = [n for n in names if n.startswith("test")]
     if test:
         raise InputError(f"--real-frames {folder} holds OSD test frames ({', '.join(test)}), "
@@ -65,7 +80,8 @@ def _real_frames(folder: Path | None) -> tuple[str, ...]:
     return names
 
 
-def real_frame_cross_validation(data, settings, real_suite: int, n_folds: int = 5) -> dict:
+def real_frame_cross_validation(data, settings, real_suite: int,
+                                n_folds: int = REAL_FRAME_FOLDS) -> dict:
     """AUC/Brier/ECE and the reliability table of the real frames' pairs, each predicted by a
     model trained without its frame's fold (folds grouped by frame; simulated scenes, when mixed
     in, are dealt to the folds too and only add training data)."""
@@ -137,6 +153,11 @@ def run(args: argparse.Namespace) -> int:
         parts.append(collect_real_pairs(args.real_frames, real, PerceptionConfig(),
                                         first_scene=first, suite_index=len(suites)))
     data = concat_datasets(parts)
+    classes = set(np.unique(data.y).tolist())
+    if len(classes) < 2:  # a classifier needs both: say so instead of scikit-learn's traceback
+        which = "same-object" if classes == {1} else "different-object"
+        raise InputError(f"the training frames give only {which} pairs ({len(data.y)}); add "
+                         "scenes or frames with both touching objects and parts of one object")
     model, metrics = fit_pair_model(data, settings)
     if real:
         metrics["real_frames_cv"] = real_frame_cross_validation(data, settings, len(suites))

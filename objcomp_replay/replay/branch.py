@@ -72,6 +72,9 @@ def load_branch_point(path: str | Path, at_step: int) -> RecordedEpisode:
         complete = False
     if start is None:
         have = f"{min(rewards)}..{max(rewards)}" if rewards else "none"
+        if reader.truncated:  # the step may have been there: name the damage, not the step
+            raise RecordingError(f"{path}: step {at_step} cannot be read, the recording is "
+                                 f"incomplete: {reader.cut_reason} (readable steps: {have})")
         raise InputError(f"{path}: no step {at_step} in the recording (steps {have})")
     if start.sim_state is None:
         raise InputError(f"{path}: step {at_step} has no recorded simulator state "

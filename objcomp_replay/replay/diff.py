@@ -69,6 +69,7 @@ class EpisodeDiff:
     start_step: int  # first compared step (a branch's branch step)
     relation: str = ""  # "b is a branch of a at step 2", or ""
     notes: list[str] = field(default_factory=list)
+    damage: list[str] = field(default_factory=list)  # "path: problems" per damaged recording
 
     @property
     def first_different_action(self) -> int | None:
@@ -245,9 +246,11 @@ def diff_episodes(a: str | Path, b: str | Path, *,
     if (ca.task, ca.suite, ca.scene_index) != (cb.task, cb.suite, cb.scene_index):
         notes.append(f"different scenes: {ca.task}/{ca.suite}#{ca.scene_index} vs "
                      f"{cb.task}/{cb.suite}#{cb.scene_index} (every stage will differ)")
+    damage = []
     for name, r in (("a", ra), ("b", rb)):
-        if r.truncated:
-            notes.append(f"{name} is cut off ({r.cut_reason}); compared its complete steps")
+        if r.truncated:  # the reader's words: "corrupt" for a failed check, "cut off" for an end
+            damage.append(f"{r.path}: {r.cut_reason}")
+            notes.append(f"{name} is incomplete ({r.cut_reason}); compared its complete steps")
     relation, branch_step = _relation(a, b, ca, cb, read_lineage(a), read_lineage(b))
     start = branch_step if branch_step is not None else 0
     rows: list[dict[str, object]] = []
@@ -263,7 +266,7 @@ def diff_episodes(a: str | Path, b: str | Path, *,
             on_step(step, rec_a, rec_b, diffs)
     table = pd.DataFrame(rows, columns=list(STEP_COLUMNS))
     return EpisodeDiff(a=a, b=b, config_a=ca, config_b=cb, table=table, divergence=divergence,
-                       start_step=start, relation=relation, notes=notes)
+                       start_step=start, relation=relation, notes=notes, damage=damage)
 
 
 # ------------------------------------------------------------------ folders
