@@ -16,6 +16,7 @@ The error contract, the same for every sub-command:
 from __future__ import annotations
 
 import argparse
+import copy
 import importlib
 import os
 import pkgutil
@@ -30,8 +31,44 @@ INPUT_ERRORS = (ObjcompError, FileNotFoundError, IsADirectoryError, NotADirector
                 PermissionError, FileExistsError)
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Every option's default in ``--help``: appended as ``(default: X)`` unless the help text
+    already names it, and given as the whole help of an option that has none. Defaults that say
+    nothing (None, False of a flag, empty strings) are left out."""
+
+    NO_HELP = "\0"  # stands for the missing help of an option whose default or choices are shown
+
+    @staticmethod
+    def _shows_default(action: argparse.Action) -> bool:
+        d = action.default
+        return bool(action.option_strings) and not (d is None or d is False or d == ""
+                                                    or d == argparse.SUPPRESS)
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = (action.help or "").strip()
+        text = "" if text == self.NO_HELP else text
+        named = getattr(action.type, "choices", None)  # options.one_of: choices checked by type
+        if named and not action.choices:
+            text = f"{text} (one of: {', '.join(named)})" if text else f"one of: {', '.join(named)}"
+        if not self._shows_default(action) or "default" in text.lower():
+            return text
+        return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+    def _format_action(self, action: argparse.Action) -> str:
+        if not (action.help or "").strip() and (self._shows_default(action)
+                                                 or getattr(action.type, "choices", None)):
+            action = copy.copy(action)
+            action.help = self.NO_HELP  # formatted (default, choices) instead of skipped
+        return super()._format_action(action)
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse that reports usage errors as one line (exit 2) instead of a usage dump."""
+    """argparse that reports usage errors as one line (exit 2) instead of a usage dump, and
+    shows defaults in ``--help`` (HelpFormatter)."""
+
+    def __init__(self, *args, **kwargs) -> None:  # noqa: ANN002, ANN003 - argparse's signature
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # noqa: D401 - argparse API
         self.exit(2, f"{self.prog}: error: {message}\n")

@@ -86,6 +86,7 @@ def one_of(choices: Sequence[str]) -> Callable[[str], str]:
                                              f"{', '.join(choices)}")
         return text
 
+    parse.choices = tuple(choices)  # type: ignore[attr-defined]  # listed by cli.HelpFormatter
     return parse
 
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from objcomp_replay import options as opt
 from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
+from objcomp_replay.types import METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -17,8 +18,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "difference (effect). Run 0 keeps the recorded seed; runs 1.. re-draw.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--at", required=True, type=opt.index, metavar="STEP")
-    p.add_argument("--method", required=True)
-    p.add_argument("--runs", type=opt.count, default=1)
+    p.add_argument("--method", required=True, choices=METHODS,
+                   help="method that decides from step STEP on")
+    p.add_argument("--runs", type=opt.count, default=1,
+                   help="branches per recording (run 0 keeps the recorded seed)")
     p.add_argument("--out", required=True, type=opt.out_dir, metavar="DIR")
     p.add_argument("--rrd", action="store_true", help="also write a .rrd per branch")
     p.add_argument("--workers", type=opt.count, default=None, help=f"for a folder: {WORKERS_HELP}")

@@ -11,7 +11,7 @@ from objcomp_replay import options as opt
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare methods over a folder of episodes",
-                       description="Per task and method mean reward with 95%% CI, Kruskal-Wallis "
+                       description="Per task and method mean reward with 95% CI, Kruskal-Wallis "
                        "and Conover post-hoc tests, one-sided Mann-Whitney U tests, running time "
                        "per step and stage, and decision agreement from counterfactual tables "
                        "found under DIR.")

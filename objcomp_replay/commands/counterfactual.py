@@ -16,9 +16,14 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the values of all candidates, whether it would stop, and whether it "
                        "agrees with the executed action. A folder processes every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
-    p.add_argument("--methods", required=True, help="comma-separated methods, or 'all'")
-    p.add_argument("--out", required=True, type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
-                   help="output table, .parquet or .csv")
+    p.add_argument("--methods", default="all", help="comma-separated methods, or 'all'")
+    p.add_argument("--out", type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
+                   help="output table, .parquet or .csv (needed unless --step is given)")
+    p.add_argument("--step", type=opt.index, default=None, metavar="K",
+                   help="only step K of one recording, printed as text: each method's action, "
+                   "value and top candidates (with --out, also its rows)")
+    p.add_argument("--top", type=opt.count, default=3,
+                   help="with --step: candidates shown per method, best first")
     p.add_argument("--rrd", type=opt.out_file(".rrd"), metavar="OUT.rrd",
                    help="also write the choices for the Rerun viewer (single recording only)")
     p.add_argument("--resample-belief", action="store_true",
@@ -43,7 +48,11 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
     methods = parse_methods(args.methods)
-    check_table_path(args.out)
+    if args.out is None and args.step is None:
+        raise InputError("give --out TABLE for the table of every step, or --step K for one "
+                         "step as text")
+    if args.out is not None:
+        check_table_path(args.out)
     overrides = mcmc_overrides(n_samples=args.n_samples, n_ess=args.n_ess,
                                n_start=args.n_start, t_max=args.t_max)
     if overrides and not args.resample_belief:
@@ -51,6 +60,10 @@ def run(args: argparse.Namespace) -> int:
     resample = overrides if args.resample_belief else None
     paths = episode_paths(args.episode)
     single = len(paths) == 1 and not args.episode.is_dir()
+    if args.step is not None:
+        if not single or args.rrd:
+            raise InputError("--step takes a single recording and no --rrd")
+        return _one_step(paths[0], args.step, methods, resample, args)
     if args.rrd and not single:
         raise InputError("--rrd takes a single recording, not a folder")
     errors: list[str] = []
@@ -95,6 +108,25 @@ def run(args: argparse.Namespace) -> int:
         raise RecordingError(errors[0] if len(errors) == 1 else
                              f"{len(errors)} recording(s) damaged or unreadable; first: "
                              f"{errors[0]}")
+    return 0
+
+
+def _one_step(path: Path, step: int, methods: list[str], resample, args: argparse.Namespace
+              ) -> int:
+    """``--step K``: the text view of one step (objcomp_replay.replay.step_view)."""
+    import pandas as pd
+
+    from objcomp_replay.replay.counterfactual import TABLE_COLUMNS, step_rows, write_table
+    from objcomp_replay.replay.step_view import read_step, step_text
+
+    record, config = read_step(path, step)
+    rows = step_rows(record, config, methods, episode=path.stem, resample=resample)
+    for line in step_text(record, rows, top=args.top, episode=path.name):
+        print(line)
+    if args.out is not None:
+        table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
+        write_table(table, args.out)
+        print(f"table: {args.out} ({len(table)} rows)")
     return 0
 
 
