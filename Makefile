@@ -25,6 +25,7 @@ $(STAMP): pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -c constraints.txt -e '.[dev,ray]'   # ray: the tests run the Ray backend on a real local Ray
+	$(PY) -m objcomp_replay.kernels   # compile the numba kernels into their cache now, not in the first episode
 	@touch $(STAMP)
 
 demo: setup

@@ -8,7 +8,6 @@ import os
 import re
 import shlex
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -33,7 +32,6 @@ def test_every_command_has_a_description_and_shows_defaults_and_choices(name):
     assert p.description and len(p.description) > 40, f"{name} has no description"
     text = p.format_help()
     assert "%%" not in text, "an escaped percent sign leaks into the help"
-    flat = " ".join(text.split())
     for action in p._actions:
         if not action.option_strings or action.help == argparse.SUPPRESS:
             continue

@@ -28,6 +28,7 @@ from objcomp_replay.episode.step import (grasp_record, hypothesis_points, is_rea
                                          moved_points, perceive_frame, real_workspace,
                                          record_step, run_step)
 from objcomp_replay.errors import InputError
+from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
                                   Percept, StepRecord)
 
@@ -215,7 +216,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
             rerun = RerunEpisodeWriter(Path(rrd), config)
         history: list[GraspRecord] = []
         pending: tuple[int, SidecarGrasp, Percept, Belief, BagFrame] | None = None
-        stage_totals: dict[str, float] = {}
+        stage_totals: dict[str, float] = {"compile": ensure_compiled()}  # not a step's time
         try:
             current: BagFrame | None = _prepare(first)
             while current is not None:

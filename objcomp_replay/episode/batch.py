@@ -128,7 +128,9 @@ def summarise(table: pd.DataFrame) -> pd.DataFrame:
     if table.empty:
         return pd.DataFrame()
     rows = []
-    time_cols = [c for c in table.columns if c.startswith("time_") and c != "time_build_s"]
+    # per-step stages only: building the world and compiling the kernels happen once per episode
+    time_cols = [c for c in table.columns if c.startswith("time_")
+                 and c not in ("time_build_s", "time_compile_s")]
     for (task, method), grp in table.groupby(["task", "method"], sort=True):
         mean, lo, hi = mean_ci(grp["reward"].to_numpy())
         grasps = grp["successes"].sum() + grp["failures"].sum()

@@ -22,6 +22,7 @@ from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop'
     MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
     moved_points, perceive_frame, record_step, run_step, step_workspace)
 from objcomp_replay.errors import InputError
+from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task  # noqa: F401  (re-exported)
@@ -135,6 +136,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     def add(stage: str, seconds: float) -> None:
         timings[stage] = timings.get(stage, 0.0) + seconds
 
+    add("compile", ensure_compiled())  # its own stage: never inside step 0's belief or decide
     t = time.perf_counter()
     world = SimWorld(spec, camera=camera, seed=config.seed)
     if start_state is not None:

@@ -13,10 +13,10 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from objcomp_replay.errors import InputError, RecordingError
-from objcomp_replay.types import StepRecord
+from objcomp_replay.types import EpisodeConfig, StepRecord
 
 
-def read_step(path: Path, step: int) -> tuple[StepRecord, object]:
+def read_step(path: Path, step: int) -> tuple[StepRecord, EpisodeConfig]:
     """The record of ``step`` and the episode config; the reader's damage if it is lost."""
     from objcomp_replay.replay.reader import EpisodeReader
 
