@@ -247,6 +247,8 @@ class EpisodeConfig:
     mcmc: dict[str, Any] = field(default_factory=dict)
     planner: dict[str, Any] = field(default_factory=dict)
     software_version: str = ""
+    # the pair model chosen with --pair-model (episode/pair_model_choice.py); {} = the shipped ones
+    perception: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

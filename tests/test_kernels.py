@@ -56,6 +56,7 @@ print(json.dumps({{"before": before, "after": after}}))
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(5400)  # two episodes and a verify, one of them compiling every kernel
 def test_a_cold_compile_is_the_compile_stage_not_step_0_and_changes_no_result(tmp_path):
     """With an empty numba cache: the notice is printed, the compile time is the episode's
     ``compile`` stage and step 0's belief and decision times are ordinary; the recording verifies

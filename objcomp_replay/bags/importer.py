@@ -27,6 +27,7 @@ from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.episode.step import (grasp_record, hypothesis_points, is_real_session,
                                          moved_points, perceive_frame, real_workspace,
                                          record_step, run_step)
+from objcomp_replay.episode.pair_model_choice import pair_model_record
 from objcomp_replay.errors import InputError
 from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
@@ -52,6 +53,7 @@ class ImportOptions:
     max_frames: int | None = None
     mcmc: dict = field(default_factory=dict)  # MCMCParams fields overriding the paper's values
     planner: dict = field(default_factory=dict)  # PlannerConfig fields
+    pair_model: Path | None = None  # --pair-model: scores every frame's patches (recorded)
 
 
 @dataclass
@@ -87,7 +89,8 @@ def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: in
     return EpisodeConfig(task=options.task, method=options.method, suite=f"bag:{bag.name}",
                          scene_index=0, seed=int(options.seed), max_steps=int(n_frames),
                          width=int(width), height=int(height), camera_noise=False, mcmc=mcmc,
-                         planner=planner, software_version=__version__)
+                         planner=planner, software_version=__version__,
+                         perception=pair_model_record(options.pair_model))
 
 
 def grasped_patches(percept: Percept, belief: Belief, row: SidecarGrasp, step: int) -> tuple[int, ...]:
@@ -229,7 +232,7 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
                     pending = None
                 frame = current.frame
                 times: dict[str, float] = {}
-                percept, times["perceive"] = perceive_frame(frame)
+                percept, times["perceive"] = perceive_frame(frame, config)
                 out_step = run_step(config, step, percept, history)
                 belief, decision, seeds = out_step.belief, out_step.decision, out_step.seeds
                 times.update(out_step.timings)

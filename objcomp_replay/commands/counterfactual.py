@@ -29,6 +29,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--resample-belief", action="store_true",
                    help="re-sample the belief with the recorded seed and the MCMC settings below "
                    "instead of deciding on the recorded belief")
+    p.add_argument("--pair-model", type=opt.pair_model, default=None, metavar="PATH",
+                   help="with --resample-belief: perceive every recorded frame again with this "
+                   "pair model (train-pair-model output) and re-sample the belief from its "
+                   "pair probabilities")
     g = p.add_argument_group("MCMC settings for --resample-belief (default: as recorded)")
     g.add_argument("--n-samples", type=opt.count, help="|H|, samples kept after pruning")
     g.add_argument("--n-ess", type=opt.count, help="N_ESS, target minimum effective sample size")
@@ -57,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
                                n_start=args.n_start, t_max=args.t_max)
     if overrides and not args.resample_belief:
         raise InputError("MCMC settings need --resample-belief")
+    if args.pair_model is not None and not args.resample_belief:
+        raise InputError("--pair-model re-perceives the frame for a re-sampled belief: it needs "
+                         "--resample-belief")
     resample = overrides if args.resample_belief else None
     paths = episode_paths(args.episode)
     single = len(paths) == 1 and not args.episode.is_dir()
@@ -82,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
 
         try:
             result = counterfactual_episode(paths[0], methods, resample=resample,
-                                            on_step=on_step)
+                                            on_step=on_step, pair_model=args.pair_model)
         finally:
             if writer is not None:
                 writer.close()
@@ -92,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         with backend_from_args(args) as backend:
             table, results = counterfactual_many(paths, methods, resample=resample,
-                                                 backend=backend,
+                                                 backend=backend, pair_model=args.pair_model,
                                                  progress=print_progress("counterfactual"))
         for path, res, err in results:
             if res is None:
@@ -120,7 +127,8 @@ def _one_step(path: Path, step: int, methods: list[str], resample, args: argpars
     from objcomp_replay.replay.step_view import read_step, step_text
 
     record, config = read_step(path, step)
-    rows = step_rows(record, config, methods, episode=path.stem, resample=resample)
+    rows = step_rows(record, config, methods, episode=path.stem, resample=resample,
+                     pair_model=args.pair_model)
     for line in step_text(record, rows, top=args.top, episode=path.name):
         print(line)
     if args.out is not None:

@@ -44,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="do not add the episode to episodes.parquet beside --out (which lets "
                    "`compare` include it)")
     p.add_argument("--quiet", action="store_true", help="print only the closing line")
+    opt.add_pair_model_option(p)
     p.set_defaults(func=run)
 
 
@@ -63,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         camera_pose=load_camera_pose(args.camera_pose) if args.camera_pose else None,
         outcomes=outcomes,
         task=args.task, method=args.method, seed=args.seed, max_frames=args.max_frames,
-        mcmc={"n_samples": args.samples} if args.samples else {})
+        mcmc={"n_samples": args.samples} if args.samples else {}, pair_model=args.pair_model)
 
     def show(row: dict) -> None:
         if not args.quiet:

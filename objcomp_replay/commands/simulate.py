@@ -33,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt.add_pair_model_option(p)
     add_backend_options(p, what="the episodes")
     p.set_defaults(func=run)
 
@@ -55,7 +56,7 @@ def build_configs(args: argparse.Namespace) -> list:
                          f"{opt.SEED_MAX}")
     return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
                         max_steps=args.max_steps, width=width, height=height,
-                        camera_noise=args.noise)
+                        camera_noise=args.noise, pair_model=args.pair_model)
             for i in range(args.first, last) for m in methods]
 
 

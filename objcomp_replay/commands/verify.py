@@ -22,6 +22,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=opt.count, default=None, help=f"for a folder: {WORKERS_HELP}")
     add_backend_options(p, what="a folder's replays")
     p.add_argument("--quiet", action="store_true", help="only the verdict line(s)")
+    p.add_argument("--pair-model", type=opt.pair_model, default=None, metavar="PATH",
+                   help="where the pair model a recording was perceived with is on this "
+                   "machine, when not at its recorded path (it must be the same file; "
+                   "single recording)")
     p.set_defaults(func=run)
 
 
@@ -44,8 +48,12 @@ def run(args: argparse.Namespace) -> int:
 
     paths = episode_paths(args.episode)
     perception = not args.no_perception
+    if args.pair_model is not None and (len(paths) != 1 or args.episode.is_dir()):
+        from objcomp_replay.errors import InputError
+
+        raise InputError("--pair-model takes a single recording")
     if len(paths) == 1 and not args.episode.is_dir():
-        result = verify_episode(paths[0], perception=perception)
+        result = verify_episode(paths[0], perception=perception, pair_model=args.pair_model)
         _print_steps(result, args.quiet)
         print(result.summary_line())
         if result.read_error is not None:

@@ -21,6 +21,7 @@ from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop's old names)
     MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
     moved_points, perceive_frame, record_step, run_step, step_workspace)
+from objcomp_replay.episode.pair_model_choice import pair_model_record
 from objcomp_replay.errors import InputError
 from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.planning.manipulation.config import PlannerConfig
@@ -80,7 +81,8 @@ def episode_name(config: EpisodeConfig) -> str:
 def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: str | None = None,
                 max_steps: int | None = None, width: int = 640, height: int = 480,
                 camera_noise: bool = False, mcmc: MCMCParams | None = None,
-                planner: PlannerConfig | None = None) -> EpisodeConfig:
+                planner: PlannerConfig | None = None, pair_model: Path | None = None
+                ) -> EpisodeConfig:
     """An EpisodeConfig with the task's defaults, validated so a bad option fails before any work."""
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
@@ -92,7 +94,8 @@ def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: s
         task=task, method=method, suite=suite or DEFAULT_SUITE[task], scene_index=scene_index,
         seed=seed, max_steps=max_steps or DEFAULT_MAX_STEPS[task], width=width, height=height,
         camera_noise=camera_noise, mcmc=asdict(mcmc or MCMCParams()),
-        planner=asdict(planner or PlannerConfig()), software_version=__version__)
+        planner=asdict(planner or PlannerConfig()), software_version=__version__,
+        perception=pair_model_record(pair_model))
 
 
 def capture(world: SimWorld) -> Frame:
@@ -151,7 +154,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
         for step in range(start_step, config.max_steps):
             step_times: dict[str, float] = {"render": pending_render}
             sim_state = world.snapshot()
-            percept, step_times["perceive"] = perceive_frame(frame)
+            percept, step_times["perceive"] = perceive_frame(frame, config)
             empty = task.over_before_deciding(percept)
             if empty:  # nothing left to see: ends before a decision is made
                 result.stop_reason = empty

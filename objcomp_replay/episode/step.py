@@ -50,12 +50,15 @@ class StepWriter(Protocol):
     def write_step(self, record: StepRecord) -> None: ...
 
 
-def perceive_frame(frame: Frame) -> tuple[Percept, float]:
-    """Perception of a recorded or rendered frame and its wall time (s)."""
+def perceive_frame(frame: Frame, config: EpisodeConfig | None = None) -> tuple[Percept, float]:
+    """Perception of a recorded or rendered frame (with the episode's pair model, when
+    ``config`` chose one) and its wall time (s)."""
+    from objcomp_replay.episode.pair_model_choice import perception_config
     from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
 
+    settings = perception_config(config)
     t = time.perf_counter()
-    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera, settings)
     return percept, time.perf_counter() - t
 
 

@@ -100,9 +100,28 @@ def decide_counterfactual(method: str, belief: Belief, record: StepRecord, confi
 
 def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str], *,
               episode: str = "", resample: dict[str, Any] | None = None,
-              workspace: Workspace | None = None) -> list[dict[str, object]]:
-    """The table rows of one recorded step: one per method."""
+              workspace: Workspace | None = None,
+              pair_model: Path | None = None) -> list[dict[str, object]]:
+    """The table rows of one recorded step: one per method.
+
+    ``pair_model`` (with ``resample``): the recorded frame is perceived again with that model,
+    and the belief re-sampled from its pair probabilities (the segmentation, and so the patch
+    numbering the actions are compared by, is the same: only the pair scores change).
+    """
     from objcomp_replay.replay.verify import recorded_workspace
+
+    if pair_model is not None:
+        from dataclasses import replace
+
+        from objcomp_replay.episode.pair_model_choice import perception_config_for
+        from objcomp_replay.perception import perceive
+
+        if resample is None:
+            raise InputError("--pair-model re-perceives the frame for a re-sampled belief: "
+                             "it needs --resample-belief")
+        f = record.frame
+        record = replace(record, percept=perceive(f.rgb, f.depth, f.K, f.T_world_camera,
+                                                  perception_config_for(pair_model)))
 
     source = BeliefSource(record, config, workspace or recorded_workspace(config, record),
                           resample)
@@ -145,8 +164,8 @@ class CounterfactualResult:
 
 def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
                            resample: dict[str, Any] | None = None, workspace: Workspace | None = None,
-                           on_step: Callable[[StepRecord, list[dict[str, object]]], None] | None = None
-                           ) -> CounterfactualResult:
+                           on_step: Callable[[StepRecord, list[dict[str, object]]], None] | None = None,
+                           pair_model: Path | None = None) -> CounterfactualResult:
     """Every complete step of a recording, every method: the counterfactual table.
 
     A cut or corrupt tail leaves the complete steps in the table and the reader's error in
@@ -164,7 +183,7 @@ def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
     try:
         for record in reader.steps():
             step = step_rows(record, config, methods, episode=episode, resample=resample,
-                             workspace=workspace)
+                             workspace=workspace, pair_model=pair_model)
             rows.extend(step)
             steps += 1
             if on_step is not None:

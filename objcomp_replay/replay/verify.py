@@ -84,8 +84,10 @@ def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
 
 
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
-                  perception: bool = True) -> StepVerdict:
-    """Replay one recorded step and list every difference, stage by stage."""
+                  perception: bool = True, pair_model: Path | None = None) -> StepVerdict:
+    """Replay one recorded step and list every difference, stage by stage (perception with the
+    episode's recorded pair model; ``pair_model``: where that file is on this machine)."""
+    from objcomp_replay.episode.pair_model_choice import perception_config
     from objcomp_replay.perception import perceive
 
     workspace = workspace or recorded_workspace(config, record)
@@ -99,7 +101,8 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
                                if (d := value_difference(f"seeds.{s}", record.seeds.get(s), v))]))
     if perception:
         f = record.frame
-        replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
+        replayed = perceive(f.rgb, f.depth, f.K, f.T_world_camera,
+                            perception_config(config, pair_model))
         by_stage.append(("percept", percept_differences(record.percept, replayed)))
     budgeted = bool(config.planner and config.planner.get("time_budget_s"))
     iterations = record.decision.info.get("iterations") if budgeted else None
@@ -116,7 +119,8 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
 
 
 def verify_episode(path: str | Path, *, perception: bool = True, workspace: Workspace | None = None,
-                   on_step: Callable[[StepVerdict], None] | None = None) -> VerifyResult:
+                   on_step: Callable[[StepVerdict], None] | None = None,
+                   pair_model: Path | None = None) -> VerifyResult:
     """Verify every complete step of a recording.
 
     Opening errors (missing file, not an episode, unknown schema) raise. A cut or corrupt tail does
@@ -128,10 +132,14 @@ def verify_episode(path: str | Path, *, perception: bool = True, workspace: Work
     path = Path(path)
     reader = EpisodeReader(path)
     result = VerifyResult(path=path, config=reader.config, steps=[])
+    if perception:  # a missing or different pair model is named before any step is replayed
+        from objcomp_replay.episode.pair_model_choice import recorded_pair_model
+
+        recorded_pair_model(reader.config, pair_model)
     try:
         for record in reader.steps():
             verdict = verify_record(record, reader.config, workspace=workspace,
-                                    perception=perception)
+                                    perception=perception, pair_model=pair_model)
             result.steps.append(verdict)
             if on_step is not None:
                 on_step(verdict)
