@@ -76,14 +76,17 @@ def _warm_up_workload() -> None:
 
     boxes, pair = pile(3, 2, seed=0)
     percept = make_percept(boxes, pair_prob=pair)
-    mcmc = asdict(MCMCParams(n_samples=200, n_ess=20, n_start=10))
-    planner = asdict(PlannerConfig(n_particles=40, iterations=2))
+    # sizes only as large as every code path needs: the types, not the sizes, pick the code
+    mcmc = asdict(MCMCParams(n_samples=100, n_ess=10, n_start=6))
+    planner = asdict(PlannerConfig(n_particles=16, iterations=1))
     for task in TASKS:
         for method in METHODS:
             config = EpisodeConfig(task=task, method=method, suite="warm-up", scene_index=0,
                                    seed=0, mcmc=mcmc, planner=planner)
             history: list = []
-            for step in range(2):
+            # the grasp-history kernels (a success with moved points, then a failure) are the
+            # belief's, the same for every method: two more steps with the first method only
+            for step in range(3 if method == METHODS[0] else 1):
                 out = run_step(config, step, percept, history, Workspace())
                 grasp = out.decision.grasp
                 if grasp is None:
@@ -138,7 +141,7 @@ def main() -> int:
     """``python -m objcomp_replay.kernels``: fill the cache (make setup), print what it took."""
     seconds = compile_kernels(notice_after_s=0.0)
     n = sum(signatures().values())
-    print(f"numba kernels ready (compiled, or loaded from the cache): {n} entry signatures in "
+    print(f"numba kernels ready (compiled, or loaded from the cache): {n} signatures in "
           f"{seconds:.1f} s")
     return 0
 
