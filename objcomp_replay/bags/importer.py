@@ -42,6 +42,7 @@ class ImportOptions:
     masks: Path | None = None  # folder of instance label PNGs, one per paired frame (name order)
     mcmc: dict = field(default_factory=dict)  # MCMCParams fields overriding the paper's values
     planner: dict = field(default_factory=dict)  # PlannerConfig fields
+    pair_model: Path | None = None  # --pair-model: scores every frame's patches (recorded)
 
 
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
@@ -49,7 +50,7 @@ def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: in
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
     return real_config(f"bag:{bag.name}", task=options.task, method=options.method,
                        seed=options.seed, n_frames=n_frames, width=width, height=height,
-                       mcmc=options.mcmc, planner=options.planner)
+                       mcmc=options.mcmc, planner=options.planner, pair_model=options.pair_model)
 
 
 def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,

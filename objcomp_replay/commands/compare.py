@@ -12,7 +12,7 @@ from objcomp_replay import options as opt
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare methods over a folder of episodes",
-                       description="Per task and method mean reward with 95%% CI over scenes; "
+                       description="Per task and method mean reward with 95% CI over scenes; "
                        "where every method ran on the same scenes, the paired analysis (Friedman, "
                        "one-sided Wilcoxon signed-rank tests with Holm, bootstrap intervals of the "
                        "paired differences, effect sizes, power); the paper's unpaired tests "

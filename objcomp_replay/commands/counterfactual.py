@@ -16,14 +16,23 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the values of all candidates, whether it would stop, and whether it "
                        "agrees with the executed action. A folder processes every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
-    p.add_argument("--methods", required=True, help="comma-separated methods, or 'all'")
-    p.add_argument("--out", required=True, type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
-                   help="output table, .parquet or .csv")
+    p.add_argument("--methods", default="all", help="comma-separated methods, or 'all'")
+    p.add_argument("--out", type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
+                   help="output table, .parquet or .csv (needed unless --step is given)")
+    p.add_argument("--step", type=opt.index, default=None, metavar="K",
+                   help="only step K of one recording, printed as text: each method's action, "
+                   "value and top candidates (with --out, also its rows)")
+    p.add_argument("--top", type=opt.count, default=3,
+                   help="with --step: candidates shown per method, best first")
     p.add_argument("--rrd", type=opt.out_file(".rrd"), metavar="OUT.rrd",
                    help="also write the choices for the Rerun viewer (single recording only)")
     p.add_argument("--resample-belief", action="store_true",
                    help="re-sample the belief with the recorded seed and the MCMC settings below "
                    "instead of deciding on the recorded belief")
+    p.add_argument("--pair-model", type=opt.pair_model, default=None, metavar="PATH",
+                   help="with --resample-belief: perceive every recorded frame again with this "
+                   "pair model (train-pair-model output) and re-sample the belief from its "
+                   "pair probabilities")
     g = p.add_argument_group("MCMC settings for --resample-belief (default: as recorded)")
     g.add_argument("--n-samples", type=opt.count, help="|H|, samples kept after pruning")
     g.add_argument("--n-ess", type=opt.count, help="N_ESS, target minimum effective sample size")
@@ -37,19 +46,31 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.execution import backend_from_args
+    from objcomp_replay.printed_commands import rerun_command
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, parse_methods, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
     methods = parse_methods(args.methods)
-    check_table_path(args.out)
+    if args.out is None and args.step is None:
+        raise InputError("give --out TABLE for the table of every step, or --step K for one "
+                         "step as text")
+    if args.out is not None:
+        check_table_path(args.out)
     overrides = mcmc_overrides(n_samples=args.n_samples, n_ess=args.n_ess,
                                n_start=args.n_start, t_max=args.t_max)
     if overrides and not args.resample_belief:
         raise InputError("MCMC settings need --resample-belief")
+    if args.pair_model is not None and not args.resample_belief:
+        raise InputError("--pair-model re-perceives the frame for a re-sampled belief: it needs "
+                         "--resample-belief")
     resample = overrides if args.resample_belief else None
     paths = episode_paths(args.episode)
     single = len(paths) == 1 and not args.episode.is_dir()
+    if args.step is not None:
+        if not single or args.rrd:
+            raise InputError("--step takes a single recording and no --rrd")
+        return _one_step(paths[0], args.step, methods, resample, args)
     if args.rrd and not single:
         raise InputError("--rrd takes a single recording, not a folder")
     errors: list[str] = []
@@ -68,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
 
         try:
             result = counterfactual_episode(paths[0], methods, resample=resample,
-                                            on_step=on_step)
+                                            on_step=on_step, pair_model=args.pair_model)
         finally:
             if writer is not None:
                 writer.close()
@@ -78,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         with backend_from_args(args) as backend:
             table, results = counterfactual_many(paths, methods, resample=resample,
-                                                 backend=backend,
+                                                 backend=backend, pair_model=args.pair_model,
                                                  progress=print_progress("counterfactual"))
         for path, res, err in results:
             if res is None:
@@ -88,12 +109,32 @@ def run(args: argparse.Namespace) -> int:
     if not table.empty:
         write_table(table, args.out)
         _print_overview(table)
-        print(f"table: {args.out} ({len(table)} rows)" + (f"; viewer: rerun {args.rrd}"
+        print(f"table: {args.out} ({len(table)} rows)" + (f"; viewer: {rerun_command(args.rrd)}"
                                                         if args.rrd else ""))
     if errors:
         raise RecordingError(errors[0] if len(errors) == 1 else
                              f"{len(errors)} recording(s) damaged or unreadable; first: "
                              f"{errors[0]}")
+    return 0
+
+
+def _one_step(path: Path, step: int, methods: list[str], resample, args: argparse.Namespace
+              ) -> int:
+    """``--step K``: the text view of one step (objcomp_replay.replay.step_view)."""
+    import pandas as pd
+
+    from objcomp_replay.replay.counterfactual import TABLE_COLUMNS, step_rows, write_table
+    from objcomp_replay.replay.step_view import read_step, step_text
+
+    record, config = read_step(path, step)
+    rows = step_rows(record, config, methods, episode=path.stem, resample=resample,
+                     pair_model=args.pair_model)
+    for line in step_text(record, rows, top=args.top, episode=path.name):
+        print(line)
+    if args.out is not None:
+        table = pd.DataFrame(rows, columns=list(TABLE_COLUMNS))
+        write_table(table, args.out)
+        print(f"table: {args.out} ({len(table)} rows)")
     return 0
 
 

@@ -33,6 +33,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    opt.add_pair_model_option(p)
     add_backend_options(p, what="the episodes")
     p.set_defaults(func=run)
 
@@ -55,8 +56,18 @@ def build_configs(args: argparse.Namespace) -> list:
                          f"{opt.SEED_MAX}")
     return [make_config(args.task, m, i, args.seed + i, suite=args.suite,
                         max_steps=args.max_steps, width=width, height=height,
-                        camera_noise=args.noise)
+                        camera_noise=args.noise, pair_model=args.pair_model)
             for i in range(args.first, last) for m in methods]
+
+
+def opened(out, table) -> str:
+    """The command that opens the batch's first episode: the viewer, or ``info`` without .rrd."""
+    from objcomp_replay.printed_commands import rerun_command, toolkit_command
+
+    first = table.iloc[0]
+    if first["rrd"]:
+        return rerun_command(out / first["rrd"])
+    return toolkit_command("info", out / first["mcap"])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,8 +82,7 @@ def run(args: argparse.Namespace) -> int:
     if not summary.empty:
         print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))
         print(f"\n{len(result.table)} episode(s) in {args.out}/ (episodes table: "
-              f"{args.out}/episodes.parquet); open one with: rerun {args.out}/"
-              f"{result.table['rrd'].iloc[0] or result.table['mcap'].iloc[0]}")
+              f"{args.out}/episodes.parquet); open one with: {opened(args.out, result.table)}")
     for name, err in result.errors:
         print(f"objcomp-replay simulate: error: episode {name} failed: {err}", file=sys.stderr)
     return 1 if result.errors else 0

@@ -128,7 +128,7 @@ def run_loop(config: EpisodeConfig, frames: FrameSource, outcomes: OutcomeSource
             break
         step_times: dict[str, float] = {frames.stage: read_s}
         sim_state = frames.state()
-        percept, step_times["perceive"] = perceive_frame(frame)
+        percept, step_times["perceive"] = perceive_frame(frame, config)
         empty = ends.over_before_deciding(percept)
         if empty:  # nothing left to see: ends before a decision is made
             result.stop_reason = empty

@@ -25,7 +25,9 @@ from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop'
     MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
     moved_points, perceive_frame, record_step, run_step, step_workspace)
 from objcomp_replay.episode_rows import Tally, episode_row
+from objcomp_replay.episode.pair_model_choice import pair_model_record
 from objcomp_replay.errors import InputError
+from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.sources.sim import SimFrames, SimOutcomes, capture  # noqa: F401
@@ -94,7 +96,8 @@ def episode_name(config: EpisodeConfig) -> str:
 def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: str | None = None,
                 max_steps: int | None = None, width: int = 640, height: int = 480,
                 camera_noise: bool = False, mcmc: MCMCParams | None = None,
-                planner: PlannerConfig | None = None) -> EpisodeConfig:
+                planner: PlannerConfig | None = None, pair_model: Path | None = None
+                ) -> EpisodeConfig:
     """An EpisodeConfig with the task's defaults, validated so a bad option fails before any work."""
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
@@ -106,7 +109,8 @@ def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: s
         task=task, method=method, suite=suite or DEFAULT_SUITE[task], scene_index=scene_index,
         seed=seed, max_steps=max_steps or DEFAULT_MAX_STEPS[task], width=width, height=height,
         camera_noise=camera_noise, mcmc=asdict(mcmc or MCMCParams()),
-        planner=asdict(planner or PlannerConfig()), software_version=__version__)
+        planner=asdict(planner or PlannerConfig()), software_version=__version__,
+        perception=pair_model_record(pair_model))
 
 
 def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
@@ -138,6 +142,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     def add(stage: str, seconds: float) -> None:
         timings[stage] = timings.get(stage, 0.0) + seconds
 
+    add("compile", ensure_compiled())  # its own stage: never inside step 0's belief or decide
     t = time.perf_counter()
     world = SimWorld(spec, camera=camera, seed=config.seed)
     if start_state is not None:

@@ -12,6 +12,7 @@ Stages below this module: ``belief`` and ``planning``. Stages above: ``episode.l
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -50,13 +51,19 @@ class StepWriter(Protocol):
     def write_step(self, record: StepRecord) -> None: ...
 
 
-def perceive_frame(frame: Frame) -> tuple[Percept, float]:
-    """Perception of a recorded or rendered frame and its wall time (s); a frame carrying
-    external instance masks gets its patches from them (``perception.segmenters``)."""
+def perceive_frame(frame: Frame, config: EpisodeConfig | None = None,
+                   pair_model: Path | None = None) -> tuple[Percept, float]:
+    """Perception of a recorded or rendered frame (with the episode's pair model, when
+    ``config`` chose one; ``pair_model``: where that file is on this machine) and its wall time
+    (s); a frame carrying external instance masks gets its patches from them
+    (``perception.segmenters``)."""
+    from objcomp_replay.episode.pair_model_choice import perception_config
     from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
 
+    settings = perception_config(config, pair_model)
     t = time.perf_counter()
-    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera, masks=frame.masks)
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera, settings,
+                       masks=frame.masks)
     return percept, time.perf_counter() - t
 
 

@@ -118,9 +118,11 @@ def recorded_workspace(config: EpisodeConfig, record: StepRecord) -> Workspace:
 
 
 def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Workspace | None = None,
-                  perception: bool = True, exact: bool = False) -> StepVerdict:
+                  perception: bool = True, exact: bool = False,
+                  pair_model: Path | None = None) -> StepVerdict:
     """Replay one recorded step and list every difference, stage by stage (floats within the
-    tolerance are not differences unless ``exact``; see the module docstring)."""
+    tolerance are not differences unless ``exact``; see the module docstring), perception with
+    the episode's recorded pair model (``pair_model``: where that file is on this machine)."""
     workspace = workspace or recorded_workspace(config, record)
     verdict = StepVerdict(step=record.step, action=record.decision.action.label,
                           recorded_compute_s=sum(record.timings.get(s, 0.0)
@@ -133,7 +135,8 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
     by_stage.append(("seeds", [d for s, v in expected_seeds.items()
                                if (d := value_difference(f"seeds.{s}", record.seeds.get(s), v))]))
     if perception:
-        replayed, _ = perceive_frame(record.frame)  # as the loop perceived it (masks included)
+        # as the loop perceived it (masks included), with the recorded pair model
+        replayed, _ = perceive_frame(record.frame, config, pair_model)
         by_stage.append(("percept", percept_differences(record.percept, replayed, cmp)))
     budgeted = bool(config.planner and config.planner.get("time_budget_s"))
     iterations = record.decision.info.get("iterations") if budgeted else None
@@ -151,7 +154,7 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
 
 def verify_episode(path: str | Path, *, perception: bool = True, workspace: Workspace | None = None,
                    on_step: Callable[[StepVerdict], None] | None = None,
-                   exact: bool = False) -> VerifyResult:
+                   exact: bool = False, pair_model: Path | None = None) -> VerifyResult:
     """Verify every complete step of a recording.
 
     Opening errors (missing file, not an episode, unknown schema) raise. A cut or corrupt tail does
@@ -163,10 +166,14 @@ def verify_episode(path: str | Path, *, perception: bool = True, workspace: Work
     path = Path(path)
     reader = EpisodeReader(path)
     result = VerifyResult(path=path, config=reader.config, steps=[])
+    if perception:  # a missing or different pair model is named before any step is replayed
+        from objcomp_replay.episode.pair_model_choice import recorded_pair_model
+
+        recorded_pair_model(reader.config, pair_model)
     try:
         for record in reader.steps():
             verdict = verify_record(record, reader.config, workspace=workspace,
-                                    perception=perception, exact=exact)
+                                    perception=perception, exact=exact, pair_model=pair_model)
             result.steps.append(verdict)
             if on_step is not None:
                 on_step(verdict)

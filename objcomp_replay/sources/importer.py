@@ -44,11 +44,13 @@ class ImportResult:
 
 def real_config(suite: str, *, task: str, method: str, seed: int, n_frames: int, width: int,
                 height: int, mcmc: Mapping[str, Any] | None = None,
-                planner: Mapping[str, Any] | None = None) -> EpisodeConfig:
+                planner: Mapping[str, Any] | None = None,
+                pair_model: Path | None = None) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: one step per frame, suite ``<kind>:<name>``
     (``episode.step.REAL_SUITE_PREFIXES``: a real session's workspace comes from its percepts)."""
     from objcomp_replay import __version__
     from objcomp_replay.belief import MCMCParams
+    from objcomp_replay.episode.pair_model_choice import pair_model_record
     from objcomp_replay.episode.step import is_real_session
     from objcomp_replay.planning.manipulation.config import PlannerConfig
     from objcomp_replay.types import METHODS, TASKS
@@ -65,7 +67,8 @@ def real_config(suite: str, *, task: str, method: str, seed: int, n_frames: int,
     config = EpisodeConfig(task=task, method=method, suite=suite, scene_index=0, seed=int(seed),
                            max_steps=int(n_frames), width=int(width), height=int(height),
                            camera_noise=False, mcmc=mcmc_d, planner=planner_d,
-                           software_version=__version__)
+                           software_version=__version__,
+                           perception=pair_model_record(pair_model))
     if not is_real_session(config):  # pragma: no cover - a programming error
         raise ValueError(f"suite {suite!r} does not name a real session")
     return config
@@ -123,8 +126,11 @@ def import_episode(frames: FrameSource, outcomes: OutcomeSource, config: Episode
             progress(result.rows[-1])
 
     try:
+        from objcomp_replay.kernels import ensure_compiled
+
         loop = run_loop(config, frames, outcomes, (mcap, rerun), ends=RECORD_EVERY_FRAME,
-                        on_step=on_step)
+                        on_step=on_step,
+                        timings={"compile": ensure_compiled()})  # its own stage, not a step's
         mcap.write_summary(loop_summary(out.stem, loop, **source, frames=int(n_frames),
                                         dropped=dict(result.dropped)))
     except BaseException:  # leave no half-written episode behind
