@@ -114,3 +114,79 @@ def test_closing_across_the_seam_of_two_touching_bricks_lifts_both():
         assert ex.lifted_bodies == [a, b] and ex.n_lifted == 2 and ex.success
         with pytest.raises(InputError, match="not an object"):
             world.set_body_pose(world.table, [0, 0, 0])
+
+
+def test_planner_and_simulated_hand_read_one_gripper_spec():
+    """Issue 23: the planner's numbers are the simulated hand's numbers (not a copy of them)."""
+    from objcomp_replay.planning.manipulation.config import PlannerConfig
+    from objcomp_replay.planning.manipulation.gripper import GripperSpec
+    from objcomp_replay.sim.gripper import GripperConfig
+
+    hand = GripperConfig()
+    assert hand.hand == PlannerConfig().gripper() == GripperSpec()
+    assert (hand.max_opening, hand.finger_thickness, hand.open_margin) == (0.09, 0.012, 0.012)
+    with SimWorld(load_scene("search-v1", 0), camera=CameraConfig(320, 240), seed=0) as world:
+        # the built fingers are as thick as the spec says and open no wider than its maximum
+        import pybullet as p
+        shape = p.getCollisionShapeData(world.gripper.body, 0, physicsClientId=world.cid)[0]
+        assert np.isclose(shape[3][1], hand.finger_thickness)  # box dimensions (full extents)
+        world.gripper.set_fingers(1.0, 20.0)
+        assert world.gripper.finger_target == hand.max_opening / 2
+
+
+def test_recordings_without_open_margin_replay_with_their_old_blocking_box():
+    from dataclasses import asdict
+
+    from objcomp_replay.planning.manipulation.config import PlannerConfig
+
+    old = asdict(PlannerConfig())
+    del old["open_margin"]
+    assert PlannerConfig.from_recorded(old).open_margin == 0.0
+    assert PlannerConfig.from_recorded({}) == PlannerConfig()
+
+
+def _penetration_at_approach(world: SimWorld, position, yaw: float, opening: float) -> list[float]:
+    """Execute a grasp; at every teleport of the hand, the deepest overlap with any body (m)."""
+    import pybullet as p
+
+    depths: list[float] = []
+    hand = world.gripper
+    notify = hand._on_reset  # observe the world's own reset hook; the grasp is not altered
+
+    def observe() -> None:
+        d = 0.0
+        for body in range(p.getNumBodies(physicsClientId=world.cid)):
+            if body == hand.body:
+                continue
+            for c in p.getClosestPoints(hand.body, body, 0.0, physicsClientId=world.cid):
+                d = min(d, float(c[8]))
+        depths.append(d)
+        if notify is not None:
+            notify()
+
+    hand._on_reset = observe
+    try:
+        world.execute_grasp(position, yaw, opening, "off_table")
+    finally:
+        hand._on_reset = notify
+    return depths
+
+
+def test_the_approach_starts_above_a_tall_occluder_never_inside_it():
+    """A brick beside an 18 cm box (a search-v2-like occluder under the hand's palm): the hand must
+    appear above the box, not in it (on main it appeared at 0.12 m, 3 cm deep in the box)."""
+    tall = ObjectSpec(kind="box", name="tall", dims=(0.05, 0.08, 0.18), color="blue")
+    brick = ObjectSpec(kind="brick", name="b", parts=[PartSpec("2x1", "red")])
+    spec = SceneSpec("test", 0, "clearing", 1, [tall, brick], drop_radius=0.1)
+    with SimWorld(spec, seed=0) as world:
+        box, b = world.object_ids
+        world.set_body_pose(box, [0.0, 0.06, 0.09], settle=False)
+        world.set_body_pose(b, [0.0, 0.0, 0.00575])
+        top = world.body_aabb(box)[1][2]
+        assert top > 0.175
+        # close across the brick's 1.6 cm side along world y: the palm (9 cm + fingers) reaches
+        # over the tall box, the fingers do not
+        depths = _penetration_at_approach(world, [0.0, 0.0, 0.008], np.pi / 2, 0.016)
+        assert depths and min(depths) >= -1e-4, depths
+        assert world.location(box) == "table"
+        assert abs(world.body_pose(box)[0][2] - 0.09) < 0.005  # the box still stands

@@ -157,7 +157,7 @@ def mcmc_params(config: EpisodeConfig) -> MCMCParams:
 
 def planner_config(config: EpisodeConfig) -> PlannerConfig:
     """The episode's planner settings (the defaults when the config records none)."""
-    return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+    return PlannerConfig.from_recorded(config.planner)
 
 
 def step_seeds(config: EpisodeConfig, step: int) -> dict[str, int]:

@@ -31,11 +31,13 @@ def visible_points(frame: Frame, mask: np.ndarray) -> np.ndarray:
     return cam @ T[:3, :3].T + T[:3, 3]
 
 
-def planner_grasp_trials(n_scenes: int, config: Any, *, suite: str = "clearing-v1"
-                         ) -> dict[str, Any]:
+def planner_grasp_trials(n_scenes: int, config: Any, *, suite: str = "clearing-v1",
+                         gripper: Any = None, first: int = 0) -> dict[str, Any]:
     """Execute the planner's grasp for every visible body of ``n_scenes`` scenes; count lifts.
 
-    ``config`` is a ``PlannerConfig`` (its grid cell and gripper). Returns ``rows`` (one per
+    ``config`` is a ``PlannerConfig`` (its grid cell and gripper); ``gripper`` a simulator
+    ``GripperConfig`` (default: the one built from the same ``GripperSpec``); scenes ``first`` to
+    ``first + n_scenes - 1``. Returns ``rows`` (one per
     trial) and, for ``feasible`` / ``infeasible`` grasps by the blocking rule, their count ``n``
     and ``lift_rate`` (None without trials).
     """
@@ -43,9 +45,9 @@ def planner_grasp_trials(n_scenes: int, config: Any, *, suite: str = "clearing-v
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 
     rows = []
-    for scene in range(n_scenes):
+    for scene in range(first, first + n_scenes):
         world = SimWorld(load_scene(suite, scene), camera=CameraConfig(width=320, height=240),
-                         seed=0)
+                         seed=0, gripper=gripper)
         try:
             frame = world.render()
             if frame.gt_body is None:

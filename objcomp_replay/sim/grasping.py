@@ -1,7 +1,8 @@
 """The top-down grasp-and-place routine of the floating gripper.
 
-Sequence: appear above (x, y) at the approach height with the fingers open a little wider than
-asked, descend until a finger touches something or the closing height is reached (the fingertips reach ``tip_below_grasp_point`` lower, never
+Sequence: appear above (x, y) with the fingertips clear of the tallest body under the hand's
+footprint (``approach_start_height``; never inside an object) and the fingers open
+``GripperSpec.open_margin`` per side wider than asked, descend until a finger touches something or the closing height is reached (the fingertips reach ``tip_below_grasp_point`` lower, never
 below the table), close with the
 grip force, lift 20 cm, see which bodies rose with the hand, carry them over the destination,
 release and let the scene settle. "Which bodies rose" is measured, not assumed: closing across the
@@ -20,11 +21,30 @@ from objcomp_replay.types import Frame, GraspExecution
 if TYPE_CHECKING:  # pragma: no cover
     from objcomp_replay.sim.world import SimWorld
 
-OPEN_MARGIN = 0.012  # extra opening per side so the fingers clear the object on the way down
 CARRY_HEIGHT = 0.2  # hand height over the table while carrying
 RELEASE_HEIGHT = 0.12  # hand height over the table (or box floor) when letting go
 LIFT_FRACTION = 0.4  # a body whose lowest point rose this share of the lift went up with the hand
 CLOSE_STEPS = 72  # 0.3 s: the fingers close at finger_speed and the grip force builds up
+
+
+def approach_start_height(world: "SimWorld", x: float, y: float, hand_yaw: float) -> float:
+    """Height of the grasp point the descent starts from: ``approach_height``, or higher so that
+    the fingertips stand ``approach_clearance`` above the tallest body whose bounding box meets the
+    hand's footprint (the palm's rectangle at this yaw, a box over the whole height).
+
+    Bounding boxes overestimate a tilted body's top, so the start is never lower than needed.
+    Only movable objects and the two destination boxes count (the table is below every start).
+    """
+    c = world.gripper.cfg
+    hx, hy, _ = c.palm_half_extents()
+    cy, sy = abs(np.cos(hand_yaw)), abs(np.sin(hand_yaw))
+    ex, ey = cy * hx + sy * hy, sy * hx + cy * hy  # the rotated rectangle's axis-aligned extents
+    top = 0.0
+    for body in [*world.object_ids, world.red_box, world.green_box]:
+        lo, hi = world.body_aabb(body)
+        if lo[0] <= x + ex and hi[0] >= x - ex and lo[1] <= y + ey and hi[1] >= y - ey:
+            top = max(top, float(hi[2]))
+    return max(c.approach_height, top + c.approach_clearance + c.tip_below_grasp_point)
 
 
 def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, opening: float,
@@ -33,13 +53,13 @@ def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, open
     c = g.cfg
     t0 = world.sim_time
     objects = world.object_ids
-    half_open = min(c.max_opening / 2, max(opening, 0.0) / 2 + OPEN_MARGIN)
+    half_open = min(c.max_opening / 2, max(opening, 0.0) / 2 + c.open_margin)
     z_close = max(float(position[2]), c.min_tip_height + c.tip_below_grasp_point)
     x, y = float(position[0]), float(position[1])
 
     # approach and descend
     hand_yaw = yaw - np.pi / 2  # the hand closes along its own y axis; ``yaw`` is the closing direction
-    g.teleport([x, y, c.approach_height], hand_yaw, half_open)
+    g.teleport([x, y, approach_start_height(world, x, y, hand_yaw)], hand_yaw, half_open)
     world.step(5)
     g.move_to([x, y, z_close], c.descend_speed, stop_on=objects)
 

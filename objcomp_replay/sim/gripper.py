@@ -10,20 +10,26 @@ direction, so ``yaw`` is the rotation of the closing direction about world z.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pybullet as p
+
+from objcomp_replay.planning.manipulation.gripper import GripperSpec
 
 PARK_POSITION = (0.0, 0.0, 1.0)  # above everything and outside the camera's view
 
 
 @dataclass(frozen=True)
 class GripperConfig:
-    """Geometry and control of the gripper (metres, newtons, seconds)."""
+    """Geometry and control of the gripper (metres, newtons, seconds).
 
-    max_opening: float = 0.10
-    finger_thickness: float = 0.01
+    The numbers the planner also reasons with (maximum opening, finger thickness, how far the
+    fingers open beyond the contacts) are not repeated here: ``hand`` is the planner's
+    ``GripperSpec`` (one set, issue 23), read through the properties below.
+    """
+
+    hand: GripperSpec = field(default_factory=GripperSpec)
     finger_depth: float = 0.016  # extent along the gripper x axis
     finger_length: float = 0.05
     tip_below_grasp_point: float = 0.01
@@ -33,12 +39,31 @@ class GripperConfig:
     finger_speed: float = 0.2
     hold_force: float = 200.0  # constraint force that carries the hand
     friction: float = 1.5
-    approach_height: float = 0.12  # safe height above the table the descent starts from
+    approach_height: float = 0.12  # lowest height over the table the descent starts from
+    #: the descent starts with the fingertips this far above the tallest body under the hand's
+    #: footprint (or at approach_height, whichever is higher): never inside an object
+    approach_clearance: float = 0.02
     lift_height: float = 0.20
     descend_speed: float = 0.3
     lift_speed: float = 0.5
     carry_speed: float = 1.0
     stop_force: float = 2.0  # upward contact force that ends the descent
+
+    @property
+    def max_opening(self) -> float:
+        return self.hand.max_opening
+
+    @property
+    def finger_thickness(self) -> float:
+        return self.hand.finger_thickness
+
+    @property
+    def open_margin(self) -> float:
+        return self.hand.open_margin
+
+    def palm_half_extents(self) -> list[float]:
+        """Half extents of the palm box in the hand frame (x depth, y along closing, z)."""
+        return [self.finger_depth / 2, self.max_opening / 2 + self.finger_thickness + 0.005, 0.01]
 
 
 def yaw_quaternion(yaw: float) -> list[float]:
@@ -57,7 +82,7 @@ class FloatingGripper:
         c = cfg
         half_finger = [c.finger_depth / 2, c.finger_thickness / 2, c.finger_length / 2]
         z_finger = -c.tip_below_grasp_point + c.finger_length / 2
-        palm_half = [c.finger_depth / 2, c.max_opening / 2 + c.finger_thickness + 0.005, 0.01]
+        palm_half = c.palm_half_extents()
         z_palm = -c.tip_below_grasp_point + c.finger_length + 0.01
         grey = [0.3, 0.3, 0.32, 1.0]
         palm_col = p.createCollisionShape(p.GEOM_BOX, halfExtents=palm_half, collisionFramePosition=[0, 0, z_palm],
