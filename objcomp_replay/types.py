@@ -247,6 +247,9 @@ class EpisodeConfig:
     mcmc: dict[str, Any] = field(default_factory=dict)
     planner: dict[str, Any] = field(default_factory=dict)
     software_version: str = ""
+    #: the pair-model file perception scored patches with ("" = the default for the frame kind);
+    #: recorded in the config message's extra_json (no schema slot)
+    pair_model: str = ""
 
 
 @dataclass(frozen=True)

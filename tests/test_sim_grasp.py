@@ -134,17 +134,6 @@ def test_planner_and_simulated_hand_read_one_gripper_spec():
         assert world.gripper.finger_target == hand.max_opening / 2
 
 
-def test_recordings_without_open_margin_replay_with_their_old_blocking_box():
-    from dataclasses import asdict
-
-    from objcomp_replay.planning.manipulation.config import PlannerConfig
-
-    old = asdict(PlannerConfig())
-    del old["open_margin"]
-    assert PlannerConfig.from_recorded(old).open_margin == 0.0
-    assert PlannerConfig.from_recorded({}) == PlannerConfig()
-
-
 def _penetration_at_approach(world: SimWorld, position, yaw: float, opening: float) -> list[float]:
     """Execute a grasp; at every teleport of the hand, the deepest overlap with any body (m)."""
     import pybullet as p

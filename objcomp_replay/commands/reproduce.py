@@ -40,6 +40,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "fewer only for smoke tests)")
     p.add_argument("--no-agreement", action="store_true",
                    help="physics: skip the per-step counterfactual decisions of every method")
+    p.add_argument("--camera-noise", action="store_true",
+                   help="render the episodes' frames with the Kinect noise model (default: "
+                        "noise-free; recorded in each episode's config)")
+    p.add_argument("--pair-model", type=Path, default=None, metavar="PATH",
+                   help="perceive with this pair-model file (e.g. the real-frame "
+                        "datasets/models/pair_model_real.json) instead of the simulated one")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -57,17 +63,29 @@ def run(args: argparse.Namespace) -> int:
     exp = EXPERIMENTS[args.experiment]
     if args.recordings is not None and exp.kind != "model":
         raise InputError("--recordings only applies to --experiment search-model")
+    if args.recordings is not None and (args.camera_noise or args.pair_model is not None):
+        raise InputError("--camera-noise and --pair-model do not apply to --recordings (their "
+                         "frames and percepts are recorded)")
     t0 = time.perf_counter()
     errors: list[tuple[str, str]] = []
     extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else ""}
     workers = args.workers or 1
+    pair_model = ""
+    if args.pair_model is not None:
+        from objcomp_replay.perception.pipeline import get_pair_model
+
+        get_pair_model(args.pair_model)  # a missing or malformed file fails before any episode
+        pair_model = str(args.pair_model)  # as given: a recording names no machine's folders
+        extra["pair_model"] = pair_model
+    extra["camera_noise"] = bool(args.camera_noise)
     with backend_from_args(args) as backend:
         if exp.kind == "physics":
             scenes = check_scenes(exp, args.first, args.scenes)
             table, cf, errors = run_physics(exp, scenes, args.seed, args.runs, args.out,
                                             workers=workers, agreement=not args.no_agreement,
                                             progress=not args.quiet, max_steps=args.max_steps,
-                                            backend=backend)
+                                            backend=backend, camera_noise=args.camera_noise,
+                                            pair_model=pair_model)
         else:
             from objcomp_replay.replay.parallel import episode_paths
 
@@ -77,7 +95,8 @@ def run(args: argparse.Namespace) -> int:
                 scenes = check_scenes(exp, args.first, args.scenes)
                 paths = record_initial_scenes(exp, scenes, args.seed, args.out / "initial",
                                               workers=workers, progress=not args.quiet,
-                                              backend=backend)
+                                              backend=backend, camera_noise=args.camera_noise,
+                                              pair_model=pair_model)
             table = run_model(exp, paths, args.seed, args.runs, workers=workers,
                               max_steps=args.max_steps, backend=backend)
             cf = pd.DataFrame()

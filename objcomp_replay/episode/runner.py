@@ -79,7 +79,7 @@ def episode_name(config: EpisodeConfig) -> str:
 def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: str | None = None,
                 max_steps: int | None = None, width: int = 640, height: int = 480,
                 camera_noise: bool = False, mcmc: MCMCParams | None = None,
-                planner: PlannerConfig | None = None) -> EpisodeConfig:
+                planner: PlannerConfig | None = None, pair_model: str = "") -> EpisodeConfig:
     """An EpisodeConfig with the task's defaults, validated so a bad option fails before any work."""
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
@@ -91,7 +91,8 @@ def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: s
         task=task, method=method, suite=suite or DEFAULT_SUITE[task], scene_index=scene_index,
         seed=seed, max_steps=max_steps or DEFAULT_MAX_STEPS[task], width=width, height=height,
         camera_noise=camera_noise, mcmc=asdict(mcmc or MCMCParams()),
-        planner=asdict(planner or PlannerConfig()), software_version=__version__)
+        planner=asdict(planner or PlannerConfig()), software_version=__version__,
+        pair_model=str(pair_model))
 
 
 def capture(world: SimWorld) -> Frame:
@@ -149,7 +150,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
         for step in range(start_step, config.max_steps):
             step_times: dict[str, float] = {"render": pending_render}
             sim_state = world.snapshot()
-            percept, step_times["perceive"] = perceive_frame(frame)
+            percept, step_times["perceive"] = perceive_frame(frame, config.pair_model)
             empty = task.over_before_deciding(percept)
             if empty:  # nothing left to see: ends before a decision is made
                 result.stop_reason = empty

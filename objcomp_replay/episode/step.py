@@ -20,6 +20,7 @@ import numpy as np
 
 from objcomp_replay.belief import MCMCParams, estimate_belief
 from objcomp_replay.belief.occlusion import hypothesis_occlusion
+from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.policies import decide
 from objcomp_replay.planning.manipulation.success import HistorySuccessModel
@@ -50,13 +51,25 @@ class StepWriter(Protocol):
     def write_step(self, record: StepRecord) -> None: ...
 
 
-def perceive_frame(frame: Frame) -> tuple[Percept, float]:
-    """Perception of a recorded or rendered frame and its wall time (s)."""
+def perceive_frame(frame: Frame, pair_model: str = "") -> tuple[Percept, float]:
+    """Perception of a recorded or rendered frame and its wall time (s); ``pair_model`` (a file,
+    ``EpisodeConfig.pair_model``) scores the frame's patches instead of the default model."""
     from objcomp_replay.perception import perceive  # heavy; loaded when a step runs
 
     t = time.perf_counter()
-    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera)
+    percept = perceive(frame.rgb, frame.depth, frame.K, frame.T_world_camera,
+                       perception_config(pair_model))
     return percept, time.perf_counter() - t
+
+
+def perception_config(pair_model: str = "") -> PerceptionConfig | None:
+    """The perception settings of an episode: the defaults, or with ``pair_model`` scoring both
+    kinds of patch (a simulated frame's colour-edge patches and a real frame's surfaces)."""
+    if not pair_model:
+        return None
+    from pathlib import Path
+
+    return PerceptionConfig(pair_model_path=Path(pair_model), surface_pair_model_path=Path(pair_model))
 
 
 def record_step(record: StepRecord, writers: Sequence[StepWriter | None],
@@ -157,7 +170,7 @@ def mcmc_params(config: EpisodeConfig) -> MCMCParams:
 
 def planner_config(config: EpisodeConfig) -> PlannerConfig:
     """The episode's planner settings (the defaults when the config records none)."""
-    return PlannerConfig.from_recorded(config.planner)
+    return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
 
 
 def step_seeds(config: EpisodeConfig, step: int) -> dict[str, int]:

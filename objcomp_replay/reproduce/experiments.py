@@ -55,11 +55,16 @@ EXPERIMENTS: dict[str, Experiment] = {
 
 
 def episode_configs(exp: Experiment, scenes: range, seed: int, runs: int, methods=None,
-                    max_steps: int | None = None) -> list:
+                    max_steps: int | None = None, camera_noise: bool = False,
+                    pair_model: str = "") -> list:
+    """``camera_noise``: Kinect depth and colour noise on the rendered frames (issue 23 item 6;
+    the paper's experiments ran on a real sensor); ``pair_model``: perceive with this pair-model
+    file instead of the simulated one ("" keeps the default). Both are recorded in the config."""
     from objcomp_replay.episode.runner import make_config
 
     return [make_config(exp.task, m, i, seed + i + RUN_SEED_STRIDE * r, suite=exp.suite,
-                        max_steps=max_steps or exp.max_steps)
+                        max_steps=max_steps or exp.max_steps, camera_noise=camera_noise,
+                        pair_model=pair_model)
             for r in range(runs) for i in scenes for m in (methods or exp.methods)]
 
 
@@ -77,7 +82,8 @@ def check_scenes(exp: Experiment, first: int, n: int) -> range:
 
 def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path, *,
                 workers: int = 1, agreement: bool = True, progress: bool = True,
-                rrd: bool = False, max_steps: int | None = None, backend: Backend | None = None
+                rrd: bool = False, max_steps: int | None = None, backend: Backend | None = None,
+                camera_noise: bool = False, pair_model: str = ""
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
     """Episodes of every method, then every method's decisions on every recorded step (on
     ``backend``; default: ``workers`` local processes)."""
@@ -85,7 +91,8 @@ def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path,
     from objcomp_replay.replay.parallel import counterfactual_many
 
     rec = out / "episodes"
-    result = run_batch(episode_configs(exp, scenes, seed, runs, max_steps=max_steps), rec,
+    result = run_batch(episode_configs(exp, scenes, seed, runs, max_steps=max_steps,
+                                       camera_noise=camera_noise, pair_model=pair_model), rec,
                        workers=workers, rrd=rrd, progress=progress, backend=backend)
     cf = pd.DataFrame()
     if agreement and not result.table.empty:
@@ -98,12 +105,14 @@ def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path,
 
 def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, *,
                           workers: int = 1, progress: bool = True,
-                          backend: Backend | None = None) -> list[Path]:
+                          backend: Backend | None = None, camera_noise: bool = False,
+                          pair_model: str = "") -> list[Path]:
     """One-move Best-segmentation recordings of the scenes: their first step is the initial scene
     (frame, ground truth, percept, belief) the model experiment starts from."""
     from objcomp_replay.episode.batch import run_batch
 
-    configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1)
+    configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1,
+                              camera_noise=camera_noise, pair_model=pair_model)
     result = run_batch(configs, out, workers=workers, rrd=False, progress=progress,
                        backend=backend)
     if result.errors:
@@ -126,7 +135,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
     record = next(iter(reader.steps()), None)
     if record is None:
         raise InputError(f"{path} holds no complete step")
-    planner = PlannerConfig.from_recorded(config.planner)
+    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
     belief = record.belief
     if belief.hidden_prob is None:
         belief = hallucinate(belief, record.percept, step_workspace(config, record.percept))

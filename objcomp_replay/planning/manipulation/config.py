@@ -8,7 +8,6 @@ modules take (GripperSpec, SuccessParams, AttributeParams) are built from it on 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.attributes import AttributeParams
@@ -44,7 +43,6 @@ class PlannerConfig:
     finger_width: float = GripperSpec.finger_width
     finger_thickness: float = GripperSpec.finger_thickness
     block_z_tolerance: float = GripperSpec.block_z_tolerance
-    open_margin: float = GripperSpec.open_margin  # from_recorded: 0 for recordings made before it
     # grasp success
     p_max: float = 0.95
     occlusion_decay: float = 1.5
@@ -71,24 +69,10 @@ class PlannerConfig:
             raise InputError(f"PlannerConfig.discount must be in (0, 1], got {self.discount}")
         self.gripper(), self.success(), self.attributes()  # validate the grouped parameters
 
-    @classmethod
-    def from_recorded(cls, recorded: dict[str, Any] | None) -> "PlannerConfig":
-        """The config a recording was planned with (the defaults when it records none).
-
-        Fields added after a recording was made take the value that reproduces its plans, not
-        today's default: ``open_margin`` (issue 23) is 0 for a recording without it, which is the
-        blocking box every earlier plan used.
-        """
-        if not recorded:
-            return cls()
-        values = dict(recorded)
-        values.setdefault("open_margin", 0.0)
-        return cls(**values)
-
     def gripper(self) -> GripperSpec:
         return GripperSpec(max_opening=self.max_opening, finger_width=self.finger_width,
                            finger_thickness=self.finger_thickness,
-                           block_z_tolerance=self.block_z_tolerance, open_margin=self.open_margin)
+                           block_z_tolerance=self.block_z_tolerance)
 
     def success(self) -> SuccessParams:
         return SuccessParams(p_max=self.p_max, occlusion_decay=self.occlusion_decay,

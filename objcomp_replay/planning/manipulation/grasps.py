@@ -122,11 +122,9 @@ def grasp_line(grasp: Grasp) -> tuple[np.ndarray, np.ndarray]:
 def blocking_points(grasp: Grasp, other_points: np.ndarray, gripper: GripperSpec) -> np.ndarray:
     """Boolean mask of ``other_points`` that lie in a finger's vertical path above its contact.
 
-    Each finger descends with its inner face ``open_margin`` outside its contact: the box runs from
-    half a finger inside that face (contact-position error) to ``finger_thickness`` beyond it along
-    the closing direction, ``finger_width`` wide across it. A point inside that footprint and higher
-    than the contact (beyond ``block_z_tolerance``) is in the way. The simulator opens its fingers
-    from the same ``GripperSpec``, so the box is where the simulated fingers go.
+    Each finger descends just outside its contact: a box ``finger_thickness`` deep along the closing
+    direction (outwards from the contact) and ``finger_width`` wide across it. A point inside that
+    footprint and higher than the contact (beyond ``block_z_tolerance``) is in the way.
     """
     other = np.asarray(other_points, dtype=np.float64).reshape(-1, 3)
     if other.shape[0] == 0:
@@ -140,8 +138,7 @@ def blocking_points(grasp: Grasp, other_points: np.ndarray, gripper: GripperSpec
         rel = other[:, :2] - contact[:2]
         along = rel @ outward
         across = np.abs(rel @ perp)
-        mask |= ((along >= gripper.open_margin - 0.5 * gripper.finger_thickness)
-                 & (along <= gripper.open_margin + gripper.finger_thickness)
+        mask |= ((along >= -0.5 * gripper.finger_thickness) & (along <= gripper.finger_thickness)
                  & (across <= 0.5 * gripper.finger_width)
                  & (other[:, 2] > contact[2] + gripper.block_z_tolerance))
     return mask

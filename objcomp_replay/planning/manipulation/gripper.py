@@ -8,14 +8,15 @@ constants.
 Which numbers became the one set (issue 23): the planner's (9 cm maximum opening, 12 mm fingers)
 rather than the simulator's old ones (10 cm, 10 mm). Taking the simulator's would have changed
 the planner's feasibility and blocking tests and so every plan; taking the planner's keeps every
-plan bit for bit (and ``verify`` of recordings, which carry their planner numbers anyway) and
-moves only the simulated hand, which is the part the issue found wrong. The third number, how far
-each finger opens beyond its contact (``open_margin``), was a simulator constant the planner did
-not know (the fingers opened 2 x 12 mm wider than planned); it is now here, and the blocking box
-is placed from it (see ``planning.manipulation.grasps.blocking_points``), so the box moved
-12 mm outwards to where the simulated fingers really descend: plans whose blockers sit in the
-old or new box change (new recordings only; a recording without the field replays with 0, its
-old box, ``PlannerConfig.from_recorded``).
+plan bit for bit (and every recorded decision) and moves only the simulated hand, the part the
+issue found wrong. The third number, how far each finger opens beyond its contact
+(``open_margin``), was a simulator constant; it is a spec number now, read by the simulated hand.
+The planner's blocking box (``grasps.blocking_points``: half a finger inside the contact to one
+finger thickness outside) is left where it was, deliberately: placing it on the fingers' real
+sweep ([open_margin, open_margin + finger_thickness] outside the contact) changes plans, which
+this change was asked not to do, and whether the box should move is a planning choice to make
+with the blocking rule's own measurement (``sim.grasp_trials``, feasible vs infeasible lift
+rates) on training suites. Until then the box is a proxy for "a higher neighbour at the contact".
 """
 
 from __future__ import annotations
@@ -36,10 +37,8 @@ class GripperSpec:
     # (sensor noise on a flat top would otherwise make every object block itself)
     #: how far each finger's inner face stands outside its contact while the hand descends
     #: (metres; the simulator opens to opening / 2 + open_margin per side, capped at
-    #: max_opening / 2). The finger then sweeps [open_margin, open_margin + finger_thickness]
-    #: outwards of the contact, and the planner's blocking box covers that plus half a finger
-    #: inwards (contact-position error). 12 mm, the simulator's old constant: with 0 (the
-    #: planner's old implied box) the fingers land on the object's own top edge. Measured on
+    #: max_opening / 2). 12 mm, the simulator's old constant: with 0 (fingers at the contacts,
+    #: where the blocking box would hold them) they land on the object's own top edge. Measured on
     #: clearing-v1 scene 0 (training), planner PCA grasps on every visible body, 9 cm / 12 mm
     #: hand: 0 m lifts 4 of 15, 0.012 m lifts 10 of 15 (sim.grasp_trials.planner_grasp_trials with
     #: GripperConfig(hand=GripperSpec(open_margin=m))).
