@@ -117,3 +117,45 @@ def test_reproduce_search_physics_on_two_scenes(tmp_path):
                  "1", "--out", str(out), "--quiet"]) == 0
     table, _ = _outputs(out, METHODS, [0, 1])
     assert "occluders_removed" in table.columns
+
+
+def test_reproduce_refuses_a_bad_pair_model_and_world_options_with_recordings(tmp_path, capsys):
+    bad = tmp_path / "model.json"
+    bad.write_text("not json")
+    for path in (tmp_path / "missing.json", bad):
+        assert main(["reproduce", "--experiment", "clearing", "--scenes", "1",
+                     "--pair-model", str(path), "--out", str(tmp_path / "o")]) == 2
+    assert main(["reproduce", "--experiment", "search-model", "--scenes", "1", "--camera-noise",
+                 "--recordings", str(tmp_path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 3 and all("reproduce: error:" in line for line in err)
+    assert "pair model" in err[0] and "not JSON" in err[1] and "--camera-noise" in err[2]
+    assert not (tmp_path / "o" / "episodes").exists()
+
+
+def test_reproduce_with_camera_noise_and_the_real_pair_model_records_and_uses_them(tmp_path):
+    """Issue 23 item 6: the options reach the episodes (recorded in their config) and perception
+    really scored the frames with the given model (re-perceiving the recorded frame with it gives
+    the recorded pair probabilities; the default model does not)."""
+    from pathlib import Path
+
+    from objcomp_replay.episode.step import perception_config
+    from objcomp_replay.perception import perceive
+
+    real = Path(__file__).resolve().parent.parent / "datasets" / "models" / "pair_model_real.json"
+    out = tmp_path / "noisy"
+    assert main(["reproduce", "--experiment", "clearing", "--scenes", "1", "--max-steps", "1",
+                 "--camera-noise", "--pair-model", str(real), "--no-agreement", "--out", str(out),
+                 "--quiet"]) == 0
+    paths = sorted((out / "episodes").glob("*.mcap"))
+    assert len(paths) == 2
+    reader = EpisodeReader(paths[0])
+    assert reader.config.camera_noise and reader.config.pair_model == str(real)
+    rec = next(iter(reader.steps()))
+    f = rec.frame
+    again = perceive(f.rgb, f.depth, f.K, f.T_world_camera, perception_config(str(real)))
+    default = perceive(f.rgb, f.depth, f.K, f.T_world_camera)
+    assert np.array_equal(again.pair_prob, rec.percept.pair_prob)
+    assert rec.percept.pair_prob.size > 1 and not np.array_equal(default.pair_prob, again.pair_prob)
+    results = json.loads((out / "results.json").read_text())
+    assert results["camera_noise"] is True and results["pair_model"] == str(real)
