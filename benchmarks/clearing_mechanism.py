@@ -17,7 +17,7 @@ Every recorded step of both methods' episodes counts (a Maximum-utility step is 
 "would Best segmentation stop here"). Reported with Wilson 95 % intervals.
 
     python benchmarks/clearing_mechanism.py run OUT --scenes 8          # episodes (slow)
-    python benchmarks/clearing_mechanism.py count OUT [--real-pair]     # the table
+    python benchmarks/clearing_mechanism.py count OUT [--conditions sim,noise,real-pair]
 """
 
 from __future__ import annotations
@@ -83,16 +83,20 @@ def best_composition_offer(percept, belief, history, task: str, config) -> dict:
             "blocked": blocked, "repeat": repeat, "graspable": graspable}
 
 
-def count(folder: Path, real_pair: bool) -> list[dict]:
+def count(folder: Path, real_pair: bool, steps: int | None = None) -> list[dict]:
     from objcomp_replay.episode.step import believe_and_decide, planner_config
     from objcomp_replay.replay.reader import EpisodeReader
 
     rows = []
     for path in sorted(folder.glob("*.mcap")):
+        if not path.with_suffix(".row.json").exists():
+            continue  # still running (or interrupted): only finished episodes count
         reader = EpisodeReader(path)
         config = reader.config
         planner = planner_config(config)
         for rec in reader.steps():
+            if steps is not None and rec.step >= steps:
+                break
             percept, belief = rec.percept, rec.belief
             if real_pair:
                 from objcomp_replay.episode.step import perception_config
@@ -145,26 +149,31 @@ def main() -> None:
     r.add_argument("--conditions", default="sim,noise")
     c = sub.add_parser("count")
     c.add_argument("out", type=Path)
-    c.add_argument("--real-pair", action="store_true")
+    c.add_argument("--conditions", default="sim,noise,real-pair",
+                   help="which to count (real-pair re-perceives the sim frames: slow)")
+    c.add_argument("--results", type=Path, default=RESULTS)
+    c.add_argument("--steps", type=int, default=None,
+                   help="real-pair: only each episode's first STEPS steps (re-perception is slow)")
     args = ap.parse_args()
     if args.cmd == "run":
         run(args.out, args.scenes, args.first, args.seed, args.workers, args.suite,
             args.conditions.split(","))
         return
+    wanted = args.conditions.split(",")
     result = {}
     for name in ("sim", "noise"):
         folder = args.out / name / "episodes"
-        if folder.is_dir():
+        if name in wanted and folder.is_dir():
             result[name] = count(folder, False)
-    if args.real_pair and (args.out / "sim" / "episodes").is_dir():
-        result["real-pair"] = count(args.out / "sim" / "episodes", True)
+    if "real-pair" in wanted and (args.out / "sim" / "episodes").is_dir():
+        result["real-pair"] = count(args.out / "sim" / "episodes", True, args.steps)
     summary = {name: {"all": summarise(rows),
                       **{m: summarise([x for x in rows if x["method"] == m])
                          for m in sorted({x["method"] for x in rows})}}
                for name, rows in result.items()}
     print(json.dumps(summary, indent=1))
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({"folder": args.out.name, "summary": summary, "rows": result},
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(json.dumps({"folder": args.out.name, "summary": summary, "rows": result},
                                   indent=1))
 
 

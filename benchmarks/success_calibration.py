@@ -44,8 +44,12 @@ OCC_BINS = (0.0, 0.1, 0.3, 1.0001)  # occlusion of the grasped hypothesis
 OCC_LABELS = ("occ<0.1", "0.1-0.3", ">=0.3")
 
 
-def truth_prediction(rec, k: int, object_of: np.ndarray, table, config) -> float:
-    """The success model applied to the true object(s) under hypothesis ``k``'s grasp."""
+def truth_prediction(rec, k: int, object_of: np.ndarray, table, config
+                     ) -> tuple[float, float, float, bool]:
+    """The success model applied to the true object(s) under hypothesis ``k``'s grasp.
+
+    Returns (prediction, quality, occlusion of that object, feasible as the planner judged it);
+    the object is the one the model gives the best success (as the POMDP's dynamics pick it)."""
     from objcomp_replay.belief.occlusion import hypothesis_occlusion
     from objcomp_replay.planning.manipulation.grasps import top_down_grasp
     from objcomp_replay.planning.manipulation.quality import grasp_quality
@@ -53,12 +57,10 @@ def truth_prediction(rec, k: int, object_of: np.ndarray, table, config) -> float
 
     geo = table.geometry[k]
     if geo is None:
-        return 0.0
+        return 0.0, 0.0, 1.0, False
     ok = bool(table.feasible[k] and not table.blockers[k].any() and not table.repeat[k])
-    if not ok:
-        return 0.0
-    best = 0.0
-    for o in {int(object_of[p]) for p in table.hypotheses[k]} - {-1}:
+    best, best_q, best_occ = -1.0, 0.0, 1.0
+    for o in sorted({int(object_of[p]) for p in table.hypotheses[k]} - {-1}):
         patches = tuple(int(p) for p in np.flatnonzero(object_of == o))
         pts = rec.percept.points_of(patches)
         if pts.shape[0] < 3:
@@ -66,8 +68,10 @@ def truth_prediction(rec, k: int, object_of: np.ndarray, table, config) -> float
         target = top_down_grasp(pts, patches, cell=config.cell)
         q = grasp_quality(geo.grasp, target, line_tolerance=config.line_tolerance)
         occ = hypothesis_occlusion(rec.percept, patches)
-        best = max(best, float(success_probability(q, occ, config.success())))
-    return best
+        pred = float(success_probability(q, occ, config.success()))
+        if pred > best:
+            best, best_q, best_occ = pred, float(q), float(occ)
+    return (max(best, 0.0) if ok else 0.0), best_q, best_occ, ok
 
 
 def rows_of(path: Path) -> list[dict]:
@@ -95,7 +99,8 @@ def rows_of(path: Path) -> list[dict]:
                      "class": grasp_class(rec.belief.hypotheses[k], truth.object_of),
                      "occlusion": float(table.occlusion[k]),
                      "planned": planned,
-                     "truth": truth_prediction(rec, k, truth.object_of, table, planner),
+                     **dict(zip(("truth", "truth_quality", "truth_occlusion", "feasible"),
+                                truth_prediction(rec, k, truth.object_of, table, planner))),
                      "success": bool(rec.outcome.success),
                      "n_lifted": len(rec.outcome.lifted_bodies)})
     return rows
@@ -125,6 +130,32 @@ def table_md(t: pd.DataFrame) -> str:
     c = cell(t)
     lines.append(f"| all | all | {c['n']} | {c['realised']:.2f} [{c['lo']:.2f}, {c['hi']:.2f}] | "
                  f"{c['planned']:.2f} | {c['truth']:.2f} |")
+    return "\n".join(lines)
+
+
+def candidates_md(t: pd.DataFrame) -> str:
+    """Brier score of the truth-told model and of one-parameter variants, per class: the
+    quality enters as q ** gamma (gamma = 1 is the model; gamma = 0 ignores the grasp's fit to
+    the object, as a rigid object lifted by any part would)."""
+    from objcomp_replay.planning.manipulation.success import SuccessParams, occlusion_factor
+
+    params = SuccessParams()
+    y = t["success"].to_numpy(dtype=np.float64)
+    f = np.asarray(occlusion_factor(t["truth_occlusion"].to_numpy(), params))
+    ok = t["feasible"].to_numpy(dtype=bool)
+    q = t["truth_quality"].to_numpy(dtype=np.float64)
+    lines = ["| quality exponent gamma | Brier, all | " + " | ".join(
+        f"Brier, {c} (n={int((t['class'] == c).sum())})"
+        for c in ("object", "part", "merged") if (t["class"] == c).any()) + " |"]
+    lines.append("|---" * (1 + len(lines[0].split("|")) - 3) + "|")
+    for gamma in (1.0, 0.5, 0.25, 0.0):
+        pred = ok * f * q ** gamma
+        cells = [f"{np.mean((pred - y) ** 2):.3f}"]
+        for c in ("object", "part", "merged"):
+            m = (t["class"] == c).to_numpy()
+            if m.any():
+                cells.append(f"{np.mean((pred[m] - y[m]) ** 2):.3f}")
+        lines.append(f"| {gamma:g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -174,13 +205,15 @@ def main() -> None:
     ap.add_argument("--md", type=Path, default=None)
     ap.add_argument("--png", type=Path, default=None)
     args = ap.parse_args()
-    rows = [r for f in args.folders for p in sorted(f.glob("*.mcap")) for r in rows_of(p)]
+    rows = [r for f in args.folders for p in sorted(f.glob("*.mcap"))
+            if p.with_suffix(".row.json").exists() for r in rows_of(p)]  # finished episodes
     t = pd.DataFrame(rows)
     t["occ_bin"] = pd.cut(t["occlusion"], OCC_BINS, right=False, labels=OCC_LABELS).astype(str)
     md = table_md(t)
     print(md)
     by = t.groupby(["class"]).apply(lambda s: pd.Series(cell(s)), include_groups=False)
     print(by.to_string(float_format=lambda v: f"{v:.3f}"))
+    print(candidates_md(t))
     if args.md is not None:
         args.md.parent.mkdir(parents=True, exist_ok=True)
         args.md.write_text(md + "\n")
