@@ -41,6 +41,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "16; fewer only for smoke tests)")
     p.add_argument("--no-agreement", action="store_true",
                    help="physics: skip the per-step counterfactual decisions of every method")
+    p.add_argument("--camera-noise", action="store_true",
+                   help="render the episodes' frames with the Kinect noise model (default: "
+                        "noise-free; recorded in each episode's config)")
+    opt.add_pair_model_option(p)  # e.g. the real-frame datasets/models/pair_model_real.json
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -59,19 +63,27 @@ def run(args: argparse.Namespace) -> int:
     exp = EXPERIMENTS[args.experiment]
     if args.recordings is not None and exp.kind != "model":
         raise InputError("--recordings only applies to --experiment search-model")
+    if args.recordings is not None and (args.camera_noise or args.pair_model is not None):
+        raise InputError("--camera-noise and --pair-model do not apply to --recordings (their "
+                         "frames and percepts are recorded)")
     t0 = time.perf_counter()
     errors: list[tuple[str, str]] = []
     extra: dict = {"command": " ".join(sys.argv[1:]) if sys.argv else "",
                    "max_steps": args.max_steps or exp.max_steps, "runs": args.runs,
                    "seed": args.seed}
     workers = args.workers or 1
+    pair_model = args.pair_model  # checked when parsed: a missing or malformed file fails first
+    if pair_model is not None:
+        extra["pair_model"] = str(pair_model)  # as given (each episode records its file's digest)
+    extra["camera_noise"] = bool(args.camera_noise)
     with backend_from_args(args) as backend:
         if exp.kind == "physics":
             scenes = check_scenes(exp, args.first, args.scenes)
             table, cf, errors = run_physics(exp, scenes, args.seed, args.runs, args.out,
                                             workers=workers, agreement=not args.no_agreement,
                                             progress=not args.quiet, max_steps=args.max_steps,
-                                            backend=backend)
+                                            backend=backend, camera_noise=args.camera_noise,
+                                            pair_model=pair_model)
         else:
             from objcomp_replay.replay.parallel import episode_paths
 
@@ -81,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
                 scenes = check_scenes(exp, args.first, args.scenes)
                 paths = record_initial_scenes(exp, scenes, args.seed, args.out / "initial",
                                               workers=workers, progress=not args.quiet,
-                                              backend=backend)
+                                              backend=backend, camera_noise=args.camera_noise,
+                                              pair_model=pair_model)
             table = run_model(exp, paths, args.seed, args.runs, workers=workers,
                               max_steps=args.max_steps, backend=backend,
                               progress=not args.quiet)

@@ -38,10 +38,11 @@ class PlannerConfig:
     # grasp geometry
     cell: float = 0.004
     line_tolerance: float = 0.004
-    max_opening: float = 0.09
-    finger_width: float = 0.02
-    finger_thickness: float = 0.012
-    block_z_tolerance: float = 0.004
+    # the hand: defaults are GripperSpec's, the one set the simulated hand is built from too
+    max_opening: float = GripperSpec.max_opening
+    finger_width: float = GripperSpec.finger_width
+    finger_thickness: float = GripperSpec.finger_thickness
+    block_z_tolerance: float = GripperSpec.block_z_tolerance
     # grasp success
     p_max: float = 0.95
     occlusion_decay: float = 1.5
