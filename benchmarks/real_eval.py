@@ -132,6 +132,7 @@ def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
             models: dict | None) -> tuple[list[dict], dict]:
     """Every frame of one evaluation set through one pipeline."""
     from objcomp_replay.belief import estimate_belief
+    from objcomp_replay.belief.params import real_frame_params
     from objcomp_replay.perception import apply_pair_model, segment_frame
     from objcomp_replay.perception.pipeline import get_pair_model
     from objcomp_replay.seeding import stage_seed
@@ -145,7 +146,10 @@ def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
         seg = segment_frame(frame.rgb, frame.depth, frame.K, frame.T_world_camera, cfg)
         percept = apply_pair_model(seg, model, cfg.eps)
         t1 = time.perf_counter()
-        belief = estimate_belief(percept, [], params=params,
+        # the real-frame pair log-odds scale wherever the real-frame model scores the patches
+        real = models is not None or (cfg.pair_model_for(frame.T_world_camera is not None)
+                                      == cfg.surface_pair_model_path)
+        belief = estimate_belief(percept, [], params=real_frame_params(params) if real else params,
                                  seed=stage_seed(seed, 0, f"belief:{name}"))
         t2, c2 = time.perf_counter(), time.process_time()
         row, pairs = frame_row(percept, seg, belief, labels)

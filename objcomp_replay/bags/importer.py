@@ -69,9 +69,16 @@ class ImportResult:
 
 
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
-                     height: int) -> EpisodeConfig:
-    """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
+                     height: int, has_pose: bool | None = None) -> EpisodeConfig:
+    """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame.
+
+    Frames the real-frame pair model scores (``has_pose`` False, or None: no pose given) get
+    the belief's real-frame pair log-odds scale unless ``options.mcmc`` sets one; the config
+    records it, so a replay never depends on the current default.
+    """
     from objcomp_replay.belief import MCMCParams
+    from objcomp_replay.belief.params import REAL_FRAME_PAIR_LOGIT_SCALE
+    from objcomp_replay.perception.config import PerceptionConfig
     from objcomp_replay.planning.manipulation.policies import PlannerConfig
 
     if options.task not in TASKS:
@@ -79,7 +86,11 @@ def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: in
     if options.method not in METHODS:
         raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
     try:
-        mcmc = asdict(MCMCParams(**options.mcmc))
+        pc = PerceptionConfig()
+        posed = options.camera_pose is not None if has_pose is None else has_pose
+        real = pc.pair_model_for(posed) == pc.surface_pair_model_path
+        mcmc = asdict(MCMCParams(**{**({"pair_logit_scale": REAL_FRAME_PAIR_LOGIT_SCALE}
+                                       if real else {}), **options.mcmc}))
         planner = asdict(PlannerConfig(**options.planner))
     except TypeError as exc:
         raise InputError(f"bad MCMC or planner setting: {exc}") from None
@@ -203,7 +214,8 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
         frames = iter_frames(source, plan, camera_pose=options.camera_pose)
         first = next(frames)
         h, w = first.frame.shape
-        config = make_real_config(bag, options, plan.n_frames, w, h)
+        config = make_real_config(bag, options, plan.n_frames, w, h,
+                                  has_pose=first.frame.T_world_camera is not None)
         result = ImportResult(out=out, config=config, n_frames=plan.n_frames,
                               dropped=dict(plan.dropped), rows=[], damage=list(source.damage))
         out.parent.mkdir(parents=True, exist_ok=True)

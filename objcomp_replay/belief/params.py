@@ -6,7 +6,7 @@ named field here rather than a constant buried in the code, so a replay can vary
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 
 @dataclass(frozen=True)
@@ -20,6 +20,28 @@ class MCMCParams:
     factorise_groups: bool = True  # sample each independent group on its own (same distribution)
     random_start_p_on: float = 0.5  # P(delta = 1) of each connection in a random CFTP start state
     dedup_every: int = 16  # CFTP merges identical chains every this many steps (speed only)
+    # tau: Algorithm 1's D sums tau * log(P(c=0)/P(c=1)) over U x V, i.e. the belief's
+    # compositions follow prod_ij P(c_ij)^tau. The pair probabilities are calibrated one pair at
+    # a time, but the product multiplies every in-group pair of two components as if each were
+    # independent evidence; pairs of the same two surfaces are not, so the product counts their
+    # evidence several times (composite likelihood) and the belief ends more certain than its
+    # input. tau < 1 is the usual magnitude correction of a composite likelihood. 1.0 (the paper,
+    # every simulated episode and every recording made before the field existed) leaves the
+    # chain bit for bit as before; real frames scored by the real-frame pair model use
+    # REAL_FRAME_PAIR_LOGIT_SCALE (below), chosen by cross-validation on the OSD learn split
+    pair_logit_scale: float = 1.0
+
+
+#: ``pair_logit_scale`` where the real-frame pair model scores the patches (frames without a
+#: camera pose, ``datasets/models/pair_model_real.json``). Chosen by
+#: ``benchmarks/belief_calibration.py`` on the 45 OSD learn frames only, 5 folds by frame, one-
+#: standard-error rule towards 1: MEASUREMENT_PENDING
+REAL_FRAME_PAIR_LOGIT_SCALE = 1.0
+
+
+def real_frame_params(params: MCMCParams | None = None) -> MCMCParams:
+    """``params`` (default: the paper's) with the real-frame pair log-odds scale."""
+    return replace(params or MCMCParams(), pair_logit_scale=REAL_FRAME_PAIR_LOGIT_SCALE)
 
 
 @dataclass(frozen=True)

@@ -68,6 +68,8 @@ def _check_params(params: MCMCParams) -> None:
         raise InputError(f"t_max must be >= 2, got {params.t_max}")
     if params.dedup_every < 1:
         raise InputError(f"dedup_every must be >= 1, got {params.dedup_every}")
+    if not (np.isfinite(params.pair_logit_scale) and params.pair_logit_scale > 0.0):
+        raise InputError(f"pair_logit_scale must be a positive number, got {params.pair_logit_scale}")
     if not 0.0 <= params.random_start_p_on <= 1.0:
         raise InputError("random_start_p_on must lie in [0, 1]")
 
@@ -134,6 +136,8 @@ def sample_compositions(pair_prob: np.ndarray, edges: np.ndarray, *, n_samples: 
             # numpy's log, as the per-group kernels always had; non-finite entries (only the
             # diagonal, never used, can be degenerate) are zeroed in the compiled call
             lr = np.log1p(-sub) - np.log(sub)
+            if params.pair_logit_scale != 1.0:  # 1.0: the paper's chain, untouched bit for bit
+                lr = lr * params.pair_logit_scale
             # as group_seeds(seed, n_groups)[g]; groups without connections need no generator.
             # One compiled call per group: a numba typed list of generators costs more to build
             # than these calls (each unboxes one generator)

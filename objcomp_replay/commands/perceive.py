@@ -70,9 +70,14 @@ def run(args: argparse.Namespace) -> int:
     pc = perceive(rgb, depth, K, T)
     belief = None
     if not args.no_belief:
-        from objcomp_replay.belief import estimate_belief
+        from objcomp_replay.belief import MCMCParams, estimate_belief
+        from objcomp_replay.belief.params import real_frame_params
+        from objcomp_replay.perception.config import PerceptionConfig
 
-        belief = estimate_belief(pc, [], seed=args.seed)
+        cfg = PerceptionConfig()
+        real = cfg.pair_model_for(T is not None) == cfg.surface_pair_model_path
+        belief = estimate_belief(pc, [], seed=args.seed,
+                                 params=real_frame_params() if real else MCMCParams())
     write_overlay(args.png, rgb, pc, belief)
     composition = ""
     if belief is not None and belief.labels.shape[0]:
