@@ -12,9 +12,11 @@ marginals for each tau of a grid, beside the Brier of the pair model it reads:
   error rule on the pooled belief Brier (``choose``): the tau nearest 1, the paper's chain,
   among those within one frame-level standard error of the lowest.
 * **nested CV of the choice** -- for each outer fold k, tau is chosen by the same rule on the
-  other four folds alone, each of them scored by a model trained without fold k *and* itself
-  (inner models), and then applied to fold k scored by the model trained without fold k. The
-  pooled held-out Brier is what choosing tau this way is worth on frames it never saw.
+  other four folds alone and applied to fold k (scored by the model trained without fold k): the
+  pooled held-out Brier is what choosing tau this way is worth on frames the choice never saw.
+  By default the four folds' results are those of the selection curve, whose pair models had
+  fold k among their training frames (fold k's labels reach the choice only through them);
+  ``--full-nested`` scores them with inner models trained without fold k too.
 
 No OSD test frame is read: the held-out report on test frames is ``real_eval.py``'s job, run
 once with the chosen setting. Beliefs use the default MCMC parameters and the seed derivation of
@@ -22,6 +24,7 @@ once with the chosen setting. Beliefs use the default MCMC parameters and the se
 
     .venv/bin/python benchmarks/belief_calibration.py [--data ../shared/data] [--seed S]
                                                       [--scales 0.5,0.6,...] [--no-nested]
+                                                      [--full-nested] [--model-card]
 
 Writes benchmarks/results/belief_calibration.json.
 """
@@ -146,6 +149,31 @@ def curve_of(parts: dict[float, list[dict]]) -> dict[float, float]:
     return {t: pooled_brier(p, "belief") for t, p in parts.items()}
 
 
+def model_card_entry(result: dict) -> dict:
+    """The choice and its measurement as ``pair_model_real.meta.json`` keeps them."""
+    sel = result["selection"]
+    nested = result["nested"] or {}
+    return {"pair_logit_scale": result["chosen"],
+            "chosen_by": "benchmarks/belief_calibration.py", "data": result["data"],
+            "frames": len(result["frames"]), "folds": result["folds"],
+            "grouped_by": result["grouped_by"], "rule": result["rule"], "seed": result["seed"],
+            "pooled_brier_out_of_fold": {
+                "pair_model": sel["1.0"]["pair_brier"],
+                "belief_by_tau": {t: r["belief_brier"] for t, r in sel.items()},
+                "se_vs_best_by_tau": {t: r["se_vs_best"] for t, r in sel.items()}},
+            "nested_cv": {k: nested[k] for k in ("belief_brier", "belief_brier_tau_1",
+                                                 "pair_brier") if k in nested},
+            "nested_cv_tau_per_fold": [f["tau"] for f in nested.get("folds", [])]}
+
+
+def write_model_card(result: dict, meta_path: Path) -> None:
+    """Merge the entry into the model's meta file (retraining rewrites that file without it,
+    and tests/test_belief_tempering.py then asks for the choice to be made again)."""
+    meta = json.loads(meta_path.read_text())
+    meta["belief_calibration"] = model_card_entry(result)
+    meta_path.write_text(json.dumps(meta, indent=2, sort_keys=True))  # as save_pair_model
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", type=Path, default=DEFAULT_DATA, help="the shared data folder")
@@ -153,8 +181,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scales", default=",".join(str(s) for s in SCALES),
                     help="comma-separated tau grid (positive)")
     ap.add_argument("--no-nested", action="store_true", help="selection curve only")
+    ap.add_argument("--full-nested", action="store_true",
+                    help="inner pair models trained without the held-out fold too (20 more "
+                         "models and four times the beliefs)")
     ap.add_argument("--out", type=Path,
                     default=REPO / "benchmarks" / "results" / "belief_calibration.json")
+    ap.add_argument("--model-card", action="store_true",
+                    help="also write the choice into datasets/models/pair_model_real.meta.json")
     args = ap.parse_args(argv)
     try:
         scales = tuple(sorted({float(s) for s in args.scales.split(",") if s}))
@@ -233,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
 
     nested = None
     if not args.no_nested:
+        fold_of_frame = dict(zip(frames.names, frames.fold.tolist()))
         held_parts: list[dict] = []
         base_parts: list[dict] = []
         per_fold = []
@@ -241,20 +275,25 @@ def main(argv: list[str] | None = None) -> int:
             for j in folds:
                 if j == k:
                     continue
-                m = train_without(frames, {k, j}, settings)
-                part = score_frames(frames, frames.fold == j, m, scales, params, args.seed,
-                                    cfg.eps)
+                if args.full_nested:  # fold j scored by a model that never saw fold k either
+                    m = train_without(frames, {k, j}, settings)
+                    part = score_frames(frames, frames.fold == j, m, scales, params, args.seed,
+                                        cfg.eps)
+                else:  # fold j's out-of-fold results of the selection curve
+                    part = {t: [f for f in sel[t] if fold_of_frame[f["frame"]] == j]
+                            for t in scales}
                 for t in scales:
                     inner[t] += part[t]
             inner_curve = curve_of(inner)
             tau_k, _ = choose(inner)
-            held_parts += [f for f in sel[tau_k] if frames.fold[frames.names.index(f["frame"])] == k]
-            base_parts += [f for f in sel[1.0] if frames.fold[frames.names.index(f["frame"])] == k]
+            held_parts += [f for f in sel[tau_k] if fold_of_frame[f["frame"]] == k]
+            base_parts += [f for f in sel[1.0] if fold_of_frame[f["frame"]] == k]
             per_fold.append({"fold": k, "tau": tau_k, "inner_curve": inner_curve})
             print(f"outer fold {k}: tau {tau_k} chosen on the other folds "
                   f"(inner Brier {inner_curve[tau_k]:.4f} vs {inner_curve[1.0]:.4f} at tau 1)",
                   flush=True)
-        nested = {"belief_brier": pooled_brier(held_parts, "belief"),
+        nested = {"inner_models": bool(args.full_nested),
+                  "belief_brier": pooled_brier(held_parts, "belief"),
                   "belief_brier_tau_1": pooled_brier(base_parts, "belief"),
                   "pair_brier": pooled_brier(held_parts, "pair"), "folds": per_fold}
         print(f"nested CV (tau chosen without the held-out fold): belief Brier "
@@ -272,6 +311,10 @@ def main(argv: list[str] | None = None) -> int:
               "seconds": time.perf_counter() - t0}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, default=float))
+    if args.model_card:
+        meta = cfg.surface_pair_model_path.with_name(cfg.surface_pair_model_path.stem + ".meta.json")
+        write_model_card(json.loads(args.out.read_text()), meta)
+        print(f"wrote the choice into {meta.name}")
     print(f"wrote {args.out.relative_to(REPO) if args.out.is_relative_to(REPO) else args.out} "
           f"in {result['seconds']:.1f} s")
     return 0

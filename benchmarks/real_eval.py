@@ -19,6 +19,9 @@ P(c_ij = 1) over all evaluated patch pairs, split by where the pairs lie (differ
 groups, a candidate connection, joined only through other patches); patches per true object;
 patch purity (share of patches with >= 95% of their pixels on one label); perceive + belief
 seconds on one thread (CPU seconds, which the time target is checked on, and wall seconds).
+The belief runs with the real-frame pair log-odds scale (``belief.params.real_frame_params``,
+chosen by ``benchmarks/belief_calibration.py`` on the learn split) wherever the real-frame model
+scores the patches, with the paper's chain elsewhere.
 "Pooled" figures are means over frames as the OSD/OCID papers average them, the share at 0.75 also
 over all objects, AUC and Brier over all pairs.
 
@@ -317,7 +320,10 @@ def main(argv: list[str] | None = None) -> int:
                 "met": bool(d["belief_brier_pooled"] <= d["pair_brier_pooled"])}
             print(f"targets {key}: " + ", ".join(
                 f"{k} {'met' if v['met'] else 'NOT met'}" for k, v in verdict[key].items()))
-    result = {"params": asdict(params), "seed": args.seed, "quick": args.quick, "rows": rows,
+    from objcomp_replay.belief.params import REAL_FRAME_PAIR_LOGIT_SCALE
+
+    result = {"params": asdict(params), "real_frame_pair_logit_scale": REAL_FRAME_PAIR_LOGIT_SCALE,
+              "seed": args.seed, "quick": args.quick, "rows": rows,
               "summary": summary, "targets": verdict, "seconds": time.perf_counter() - t}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(result, indent=2, default=float))

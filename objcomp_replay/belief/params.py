@@ -34,8 +34,11 @@ class MCMCParams:
 
 #: ``pair_logit_scale`` where the real-frame pair model scores the patches (frames without a
 #: camera pose, ``datasets/models/pair_model_real.json``). Chosen by
-#: ``benchmarks/belief_calibration.py`` on the 45 OSD learn frames only, 5 folds by frame, one-
-#: standard-error rule towards 1: MEASUREMENT_PENDING
+#: ``benchmarks/belief_calibration.py`` on the 45 OSD learn frames only (out-of-fold pair
+#: models, 5 folds by frame), the tau nearest 1 within one frame-level standard error of the
+#: lowest pooled belief Brier: tau 0.5 / 0.8 / 1.0 / 1.2 / 2.0 -> 0.0327 / 0.0310 / 0.0307 /
+#: 0.0304 / 0.0301 (SE of 2.0 vs 1.0: 0.0007), the pair model 0.0364. Tempering does not help
+#: (the model card, datasets/models/README.md, says why), so real frames keep the paper's chain
 REAL_FRAME_PAIR_LOGIT_SCALE = 1.0
 
 
