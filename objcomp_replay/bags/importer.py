@@ -46,11 +46,22 @@ class ImportOptions:
 
 
 def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: int,
-                     height: int) -> EpisodeConfig:
-    """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
+                     height: int, has_pose: bool | None = None) -> EpisodeConfig:
+    """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame.
+
+    Frames the real-frame pair model scores (``has_pose`` False, or None and no pose given) get
+    the belief's real-frame pair log-odds scale unless ``options.mcmc`` sets one
+    (``belief.params.real_frame_mcmc``); the config records it, so a replay never depends on
+    the current default.
+    """
+    from objcomp_replay.belief.params import real_frame_mcmc
+
+    posed = (options.camera_pose is not None or bool(options.topics.pose)) if has_pose is None \
+        else has_pose
     return real_config(f"bag:{bag.name}", task=options.task, method=options.method,
                        seed=options.seed, n_frames=n_frames, width=width, height=height,
-                       mcmc=options.mcmc, planner=options.planner, pair_model=options.pair_model)
+                       mcmc=real_frame_mcmc(options.mcmc, posed, options.pair_model),
+                       planner=options.planner, pair_model=options.pair_model)
 
 
 def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,

@@ -6,7 +6,9 @@ named field here rather than a constant buried in the code, so a replay can vary
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+from typing import Any
 
 
 @dataclass(frozen=True)
@@ -20,6 +22,42 @@ class MCMCParams:
     factorise_groups: bool = True  # sample each independent group on its own (same distribution)
     random_start_p_on: float = 0.5  # P(delta = 1) of each connection in a random CFTP start state
     dedup_every: int = 16  # CFTP merges identical chains every this many steps (speed only)
+    # tau: Algorithm 1's D sums tau * log(P(c=0)/P(c=1)) over U x V, i.e. the belief's
+    # compositions follow prod_ij P(c_ij)^tau. The pair probabilities are calibrated one pair at
+    # a time, but the product multiplies every in-group pair of two components as if each were
+    # independent evidence; pairs of the same two surfaces are not, so the product counts their
+    # evidence several times (composite likelihood) and the belief ends more certain than its
+    # input. tau < 1 is the usual magnitude correction of a composite likelihood. 1.0 (the paper,
+    # every simulated episode and every recording made before the field existed) leaves the
+    # chain bit for bit as before; real frames scored by the real-frame pair model use
+    # REAL_FRAME_PAIR_LOGIT_SCALE (below), chosen by cross-validation on the OSD learn split
+    pair_logit_scale: float = 1.0
+
+
+#: ``pair_logit_scale`` where the real-frame pair model scores the patches (frames without a
+#: camera pose, ``datasets/models/pair_model_real.json``). Chosen by
+#: ``benchmarks/belief_calibration.py`` on the 45 OSD learn frames only (out-of-fold pair
+#: models, 5 folds by frame), the tau nearest 1 within one frame-level standard error of the
+#: lowest pooled belief Brier: tau 0.5 / 0.8 / 1.0 / 1.2 / 2.0 -> 0.0327 / 0.0310 / 0.0307 /
+#: 0.0304 / 0.0301 (SE of 2.0 vs 1.0: 0.0007), the pair model 0.0364. Tempering does not help
+#: (the model card, datasets/models/README.md, says why), so real frames keep the paper's chain
+REAL_FRAME_PAIR_LOGIT_SCALE = 1.0
+
+
+def real_frame_params(params: MCMCParams | None = None) -> MCMCParams:
+    """``params`` (default: the paper's) with the real-frame pair log-odds scale."""
+    return replace(params or MCMCParams(), pair_logit_scale=REAL_FRAME_PAIR_LOGIT_SCALE)
+
+
+def real_frame_mcmc(mcmc: Mapping[str, Any] | None, has_pose: bool,
+                    pair_model: object | None = None) -> dict[str, Any]:
+    """An imported session's MCMC overrides: the real-frame pair log-odds scale where the shipped
+    real-frame pair model scores the frames (no camera pose, no ``--pair-model``), unless the
+    user's ``mcmc`` sets one; otherwise ``mcmc`` as given."""
+    chosen = dict(mcmc or {})
+    if has_pose or pair_model is not None:
+        return chosen
+    return {"pair_logit_scale": REAL_FRAME_PAIR_LOGIT_SCALE, **chosen}
 
 
 @dataclass(frozen=True)
