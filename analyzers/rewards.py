@@ -11,19 +11,23 @@ import pandas as pd
 from scipy import stats
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import METHODS
 
 REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
 
 
 def method_order(methods: list[str] | pd.Index | np.ndarray) -> list[str]:
-    """Methods in the paper's order (simplest first), unknown names after them alphabetically.
+    """The methods present, in the registry's order (``objcomp_replay.methods``: the paper's,
+    simplest first, then plugins by the ``order`` they declare); InputError for a name the
+    registry does not know.
 
     The order is also the one-sided hypothesis of the paper: each method should beat those before it.
     """
+    from objcomp_replay.methods import get, names
+
     present = list(dict.fromkeys(str(m) for m in methods))
-    known = [m for m in METHODS if m in present]
-    return known + sorted(m for m in present if m not in METHODS)
+    for m in present:
+        get(m)
+    return [m for m in names() if m in present]
 
 
 def check_episode_table(table: pd.DataFrame) -> None:

@@ -106,7 +106,8 @@ class SignificanceReport:
 def significance_tests(table: pd.DataFrame, *, p_adjust: str = "holm") -> SignificanceReport:
     """Per task: Kruskal-Wallis (+ Conover) over all methods, and a one-sided U test for each pair.
 
-    The U tests take the paper's order as the hypothesis (a later method in ``METHODS`` earns more),
+    The U tests take the registry's order as the hypothesis (a method later in ``method_order``,
+    i.e. of a larger ``Method.order``, earns more),
     fixed before looking at the data, so their p-values mean what they say.
     """
     check_episode_table(table)

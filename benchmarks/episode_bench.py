@@ -17,7 +17,9 @@ import time
 from pathlib import Path
 
 from objcomp_replay.episode.runner import make_config, run_episode
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import builtin_names
+
+METHODS = tuple(builtin_names())  # the paper's four
 
 STAGES = ("render", "perceive", "belief", "decide", "execute", "record")
 

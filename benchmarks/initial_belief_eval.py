@@ -40,7 +40,7 @@ from objcomp_replay.episode.runner import capture
 from objcomp_replay.perception import perceive
 from objcomp_replay.perception.candidates import groups_of
 from objcomp_replay.perception.config import PerceptionConfig
-from objcomp_replay.planning.success import HistorySuccessModel
+from objcomp_replay.planning.manipulation.success import HistorySuccessModel
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.sim.visibility import HIDDEN_BEHIND_SHARE, hidden_behind, object_masks_alone

@@ -27,14 +27,18 @@ from pathlib import Path
 import numpy as np
 
 from objcomp_replay.belief import estimate_belief
-from objcomp_replay.planning import HistorySuccessModel, PlannerConfig, decide
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.methods import decide
+from objcomp_replay.planning.manipulation import HistorySuccessModel, PlannerConfig
+from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
-from objcomp_replay.planning.synthetic import make_percept, pile
+from objcomp_replay.planning.manipulation.synthetic import make_percept, pile
 from objcomp_replay.sim.grasp_trials import planner_grasp_trials
-from objcomp_replay.types import METHODS, TASKS, Workspace
+from objcomp_replay.methods import builtin_names
+from objcomp_replay.types import TASKS, Workspace
+
+METHODS = tuple(builtin_names())  # the paper's four
 
 OUT = Path(__file__).resolve().parent / "results" / "planning_bench.json"
 

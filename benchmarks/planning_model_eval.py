@@ -31,13 +31,13 @@ from pathlib import Path
 import numpy as np
 
 from objcomp_replay.belief import estimate_belief
-from objcomp_replay.planning import HistorySuccessModel, PlannerConfig
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.planning.manipulation import HistorySuccessModel, PlannerConfig
+from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
-from objcomp_replay.reproduce.model_rollout import RestrictedActions
-from objcomp_replay.planning.synthetic import make_percept, pile
+from objcomp_replay.planning.manipulation.particles import RestrictedActions
+from objcomp_replay.planning.manipulation.synthetic import make_percept, pile
 from objcomp_replay.types import Action
 
 OUT = Path(__file__).resolve().parent / "results" / "planning_model_eval.json"

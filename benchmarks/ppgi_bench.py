@@ -43,10 +43,10 @@ from typing import Any
 
 import numpy as np
 
-from objcomp_replay.planning import PlannerConfig
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.planning.manipulation import PlannerConfig
+from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems import RockSample, RockSampleMDPLeaf, Tiger
 from objcomp_replay.planning.problems.rocksample_episode import (

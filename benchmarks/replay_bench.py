@@ -31,7 +31,9 @@ from objcomp_replay.episode.runner import make_config, run_episode  # noqa: E402
 from objcomp_replay.replay.counterfactual import counterfactual_episode, step_rows  # noqa: E402
 from objcomp_replay.replay.reader import EpisodeReader  # noqa: E402
 from objcomp_replay.replay.verify import verify_episode  # noqa: E402
-from objcomp_replay.types import METHODS  # noqa: E402
+from objcomp_replay.methods import builtin_names  # noqa: E402
+
+METHODS = tuple(builtin_names())  # the paper's four
 
 COMPUTE = ("perceive", "belief", "decide")
 

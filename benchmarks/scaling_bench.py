@@ -41,7 +41,9 @@ from objcomp_replay.episode.runner import make_config, run_episode  # noqa: E402
 from objcomp_replay.execution import Job, LocalBackend, run_jobs  # noqa: E402
 from objcomp_replay.execution.ray_backend import RayBackend, import_ray  # noqa: E402
 from objcomp_replay.replay.parallel import episode_paths, verify_many  # noqa: E402
-from objcomp_replay.types import METHODS  # noqa: E402
+from objcomp_replay.methods import builtin_names  # noqa: E402
+
+METHODS = tuple(builtin_names())  # the paper's four
 
 
 def load() -> float:

@@ -60,7 +60,7 @@ from analyzers.timing import ALL_STAGES, mean_step_timings
 from objcomp_replay.replay.counterfactual import counterfactual_episode
 from objcomp_replay.replay.query import Recordings
 from objcomp_replay.replay.reader import EpisodeReader
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import names as method_names
 
 
 def show(fig) -> None:
@@ -85,7 +85,7 @@ recs.steps[["step", "n_patches", "n_compositions", "entropy", "top_prob", "actio
 if TABLE.exists():
     cf = pd.read_parquet(TABLE)
 else:
-    cf = counterfactual_episode(EPISODE, list(METHODS)).table
+    cf = counterfactual_episode(EPISODE, method_names()).table
 cf[["step", "method", "action", "value", "stop", "agrees", "value_of_executed"]]
 
 # %% [markdown]

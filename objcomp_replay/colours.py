@@ -1,19 +1,19 @@
-"""Colours that mean the same thing in every figure and viewer panel (RGB 0-255): one per method,
-so a method is recognised by colour in the comparison plots, the notebook and the Rerun
-recordings alike; and one per object that does not change between compositions."""
+"""Colours that mean the same thing in every figure and viewer panel (RGB 0-255): one per method
+(each method declares its own, ``objcomp_replay.methods``), so a method is recognised by colour in
+the comparison plots, the notebook and the Rerun recordings alike; and one per object that does not
+change between compositions."""
 
 from __future__ import annotations
 
 import numpy as np
 
-METHOD_COLOURS: dict[str, tuple[int, int, int]] = {
-    "best-segmentation": (140, 140, 140), "max-utility": (76, 114, 176),
-    "pomdp": (221, 132, 82), "pomdp-hallucination": (196, 78, 82)}
-OTHER_METHOD_COLOUR = (60, 160, 90)
-
 
 def method_colour(method: str) -> tuple[int, int, int]:
-    return METHOD_COLOURS.get(method, OTHER_METHOD_COLOUR)
+    """The colour the method declares (``Method.colour``); InputError for an unknown name."""
+    from objcomp_replay.methods import get  # lazily: colours is a leaf the viewers import early
+
+    r, g, b = get(method).colour
+    return int(r), int(g), int(b)
 
 
 def method_hex(method: str) -> str:

@@ -87,6 +87,33 @@ def one_of(choices: Sequence[str]) -> Callable[[str], str]:
     return parse
 
 
+def method(text: str) -> str:
+    """A method name the registry knows (``objcomp_replay.methods``: built-ins and plugins)."""
+    from objcomp_replay.errors import InputError
+    from objcomp_replay.methods import get  # lazily: the planner loads only for commands that run
+
+    try:
+        return get(text).name
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def method_or_all(text: str) -> str:
+    """A method name (see ``method``) or ``all`` (every method the registry knows)."""
+    return text if text == "all" else method(text)
+
+
+def methods_list(text: str) -> list[str]:
+    """``m1,m2`` or ``all``: method names the registry knows, in the order given."""
+    from objcomp_replay.errors import InputError
+    from objcomp_replay.methods import parse_methods
+
+    try:
+        return parse_methods(text)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def out_dir(text: str) -> Path:
     """An output folder: created if missing, refused when it names an existing file."""
     path = Path(text)

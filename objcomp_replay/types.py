@@ -22,7 +22,6 @@ import numpy as np
 from objcomp_replay.errors import InputError
 
 TASKS = ("clearing", "search")
-METHODS = ("best-segmentation", "max-utility", "pomdp", "pomdp-hallucination")
 DESTINATIONS = ("off_table", "red_box", "green_box")
 
 

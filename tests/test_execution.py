@@ -20,7 +20,9 @@ from objcomp_replay.episode.batch import run_batch
 from objcomp_replay.episode.runner import make_config
 from objcomp_replay.execution import Job, LocalBackend, run_jobs
 from objcomp_replay.execution.ray_backend import RayBackend
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import names
+
+METHODS = tuple(names())  # every registered method
 
 REPO = Path(__file__).resolve().parents[1]
 SMALL = dict(width=320, height=240, max_steps=1)

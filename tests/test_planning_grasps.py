@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.grasps import blocking_points, grasp_feasible, top_down_grasp
-from objcomp_replay.planning.gripper import GripperSpec
-from objcomp_replay.planning.hypotheses import build_hypothesis_table, hypothesis_occlusions
-from objcomp_replay.planning.quality import grasp_quality
-from objcomp_replay.planning.success import (HistorySuccessModel, SuccessParams, occlusion_factor,
+from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.grasps import blocking_points, grasp_feasible, top_down_grasp
+from objcomp_replay.planning.manipulation.gripper import GripperSpec
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table, hypothesis_occlusions
+from objcomp_replay.planning.manipulation.quality import grasp_quality
+from objcomp_replay.planning.manipulation.success import (HistorySuccessModel, SuccessParams, occlusion_factor,
                                              repeats_failed_grasp)
-from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
+from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_belief, make_percept
 from objcomp_replay.types import GraspRecord
 
 

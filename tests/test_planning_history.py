@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from objcomp_replay.belief import build_belief, condition_on_history
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.policies import decide
-from objcomp_replay.planning.success import HistorySuccessModel
-from objcomp_replay.planning.synthetic import BoxPatch, make_percept
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.methods import decide
+from objcomp_replay.planning.manipulation.success import HistorySuccessModel
+from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_percept
 from objcomp_replay.types import GraspRecord
 
 

@@ -6,10 +6,13 @@ import numpy as np
 import pytest
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.policies import decide
-from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
-from objcomp_replay.types import METHODS, Action
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.methods import decide
+from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_belief, make_percept
+from objcomp_replay.methods import names
+from objcomp_replay.types import Action
+
+METHODS = tuple(names())  # every registered method
 
 FAST = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6)
 

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_NONE, LOC_OFF,
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_NONE, LOC_OFF,
                                                  LOC_RED, LOC_TABLE, OCC_SCALE, ManipulationPOMDP)
-from objcomp_replay.planning.synthetic import BoxPatch, make_belief, make_percept
+from objcomp_replay.planning.manipulation.success import SuccessParams, success_probability
+from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_belief, make_percept
 from objcomp_replay.types import Action
 
 
@@ -287,7 +288,7 @@ def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: 
     best, pb, bocc = -1, 0.0, 0.0
     for x in model._cand[slot]:  # candidate order, the first of equals
         if (code[x] & LOC_MASK) == 1:
-            pr = t.quality[k, x] * sp.p_max * np.exp(-sp.occlusion_decay * occ(x))
+            pr = success_probability(t.quality[k, x], occ(x), sp)
             if pr > pb:
                 best, pb, bocc = int(x), pr, occ(x)
     if best < 0 or any((code[b] & LOC_MASK) == 1 for b in model._blk[slot]):
@@ -320,13 +321,41 @@ def reference_grasp(model: ManipulationPOMDP, row: np.ndarray, slot: int, dest: 
 
 
 
+def test_kernel_success_is_success_probability_on_random_inputs() -> None:
+    """The kernel's success numbers are success.py's: exactly ``success_probability`` for random
+    qualities, occlusions and success parameters, in the per-candidate table and in the formula
+    the step loop applies after moves (so an edit of success.py cannot leave the POMDP behind)."""
+    from objcomp_replay.planning.manipulation.pomdp_kernel import _success, unoccluded_success
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        params = SuccessParams(p_max=float(rng.uniform(0.05, 1.0)),
+                               occlusion_decay=float(rng.uniform(0.0, 4.0)))
+        n_slots, H = int(rng.integers(1, 6)), int(rng.integers(1, 30))
+        quality = rng.random((n_slots, H))
+        quality[rng.random((n_slots, H)) < 0.2] = 1.0
+        occ0 = rng.random(H)
+        occ0[rng.random(H) < 0.2] = 0.0
+        cand = [np.sort(rng.choice(H, size=int(rng.integers(0, H + 1)), replace=False))
+                for _ in range(n_slots)]
+        flat = np.concatenate(cand).astype(np.int64)
+        off = np.concatenate([[0], np.cumsum([c.size for c in cand])]).astype(np.int64)
+        got = unoccluded_success(flat, off, quality, params.p_max, params.occlusion_decay, occ0)
+        want = np.concatenate([success_probability(quality[i, c], occ0[c], params)
+                               for i, c in enumerate(cand)])
+        assert np.array_equal(got, want)
+        for q, o in zip(rng.random(50), rng.random(50)):
+            assert _success(q, o, params.p_max, params.occlusion_decay) == \
+                success_probability(q, o, params)
+
+
 def clutter_model(task: str, hallucinate: bool) -> ManipulationPOMDP:
     """A 4x2 synthetic pile and its sampled belief (about 40 overlapping hypotheses, so moves
     change other candidates' occlusion and ties and blockers occur)."""
     from objcomp_replay.belief import estimate_belief
-    from objcomp_replay.planning import HistorySuccessModel
-    from objcomp_replay.planning.action_set import restrict_action_set
-    from objcomp_replay.planning.synthetic import pile as synthetic_pile
+    from objcomp_replay.planning.manipulation import HistorySuccessModel
+    from objcomp_replay.planning.manipulation.action_set import restrict_action_set
+    from objcomp_replay.planning.manipulation.synthetic import pile as synthetic_pile
     from objcomp_replay.types import Workspace
 
     boxes, pair = synthetic_pile(4, 2, seed=0)

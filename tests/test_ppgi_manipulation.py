@@ -8,10 +8,10 @@ import pytest
 from test_planning_pomdp import pile
 from test_ppgi_solver import StepOnly
 
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import build_hypothesis_table
-from objcomp_replay.planning.policies import decide
-from objcomp_replay.planning.pomdp_model import ManipulationPOMDP
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
+from objcomp_replay.methods import decide
+from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
 
 
@@ -59,7 +59,7 @@ def test_budgeted_decision_replays_from_its_recorded_pass_count():
 def test_a_restricted_action_set_plans_through_the_array_path_as_through_lists():
     """The model experiment's restricted view passes the array protocol on; its plans are the
     list path's, bit for bit (its action indices map monotonically onto the model's)."""
-    from objcomp_replay.reproduce.model_rollout import RestrictedActions
+    from objcomp_replay.planning.manipulation.particles import RestrictedActions
 
     pc, belief = pile()
     table = build_hypothesis_table(pc, belief)

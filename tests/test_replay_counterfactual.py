@@ -13,7 +13,9 @@ from rerun.chunk import RrdReader
 from objcomp_replay.cli import main
 from objcomp_replay.replay.counterfactual import TABLE_COLUMNS, counterfactual_episode
 from objcomp_replay.replay.reader import EpisodeReader
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import names
+
+METHODS = tuple(names())  # every registered method
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,12 @@ import pytest
 from objcomp_replay.cli import main
 from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.replay.verify import verify_episode
-from objcomp_replay.types import METHODS, TASKS
+from objcomp_replay.methods import names
+from objcomp_replay.types import TASKS
 from recorders import McapEpisodeWriter
 from recording_fixtures import record_episode
+
+METHODS = tuple(names())  # every registered method
 
 
 def rewrite_with(src: Path, dst: Path, change) -> Path:

@@ -10,13 +10,15 @@ import pandas as pd
 import pytest
 
 from objcomp_replay.cli import main
-from objcomp_replay.planning.config import PlannerConfig
+from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.reproduce.experiments import EXPERIMENTS, model_rows
 from objcomp_replay.reproduce.ground_truth import true_scene
 from objcomp_replay.reproduce.model_rollout import (TRUTH_BELIEF_DRAW, TRUTH_GROUND, model_scene,
                                                     rollout)
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import names
+
+METHODS = tuple(names())  # every registered method
 
 # whole experiments at 640x480 on a shared machine: correctness, not speed, is what these check
 pytestmark = pytest.mark.timeout(3600)

@@ -28,7 +28,8 @@ from objcomp_replay.episode.step import (grasp_record, hypothesis_points, is_rea
                                          moved_points, perceive_frame, real_workspace,
                                          record_step, run_step)
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import (METHODS, TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
+from objcomp_replay.methods import get as get_method
+from objcomp_replay.types import (TASKS, Belief, EpisodeConfig, GraspRecord, Outcome,
                                   Percept, StepRecord)
 
 __all__ = ["ImportOptions", "ImportResult", "import_bag", "is_real_session", "make_real_config",
@@ -72,12 +73,11 @@ def make_real_config(bag: Path, options: ImportOptions, n_frames: int, width: in
                      height: int) -> EpisodeConfig:
     """The EpisodeConfig of an imported session: suite ``bag:<name>``, one step per frame."""
     from objcomp_replay.belief import MCMCParams
-    from objcomp_replay.planning.manipulation.policies import PlannerConfig
+    from objcomp_replay.planning.manipulation.config import PlannerConfig
 
     if options.task not in TASKS:
         raise InputError(f"unknown task {options.task!r}; choose one of {', '.join(TASKS)}")
-    if options.method not in METHODS:
-        raise InputError(f"unknown method {options.method!r}; choose one of {', '.join(METHODS)}")
+    get_method(options.method)  # InputError for a name the registry does not know
     try:
         mcmc = asdict(MCMCParams(**options.mcmc))
         planner = asdict(PlannerConfig(**options.planner))

@@ -31,14 +31,13 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 
 
 def run(args: argparse.Namespace) -> int:
-    from objcomp_replay.errors import InputError, RecordingError
+    from objcomp_replay.errors import RecordingError
     from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.branch import branch_episode
     from objcomp_replay.replay.parallel import branch_many, episode_paths, print_progress
-    from objcomp_replay.types import METHODS
+    from objcomp_replay.methods import get as get_method
 
-    if args.method not in METHODS:
-        raise InputError(f"unknown method {args.method!r}; choose one of {', '.join(METHODS)}")
+    get_method(args.method)  # before any work: InputError for a name the registry does not know
     paths = episode_paths(args.episode)
     if args.episode.is_dir():
         out = args.out.resolve()

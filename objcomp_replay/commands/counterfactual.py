@@ -37,8 +37,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.execution import backend_from_args
+    from objcomp_replay.methods import parse_methods
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
-                                                      mcmc_overrides, parse_methods, write_table)
+                                                      mcmc_overrides, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
     methods = parse_methods(args.methods)

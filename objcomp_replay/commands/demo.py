@@ -52,10 +52,10 @@ def run_demo_episodes(out: Path, *, seed: int, max_steps: int, workers: int, noi
     """One search episode per method on scene 0 of the default search suite, recorded into ``out``."""
     from objcomp_replay.episode.batch import run_batch, summarise
     from objcomp_replay.episode.runner import make_config
-    from objcomp_replay.types import METHODS
+    from objcomp_replay.methods import builtin_names
 
     configs = [make_config("search", m, 0, seed, max_steps=max_steps, camera_noise=noise)
-               for m in METHODS]
+               for m in builtin_names()]
     result = run_batch(configs, out, workers=workers)
     return result, summarise(result.table)
 

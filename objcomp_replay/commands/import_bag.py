@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from objcomp_replay import options as opt
-from objcomp_replay.types import METHODS, TASKS
+from objcomp_replay.types import TASKS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -34,7 +34,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--tolerance", type=opt.positive_float, default=None,
                    help="stamp pairing tolerance in seconds (default 0.02)")
     p.add_argument("--task", choices=TASKS, default="clearing")
-    p.add_argument("--method", choices=METHODS, default="max-utility",
+    p.add_argument("--method", type=opt.method, default="max-utility", metavar="METHOD",
                    help="method whose decision is recorded at every frame")
     p.add_argument("--seed", type=opt.seed, default=0)
     p.add_argument("--max-frames", type=opt.count, default=None)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from objcomp_replay import options as opt
@@ -38,6 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-steps", type=opt.count, default=None,
                    help="moves per episode (default: the experiment's, clearing 6, search 8; "
                         "fewer only for smoke tests)")
+    p.add_argument("--methods", type=opt.methods_list, default=None, metavar="M1,M2",
+                   help="comma-separated methods (or 'all': every registered method, plugins "
+                        "included) instead of the experiment's (clearing: best-segmentation, "
+                        "max-utility; search: the paper's four)")
     p.add_argument("--no-agreement", action="store_true",
                    help="physics: skip the per-step counterfactual decisions of every method")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -55,6 +60,8 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.execution import backend_from_args
 
     exp = EXPERIMENTS[args.experiment]
+    if args.methods is not None:
+        exp = replace(exp, methods=tuple(args.methods))
     if args.recordings is not None and exp.kind != "model":
         raise InputError("--recordings only applies to --experiment search-model")
     t0 = time.perf_counter()

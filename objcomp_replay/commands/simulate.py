@@ -8,7 +8,7 @@ import sys
 from objcomp_replay import options as opt
 from objcomp_replay.errors import InputError
 from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
-from objcomp_replay.types import METHODS, TASKS
+from objcomp_replay.types import TASKS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,8 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        description="Run episodes of a task with one or all methods; writes one "
                        ".mcap and one .rrd per episode and DIR/episodes.parquet.")
     p.add_argument("--task", required=True, choices=TASKS)
-    p.add_argument("--method", required=True, choices=(*METHODS, "all"),
-                   help="'all' runs every method on the same scenes")
+    p.add_argument("--method", required=True, type=opt.method_or_all, metavar="METHOD",
+                   help="a method (objcomp_replay.methods: the paper's four and any installed "
+                        "plugin's), or 'all' to run every method on the same scenes")
     p.add_argument("--scenes", type=opt.count, default=1,
                    help="number of scenes (indices from --first)")
     p.add_argument("--first", type=opt.index, default=0,
@@ -41,7 +42,9 @@ def build_configs(args: argparse.Namespace) -> list:
     from objcomp_replay.episode.runner import make_config
     from objcomp_replay.sim import load_suite
 
-    methods = METHODS if args.method == "all" else (args.method,)
+    from objcomp_replay.methods import names
+
+    methods = names() if args.method == "all" else [args.method]
     width, height = (int(v) for v in args.resolution.split("x"))
     probe = make_config(args.task, methods[0], 0, args.seed, suite=args.suite,
                         max_steps=args.max_steps)

@@ -25,7 +25,8 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
 from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task  # noqa: F401  (re-exported)
-from objcomp_replay.types import (METHODS, TASKS, Decision, EpisodeConfig, Frame,
+from objcomp_replay.methods import get as get_method
+from objcomp_replay.types import (TASKS, Decision, EpisodeConfig, Frame,
                                   GraspRecord, Outcome, StepRecord)
 
 if TYPE_CHECKING:
@@ -83,8 +84,7 @@ def make_config(task: str, method: str, scene_index: int, seed: int, *, suite: s
     """An EpisodeConfig with the task's defaults, validated so a bad option fails before any work."""
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    get_method(method)  # InputError for a name the registry does not know
     if max_steps is not None and max_steps < 1:
         raise InputError(f"--max-steps must be at least 1, got {max_steps}")
     return EpisodeConfig(

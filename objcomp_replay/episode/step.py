@@ -20,8 +20,9 @@ import numpy as np
 
 from objcomp_replay.belief import MCMCParams, estimate_belief
 from objcomp_replay.belief.occlusion import hypothesis_occlusion
+from objcomp_replay.methods import decide
+from objcomp_replay.methods import get as get_method
 from objcomp_replay.planning.manipulation.config import PlannerConfig
-from objcomp_replay.planning.manipulation.policies import decide
 from objcomp_replay.planning.manipulation.success import HistorySuccessModel
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import (Belief, Decision, EpisodeConfig, Frame, Grasp, GraspRecord,
@@ -206,7 +207,7 @@ def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[G
     timings: dict[str, float] = {}
     t = time.perf_counter()
     belief = estimate_step_belief(percept, history,
-                                  hallucinate=config.method == "pomdp-hallucination",
+                                  hallucinate=get_method(config.method).hallucinates,
                                   workspace=workspace, params=mcmc_params(config),
                                   seed=seeds["belief"])
     timings["belief"] = time.perf_counter() - t

@@ -19,7 +19,8 @@ import pandas as pd
 from objcomp_replay import __version__
 from objcomp_replay.errors import InputError, RecordingError
 from objcomp_replay.seeding import stage_seed
-from objcomp_replay.types import METHODS, EpisodeConfig, StepRecord
+from objcomp_replay.methods import get as get_method
+from objcomp_replay.types import EpisodeConfig, StepRecord
 
 BRANCHES_TABLE = "branches.parquet"
 EPISODES_TABLE = "episodes.parquet"
@@ -100,8 +101,7 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
     from objcomp_replay.episode.runner import run_episode
     from recorders.lineage import Lineage
 
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    get_method(method)  # InputError for a name the registry does not know
     if runs < 1:
         raise InputError(f"--runs must be at least 1, got {runs}")
     if at_step < 0:

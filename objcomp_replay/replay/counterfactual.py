@@ -23,27 +23,15 @@ import pandas as pd
 
 from objcomp_replay.errors import InputError, RecordingError
 from objcomp_replay.seeding import stage_seed
-from objcomp_replay.types import (METHODS, Action, Belief, Decision, EpisodeConfig, StepRecord,
+from objcomp_replay.methods import get as get_method
+from objcomp_replay.types import (Action, Belief, Decision, EpisodeConfig, StepRecord,
                                   Workspace)
 
-HALLUCINATING = frozenset({"pomdp-hallucination"})
 TABLE_COLUMNS = ("episode", "task", "executed_method", "step", "method", "action", "action_key",
                  "kind", "target", "target_patches", "destination", "value", "stop", "agrees",
                  "executed_action", "executed_key", "value_of_executed", "n_candidates",
                  "candidates", "values", "belief_source", "n_compositions", "decide_s",
                  "executed_reward")
-
-
-def parse_methods(text: str) -> list[str]:
-    """``m1,m2`` (or ``all``) to a list of known methods, in the order given."""
-    names = [m.strip() for m in text.split(",") if m.strip()]
-    if names == ["all"]:
-        return list(METHODS)
-    unknown = [m for m in names if m not in METHODS]
-    if unknown or not names:
-        raise InputError(f"unknown method(s) {', '.join(unknown) or '(none)'}; choose from "
-                         f"{', '.join(METHODS)} or 'all'")
-    return list(dict.fromkeys(names))
 
 
 def action_key(action: Action, belief: Belief) -> str:
@@ -65,7 +53,7 @@ class BeliefSource:
     _cache: dict[bool, Belief] = field(default_factory=dict, repr=False)
 
     def get(self, method: str) -> tuple[Belief, str]:
-        hallucinate = method in HALLUCINATING
+        hallucinate = get_method(method).hallucinates
         recorded = self.record.belief
         if self.resample is None and (not hallucinate or recorded.hidden_prob is not None):
             return recorded, "recorded"

@@ -25,7 +25,6 @@ import pandas as pd
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.execution import Backend, Job
-from objcomp_replay.types import METHODS
 
 RUN_SEED_STRIDE = 100_000  # run r of scene i uses episode seed S + i + r * RUN_SEED_STRIDE
 #: search episodes: the paper gives no cap for search; 8 moves clear the 2-3 occluders and 2-4
@@ -39,17 +38,23 @@ class Experiment:
     name: str
     task: str
     suite: str
-    methods: tuple[str, ...]
+    methods: tuple[str, ...] | None  # None: the paper's methods (the registry's built-ins)
     kind: str  # "physics" | "model"
     max_steps: int
+
+    def method_names(self) -> tuple[str, ...]:
+        """The methods the experiment runs, in order."""
+        from objcomp_replay.methods import builtin_names
+
+        return self.methods if self.methods is not None else tuple(builtin_names())
 
 
 EXPERIMENTS: dict[str, Experiment] = {
     "clearing": Experiment("clearing", "clearing", "clearing-v2",
                            ("best-segmentation", "max-utility"), "physics", CLEARING_MAX_STEPS),
-    "search-physics": Experiment("search-physics", "search", "search-v2", tuple(METHODS),
+    "search-physics": Experiment("search-physics", "search", "search-v2", None,
                                  "physics", SEARCH_MAX_STEPS),
-    "search-model": Experiment("search-model", "search", "search-v2", tuple(METHODS), "model",
+    "search-model": Experiment("search-model", "search", "search-v2", None, "model",
                                SEARCH_MAX_STEPS),
 }
 
@@ -60,7 +65,7 @@ def episode_configs(exp: Experiment, scenes: range, seed: int, runs: int, method
 
     return [make_config(exp.task, m, i, seed + i + RUN_SEED_STRIDE * r, suite=exp.suite,
                         max_steps=max_steps or exp.max_steps)
-            for r in range(runs) for i in scenes for m in (methods or exp.methods)]
+            for r in range(runs) for i in scenes for m in (methods or exp.method_names())]
 
 
 def check_scenes(exp: Experiment, first: int, n: int) -> range:
@@ -90,7 +95,7 @@ def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path,
     cf = pd.DataFrame()
     if agreement and not result.table.empty:
         paths = [rec / m for m in result.table["mcap"]]
-        cf, _ = counterfactual_many(paths, exp.methods, workers=workers, backend=backend)
+        cf, _ = counterfactual_many(paths, exp.method_names(), workers=workers, backend=backend)
     return result.table, cf, result.errors
 
 
@@ -116,7 +121,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
     """Every method's rollouts from one recording's first step (a worker's unit of work)."""
     from objcomp_replay.belief.hallucination import hallucinate
     from objcomp_replay.episode.runner import step_workspace
-    from objcomp_replay.planning.config import PlannerConfig
+    from objcomp_replay.planning.manipulation.config import PlannerConfig
     from objcomp_replay.replay.reader import EpisodeReader
     from objcomp_replay.reproduce.ground_truth import true_scene
     from objcomp_replay.reproduce.model_rollout import model_scene, rollout
@@ -161,7 +166,7 @@ def run_model(exp: Experiment, paths: list[Path], seed: int, runs: int, *, worke
 
     steps = max_steps or exp.max_steps
     jobs = [Job(name=p.name, func=model_rows, inputs={"path": p},
-                kwargs={"methods": exp.methods, "seed": seed, "runs": runs, "max_steps": steps})
+                kwargs={"methods": exp.method_names(), "seed": seed, "runs": runs, "max_steps": steps})
             for p in sorted(paths)]
     if backend is None:
         with LocalBackend(workers) as local:

@@ -17,11 +17,13 @@ belief) this module builds the manipulation POMDP of §5.2 once and runs every m
   one; when none does, the prediction carries on). A method without hallucination starts with no
   hidden objects; when the world reveals one, the particles that agree on everything else learn it
   (the robot would see it after the move) with the colour the reading gave.
-- Decisions on particles: Best segmentation restricts the particles to their most frequent
-  composition and (search) to grasps of hypotheses observed red into the red box, valued by the
-  chance the grasp moves something (red taken as red); Maximum utility takes the action with the
-  highest mean immediate reward; POMDP and POMDP with hallucination plan with PPGI over the
-  restricted action set of the particles now (stop unless a move beats stopping).
+- Decisions on particles are each method's ``choose`` (``objcomp_replay.methods``): Best
+  segmentation restricts the particles to their most frequent composition and (search) to grasps
+  of hypotheses observed red into the red box, valued by the chance the grasp moves something
+  (red taken as red); Maximum utility takes the action with the highest mean immediate reward;
+  POMDP and POMDP with hallucination plan with PPGI over the restricted action set of the
+  particles now (stop unless a move beats stopping). A method that ``hallucinates`` keeps its
+  particles in the world's model (hidden objects included), the others in the plain one.
 
 World and agent draw from separate streams (common random numbers): every method meets the same
 world randomness whatever its own sampling consumes.
@@ -31,17 +33,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from typing import cast
-
 import numpy as np
 
-from objcomp_replay.planning.action_set import restrict_action_set
-from objcomp_replay.planning.config import PlannerConfig
-from objcomp_replay.planning.hypotheses import HypothesisTable, build_hypothesis_table
-from objcomp_replay.planning.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_TABLE,
-                                                 ManipulationPOMDP, pack_codes, unpack_codes)
-from objcomp_replay.planning.policies import STOP_TIE_TOLERANCE
-from objcomp_replay.types import METHODS, Action, Belief, Percept
+from objcomp_replay.methods import get
+from objcomp_replay.planning.manipulation.config import PlannerConfig
+from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable, build_hypothesis_table
+from objcomp_replay.planning.manipulation.pomdp_model import (GRASP_REVEALED, LOC_GREEN, LOC_TABLE,
+                                                              ManipulationPOMDP, pack_codes,
+                                                              unpack_codes)
+from objcomp_replay.types import Action, Belief, Percept
 
 TRUTH_GROUND = "ground truth"
 TRUTH_BELIEF_DRAW = "belief draw"
@@ -73,42 +73,6 @@ class Rollout:
     occluders_removed: int = 0  # successful moves into the green box
     revealed_grasps: int = 0  # successful grasps of a revealed hidden object
     filter_misses: int = 0  # steps where no particle predicted the real observation
-
-
-class RestrictedActions:
-    """A model seen through a restricted action set (what the POMDP methods plan with).
-
-    It passes the model's array protocol on (``states_array``/``step_array``/``observation``),
-    mapping its action indices to the model's. The restricted actions keep the model's order, so
-    rows grouped by increasing restricted index are grouped by increasing model index too: the
-    random numbers, and so the plans, are those of the list path, only faster.
-    """
-
-    def __init__(self, model: ManipulationPOMDP, grasps: list[int]) -> None:
-        self._m = model
-        keep = set(grasps)
-        index = {a: i for i, a in enumerate(model.actions())}
-        self._actions = tuple(a for a in model.actions()
-                              if a.kind in ("stop", GRASP_REVEALED) or a.target in keep)
-        self._to_model = np.array([index[a] for a in self._actions], dtype=np.int64)
-
-    def actions(self):
-        return self._actions
-
-    def step(self, s, a, rng):
-        return self._m.step(s, a, rng)
-
-    def step_batch(self, states, a, rng):
-        return self._m.step_batch(states, a, rng)
-
-    def states_array(self, states):
-        return self._m.states_array(states)
-
-    def step_array(self, S, actions, rng):
-        return self._m.step_array(S, self._to_model[np.asarray(actions, dtype=np.int64)], rng)
-
-    def observation(self, code):
-        return self._m.observation(code)
 
 
 def _with_codes(model: ManipulationPOMDP, state: bytes, codes: np.ndarray) -> bytes:
@@ -161,51 +125,11 @@ def _filter(model: ManipulationPOMDP, particles: list[bytes], action: Action, ob
     return [keep[i] for i in rng.integers(len(keep), size=n)], hit
 
 
-def _mean_rewards(model: ManipulationPOMDP, particles: list[bytes], actions: list[Action],
-                  rng: np.random.Generator) -> np.ndarray:
-    return np.array([float(model.step_batch(particles, a, rng)[2].mean()) for a in actions])
-
-
 def choose(method: str, model: ManipulationPOMDP, particles: list[bytes], config: PlannerConfig,
            rng: np.random.Generator, seed: int) -> Action:
-    """One method's action on a particle belief (see the module docstring)."""
-    from objcomp_replay.planning.ppgi import PPGI
-
-    table = model.table
-    grasps = [a for a in model.actions() if a.kind in ("grasp", GRASP_REVEALED)]
-    if method in ("pomdp", "pomdp-hallucination"):
-        codes = np.stack([model.describe(s)["loc"] for s in particles])
-        on_table = (codes == LOC_TABLE).mean(axis=0)
-        keep = restrict_action_set(table.root_success(), on_table, config.max_grasps).grasps
-        planner = PPGI(RestrictedActions(model, list(keep)), horizon=config.horizon, width=config.width,
-                       n_particles=config.n_particles, iterations=config.iterations,
-                       discount=config.discount, seed=seed)
-        graph = planner.plan(particles)
-        values = graph.action_values
-        best = cast(Action, graph.action)
-        stop = values.get(Action.stop(), 0.0)
-        return best if values.get(best, -np.inf) > stop + STOP_TIE_TOLERANCE else Action.stop()
-    if method == "max-utility":
-        v = _mean_rewards(model, particles, grasps, rng)
-    else:  # best segmentation
-        comps = np.array([model.state_array(s)[0] for s in particles])
-        top = int(np.bincount(comps).argmax())
-        mine = [s for s, c in zip(particles, comps) if c == top]
-        if model.task == "search":
-            attr = np.stack([model.describe(s)["attr"] for s in mine]).mean(axis=0)
-            red = attr > config.attributes().observed_red_threshold
-            grasps = [a for a in grasps if a.destination == "red_box"
-                      and (a.kind == GRASP_REVEALED or red[a.target])]
-            moved: list[float] = []
-            for a in grasps:  # red taken as red: the chance that the grasp moves something
-                obs = model.step_batch(mine, a, rng)[1]
-                moved.append(float(np.mean([model.decode_observation(o)[0] != -1 for o in obs])))
-            v = np.array(moved)
-        else:
-            v = _mean_rewards(model, mine, grasps, rng)
-    if not grasps or v.max() <= 1e-9:
-        return Action.stop()
-    return grasps[int(np.argmax(v))]
+    """One method's action on a particle belief (the method's ``choose``; see the module
+    docstring); InputError for a name the registry does not know."""
+    return get(method).choose(model, particles, config, rng, seed)
 
 
 @dataclass
@@ -240,14 +164,13 @@ def model_scene(percept: Percept, belief: Belief, task: str, config: PlannerConf
 def rollout(scene: ModelScene, method: str, config: PlannerConfig, seed: int,
             max_steps: int) -> Rollout:
     """One method's episode against the scene's world; ``seed`` fixes world and agent streams."""
-    if method not in METHODS:
-        raise ValueError(f"unknown method {method!r}")
+    chooser = get(method)
     world_rng = np.random.default_rng([seed, 1])
     rng = np.random.default_rng([seed, 2])
     wm = scene.world
     truth = (true_state(wm, scene.truth, world_rng) if scene.truth is not None
              else wm.initial_particles(1, world_rng)[0])
-    agent = wm if method == "pomdp-hallucination" else scene.plain
+    agent = wm if chooser.hallucinates else scene.plain
     n = config.n_particles
     particles = agent.initial_particles(n, rng)
     out = Rollout(method)
@@ -255,7 +178,7 @@ def rollout(scene: ModelScene, method: str, config: PlannerConfig, seed: int,
         out.stop_reason = "nothing graspable"
         return out
     for t in range(max_steps):
-        a = choose(method, agent, particles, config, rng, seed * 100 + t)
+        a = chooser.choose(agent, particles, config, rng, seed * 100 + t)
         out.actions.append(a.label)
         if a.kind == "stop":
             out.stop_reason = "method stopped"

@@ -24,12 +24,17 @@ import math
 import numpy as np
 from numba import njit
 
+from objcomp_replay.planning.manipulation.success import success_formula
+
 LOC_MASK = 7
 ATTR_BIT = 8
 HID_SHIFT = 4
 HRED_BIT = 64
 
 KIND_STOP, KIND_GRASP, KIND_REVEALED = 0, 1, 2
+
+# the success model's one formula (success.py), compiled into the loops below (inlined: no call)
+_success = njit(inline="always")(success_formula)
 
 
 @njit(cache=True)
@@ -57,7 +62,7 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
                 o = 0.0
             elif o > 1.0:
                 o = 1.0
-            out[c] = quality[i, x] * p_max * math.exp(-decay * o)
+            out[c] = _success(quality[i, x], o, p_max, decay)
     return out
 
 
@@ -80,7 +85,8 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
     block in increasing action order draws, so one call here equals one call per action group.
 
     A grasp acts on the on-table candidate with the highest success; success is
-    quality x p_max x exp(-decay x occlusion), the occlusion lowered by what has moved; a blocked
+    ``success.success_formula`` (quality x p_max x exp(-decay x occlusion)), the occlusion lowered
+    by what has moved; a blocked
     grasp does nothing; a repeat of a failed grasp at an unchanged occlusion cannot succeed. On
     success the object moves, a hidden object behind it is revealed (and read), and the up to
     ``n_read`` hypotheses the move uncovers most are read, reported in hypothesis order.
@@ -190,7 +196,7 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
                 o = 0.0
             elif o > 1.0:
                 o = 1.0
-            pr = quality[i, x] * p_max * math.exp(-decay * o) if changed else succ0[pos]
+            pr = _success(quality[i, x], o, p_max, decay) if changed else succ0[pos]
             if pr > pb or (pr == pb and best >= 0 and pos < bpos):
                 pb = pr
                 best = x

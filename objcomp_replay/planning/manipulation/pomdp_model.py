@@ -41,7 +41,7 @@ from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable
 from objcomp_replay.planning.manipulation.pomdp_kernel import (
     ATTR_BIT, HID_SHIFT, HRED_BIT, LOC_MASK, step_rows, unoccluded_success)
-from objcomp_replay.planning.manipulation.success import occlusion_factor
+from objcomp_replay.planning.manipulation.success import occlusion_factor, success_formula
 from objcomp_replay.planning.ppgi.uniforms import UniformBuffer
 from objcomp_replay.tasks import TASK_OBJECTS, get_task
 from objcomp_replay.types import Action
@@ -221,7 +221,9 @@ class ManipulationPOMDP:
             visit = lo + np.lexsort((np.arange(hi - lo), -self._succ0[lo:hi]))
             keep = member[:, cf[visit]]  # (C, this slot's candidates in visiting order)
             if sp.occlusion_decay >= 0:
-                own = np.where(keep, (self._quality_k[i, cf[visit]] * sp.p_max)[None, :], -np.inf)
+                # no occlusion: the most any candidate's success can reach (quality x p_max)
+                top = success_formula(self._quality_k[i, cf[visit]], 0.0, sp.p_max, sp.occlusion_decay)
+                own = np.where(keep, top[None, :], -np.inf)
                 reach = np.maximum.accumulate(own[:, ::-1], axis=1)[:, ::-1]
             else:
                 reach = np.full(keep.shape, np.inf)

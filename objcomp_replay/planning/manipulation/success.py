@@ -6,6 +6,13 @@ hypothesis's occlusion, here ``p_max * exp(-occlusion_decay * occlusion)``: 0.95
 hypothesis, 0.21 for a fully occluded one with the defaults. Grasps on a well-seen object rarely
 fail for reasons the model knows about; occlusion hides both shape and supports, so it discounts.
 
+The formula is written once, ``success_formula``: numpy evaluates it here for the greedy methods'
+tables and the POMDP's numba kernel (``pomdp_kernel.py``) compiles the same function for the
+particles, so an edit here changes every method alike (``tests/test_planning_pomdp.py`` holds the
+kernel to ``success_probability`` on random inputs). Numba caches the compiled kernel by
+``pomdp_kernel.py``'s time stamp only: after editing ``success_formula``, touch ``pomdp_kernel.py``
+(or delete its cached ``.nbi``/``.nbc`` files) or that test will report the stale kernel.
+
 History rule (§5.1.2): a grasp that failed cannot succeed again on the same hypothesis while that
 hypothesis's occlusion is unchanged. Grasps are compared in world coordinates because patches are
 recomputed every frame.
@@ -42,11 +49,22 @@ class SuccessParams:
             raise InputError("SuccessParams.occlusion_decay must be non-negative")
 
 
+def success_formula(quality, occlusion, p_max, decay):  # type: ignore[no-untyped-def]
+    """P(success) of a grasp of ``quality`` on a hypothesis with ``occlusion`` (both in [0, 1]):
+    quality x p_max x exp(-decay x occlusion), evaluated as quality x (p_max x exp(...)).
+
+    The success model's one formula, untyped on purpose: numpy calls it on arrays (this module)
+    and numba compiles it for floats inside the POMDP's kernel, so it must stay plain arithmetic on
+    its arguments. Inputs are clipped by the callers.
+    """
+    return quality * (p_max * np.exp(-decay * occlusion))
+
+
 def occlusion_factor(occlusion: float | np.ndarray, params: SuccessParams = SuccessParams()
                      ) -> float | np.ndarray:
     """Success of a perfect-quality grasp on a hypothesis with this occlusion (in [0, 1])."""
     occ = np.clip(np.asarray(occlusion, dtype=np.float64), 0.0, 1.0)
-    out = params.p_max * np.exp(-params.occlusion_decay * occ)
+    out = np.asarray(success_formula(1.0, occ, params.p_max, params.occlusion_decay))
     return float(out) if out.ndim == 0 else out
 
 
@@ -54,7 +72,8 @@ def success_probability(quality: float | np.ndarray, occlusion: float | np.ndarr
                         params: SuccessParams = SuccessParams()) -> float | np.ndarray:
     """P(success) = grasp quality x occlusion factor."""
     q = np.clip(np.asarray(quality, dtype=np.float64), 0.0, 1.0)
-    out = q * occlusion_factor(occlusion, params)
+    occ = np.clip(np.asarray(occlusion, dtype=np.float64), 0.0, 1.0)
+    out = success_formula(q, occ, params.p_max, params.occlusion_decay)
     return float(out) if np.ndim(out) == 0 else out
 
 
