@@ -16,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the values of all candidates, whether it would stop, and whether it "
                        "agrees with the executed action. A folder processes every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
-    p.add_argument("--methods", required=True, help="comma-separated methods, or 'all'")
+    p.add_argument("--methods", required=True, type=opt.methods_list, metavar="M1,M2",
+                   help="comma-separated methods (objcomp_replay.methods: the paper's four and "
+                        "any installed plugin's), or 'all'")
     p.add_argument("--out", required=True, type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
                    help="output table, .parquet or .csv")
     p.add_argument("--rrd", type=opt.out_file(".rrd"), metavar="OUT.rrd",
@@ -37,12 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import InputError, RecordingError
     from objcomp_replay.execution import backend_from_args
-    from objcomp_replay.methods import parse_methods
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
                                                       mcmc_overrides, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
-    methods = parse_methods(args.methods)
+    methods = args.methods
     check_table_path(args.out)
     overrides = mcmc_overrides(n_samples=args.n_samples, n_ess=args.n_ess,
                                n_start=args.n_start, t_max=args.t_max)

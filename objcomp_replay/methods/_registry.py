@@ -103,6 +103,6 @@ def parse_methods(text: str) -> list[str]:
         return list(found)
     unknown = [m for m in wanted if m not in found]
     if unknown or not wanted:
-        raise InputError(f"unknown method(s) {', '.join(unknown) or '(none)'}; choose from "
+        raise InputError(f"unknown method(s) {', '.join(map(repr, unknown)) or '(none)'}; choose from "
                          f"{', '.join(found)} or 'all'")
     return list(dict.fromkeys(wanted))
