@@ -28,7 +28,10 @@ from mcap_ros2.writer import _library_identifier
 
 from objcomp_replay import types as T
 from objcomp_replay.errors import InputError
-from recorders import episode_messages as em
+from recorders.codecs.common import header
+from recorders.codecs.config import config_msg, summary_msg
+from recorders.episode_messages import step_messages
+from recorders.topics import TOPIC_CONFIG, TOPIC_STEP_END, TOPIC_SUMMARY, TOPIC_TYPES
 from recorders.lineage import LINEAGE_METADATA, Lineage
 from recorders.msgs import SCHEMA_VERSION, msgdef
 
@@ -79,13 +82,13 @@ class McapEpisodeWriter:
             "software_version": config.software_version})
         if lineage is not None:  # a branch: its parent, before any chunk (see recorders.lineage)
             self._writer.add_metadata(LINEAGE_METADATA, lineage.metadata())
-        self._write(em.TOPIC_CONFIG, em.config_msg(config), log_time=0, sequence=0)
+        self._write(TOPIC_CONFIG, config_msg(config), log_time=0, sequence=0)
         self._flush()
 
     # -------------------------------------------------------------- writing
 
     def _schema(self, topic: str) -> Schema:
-        datatype = em.TOPIC_TYPES[topic]
+        datatype = TOPIC_TYPES[topic]
         schema = self._schemas.get(datatype)
         if schema is None:
             schema = self._writer.register_msgdef(datatype, msgdef(datatype))
@@ -115,14 +118,14 @@ class McapEpisodeWriter:
         if self._summary_written:
             raise InputError("write_step after write_summary: the summary closes the episode")
         t0 = time.perf_counter()
-        messages = em.step_messages(record)  # encode fully first: a bad record writes nothing
+        messages = step_messages(record)  # encode fully first: a bad record writes nothing
         base = (self.n_steps + 1) * NS_PER_STEP
         for i, (topic, msg) in enumerate(messages):
             self._write(topic, msg, log_time=base + i, sequence=int(record.step))
         reward = float(record.outcome.reward) if record.outcome is not None else 0.0
         self.total_reward += reward
-        self._write(em.TOPIC_STEP_END, {
-            "header": em.header(float(record.frame.stamp)), "schema_version": SCHEMA_VERSION,
+        self._write(TOPIC_STEP_END, {
+            "header": header(float(record.frame.stamp)), "schema_version": SCHEMA_VERSION,
             "step": int(record.step), "n_messages": len(messages),
             "has_outcome": record.outcome is not None, "reward": reward,
             "cumulative_reward": self.total_reward,
@@ -138,7 +141,7 @@ class McapEpisodeWriter:
             raise InputError("the episode summary was already written")
         if not isinstance(summary, dict):
             raise InputError(f"summary must be a dict, got {type(summary).__name__}")
-        self._write(em.TOPIC_SUMMARY, em.summary_msg(summary, self.n_steps, self.total_reward, 0.0),
+        self._write(TOPIC_SUMMARY, summary_msg(summary, self.n_steps, self.total_reward, 0.0),
                     log_time=(self.n_steps + 1) * NS_PER_STEP, sequence=self.n_steps)
         self._flush()
         self._summary_written = True

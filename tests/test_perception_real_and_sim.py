@@ -50,8 +50,12 @@ def test_sim_scene_with_pose():
     truth = patch_truth(pc.patch_labels, frame.gt_body, pc.n_patches, -1)
     assert segmentation_quality(truth)["purity"] >= 0.8
     assert np.array_equal(pc.T_world_camera, frame.T_world_camera)
-    lab = pc.patch_labels
-    assert np.all(frame.gt_body[lab >= 0] >= -1)
+    lab, gt = pc.patch_labels, frame.gt_body
+    # patches cover the objects (measured 0.84 of object pixels on this clearing-v1 scene) and
+    # every clearly visible object (>= 400 px; 8 of its 13) is the majority of some patch
+    assert ((lab >= 0) & (gt >= 0)).sum() / (gt >= 0).sum() > 0.75
+    bodies, counts = np.unique(gt[gt >= 0], return_counts=True)
+    assert set(bodies[counts >= 400].tolist()) <= set(truth.majority.tolist())
     assert ((lab >= 0) & (frame.gt_body < 0)).sum() < 0.05 * (lab >= 0).sum()  # few table pixels
     assert all(p.group == pc.groups[p.index] for p in pc.patches)
 

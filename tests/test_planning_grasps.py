@@ -7,6 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
+from objcomp_replay.belief.occlusion import hypothesis_occlusion
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.manipulation.action_set import restrict_action_set
 from objcomp_replay.planning.manipulation.config import PlannerConfig
@@ -141,10 +142,7 @@ def test_occlusion_and_its_drop_from_boundary_counts() -> None:
     occ, drop = hypothesis_occlusions(pc, [(0,), (1,), (0, 1)])
     assert occ[0] == pytest.approx(0.25) and occ[1] == 0.0 and occ[2] == 0.0
     assert drop[0, 1] == pytest.approx(0.25) and drop[1, 0] == 0.0
-    try:
-        from objcomp_replay.belief.occlusion import hypothesis_occlusion
-    except ImportError:
-        return
+    # the planner's occlusions are the belief module's definition (one implementation)
     for h, o in zip([(0,), (1,), (0, 1)], occ):
         assert hypothesis_occlusion(pc, h) == pytest.approx(o)
 

@@ -14,7 +14,8 @@ from objcomp_replay.belief.synthetic import box_patch, percept_from
 from objcomp_replay.perception.boundaries import BoundaryStats
 from objcomp_replay.perception.candidates import candidate_edges, occluder_occluded_pairs
 from objcomp_replay.perception.config import PerceptionConfig
-from objcomp_replay.sim import ObjectSpec, PartSpec, SceneSpec, SimWorld, task_reward
+from objcomp_replay.sim import ObjectSpec, PartSpec, SceneSpec, SimWorld
+from objcomp_replay.tasks import get_task
 from objcomp_replay.types import GraspExecution
 
 
@@ -29,10 +30,10 @@ def test_clearing_pays_one_per_successful_move_however_many_bodies_came_along():
         a, b, c = world.object_ids
         for k, body in enumerate((a, b)):  # both taken off the table by one (multi-lift) move
             world.set_body_pose(body, [0.62, 0.1 * k, -0.6], settle=False)
-        assert task_reward("clearing", GraspExecution(True, [a, b], "off_table"), world) == 1.0
+        assert get_task("clearing").reward(GraspExecution(True, [a, b], "off_table"), world) == 1.0
         # a "success" that left everything on the table earns nothing
-        assert task_reward("clearing", GraspExecution(True, [c], "off_table"), world) == 0.0
-        assert task_reward("clearing", GraspExecution(False, [a], "off_table"), world) == 0.0
+        assert get_task("clearing").reward(GraspExecution(True, [c], "off_table"), world) == 0.0
+        assert get_task("clearing").reward(GraspExecution(False, [a], "off_table"), world) == 0.0
 
 
 def test_the_end_rule_reads_only_what_the_robot_observes():

@@ -19,7 +19,9 @@ from objcomp_replay.cli import main
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
 from objcomp_replay.replay import EpisodeReader
 from recorders import McapEpisodeWriter
-from recorders import episode_messages as em
+from recorders.codecs.config import config_msg
+from recorders.codecs.frame import frame_messages
+from recorders.topics import TOPIC_CONFIG, TOPIC_DECISION, TOPIC_TYPES
 from recorders.msgs import msgdef
 
 SMALL = dict(height=120, width=160, n_patches=12, n_compositions=20, n_candidates=6)
@@ -62,7 +64,7 @@ def test_mcap_that_is_not_an_episode(tmp_path):
     step = make_step(0, **SMALL)
     with Ros2Writer(str(path)) as w:
         schema = w.register_msgdef("sensor_msgs/msg/Image", msgdef("sensor_msgs/msg/Image"))
-        topic, msg = em.frame_messages(step.frame)[0]
+        topic, msg = frame_messages(step.frame)[0]
         w.write_message(topic, schema, msg, log_time=1)
     with pytest.raises(RecordingError, match="not an objcomp episode"):
         EpisodeReader(path)
@@ -71,11 +73,11 @@ def test_mcap_that_is_not_an_episode(tmp_path):
 def test_unknown_schema_version(tmp_path):
     path = tmp_path / "future.mcap"
     with Ros2Writer(str(path)) as w:
-        name = em.TOPIC_TYPES[em.TOPIC_CONFIG]
+        name = TOPIC_TYPES[TOPIC_CONFIG]
         schema = w.register_msgdef(name, msgdef(name))
-        msg = em.config_msg(make_config())
+        msg = config_msg(make_config())
         msg["schema_version"] = 99
-        w.write_message(em.TOPIC_CONFIG, schema, msg, log_time=0)
+        w.write_message(TOPIC_CONFIG, schema, msg, log_time=0)
     with pytest.raises(SchemaVersionError, match="99"):
         EpisodeReader(path)
 
@@ -171,7 +173,7 @@ def test_info_command_prints_steps_and_fails_on_truncation(small_episode, tmp_pa
     path, steps = small_episode
     assert main(["info", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "steps    4" in out and "truncated no" in out and em.TOPIC_DECISION in out
+    assert "steps    4" in out and "truncated no" in out and TOPIC_DECISION in out
     assert steps[0].decision.action.label in out
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(path.read_bytes()[:_step_end_offsets(path)[3] - 5])

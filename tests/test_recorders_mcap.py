@@ -16,7 +16,11 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.replay import EpisodeReader
 from objcomp_replay.depth_codec import depth_to_mm
 from recorders import McapEpisodeWriter
-from recorders import episode_messages as em
+from recorders.codecs.frame import frame_messages
+from recorders.codecs.percept import _PERCEPT_FIELDS
+from recorders.topics import (TOPIC_BELIEF, TOPIC_CONFIG, TOPIC_CONNECTIONS, TOPIC_DECISION,
+                              TOPIC_DEPTH, TOPIC_DEPTH_EXACT, TOPIC_INFO, TOPIC_OUTCOME,
+                              TOPIC_PATCHES, TOPIC_RGB, TOPIC_STEP_END, TOPIC_SUMMARY, TOPIC_TYPES)
 
 N_STEPS = 3
 
@@ -66,7 +70,7 @@ def test_same_episode_gives_the_same_bytes(episode, tmp_path):
 def test_hallucination_belief_and_extra_fields_round_trip(tmp_path):
     step = make_step(1, seed=3, method="pomdp-hallucination")
     assert step.belief.hidden_prob is not None
-    extra = {f.name for f in dataclasses.fields(type(step.percept))} - em._PERCEPT_FIELDS
+    extra = {f.name for f in dataclasses.fields(type(step.percept))} - _PERCEPT_FIELDS
     # a field added to Percept after schema v1 travels in extra_json
     assert "workspace" in extra
     step.percept.workspace = Workspace(x_min=-0.25)
@@ -78,8 +82,8 @@ def test_hallucination_belief_and_extra_fields_round_trip(tmp_path):
 
 def test_depth_is_16uc1_millimetres_and_off_grid_depth_stays_exact(tmp_path):
     step = make_step(0, seed=5)
-    on_grid = [t for t, _ in em.frame_messages(step.frame)]
-    assert em.TOPIC_DEPTH_EXACT not in on_grid  # quantised depth needs no exact copy
+    on_grid = [t for t, _ in frame_messages(step.frame)]
+    assert TOPIC_DEPTH_EXACT not in on_grid  # quantised depth needs no exact copy
     step.frame.depth = step.frame.depth + np.float32(1e-4)  # not whole millimetres any more
     path = tmp_path / "d.mcap"
     _write(path, [step])
@@ -88,7 +92,7 @@ def test_depth_is_16uc1_millimetres_and_off_grid_depth_stays_exact(tmp_path):
     with open(path, "rb") as f:
         r = make_reader(f, decoder_factories=[DecoderFactory()])
         msgs = {c.topic: m for _, c, _, m in r.iter_decoded_messages()}
-    depth = msgs[em.TOPIC_DEPTH]
+    depth = msgs[TOPIC_DEPTH]
     assert depth.encoding == "16UC1"
     mm = np.frombuffer(depth.data, "<u2").reshape(depth.height, depth.width)
     np.testing.assert_array_equal(mm, depth_to_mm(step.frame.depth))
@@ -103,8 +107,8 @@ def test_mcap_reader_with_crc_validation(episode):
     assert {ci.compression for ci in summary.chunk_indexes} == {"zstd"}
     assert len(summary.chunk_indexes) >= N_STEPS + 1  # at least one chunk per step + the config
     assert all(s.encoding == "ros2msg" for s in summary.schemas.values())
-    assert topics[0] == em.TOPIC_CONFIG and topics[-1] == em.TOPIC_SUMMARY
-    assert topics.count(em.TOPIC_STEP_END) == N_STEPS
+    assert topics[0] == TOPIC_CONFIG and topics[-1] == TOPIC_SUMMARY
+    assert topics.count(TOPIC_STEP_END) == N_STEPS
 
 
 def test_rosbags_anyreader_decodes_every_message(episode):
@@ -116,15 +120,15 @@ def test_rosbags_anyreader_decodes_every_message(episode):
         for conn, _, raw in reader.messages():
             msg = reader.deserialize(raw, conn.msgtype)
             seen[conn.topic] = seen.get(conn.topic, 0) + 1
-            if conn.topic == em.TOPIC_RGB and seen[conn.topic] == 1:
+            if conn.topic == TOPIC_RGB and seen[conn.topic] == 1:
                 assert msg.encoding == "rgb8"
                 rgb = np.asarray(msg.data, np.uint8).reshape(msg.height, msg.width, 3)
                 np.testing.assert_array_equal(rgb, steps[0].frame.rgb)
-            if conn.topic == em.TOPIC_CONNECTIONS and seen[conn.topic] == 1:
+            if conn.topic == TOPIC_CONNECTIONS and seen[conn.topic] == 1:
                 np.testing.assert_array_equal(np.asarray(msg.pair_prob).reshape(30, 30),
                                               steps[0].percept.pair_prob)
-    assert seen[em.TOPIC_DECISION] == N_STEPS and seen[em.TOPIC_CONFIG] == 1
-    assert em.TOPIC_OUTCOME in seen and seen[em.TOPIC_OUTCOME] == N_STEPS - 1
+    assert seen[TOPIC_DECISION] == N_STEPS and seen[TOPIC_CONFIG] == 1
+    assert TOPIC_OUTCOME in seen and seen[TOPIC_OUTCOME] == N_STEPS - 1
 
 
 def test_rerun_mcap_importer_converts_the_file(episode, tmp_path, rerun_mcap_convert):
@@ -139,11 +143,11 @@ def test_rerun_mcap_importer_converts_the_file(episode, tmp_path, rerun_mcap_con
     for chunk in RrdReader(out).stream():
         columns.setdefault(chunk.entity_path, set()).update(chunk.to_record_batch().schema.names)
     # sensor_msgs decoded semantically; the project's own messages through ROS 2 reflection
-    assert "Image:buffer" in columns[em.TOPIC_RGB]
-    assert "DepthImage:buffer" in columns[em.TOPIC_DEPTH]
-    assert "Pinhole:image_from_camera" in columns[em.TOPIC_INFO]
-    for topic in (em.TOPIC_DECISION, em.TOPIC_BELIEF, em.TOPIC_PATCHES):
-        name = em.TOPIC_TYPES[topic].replace("/", ".")
+    assert "Image:buffer" in columns[TOPIC_RGB]
+    assert "DepthImage:buffer" in columns[TOPIC_DEPTH]
+    assert "Pinhole:image_from_camera" in columns[TOPIC_INFO]
+    for topic in (TOPIC_DECISION, TOPIC_BELIEF, TOPIC_PATCHES):
+        name = TOPIC_TYPES[topic].replace("/", ".")
         assert f"{name}:message" in columns[topic], columns[topic]
 
 

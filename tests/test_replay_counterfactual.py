@@ -64,9 +64,25 @@ def test_counterfactual_is_deterministic(search_episode, search_table):
     pd.testing.assert_frame_equal(first[cols], again[cols])
 
 
-def test_agrees_means_same_grasp(search_table):
+def test_agrees_means_same_grasp(search_table, search_episode):
+    """``agrees`` checked against the recorded decision itself: the same kind and, for a grasp,
+    the same patch set (read from the recorded belief, not from the table's keys) and destination."""
+    records = {r.step: r for r in EpisodeReader(search_episode).steps()}
+    seen = {True: 0, False: 0}
     for _, row in search_table.iterrows():
-        assert bool(row["agrees"]) == (row["action_key"] == row["executed_key"])
+        rec = records[int(row["step"])]
+        done = rec.decision.action
+        if row["kind"] == "stop" or done.kind == "stop":
+            same = row["kind"] == done.kind
+        else:
+            patches = tuple(int(p) for p in str(row["target_patches"]).split(","))
+            if row["belief_source"] == "recorded":
+                assert patches == tuple(rec.belief.hypotheses[int(row["target"])])
+            same = (row["kind"] == done.kind and row["destination"] == done.destination
+                    and set(patches) == set(rec.belief.hypotheses[done.target]))
+        assert bool(row["agrees"]) == same, (row["step"], row["method"], row["action_key"])
+        seen[same] += 1
+    assert seen[True] and seen[False]  # both answers occur, so both were checked
 
 
 def test_cli_writes_parquet_csv_and_rrd(search_episode, tmp_path, capsys):

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 
-import numpy as np
 import pandas as pd
 import pytest
 
@@ -16,9 +15,6 @@ from objcomp_replay.reproduce.experiments import EXPERIMENTS, model_rows
 from objcomp_replay.reproduce.ground_truth import true_scene
 from objcomp_replay.reproduce.model_rollout import (TRUTH_BELIEF_DRAW, TRUTH_GROUND, model_scene,
                                                     rollout)
-from objcomp_replay.methods import names
-
-METHODS = tuple(names())  # every registered method
 
 # whole experiments at 640x480 on a shared machine: correctness, not speed, is what these check
 pytestmark = pytest.mark.timeout(3600)
@@ -59,15 +55,19 @@ def test_reproduce_search_model_on_two_scenes_is_deterministic(tmp_path):
     args = ["reproduce", "--experiment", "search-model", "--scenes", "2", "--max-steps", "2",
             "--out", str(out), "--quiet"]
     assert main(args) == 0
-    table, results = _outputs(out, METHODS, [0, 1])
+    methods = EXPERIMENTS["search-model"].method_names()
+    table, results = _outputs(out, methods, [0, 1])
     assert set(table["truth_source"]) == {TRUTH_GROUND}
     assert results["truth_source"] == {TRUTH_GROUND: len(table)}
     # the first decisions of the methods on the same initial belief, compared pairwise
     first = pd.DataFrame(results["first_decision_agreement"])
-    assert sorted(first.index) == sorted(METHODS) and (np.diag(first.loc[METHODS, METHODS]) == 1).all()
+    assert sorted(first.index) == sorted(first.columns) == sorted(methods)
     firsts = table.assign(a=table["actions"].str.split(" | ", regex=False).str[0])
     wide = firsts.pivot_table(index="scene", columns="method", values="a", aggfunc="first")
-    assert first.loc["pomdp", "max-utility"] == (wide["pomdp"] == wide["max-utility"]).mean()
+    for a in methods:  # every pair: the share of scenes whose first actions are equal
+        for b in methods:
+            if a != b:
+                assert first.loc[a, b] == first.loc[b, a] == (wide[a] == wide[b]).mean(), (a, b)
     assert "first-decision agreement" in (out / "report.txt").read_text()
     assert (out / "agreement.png").stat().st_size > 0
     # the same recorded initial scenes again: the same rollouts, bit for bit
@@ -117,5 +117,5 @@ def test_reproduce_search_physics_on_two_scenes(tmp_path):
     out = tmp_path / "search"
     assert main(["reproduce", "--experiment", "search-physics", "--scenes", "2", "--max-steps",
                  "1", "--out", str(out), "--quiet"]) == 0
-    table, _ = _outputs(out, METHODS, [0, 1])
+    table, _ = _outputs(out, EXPERIMENTS["search-physics"].method_names(), [0, 1])
     assert "occluders_removed" in table.columns

@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.sim import CameraConfig, ObjectSpec, PartSpec, SceneSpec, SimWorld, load_scene, task_reward
+from objcomp_replay.sim import CameraConfig, ObjectSpec, PartSpec, SceneSpec, SimWorld, load_scene
 from objcomp_replay.sim.grasping import ground_truth_grasp
+from objcomp_replay.tasks import get_task
 from objcomp_replay.types import GraspExecution
 
 EPISODE = textwrap.dedent('''
     import hashlib
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
     from objcomp_replay.sim.grasping import ground_truth_grasp
+from objcomp_replay.tasks import get_task
 
     def run_episode(suite, index, seed, steps):
         """Hash of frames, snapshots and grasp outcomes of a greedy biggest-object-first episode."""
@@ -143,13 +145,13 @@ def test_search_rewards_red_box_plus_minus_and_green_box_zero():
         by_name = {info.name: b for b, info in world.objects.items()}
         assert world.objects[by_name["red"]].fully_red and not world.objects[by_name["mixed"]].fully_red
         ex = _grasp_body(world, by_name["red"], "red_box")
-        assert ex.success and task_reward("search", ex, world) == 1.0
+        assert ex.success and get_task("search").reward(ex, world) == 1.0
         ex = _grasp_body(world, by_name["mixed"], "red_box")
-        assert ex.success and task_reward("search", ex, world) == -1.0
+        assert ex.success and get_task("search").reward(ex, world) == -1.0
         ex = _grasp_body(world, by_name["blue"], "green_box")
-        assert ex.success and task_reward("search", ex, world) == 0.0
+        assert ex.success and get_task("search").reward(ex, world) == 0.0
         assert world.on_table() == []
-        assert task_reward("search", GraspExecution(False, [], "red_box"), world) == 0.0
+        assert get_task("search").reward(GraspExecution(False, [], "red_box"), world) == 0.0
 
 
 def test_clearing_rewards_one_per_object_moved_off_the_table():
@@ -159,7 +161,7 @@ def test_clearing_rewards_one_per_object_moved_off_the_table():
         total = 0.0
         for b in list(world.objects):
             ex = _grasp_body(world, b, "off_table")
-            total += task_reward("clearing", ex, world)
+            total += get_task("clearing").reward(ex, world)
         assert total == 2.0 and world.on_table() == []
         with pytest.raises(InputError, match="clearing"):
-            task_reward("sorting", ex, world)
+            get_task("sorting").reward(ex, world)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -46,7 +46,7 @@ class DecisionInputs:
     table: HypothesisTable
     success: np.ndarray  # (H, H) table.root_success()
     graspable: list[int]  # hypotheses whose grasp can succeed on something
-    info: dict = field(default_factory=dict)
+    info: dict[str, Any] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -25,7 +26,7 @@ from objcomp_replay.types import Action, Belief, Decision, GraspRecord, Percept
 
 
 def _decision(method: str, table: HypothesisTable, candidates: list[Action], values: np.ndarray,
-              chosen: int, seed: int, timings: dict[str, float], info: dict) -> Decision:
+              chosen: int, seed: int, timings: dict[str, float], info: dict[str, Any]) -> Decision:
     action = candidates[chosen]
     grasp = None
     if action.kind == "grasp":
@@ -66,7 +67,7 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
                          {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)})
     success = table.root_success()
     timings["tables"] = time.perf_counter() - t0
-    info: dict = {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)}
+    info: dict[str, Any] = {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)}
     graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
     inputs = DecisionInputs(belief=belief, percept=percept, history=history, task=task,
                             config=config, seed=int(seed), solver_iterations=solver_iterations,

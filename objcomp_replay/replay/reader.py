@@ -22,13 +22,17 @@ from mcap_ros2.decoder import DecoderFactory
 from objcomp_replay import types as T
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
 from objcomp_replay.replay.mcap_scan import MAGIC, Damage, McapScan
-from recorders import episode_messages as em
+from recorders.codecs.config import config_from_msg
+from recorders.codecs.decision import outcome_from_msg
+from recorders.episode_messages import step_from_messages
+from recorders.topics import (TOPIC_CONFIG, TOPIC_DECISION, TOPIC_OUTCOME, TOPIC_STEP_END,
+                              TOPIC_SUMMARY, TOPIC_TYPES)
 from recorders import tagged_json
 from recorders.mcap_recorder import INTERRUPTED_KEY, METADATA_NAME, NS_PER_STEP
 from recorders.msgs import SCHEMA_VERSION
 
 KNOWN_SCHEMA_VERSIONS = (1, SCHEMA_VERSION)  # see recorders/msgs/__init__.py for what changed
-_CONFIG_TYPE = em.TOPIC_TYPES[em.TOPIC_CONFIG]
+_CONFIG_TYPE = TOPIC_TYPES[TOPIC_CONFIG]
 
 
 @dataclass
@@ -95,7 +99,7 @@ class EpisodeReader:
         scan = self._scan()
         self._config_msg = scan.config_msg
         self.schema_version: int = int(scan.config_msg.schema_version)
-        self.config: T.EpisodeConfig = em.config_from_msg(scan.config_msg)
+        self.config: T.EpisodeConfig = config_from_msg(scan.config_msg)
         self.channels: list[ChannelInfo] = list(scan.channels.values())
         self._complete = set(scan.complete)
         self.n_steps: int = len(scan.complete)
@@ -121,7 +125,7 @@ class EpisodeReader:
             topic = channel.topic
             if first:
                 first = False
-                if topic != em.TOPIC_CONFIG or schema is None or schema.name != _CONFIG_TYPE:
+                if topic != TOPIC_CONFIG or schema is None or schema.name != _CONFIG_TYPE:
                     if self._mcap.damage:
                         raise RecordingError(f"{self.path}: the episode config is unreadable "
                                              f"({self._mcap.damage[0].text})")
@@ -137,8 +141,8 @@ class EpisodeReader:
             if info is None:
                 info = scan.channels[topic] = ChannelInfo(topic, schema.name if schema else "")
             info.message_count += 1
-            if topic in (em.TOPIC_CONFIG, em.TOPIC_SUMMARY):
-                if topic == em.TOPIC_SUMMARY:
+            if topic in (TOPIC_CONFIG, TOPIC_SUMMARY):
+                if topic == TOPIC_SUMMARY:
                     scan.summary = tagged_json.loads(
                         decoders.decode(schema, channel, message).summary_json)
                 continue
@@ -147,7 +151,7 @@ class EpisodeReader:
                 if current is not None and count:
                     scan.partial.setdefault(current, "no step-end marker")
                 current, count = pos, 0
-            if topic != em.TOPIC_STEP_END:
+            if topic != TOPIC_STEP_END:
                 count += 1
                 continue
             end = decoders.decode(schema, channel, message)
@@ -210,7 +214,7 @@ class EpisodeReader:
         meta = self._mcap.metadata.get(METADATA_NAME)
         if meta is None:
             return []
-        c = em.config_from_msg(scan.config_msg)
+        c = config_from_msg(scan.config_msg)
         want = {"task": c.task, "method": c.method,
                 "schema_version": str(int(scan.config_msg.schema_version))}
         bad = [k for k, v in want.items() if k in meta and meta[k] != v]
@@ -224,15 +228,15 @@ class EpisodeReader:
     def steps(self) -> Iterator[T.StepRecord]:
         """Every complete step, in recorded order, as exact ``StepRecord``s."""
         for msgs in self._step_messages(topics=None):
-            yield em.step_from_messages(msgs)
+            yield step_from_messages(msgs)
 
     def step_summaries(self) -> list[StepSummary]:
         """Per step: method, action, value, reward and outcome (decodes only the small messages)."""
         out = []
-        for msgs in self._step_messages(topics={em.TOPIC_DECISION, em.TOPIC_OUTCOME,
-                                                em.TOPIC_STEP_END}):
-            d, end = msgs[em.TOPIC_DECISION], msgs[em.TOPIC_STEP_END]
-            outcome = em.outcome_from_msg(msgs[em.TOPIC_OUTCOME]) if em.TOPIC_OUTCOME in msgs else None
+        for msgs in self._step_messages(topics={TOPIC_DECISION, TOPIC_OUTCOME,
+                                                TOPIC_STEP_END}):
+            d, end = msgs[TOPIC_DECISION], msgs[TOPIC_STEP_END]
+            outcome = outcome_from_msg(msgs[TOPIC_OUTCOME]) if TOPIC_OUTCOME in msgs else None
             out.append(StepSummary(step=int(end.step), method=d.method,
                                    action=d.action.label or d.action.kind, value=float(d.value),
                                    stop=bool(d.stop), reward=float(end.reward), outcome=outcome))
@@ -255,16 +259,16 @@ class EpisodeReader:
         current = None
         for schema, channel, message in self._messages():
             topic = channel.topic
-            if topic in (em.TOPIC_CONFIG, em.TOPIC_SUMMARY):
+            if topic in (TOPIC_CONFIG, TOPIC_SUMMARY):
                 continue
             pos = _position(message.log_time)
             if pos not in self._complete:
                 continue
             if pos != current:
                 current, msgs = pos, {}
-            if topic == em.TOPIC_STEP_END or topics is None or topic in topics:
+            if topic == TOPIC_STEP_END or topics is None or topic in topics:
                 msgs[topic] = decoders.decode(schema, channel, message)
-            if topic == em.TOPIC_STEP_END:
+            if topic == TOPIC_STEP_END:
                 yield msgs
                 current, msgs = None, {}
 

@@ -83,8 +83,3 @@ def msgdef(datatype: str) -> str:
     for dep in order:
         blocks.append(f"{_SEPARATOR}\nMSG: {dep}\n{_own_text(dep).rstrip(chr(10))}")
     return "\n".join(blocks) + "\n"
-
-
-def objcomp_types() -> list[str]:
-    """Every project message type, as ``objcomp_msgs/msg/Name``."""
-    return sorted(f"objcomp_msgs/msg/{p.stem}" for p in (MSG_ROOT / "objcomp_msgs" / "msg").glob("*.msg"))

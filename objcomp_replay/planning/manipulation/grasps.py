@@ -149,20 +149,3 @@ def grasp_feasible(grasp: Grasp, other_points: np.ndarray, gripper: GripperSpec)
     if grasp.opening > gripper.max_opening:
         return False
     return not bool(blocking_points(grasp, other_points, gripper).any())
-
-
-def blocking_patches(grasp: Grasp, patch_points: Sequence[np.ndarray], gripper: GripperSpec,
-                     exclude: Sequence[int] = ()) -> tuple[int, ...]:
-    """Indices of patches (other than ``exclude``) with a point in a finger's path.
-
-    The POMDP needs the blockers by patch, not a yes/no: once the objects holding them are moved
-    away, the same grasp becomes feasible.
-    """
-    skip = set(int(i) for i in exclude)
-    out = []
-    for i, pts in enumerate(patch_points):
-        if i in skip or len(pts) == 0:
-            continue
-        if blocking_points(grasp, pts, gripper).any():
-            out.append(i)
-    return tuple(out)

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -49,13 +50,13 @@ class SuccessParams:
             raise InputError("SuccessParams.occlusion_decay must be non-negative")
 
 
-def success_formula(quality, occlusion, p_max, decay):  # type: ignore[no-untyped-def]
+def success_formula(quality: Any, occlusion: Any, p_max: float, decay: float) -> Any:
     """P(success) of a grasp of ``quality`` on a hypothesis with ``occlusion`` (both in [0, 1]):
     quality x p_max x exp(-decay x occlusion), evaluated as quality x (p_max x exp(...)).
 
-    The success model's one formula, untyped on purpose: numpy calls it on arrays (this module)
-    and numba compiles it for floats inside the POMDP's kernel, so it must stay plain arithmetic on
-    its arguments. Inputs are clipped by the callers.
+    The success model's one formula: numpy calls it on arrays (this module) and numba compiles it
+    for floats inside the POMDP's kernel (hence ``Any``), so it must stay plain arithmetic on its
+    arguments. Inputs are clipped by the callers.
     """
     return quality * (p_max * np.exp(-decay * occlusion))
 
