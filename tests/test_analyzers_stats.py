@@ -11,6 +11,7 @@ from analyzers.decisions import agreement_matrix, disagreements, finished_early
 from analyzers.rewards import mean_ci, method_order, reward_summary
 from analyzers.significance import kruskal_conover, mann_whitney_one_sided, significance_tests
 from analyzers.timing import mean_step_timings
+from objcomp_replay.errors import InputError
 
 
 def episodes_table(seed: int = 0) -> pd.DataFrame:
@@ -27,9 +28,11 @@ def episodes_table(seed: int = 0) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def test_method_order_follows_paper_then_alphabet():
-    assert method_order(["pomdp", "zz", "best-segmentation", "aa"]) == [
-        "best-segmentation", "pomdp", "aa", "zz"]
+def test_method_order_follows_the_registry_and_refuses_unknown_names():
+    assert method_order(["pomdp-hallucination", "pomdp", "best-segmentation", "pomdp"]) == [
+        "best-segmentation", "pomdp", "pomdp-hallucination"]
+    with pytest.raises(InputError, match="unknown method 'zz'"):
+        method_order(["pomdp", "zz"])
 
 
 def test_mean_ci_matches_t_interval():
