@@ -19,7 +19,6 @@ EPISODE = textwrap.dedent('''
     import hashlib
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
     from objcomp_replay.sim.grasping import ground_truth_grasp
-from objcomp_replay.tasks import get_task
 
     def run_episode(suite, index, seed, steps):
         """Hash of frames, snapshots and grasp outcomes of a greedy biggest-object-first episode."""
