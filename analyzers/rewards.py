@@ -11,29 +11,35 @@ import pandas as pd
 from scipy import stats
 
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import METHODS
 
 REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
 
 
 def paper_order() -> tuple[str, ...]:
-    """The paper's methods, simplest first: the one place every one-sided test takes its direction.
+    """Every registered method, simplest first (``objcomp_replay.methods``: the paper's four by
+    their place in the paper, then plugins by the ``order`` they declare): the one place every
+    one-sided test takes its direction.
 
     Each method should beat those before it (the paper's hypothesis, fixed before any data).
-    Kept in one function so that a method registry can supply the order later.
     """
-    return tuple(METHODS)
+    from objcomp_replay.methods import names
+
+    return tuple(names())
 
 
 def method_order(methods: list[str] | pd.Index | np.ndarray) -> list[str]:
-    """Methods in the paper's order (simplest first), unknown names after them alphabetically.
+    """The methods present, in the registry's order (``objcomp_replay.methods``: the paper's,
+    simplest first, then plugins by the ``order`` they declare); InputError for a name the
+    registry does not know.
 
     The order is also the one-sided hypothesis of the paper: each method should beat those before it.
     """
+    from objcomp_replay.methods import get, names
+
     present = list(dict.fromkeys(str(m) for m in methods))
-    order = paper_order()
-    known = [m for m in order if m in present]
-    return known + sorted(m for m in present if m not in order)
+    for m in present:
+        get(m)
+    return [m for m in names() if m in present]
 
 
 def check_episode_table(table: pd.DataFrame) -> None:

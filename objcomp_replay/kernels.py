@@ -72,7 +72,8 @@ def _warm_up_workload() -> None:
     from objcomp_replay.episode.step import grasp_record, run_step
     from objcomp_replay.planning.manipulation.config import PlannerConfig
     from objcomp_replay.planning.manipulation.synthetic import make_percept, pile
-    from objcomp_replay.types import METHODS, TASKS, EpisodeConfig, Workspace
+    from objcomp_replay.methods import builtin_names
+    from objcomp_replay.types import TASKS, EpisodeConfig, Workspace
 
     boxes, pair = pile(3, 2, seed=0)
     percept = make_percept(boxes, pair_prob=pair)
@@ -80,13 +81,13 @@ def _warm_up_workload() -> None:
     mcmc = asdict(MCMCParams(n_samples=100, n_ess=10, n_start=6))
     planner = asdict(PlannerConfig(n_particles=16, iterations=1))
     for task in TASKS:
-        for method in METHODS:
+        for method in builtin_names():  # a plugin's own kernels are its to compile
             config = EpisodeConfig(task=task, method=method, suite="warm-up", scene_index=0,
                                    seed=0, mcmc=mcmc, planner=planner)
             history: list = []
             # the grasp-history kernels (a success with moved points, then a failure) are the
             # belief's, the same for every method: two more steps with the first method only
-            for step in range(3 if method == METHODS[0] else 1):
+            for step in range(3 if method == builtin_names()[0] else 1):
                 out = run_step(config, step, percept, history, Workspace())
                 grasp = out.decision.grasp
                 if grasp is None:

@@ -54,14 +54,14 @@ def test_compare_help_prints_95_percent_once_escaped_nowhere(capsys):
 
 
 def test_branch_method_lists_its_choices(capsys):
-    from objcomp_replay.types import METHODS
+    from objcomp_replay.methods import names
 
     assert main(["branch", "--help"]) == 0
     out = " ".join(capsys.readouterr().out.split())
-    assert "{" + ",".join(METHODS) + "}" in out
+    assert "one of: " + ", ".join(names()) in out  # the registry's, plugins included
     assert main(["branch", "x.mcap", "--at", "0", "--method", "bogus", "--out", "o"]) == 2
     err = capsys.readouterr().err
-    assert "invalid choice: 'bogus'" in err and len(err.strip().splitlines()) == 1
+    assert "'bogus'" in err and len(err.strip().splitlines()) == 1
 
 
 def test_printed_viewer_command_works_without_an_active_venv(tmp_path):
@@ -85,7 +85,9 @@ def test_printed_viewer_command_works_without_an_active_venv(tmp_path):
 
 
 def test_counterfactual_step_prints_every_method_with_its_top_candidates(search_episode, capsys):
-    from objcomp_replay.types import METHODS
+    from objcomp_replay.methods import names
+
+    METHODS = names()
 
     assert main(["counterfactual", str(search_episode), "--step", "1", "--top", "2"]) == 0
     out = capsys.readouterr().out

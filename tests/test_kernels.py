@@ -35,7 +35,8 @@ from pathlib import Path
 from objcomp_replay import kernels
 from objcomp_replay.replay.counterfactual import step_rows
 from objcomp_replay.replay.reader import EpisodeReader
-from objcomp_replay.types import METHODS
+from objcomp_replay.methods import builtin_names
+METHODS = builtin_names()
 kernels.compile_kernels()
 before = kernels.signatures()
 reader = EpisodeReader(Path({str(SAMPLE)!r}))

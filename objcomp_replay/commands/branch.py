@@ -7,7 +7,6 @@ from pathlib import Path
 
 from objcomp_replay import options as opt
 from objcomp_replay.execution.options import WORKERS_HELP, add_backend_options
-from objcomp_replay.types import METHODS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -18,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "difference (effect). Run 0 keeps the recorded seed; runs 1.. re-draw.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
     p.add_argument("--at", required=True, type=opt.index, metavar="STEP")
-    p.add_argument("--method", required=True, choices=METHODS,
+    p.add_argument("--method", required=True, type=opt.method, metavar="METHOD",
                    help="method that decides from step STEP on")
     p.add_argument("--runs", type=opt.count, default=1,
                    help="branches per recording (run 0 keeps the recorded seed)")
@@ -34,14 +33,13 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 
 
 def run(args: argparse.Namespace) -> int:
-    from objcomp_replay.errors import InputError, RecordingError
+    from objcomp_replay.errors import RecordingError
     from objcomp_replay.execution import backend_from_args
     from objcomp_replay.replay.branch import branch_episode
     from objcomp_replay.replay.parallel import branch_many, episode_paths, print_progress
-    from objcomp_replay.types import METHODS
+    from objcomp_replay.methods import get as get_method
 
-    if args.method not in METHODS:
-        raise InputError(f"unknown method {args.method!r}; choose one of {', '.join(METHODS)}")
+    get_method(args.method)  # before any work: InputError for a name the registry does not know
     paths = episode_paths(args.episode)
     if args.episode.is_dir():
         out = args.out.resolve()

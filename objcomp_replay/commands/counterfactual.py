@@ -16,7 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "and the values of all candidates, whether it would stop, and whether it "
                        "agrees with the executed action. A folder processes every .mcap in it.")
     p.add_argument("episode", type=Path, metavar="EPISODE", help="recording (.mcap) or folder")
-    p.add_argument("--methods", default="all", help="comma-separated methods, or 'all'")
+    p.add_argument("--methods", default="all", type=opt.methods_list, metavar="M1,M2",
+                   help="comma-separated methods (objcomp_replay.methods: the paper's four and "
+                        "any installed plugin's), or 'all'")
     p.add_argument("--out", type=opt.out_file(".parquet", ".csv"), metavar="TABLE",
                    help="output table, .parquet or .csv (needed unless --step is given)")
     p.add_argument("--step", type=opt.index, default=None, metavar="K",
@@ -48,10 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from objcomp_replay.execution import backend_from_args
     from objcomp_replay.printed_commands import rerun_command
     from objcomp_replay.replay.counterfactual import (check_table_path, counterfactual_episode,
-                                                      mcmc_overrides, parse_methods, write_table)
+                                                      mcmc_overrides, write_table)
     from objcomp_replay.replay.parallel import counterfactual_many, episode_paths, print_progress
 
-    methods = parse_methods(args.methods)
+    methods = args.methods
     if args.out is None and args.step is None:
         raise InputError("give --out TABLE for the table of every step, or --step K for one "
                          "step as text")

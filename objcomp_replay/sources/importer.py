@@ -53,12 +53,12 @@ def real_config(suite: str, *, task: str, method: str, seed: int, n_frames: int,
     from objcomp_replay.episode.pair_model_choice import pair_model_record
     from objcomp_replay.episode.step import is_real_session
     from objcomp_replay.planning.manipulation.config import PlannerConfig
-    from objcomp_replay.types import METHODS, TASKS
+    from objcomp_replay.methods import get as get_method
+    from objcomp_replay.types import TASKS
 
     if task not in TASKS:
         raise InputError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
-    if method not in METHODS:
-        raise InputError(f"unknown method {method!r}; choose one of {', '.join(METHODS)}")
+    get_method(method)  # InputError for a name the registry does not know
     try:
         mcmc_d = asdict(MCMCParams(**dict(mcmc or {})))
         planner_d = asdict(PlannerConfig(**dict(planner or {})))
