@@ -60,6 +60,13 @@ def _grasp_strip(g: T.Grasp) -> np.ndarray:
     return np.stack([c[0], c[1], p, top])
 
 
+def _apply(M: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
+    """Points (n, 3) through the rigid map ``M`` (4 x 4); unchanged when ``M`` is None."""
+    if M is None:
+        return pts
+    return pts @ M[:3, :3].T + M[:3, 3]
+
+
 def _markdown_config(config: T.EpisodeConfig) -> str:
     rows = [f"| {k} | {v} |" for k, v in vars(config).items()]
     return "| field | value |\n|---|---|\n" + "\n".join(rows)
@@ -90,6 +97,7 @@ class RerunEpisodeWriter:
         self._closed = False
         self._timing_stages: set[str] = set()
         self._focus: list[float] | None = None  # union of the patches' pixel bounds, all steps
+        self._scene_frame: str | None = None  # "world" or "camera", fixed by the first step
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
@@ -129,22 +137,44 @@ class RerunEpisodeWriter:
         t0 = time.perf_counter()
         self._rec.set_time("step", sequence=int(record.step))
         self._rec.set_time("sim_time", duration=float(record.frame.stamp))
+        to_view = self._view_from_world(record)
         self._log_camera(record.frame)
-        self._log_patches(record.percept)
+        self._log_patches(record.percept, to_view)
         self._log_compositions(record.percept, record.belief)
-        self._log_grasps(record.decision)
+        self._log_grasps(record.decision, to_view)
         self._log_decision(record)
         self._log_series(record)
         self._rec.flush()  # the step is on disk: a crash later loses nothing of it
         self.n_steps += 1
         self.write_seconds.append(time.perf_counter() - t0)
 
+    def _view_from_world(self, record: T.StepRecord) -> np.ndarray | None:
+        """The map from perception's world frame into the 3D view's frame (None: identity).
+
+        The first step fixes the view's frame. With a camera pose it is the world (z up, table at
+        z = 0) and the cloud hangs under the camera's transform. Without one (a real session)
+        the pose perception used is only an estimate from the table plane: the view is then the
+        camera frame with RDF axes (not drawn upside down), the cloud as measured, and the
+        patches and grasps (computed in the estimated table frame) are mapped back into it with
+        the pose perception used, so one 3D view never mixes two frames. A later step of the
+        other kind follows the first step's frame (a world view places an unposed camera at
+        perception's estimate).
+        """
+        posed = record.frame.T_world_camera is not None
+        if self._scene_frame is None:
+            self._scene_frame = "world" if posed else "camera"
+            if not posed:
+                self._log(bp.WORLD, rr.ViewCoordinates.RDF, static=True)
+        T_used = np.asarray(record.frame.T_world_camera if posed
+                            else record.percept.T_world_camera, dtype=np.float64)
+        if self._scene_frame == "world":
+            self._log(bp.CAMERA, rr.Transform3D(translation=T_used[:3, 3], mat3x3=T_used[:3, :3]))
+            return None
+        return np.linalg.inv(T_used)
+
     def _log_camera(self, frame: T.Frame) -> None:
         h, w = frame.shape
         K = np.asarray(frame.K, dtype=np.float64)
-        if frame.T_world_camera is not None:
-            T_wc = np.asarray(frame.T_world_camera, dtype=np.float64)
-            self._log(bp.CAMERA, rr.Transform3D(translation=T_wc[:3, 3], mat3x3=T_wc[:3, :3]))
         self._log(bp.IMAGE, rr.Pinhole(image_from_camera=K, resolution=[w, h],
                                        camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.1))
         image = rr.Image(np.ascontiguousarray(frame.rgb), color_model="RGB")
@@ -155,7 +185,7 @@ class RerunEpisodeWriter:
         pts, colours = camera_cloud(frame.depth, frame.rgb, K, self.cloud_stride)
         self._log(bp.CLOUD, rr.Points3D(pts, colors=colours, radii=0.0015))
 
-    def _log_patches(self, percept: T.Percept) -> None:
+    def _log_patches(self, percept: T.Percept, to_view: np.ndarray | None) -> None:
         n = percept.n_patches
         self._log(bp.IMAGE, _annotation(n, "patch"))
         self._log(bp.PATCH_POINTS, _annotation(n, "patch"))
@@ -168,7 +198,8 @@ class RerunEpisodeWriter:
                                   for p in percept.patches])
             ids = np.concatenate([np.full(len(np.asarray(p.points).reshape(-1, 3)), p.index + 1)
                                   for p in percept.patches]).astype(np.uint16)
-            self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
+            self._log(bp.PATCH_POINTS, rr.Points3D(_apply(to_view, pts), class_ids=ids,
+                                                   radii=0.002))
 
     def _log_pairs(self, percept: T.Percept) -> None:
         """Candidate connections as image-space lines between patch centroids, red (P = 0) to
@@ -235,18 +266,18 @@ class RerunEpisodeWriter:
                 f"weight {weight:.2f}, {n_objects} obj.",
                 caption_at))
 
-    def _log_grasps(self, decision: T.Decision) -> None:
+    def _log_grasps(self, decision: T.Decision, to_view: np.ndarray | None) -> None:
         grasps = sorted((decision.hypothesis_grasps or {}).items())
         if grasps:
             self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
-                [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
+                [_apply(to_view, _grasp_strip(g)) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
                 labels=[f"h{h}" for h, _ in grasps], show_labels=False))  # labels on hover only:
             # a dozen grasps in clutter print their names on top of each other
         else:
             self._log(bp.HYPOTHESIS_GRASPS, rr.Clear(recursive=False))
         if decision.grasp is not None:
             self._log(bp.CHOSEN_GRASP, rr.LineStrips3D(
-                [_grasp_strip(decision.grasp)], radii=0.004, colors=CHOSEN_COLOUR,
+                [_apply(to_view, _grasp_strip(decision.grasp))], radii=0.004, colors=CHOSEN_COLOUR,
                 labels=[decision.action.label], show_labels=True))
         else:
             self._log(bp.CHOSEN_GRASP, rr.Clear(recursive=False))
