@@ -24,7 +24,7 @@ from analyzers.loading import (
     load_counterfactual_tables,
     load_episode_tables,
 )
-from analyzers.plots import comparison_figure
+from analyzers.plots import comparison_figure, reward_floor
 from analyzers.rewards import reward_summary
 from analyzers.significance import SignificanceReport, significance_tests
 from analyzers.timing import COMPUTE_STAGES, mean_step_timings
@@ -48,7 +48,8 @@ class CompareReport:
 
     def figure(self):
         return comparison_figure(self.summary, self.mean_timings,
-                                 self.agreement if not self.agreement.empty else None)
+                                 self.agreement if not self.agreement.empty else None,
+                                 reward_floor=reward_floor(self.episodes))
 
 
 def build_report(episodes: pd.DataFrame, counterfactual: pd.DataFrame,

@@ -46,31 +46,64 @@ def legend_below(ax: Axes, ncol: int = 2, **kwargs) -> None:
                          fontsize="small", frameon=False, **kwargs)
 
 
-def plot_rewards(summary: pd.DataFrame, ax: Axes) -> Axes:
+def reward_floor(episodes: pd.DataFrame) -> float | None:
+    """0.0 when no episode's reward is negative (the tasks' rewards count objects), else None.
+
+    A Student-t interval from two episodes can reach far below zero for a reward that cannot be
+    negative (issue 26 saw an axis to -15); the reward figure clips intervals and axis there.
+    """
+    if "reward" not in episodes.columns or episodes.empty:
+        return None
+    rewards = pd.to_numeric(episodes["reward"], errors="coerce").dropna()
+    return 0.0 if len(rewards) and bool((rewards >= 0).all()) else None
+
+
+def plot_rewards(summary: pd.DataFrame, ax: Axes, *, floor: float | None = None,
+                 title: str | None = "mean reward per episode") -> Axes:
     """Mean reward per method with 95% CI error bars, one group of bars per task.
 
-    Every bar carries its mean as text and a marker at its top, so a zero mean is still seen.
+    Every bar carries its mean and its number of episodes as text above its error bar (inside
+    the bar the whisker crossed the number), and a marker at its top, so a zero mean is still
+    seen. ``floor`` (e.g. ``reward_floor(episodes)``): the lowest reward possible; the intervals
+    and the axis are clipped there, and the axis label says so.
     """
     tasks = sorted(summary["task"].unique())
     methods = method_order(summary["method"].unique())
     width = 0.8 / max(len(methods), 1)
+    top = 0.0
     for j, method in enumerate(methods):
         rows = summary[summary["method"] == method].set_index("task").reindex(tasks)
         x = np.arange(len(tasks)) + (j - (len(methods) - 1) / 2) * width
         mean = rows["reward_mean"].to_numpy(dtype=float)
-        low = np.nan_to_num(mean - rows["reward_ci_low"].to_numpy(dtype=float))
-        high = np.nan_to_num(rows["reward_ci_high"].to_numpy(dtype=float) - mean)
+        ci_low = rows["reward_ci_low"].to_numpy(dtype=float)
+        ci_high = rows["reward_ci_high"].to_numpy(dtype=float)
+        if floor is not None:
+            ci_low = np.maximum(ci_low, floor)
+        low = np.nan_to_num(mean - ci_low)
+        high = np.nan_to_num(ci_high - mean)
+        n = (rows["episodes"].to_numpy() if "episodes" in rows.columns
+             else np.full(len(tasks), np.nan))
         colour = method_colour(method)
         ax.bar(x, mean, width, yerr=np.vstack([low, high]), capsize=3, label=method,
                color=colour, edgecolor="black", linewidth=0.5, error_kw={"linewidth": 1})
         ax.plot(x, mean, "_", color="black", markersize=width * 40, markeredgewidth=1.5)
-        for xi, m in zip(x, mean):
+        for xi, m, hi, k in zip(x, mean, mean + high, n):
             if np.isfinite(m):
-                ax.annotate(f"{m:.2f}", (xi, 0.0), xytext=(0, 3), textcoords="offset points",
-                            ha="center", va="bottom", fontsize="x-small", rotation=90)
+                above = max(float(m), float(hi) if np.isfinite(hi) else float(m), 0.0)
+                top = max(top, above)
+                count = f"\nn={int(k)}" if np.isfinite(k) else ""
+                ax.annotate(f"{m:.2f}{count}", (xi, above), xytext=(0, 3),
+                            textcoords="offset points", ha="center", va="bottom",
+                            fontsize="x-small", gid="reward-label")
     ax.set_xticks(np.arange(len(tasks)), tasks)
-    ax.set_ylabel("mean reward per episode (95% CI)")
+    ax.set_ylabel("mean reward (95% CI" + (f", cut at {floor:g})" if floor is not None
+                                           else ")"))
     ax.axhline(0.0, color="black", linewidth=0.6)
+    if floor is not None:
+        ax.set_ylim(bottom=floor)
+    ax.set_ylim(top=max(ax.get_ylim()[1], top + 0.18 * max(top - (floor or 0.0), 1.0)))
+    if title:
+        ax.set_title(title)
     legend_below(ax)
     return ax
 
@@ -116,8 +149,12 @@ def plot_running_times_by_method(mean_timings: pd.DataFrame, fig) -> list[Axes]:
     return list(axes)
 
 
-def plot_agreement(matrix: pd.DataFrame, ax: Axes) -> Axes:
-    """Decision-agreement matrix as a heat map with the shares written in."""
+def plot_agreement(matrix: pd.DataFrame, ax: Axes, *, of: str = "steps") -> Axes:
+    """Decision-agreement matrix as a heat map with the shares written in.
+
+    ``of``: what a share counts, in the title and the colour bar -- "steps" (counterfactual
+    agreement over every recorded step) or e.g. "first decisions" (the model protocol's).
+    """
     values = matrix.to_numpy(dtype=float)
     image = ax.imshow(values, vmin=0.0, vmax=1.0, cmap="viridis")
     ax.set_xticks(range(len(matrix.columns)), matrix.columns, rotation=30, ha="right")
@@ -125,13 +162,14 @@ def plot_agreement(matrix: pd.DataFrame, ax: Axes) -> Axes:
     for (i, j), v in np.ndenumerate(values):
         ax.text(j, i, "-" if np.isnan(v) else f"{v:.2f}", ha="center", va="center",
                 color="white" if (np.isnan(v) or v < 0.6) else "black")
-    ax.set_title("same action as (share of steps)")
-    ax.figure.colorbar(image, ax=ax, shrink=0.5, label="share of steps")
+    ax.set_title(f"same action as (share of {of})")
+    ax.figure.colorbar(image, ax=ax, shrink=0.5, label=f"share of {of}")
     return ax
 
 
 def comparison_figure(summary: pd.DataFrame, mean_timings: pd.DataFrame | None = None,
-                      agreement: pd.DataFrame | None = None) -> Figure:
+                      agreement: pd.DataFrame | None = None, *,
+                      reward_floor: float | None = None) -> Figure:
     """The figure `compare --plot` writes: rewards, and running times / agreement when available.
 
     Panels are sub-figures side by side; running times are one small panel per method.
@@ -143,8 +181,7 @@ def comparison_figure(summary: pd.DataFrame, mean_timings: pd.DataFrame | None =
     fig = new_figure(sum(widths), max(4.6, 1.6 * n_methods + 1.2))
     subs = fig.subfigures(1, len(widths), width_ratios=widths, squeeze=False)[0]
     ax = subs[0].subplots()
-    plot_rewards(summary, ax)
-    ax.set_title("reward")
+    plot_rewards(summary, ax, floor=reward_floor, title="reward")
     k = 1
     if mean_timings is not None:
         subs[k].suptitle("running time per step", fontsize="large")

@@ -77,7 +77,7 @@ def test_compare_figure_with_all_panels_and_a_zero_reward(tmp_path, timings) -> 
     assert_legible(fig, tmp_path, "compare")
     rewards = fig.get_axes()[0]
     labels = [t.get_text() for t in rewards.texts]
-    assert "0.00" in labels  # the zero bar says so instead of vanishing
+    assert "0.00\nn=12" in labels  # the zero bar says so instead of vanishing, with its n
     titles = {ax.get_title() for ax in fig.get_axes()}
     assert set(METHODS) <= titles  # one running-time panel per method, titled with it
 
@@ -125,3 +125,101 @@ def test_perceive_png_has_a_legend_of_its_line_colours(tmp_path) -> None:
     # the colour scale runs from the red of P = 0 to the green of P = 1, as the lines do
     ramp = legend[25, 8:88].astype(int)
     assert ramp[0, 0] > 200 and ramp[0, 1] < 60 and ramp[-1, 1] > ramp[0, 1] + 40
+
+
+def _two_episode_table() -> pd.DataFrame:
+    """n = 2 per method with a large spread: a t-interval reaching far below zero."""
+    rows = []
+    for method, rewards in {"best-segmentation": (0.0, 1.0), "max-utility": (0.0, 5.0),
+                            "pomdp": (2.0, 2.0)}.items():
+        for scene, r in enumerate(rewards):
+            rows.append({"episode": f"clearing_{method}_{scene}", "task": "clearing",
+                         "method": method, "scene": scene, "reward": r, "steps": 4})
+    return pd.DataFrame(rows)
+
+
+def test_rewards_axis_labels_title_and_n_for_a_non_negative_reward(tmp_path) -> None:
+    from analyzers.plots import new_figure, plot_rewards, reward_floor
+    from analyzers.rewards import reward_summary
+
+    table = _two_episode_table()
+    summary = reward_summary(table)
+    assert (summary["reward_ci_low"] < -10).any()  # the case issue 26 saw: an axis to -15
+    fig = new_figure(5.0, 3.8)
+    ax = plot_rewards(summary, fig.add_subplot(1, 1, 1), floor=reward_floor(table),
+                      title="clearing: mean reward, 2 scenes")
+    assert_legible(fig, tmp_path, "rewards_n2")
+    assert ax.get_ylim()[0] >= 0.0 and ax.get_title() == "clearing: mean reward, 2 scenes"
+    assert "cut at 0" in ax.get_ylabel()
+    labels = [t for t in ax.texts if t.get_gid() == "reward-label"]
+    assert len(labels) == 3 and all(t.get_text().endswith("\nn=2") for t in labels)
+    # each label sits at (or above) the top of its error bar, never inside the bar
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    tops = {round(float(r.reward_mean), 6): float(r.reward_ci_high) if np.isfinite(r.reward_ci_high)
+            else float(r.reward_mean) for r in summary.itertuples()}
+    for t in labels:
+        mean = float(t.get_text().split("\n")[0])
+        top = max(v for m, v in tops.items() if abs(m - mean) < 0.006)
+        assert t.xy[1] >= top - 1e-9
+        y_px = ax.transData.transform((0, top))[1]
+        assert t.get_window_extent(renderer).y0 >= y_px  # the text box above the whisker
+    # a table with a negative reward keeps the full interval and the axis below zero
+    neg = table.assign(reward=table["reward"] - 3.0)
+    assert reward_floor(neg) is None
+
+
+def test_compare_figure_clips_a_non_negative_reward_at_zero() -> None:
+    fig = build_report(_two_episode_table(), pd.DataFrame()).figure()
+    rewards = fig.get_axes()[0]
+    assert rewards.get_ylim()[0] >= 0.0 and rewards.get_title() == "reward"
+
+
+def test_reproduce_figures_are_titled_with_what_they_count(tmp_path, monkeypatch) -> None:
+    from objcomp_replay.reproduce import report
+
+    saved: dict[str, Figure] = {}
+    real_save = report.save_figure
+
+    def keep(fig, path):  # the real writer, and the figure kept to look at
+        saved[Path(path).name] = fig
+        return real_save(fig, path)
+
+    monkeypatch.setattr(report, "save_figure", keep)
+    table = _two_episode_table().assign(run=0)
+    table["actions"] = np.where(table["method"] == "pomdp", "grasp 1 | stop", "grasp 2 | stop")
+    report.write_report(tmp_path, "search-model", table, pd.DataFrame())
+    rewards = saved["rewards.png"].get_axes()[0]
+    assert rewards.get_title() == "search-model: mean reward, 2 scenes"
+    assert rewards.get_ylim()[0] >= 0.0
+    agreement = saved["agreement.png"].get_axes()[0]
+    assert agreement.get_title() == "same action as (share of first decisions)"
+    assert (tmp_path / "rewards.png").stat().st_size > 0
+
+
+def test_perceive_png_numbers_never_overlap_and_the_view_is_cropped(tmp_path) -> None:
+    from objcomp_replay.perception.overlay import (focus_box, place_label, render_overlay,
+                                                   render_panel)
+
+    step = make_step(0, height=240, width=320, n_patches=12)
+    placed: list = []
+    render_overlay(step.frame.rgb, step.percept, placed=placed)
+    assert len(placed) >= step.percept.n_patches
+    boxes = [b for _, b in placed]
+    for i, a in enumerate(boxes):
+        for b in boxes[i + 1:]:
+            assert not (a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]), (a, b)
+    # a crowded spot: the second number goes elsewhere, and with no room left it is skipped
+    taken: list = []
+    first = place_label("0.50", (50, 50), (90, 50), taken, (320, 240))
+    second = place_label("0.50", (50, 50), (90, 50), taken, (320, 240))
+    assert first is not None and second is not None and second != first
+    assert place_label("0.50", (2, 2), (3, 3), [(0, 0, 320, 240)], (320, 240)) is None
+    # the frame is cropped to the patches: a small blob gets a box around it, the frame's aspect
+    labels = np.full((480, 640), -1, np.int32)
+    labels[200:240, 300:360] = 0
+    u0, v0, u1, v1 = focus_box(labels)
+    assert 0 <= u0 <= 300 and 360 <= u1 <= 640 and 0 <= v0 <= 200 and 240 <= v1 <= 480
+    assert (u1 - u0) < 0.5 * 640 and abs((u1 - u0) / (v1 - v0) - 640 / 480) < 0.02
+    panel = render_panel(step.frame.rgb, step.percept, step.belief)
+    assert panel.shape[1] == 2 * 320

@@ -2,13 +2,17 @@
 
 Solid lines join the image centroids of patches that touch, dashed ones patches joined only behind
 an occluder; line colour goes from red (P = 0) to green (P = 1) so a glance shows where the pair
-model is sure, and each line carries its P(c_ij = 1) as a number. Patch colours come from a fixed
-palette indexed by patch id (deterministic). ``render_panel`` puts the most likely composition of
-a belief beside it (objects tinted, patches of one object outlined together).
+model is sure, and each line carries its P(c_ij = 1) as a number placed where it covers no
+other number (a number with no free place is left out, and the legend says how many). Patch
+colours come from a fixed palette indexed by patch id (deterministic). ``render_panel`` crops
+the frame to the patches (objects fill a small part of a simulated frame, where the numbers
+would pile up) and puts the most likely composition of a belief beside it (objects tinted,
+patches of one object outlined together).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import cv2
@@ -43,8 +47,46 @@ def _tint(out: np.ndarray, rgb: np.ndarray, labels: np.ndarray, palette: np.ndar
     out[contours & m] = 255
 
 
-def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np.ndarray:
-    """(H, W, 3) uint8 RGB overlay."""
+FONT = cv2.FONT_HERSHEY_SIMPLEX
+P_SCALE, ID_SCALE = 0.42, 0.45  # font scales of the probability numbers and the patch ids
+Box = tuple[int, int, int, int]  # x0, y0, x1, y1 pixels
+
+
+def _overlaps(a: Box, b: Box) -> bool:
+    return a[0] < b[2] and b[0] < a[2] and a[1] < b[3] and b[1] < a[3]
+
+
+def place_label(text: str, a: tuple[int, int], b: tuple[int, int], taken: list[Box],
+                size: tuple[int, int], scale: float = P_SCALE) -> Box | None:
+    """A free box for ``text`` near the segment a-b: tried at points along the segment and
+    offset to either side of it; the first that overlaps no box in ``taken`` and lies inside
+    the image (``size`` = (w, h)) is returned and added to ``taken``, None when none is free."""
+    (tw, th), base = cv2.getTextSize(text, FONT, scale, 1)
+    w, h = size
+    d = np.array(b, float) - np.array(a, float)
+    normal = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-9)
+    for t in (0.5, 0.38, 0.62, 0.26, 0.74, 0.15, 0.85):
+        for off in (0.0, 9.0, -9.0, 18.0, -18.0):
+            cx, cy = np.array(a, float) + t * d + off * normal
+            box = (int(cx - tw / 2) - 1, int(cy - th / 2) - 1, int(cx + tw / 2) + 1,
+                   int(cy + th / 2 + base) + 1)
+            if box[0] < 0 or box[1] < 0 or box[2] > w or box[3] > h:
+                continue
+            if not any(_overlaps(box, o) for o in taken):
+                taken.append(box)
+                return box
+    return None
+
+
+def _text_box(org: tuple[int, int], text: str, scale: float) -> Box:
+    (tw, th), base = cv2.getTextSize(text, FONT, scale, 1)
+    return (org[0] - 1, org[1] - th - 1, org[0] + tw + 1, org[1] + base + 1)
+
+
+def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55,
+                   placed: list[tuple[str, Box]] | None = None) -> np.ndarray:
+    """(H, W, 3) uint8 RGB overlay. ``placed``, when given, receives every number drawn and its
+    box (patch ids first, then probabilities); probabilities with no free place are skipped."""
     labels = percept.patch_labels
     n = percept.n_patches
     out = (rgb.astype(np.float32) * 0.6).astype(np.uint8)
@@ -53,11 +95,11 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
     _tint(out, rgb, labels, _palette(n), alpha)
     c = pixel_centroids(labels, n)
     occluded = {tuple(e) for e in percept.occluded_edges.tolist()}
-    for i, j in percept.edges.tolist():
+    px = [(int(round(u)), int(round(v))) for u, v in c.tolist()]
+    ends = [(px[i], px[j]) for i, j in percept.edges.tolist()]
+    for (i, j), (a, b) in zip(percept.edges.tolist(), ends):
         p = float(percept.pair_prob[i, j])
         col = (int(255 * (1 - p)), int(255 * p), 0)
-        a = tuple(int(x) for x in c[i].round())
-        b = tuple(int(x) for x in c[j].round())
         if (i, j) in occluded:
             k = max(2, int(np.hypot(b[0] - a[0], b[1] - a[1]) // 8))
             pts = np.linspace(a, b, k + 1).round().astype(int)
@@ -65,15 +107,74 @@ def render_overlay(rgb: np.ndarray, percept: Percept, alpha: float = 0.55) -> np
                 cv2.line(out, tuple(pts[s]), tuple(pts[s + 1]), col, 2, cv2.LINE_AA)
         else:
             cv2.line(out, a, b, col, 2, cv2.LINE_AA)
-        mid = ((a[0] + b[0]) // 2 + 3, (a[1] + b[1]) // 2 + 3)
-        cv2.putText(out, f"{p:.2f}", mid, cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 2, cv2.LINE_AA)
-        cv2.putText(out, f"{p:.2f}", mid, cv2.FONT_HERSHEY_SIMPLEX, 0.35, col, 1, cv2.LINE_AA)
+    # the ids first (each patch has one), then the numbers wherever they fit around them
+    taken: list[Box] = []
     for i in range(n):
         org = tuple(int(x) for x in c[i].round())
         cv2.circle(out, org, 3, (255, 255, 255), -1)
-        cv2.putText(out, str(i), (org[0] + 4, org[1] - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                    (255, 255, 255), 1, cv2.LINE_AA)
+        text_at = (org[0] + 4, org[1] - 4)
+        cv2.putText(out, str(i), text_at, FONT, ID_SCALE, (0, 0, 0), 3, cv2.LINE_AA)
+        cv2.putText(out, str(i), text_at, FONT, ID_SCALE, (255, 255, 255), 1, cv2.LINE_AA)
+        taken.append(_text_box(text_at, str(i), ID_SCALE))
+        if placed is not None:
+            placed.append((str(i), taken[-1]))
+    size = (out.shape[1], out.shape[0])
+    skipped = 0
+    for (i, j), (a, b) in zip(percept.edges.tolist(), ends):
+        p = float(percept.pair_prob[i, j])
+        col = (int(255 * (1 - p)), int(255 * p), 0)
+        text = f"{p:.2f}"
+        box = place_label(text, a, b, taken, size)
+        if box is None:
+            skipped += 1
+            continue
+        (_, th), _ = cv2.getTextSize(text, FONT, P_SCALE, 1)
+        org = (box[0] + 1, box[1] + 1 + th)
+        # on a dark box, in the line's colour lightened (pure red on a dark scene is unreadable)
+        cv2.rectangle(out, box[:2], (box[2] - 1, box[3] - 1), (20, 20, 20), -1)
+        light = tuple(int(0.7 * v + 0.3 * 255) for v in col)
+        cv2.putText(out, text, org, FONT, P_SCALE, light, 1, cv2.LINE_AA)
+        if placed is not None:
+            placed.append((text, box))
+    if skipped:
+        cv2.putText(out, f"{skipped} P values without room (see line colours)",
+                    (8, out.shape[0] - 8), FONT, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
     return out
+
+
+def focus_box(labels: np.ndarray, margin: float = 0.3, min_share: float = 0.25) -> Box:
+    """(u0, v0, u1, v1): the patches' bounds with ``margin`` of their size around them, widened
+    to the frame's aspect ratio and to at least ``min_share`` of its width, moved inside the
+    frame; the whole frame without patches."""
+    h, w = labels.shape
+    vs, us = np.nonzero(labels >= 0)
+    if vs.size == 0:
+        return (0, 0, w, h)
+    u0, u1, v0, v1 = us.min(), us.max() + 1, vs.min(), vs.max() + 1
+    bw = max((u1 - u0) * (1 + 2 * margin), (v1 - v0) * (1 + 2 * margin) * w / h, min_share * w)
+    bw = min(bw, w)
+    bh = min(bw * h / w, h)
+    cu = min(max((u0 + u1) / 2, bw / 2), w - bw / 2)
+    cv = min(max((v0 + v1) / 2, bh / 2), h - bh / 2)
+    return (int(round(cu - bw / 2)), int(round(cv - bh / 2)), int(round(cu + bw / 2)),
+            int(round(cv + bh / 2)))
+
+
+def zoom(rgb: np.ndarray, percept: Percept, box: Box,
+         size: tuple[int, int]) -> tuple[np.ndarray, Percept]:
+    """The crop ``box`` of the image and of the patch labels, scaled to ``size`` = (w, h) pixels
+    (labels by nearest neighbour, the image linearly), as an image and a percept for drawing
+    only (its patch table still refers to the full frame)."""
+    u0, v0, u1, v1 = box
+    crop = rgb[v0:v1, u0:u1]
+    labels = percept.patch_labels[v0:v1, u0:u1]
+    width, height = size
+    if crop.shape[:2] == (height, width):
+        return crop, dataclasses.replace(percept, patch_labels=labels)
+    big = cv2.resize(crop, (width, height), interpolation=cv2.INTER_LINEAR)
+    big_labels = cv2.resize(labels.astype(np.int32), (width, height),
+                            interpolation=cv2.INTER_NEAREST)
+    return big, dataclasses.replace(percept, patch_labels=big_labels)
 
 
 def render_composition(rgb: np.ndarray, percept: Percept, composition: np.ndarray,
@@ -121,9 +222,14 @@ def render_legend(width: int) -> np.ndarray:
     return out
 
 
-def render_panel(rgb: np.ndarray, percept: Percept, belief: Belief | None = None) -> np.ndarray:
+def render_panel(rgb: np.ndarray, percept: Percept, belief: Belief | None = None, *,
+                 crop: bool = True) -> np.ndarray:
     """Patches and pair probabilities, beside the belief's most likely composition when given,
-    with a legend strip underneath."""
+    with a legend strip underneath. ``crop``: both panels show only the patches' surroundings
+    (``focus_box``), scaled to the frame's width, so numbers and outlines stay readable."""
+    if crop and percept.n_patches:
+        rgb, percept = zoom(rgb, percept, focus_box(percept.patch_labels),
+                             (rgb.shape[1], rgb.shape[0]))
     panel = render_overlay(rgb, percept)
     if belief is not None and belief.labels.shape[0] > 0:
         ml = belief.most_likely()
@@ -133,11 +239,11 @@ def render_panel(rgb: np.ndarray, percept: Percept, belief: Belief | None = None
 
 
 def write_overlay(path: str | Path, rgb: np.ndarray, percept: Percept,
-                  belief: Belief | None = None) -> Path:
+                  belief: Belief | None = None, *, crop: bool = True) -> Path:
     """Write the overlay (and the most likely composition, with a belief) as PNG; returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    image = render_panel(rgb, percept, belief)
+    image = render_panel(rgb, percept, belief, crop=crop)
     if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):
         raise OSError(f"could not write {path}")
     return path

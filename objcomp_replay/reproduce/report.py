@@ -17,7 +17,7 @@ import pandas as pd
 
 from analyzers.compare import build_report, format_report
 from analyzers.decisions import agreement_of_choices, finished_early
-from analyzers.plots import new_figure, plot_agreement, plot_rewards, save_figure
+from analyzers.plots import new_figure, plot_agreement, plot_rewards, reward_floor, save_figure
 from analyzers.rewards import method_order
 
 PAPER = {
@@ -101,13 +101,15 @@ def write_report(out: Path, experiment: str, table: pd.DataFrame, cf: pd.DataFra
     text = "\n".join(parts) + "\n"
     (out / "report.txt").write_text(text)
 
-    fig = new_figure(5.0, 3.6)
-    plot_rewards(rep.summary, fig.add_subplot(1, 1, 1))
+    fig = new_figure(5.0, 3.8)
+    plot_rewards(rep.summary, fig.add_subplot(1, 1, 1), floor=reward_floor(table),
+                 title=f"{experiment}: mean reward, {table['scene'].nunique()} scenes")
     save_figure(fig, out / "rewards.png")
     agreement = rep.agreement if not rep.agreement.empty else first
     if not agreement.empty:
         fig = new_figure(4.6, 3.8)
-        plot_agreement(agreement, fig.add_subplot(1, 1, 1))
+        plot_agreement(agreement, fig.add_subplot(1, 1, 1),
+                       of="steps" if not rep.agreement.empty else "first decisions")
         save_figure(fig, out / "agreement.png")
     results = {
         "experiment": experiment, "n_scenes": int(table["scene"].nunique()),
