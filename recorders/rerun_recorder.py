@@ -72,21 +72,43 @@ def _markdown_config(config: T.EpisodeConfig) -> str:
     return "| field | value |\n|---|---|\n" + "\n".join(rows)
 
 
+def live_url(address: str) -> str:
+    """A running viewer's gRPC address as the SDK's URL: ``HOST:PORT`` (or a bare port, on this
+    machine) becomes ``rerun+http://HOST:PORT/proxy``; a ``rerun+http(s)://`` URL is kept."""
+    a = address.strip()
+    if a.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        return a
+    if a.isdigit():
+        a = f"127.0.0.1:{a}"
+    host, sep, port = a.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"{address!r} is not a viewer address: give HOST:PORT (e.g. "
+                         "127.0.0.1:9876) or rerun+http://HOST:PORT/proxy")
+    return f"rerun+http://{host}:{port}/proxy"
+
+
 class RerunEpisodeWriter:
     """Write one episode to ``path`` (.rrd) with the saved episode blueprint.
 
     ``cloud_stride`` subsamples the depth cloud (4: every 4th pixel in both directions);
     ``jpeg_quality`` compresses the RGB image when given (smaller files, lossy, for eyes only).
+    ``live``: also stream the episode, as it runs and with the same blueprint, to the viewer at
+    this gRPC address (``live_url``); ``path`` may then be None (stream only). Each step is
+    flushed to every sink at its end.
     """
 
-    def __init__(self, path: str | Path, config: T.EpisodeConfig, *, cloud_stride: int = 4,
+    def __init__(self, path: str | Path | None, config: T.EpisodeConfig, *, cloud_stride: int = 4,
                  n_top_compositions: int = bp.N_TOP_COMPOSITIONS,
-                 jpeg_quality: int | None = None, lineage: Lineage | None = None) -> None:
+                 jpeg_quality: int | None = None, lineage: Lineage | None = None,
+                 live: str | None = None) -> None:
         if not isinstance(config, T.EpisodeConfig):
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         if cloud_stride < 1:
             raise InputError(f"cloud_stride must be >= 1, got {cloud_stride}")
-        self.path = Path(path)
+        if path is None and live is None:
+            raise InputError("a Rerun recording needs a file, a live viewer, or both")
+        self.path = Path(path) if path is not None else None
+        self.live = live_url(live) if live is not None else None
         self.config = config
         self.cloud_stride = int(cloud_stride)
         self.n_top = int(n_top_compositions)
@@ -105,7 +127,10 @@ class RerunEpisodeWriter:
                                        send_properties=False, batcher_config=batching)
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
-        self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
+        sinks: list[Any] = [rr.FileSink(str(self.path))] if self.path else []
+        if self.live is not None:
+            sinks.append(rr.GrpcSink(self.live))
+        self._rec.set_sinks(*sinks, default_blueprint=bp.episode_blueprint(self.n_top))
         self._rec.send_recording_name(f"{config.task} {config.method} {config.suite} "
                                       f"#{config.scene_index} seed {config.seed}"
                                       + (f" ({lineage.kind} of {lineage.parent_file} at step "
@@ -133,7 +158,7 @@ class RerunEpisodeWriter:
     def write_step(self, record: T.StepRecord) -> None:
         """Log everything of one step at ``step = record.step`` and ``sim_time = frame.stamp``."""
         if self._closed:
-            raise InputError(f"recording {self.path} is already closed")
+            raise InputError(f"recording {self.path or self.live} is already closed")
         t0 = time.perf_counter()
         self._rec.set_time("step", sequence=int(record.step))
         self._rec.set_time("sim_time", duration=float(record.frame.stamp))
@@ -327,7 +352,7 @@ class RerunEpisodeWriter:
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Log the episode summary as a static markdown document next to the config."""
         if self._closed:
-            raise InputError(f"recording {self.path} is already closed")
+            raise InputError(f"recording {self.path or self.live} is already closed")
         rows = "\n".join(f"| {k} | {v} |" for k, v in summary.items())
         self._log("episode/summary", rr.TextDocument(
             f"| summary | value |\n|---|---|\n{rows}", media_type=rr.MediaType.MARKDOWN), static=True)

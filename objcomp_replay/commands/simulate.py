@@ -33,6 +33,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--noise", action="store_true", help="Kinect-style depth noise")
     p.add_argument("--no-rrd", action="store_true", help="write only the MCAP record")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    live = p.add_mutually_exclusive_group()
+    live.add_argument("--viewer", action="store_true",
+                      help="spawn a Rerun viewer and stream each episode to it as it runs "
+                           "(the files are written as well)")
+    live.add_argument("--connect", metavar="ADDR",
+                      help="stream each episode as it runs to the Rerun viewer at ADDR, its "
+                           "gRPC address: HOST:PORT or rerun+http://HOST:PORT/proxy (with "
+                           "workers on other machines, an address they reach)")
     add_backend_options(p, what="the episodes")
     p.set_defaults(func=run)
 
@@ -59,14 +67,26 @@ def build_configs(args: argparse.Namespace) -> list:
             for i in range(args.first, last) for m in methods]
 
 
+def _live_address(args: argparse.Namespace) -> str | None:
+    """The viewer URL episodes stream to (checked now, before any episode runs), or None."""
+    from recorders import rerun_live
+
+    if args.connect is not None:
+        return rerun_live.connect_url(args.connect)
+    if args.viewer:
+        return rerun_live.spawn_viewer()
+    return None
+
+
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.episode.batch import run_batch, summarise
     from objcomp_replay.execution import backend_from_args
 
     configs = build_configs(args)
+    live = _live_address(args)
     with backend_from_args(args) as backend:
         result = run_batch(configs, args.out, rrd=not args.no_rrd, progress=not args.quiet,
-                           backend=backend)
+                           backend=backend, live=live)
     summary = summarise(result.table)
     if not summary.empty:
         print(summary.to_string(index=False, float_format=lambda v: f"{v:.3f}"))

@@ -35,33 +35,40 @@ class BatchResult:
     errors: list[tuple[str, str]]  # (episode name, one-line reason) of episodes that failed
 
 
-def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path) -> dict[str, object]:
-    """Job body: run one episode into ``out_dir`` (the worker's staging folder), return its row."""
+def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path,
+                live: str | None = None) -> dict[str, object]:
+    """Job body: run one episode into ``out_dir`` (the worker's staging folder), return its row.
+    ``live``: the Rerun viewer address the worker streams the episode to as well."""
     from objcomp_replay.episode.runner import run_episode
 
-    row = {**run_episode(config, Path(out_dir), rrd=rrd).row(), "complete": True, "problems": ""}
+    row = {**run_episode(config, Path(out_dir), rrd=rrd, live=live).row(), "complete": True,
+           "problems": ""}
     write_row(Path(out_dir), row)  # the episode has ended: its row is safe on disk now
     return row
 
 
-def episode_jobs(configs: Sequence[EpisodeConfig], out_dir: Path, *, rrd: bool = True
-                 ) -> list[Job]:
+def episode_jobs(configs: Sequence[EpisodeConfig], out_dir: Path, *, rrd: bool = True,
+                 live: str | None = None) -> list[Job]:
     from objcomp_replay.episode.runner import episode_name
 
-    return [Job(name=episode_name(c), func=episode_row, kwargs={"config": c, "rrd": rrd},
-                out_dir=Path(out_dir)) for c in configs]
+    extra = {"live": live} if live is not None else {}
+    return [Job(name=episode_name(c), func=episode_row,
+                kwargs={"config": c, "rrd": rrd, **extra}, out_dir=Path(out_dir))
+            for c in configs]
 
 
 def run_batch(configs: Sequence[EpisodeConfig], out_dir: Path, *, workers: int = 1,
-              rrd: bool = True, progress: bool = True, backend: Backend | None = None
-              ) -> BatchResult:
+              rrd: bool = True, progress: bool = True, backend: Backend | None = None,
+              live: str | None = None) -> BatchResult:
     """Run every config on ``backend`` (default: ``workers`` local processes), merging each
     finished episode's row into ``out_dir/episodes.parquet`` on the driver as it arrives (the
-    returned table holds this batch's rows only)."""
+    returned table holds this batch's rows only). ``live``: a Rerun viewer's gRPC address;
+    every worker streams the episodes it runs straight to it (one recording per episode), so
+    the address must be reachable from the workers' machines."""
     out_dir = Path(out_dir)
     read_table(out_dir / EPISODES_TABLE)  # a damaged table is refused before any work
     out_dir.mkdir(parents=True, exist_ok=True)
-    jobs = episode_jobs(configs, out_dir, rrd=rrd)
+    jobs = episode_jobs(configs, out_dir, rrd=rrd, live=live)
 
     def merge(_: int, res: JobResult) -> None:  # on the driver: the folder's lock is here
         if res.ok:

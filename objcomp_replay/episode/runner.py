@@ -110,7 +110,8 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
                 on_step: Callable[[StepRecord], None] | None = None,
                 start_step: int = 0, start_state: np.ndarray | None = None,
                 start_history: list[GraspRecord] | None = None,
-                name: str | None = None, lineage: Lineage | None = None) -> EpisodeResult:
+                name: str | None = None, lineage: Lineage | None = None,
+                live: str | None = None) -> EpisodeResult:
     """Run one episode in a fresh simulated world and record it to ``out_dir``.
 
     Ends when the method stops, when a frame shows no patches (the table is observably empty),
@@ -118,6 +119,7 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
     ``start_step`` from a recorded physical state ``start_state`` (``SimWorld.snapshot()``) and grasp history; since
     every seed derives from (episode seed, step, stage), a branch with the recorded method
     continues exactly as the recording did. ``lineage`` (a branch's parent) goes into both files.
+    ``live``: a Rerun viewer's gRPC address the episode also streams to as it runs.
     """
     from recorders import McapEpisodeWriter, RerunEpisodeWriter  # heavy imports, loop only
 
@@ -141,7 +143,8 @@ def run_episode(config: EpisodeConfig, out_dir: Path, *, rrd: bool = True,
         world.restore_snapshot(start_state)
     add("build", time.perf_counter() - t)
     mcap = McapEpisodeWriter(result.mcap_path, config, lineage=lineage)
-    rerun = RerunEpisodeWriter(result.rrd_path, config, lineage=lineage) if result.rrd_path else None
+    rerun = (RerunEpisodeWriter(result.rrd_path, config, lineage=lineage, live=live)
+             if result.rrd_path or live else None)
     try:
         t = time.perf_counter()
         frame = capture(world)
