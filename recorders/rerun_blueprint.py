@@ -8,6 +8,7 @@ and the numbers behind the decision.
 
 from __future__ import annotations
 
+import numpy as np
 import rerun.blueprint as rrb
 
 # entity paths shared by the recorder and the layout
@@ -45,15 +46,36 @@ def focus_bounds(focus: tuple[float, float, float, float] | None) -> rrb.VisualB
     return rrb.VisualBounds2D(x_range=(u0, u1), y_range=(v0, v1))
 
 
+LEGEND_HEADROOM = 1.0  # share of a plot's value range added on top for the legend (Rerun draws
+# legends inside the plot; three entries fill about its top 40% at the default height)
+
+
+def value_axis(lo: float, hi: float) -> rrb.ScalarAxis | None:
+    """A y range around [lo, hi] with free space on top for the legend (None when unknown)."""
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return None
+    span = max(hi - lo, 0.05 * max(abs(lo), abs(hi)), 1e-3)  # a constant series gets a sane range
+    return rrb.ScalarAxis(range=(lo - 0.1 * span, hi + LEGEND_HEADROOM * span))
+
+
 def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS,
-                      focus: tuple[float, float, float, float] | None = None) -> rrb.Blueprint:
+                      focus: tuple[float, float, float, float] | None = None, *,
+                      steps: tuple[int, int] | None = None,
+                      reward_range: tuple[float, float] | None = None) -> rrb.Blueprint:
     """Scene and decision on the left, camera, compositions and series on the right.
 
     ``focus`` (pixels u0, v0, u1, v1): where the patches are; the patch and composition views
     open zoomed onto it, since the objects fill a small part of the frame and their colours are
-    unreadable at full-frame scale.
+    unreadable at full-frame scale. ``steps`` (first, last) and ``reward_range`` (known when the
+    episode ends): the plots' x range (``rerun_panels.step_axis``) and the reward plot's y range
+    with room above the line for its legend.
     """
+    from recorders.rerun_panels import step_axis
+
     bounds = focus_bounds(focus)
+    axis_x = step_axis(*steps) if steps is not None else None
+    reward_y = value_axis(*reward_range) if reward_range is not None else None
+    legend = rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)
     # short titles (a grid cell cuts long ones); the weight is a caption inside each view
     compositions = [rrb.Spatial2DView(origin=IMAGE, name=f"Top {k + 1}",
                                       contents=["+ $origin/rgb", f"+ {composition_path(k)}/**",
@@ -80,9 +102,12 @@ def episode_blueprint(n_top: int = N_TOP_COMPOSITIONS,
                 rrb.Grid(*compositions, grid_columns=2,
                          name="Top compositions (weight in each view)"),
                 rrb.Tabs(
-                    rrb.TimeSeriesView(origin=f"{SERIES}/reward", name="Reward"),
-                    rrb.TimeSeriesView(origin=f"{SERIES}/belief", name="ESS and entropy"),
-                    rrb.TimeSeriesView(origin=f"{SERIES}/timing", name="Stage times (s)"),
+                    rrb.TimeSeriesView(origin=f"{SERIES}/reward", name="Reward", axis_x=axis_x,
+                                       axis_y=reward_y, plot_legend=legend),
+                    rrb.TimeSeriesView(origin=f"{SERIES}/belief", name="ESS and entropy",
+                                       axis_x=axis_x, plot_legend=legend),
+                    rrb.TimeSeriesView(origin=f"{SERIES}/timing", name="Stage times (s)",
+                                       axis_x=axis_x, plot_legend=legend),
                 ),
                 rrb.Tabs(
                     rrb.TextLogView(origin=LOG, name="Decisions and outcomes"),

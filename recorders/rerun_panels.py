@@ -12,6 +12,7 @@ from __future__ import annotations
 import uuid
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import rerun as rr
@@ -78,3 +79,36 @@ def open_stream(application_id: str, key: str, path: str | Path) -> rr.Recording
     rec.set_log_time_enabled(False)
     rec.save(Path(path))
     return rec
+
+
+def step_series(name: str, colour: Sequence[int] | None = None) -> list[Any]:
+    """The static style of a per-step series: a step line (the value holds until the next step;
+    a straight line between steps would invent values in between) and a point at each step, so
+    a one-step series is seen too."""
+    colours = [tuple(colour)] if colour is not None else None
+    return [rr.SeriesLines(names=[name], colors=colours,
+                           interpolation_mode=rr.components.InterpolationMode.StepAfter),
+            rr.SeriesPoints(names=[name], colors=colours, markers=["circle"],
+                            marker_sizes=[3.0])]
+
+
+def patch_annotation(n: int) -> rr.AnnotationContext:
+    """Class 0 (no patch) transparent, so a segmentation image of ``labels + 1`` tints the
+    patches only, not the whole frame (without a context the viewer colours class 0 too)."""
+    from objcomp_replay.colours import palette
+
+    colours = palette(n)
+    infos = [rr.AnnotationInfo(id=0, label="none", color=(0, 0, 0, 0))]
+    infos += [rr.AnnotationInfo(id=i + 1, label=f"patch {i}",
+                                color=tuple(int(c) for c in colours[i])) for i in range(n)]
+    return rr.AnnotationContext(infos)
+
+
+def step_axis(first: int, last: int) -> Any:
+    """A step-timeline x range one step wider than the data on each side: over a range of
+    less than a step the viewer labels every tick with the same step ("#0 #0 #0")."""
+    import rerun.blueprint as rrb
+
+    return rrb.TimeAxis(view_range=rrb.TimeRange(
+        start=rrb.TimeRangeBoundary.absolute(seq=int(first) - 1),
+        end=rrb.TimeRangeBoundary.absolute(seq=max(int(last), int(first) + 1) + 1)))

@@ -120,6 +120,8 @@ class RerunEpisodeWriter:
         self._timing_stages: set[str] = set()
         self._focus: list[float] | None = None  # union of the patches' pixel bounds, all steps
         self._scene_frame: str | None = None  # "world" or "camera", fixed by the first step
+        self._reward_range = (0.0, 0.0)  # of the step and total rewards so far
+        self._steps: tuple[int, int] | None = None  # first and last step written
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
@@ -148,10 +150,11 @@ class RerunEpisodeWriter:
         self._log(bp.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log(bp.CONFIG, rr.TextDocument(_markdown_config(self.config),
                                              media_type=rr.MediaType.MARKDOWN), static=True)
-        self._log(f"{bp.SERIES}/reward/step", rr.SeriesLines(names="step reward"), static=True)
-        self._log(f"{bp.SERIES}/reward/total", rr.SeriesLines(names="total reward"), static=True)
-        self._log(f"{bp.SERIES}/belief/ess", rr.SeriesLines(names="ESS"), static=True)
-        self._log(f"{bp.SERIES}/belief/entropy", rr.SeriesLines(names="entropy (nats)"), static=True)
+        for path, name in ((f"{bp.SERIES}/reward/step", "step reward"),
+                           (f"{bp.SERIES}/reward/total", "total reward"),
+                           (f"{bp.SERIES}/belief/ess", "ESS"),
+                           (f"{bp.SERIES}/belief/entropy", "entropy (nats)")):
+            self._log(path, *panels.step_series(name), static=True)
 
     # -------------------------------------------------------------- per step
 
@@ -239,7 +242,9 @@ class RerunEpisodeWriter:
         self._log(bp.PAIRS, rr.LineStrips2D(np.stack([c[edges[:, 0]], c[edges[:, 1]]], axis=1),
                                             colors=colours, radii=1.0,
                                             labels=[f"{i}-{j}: {q:.2f}" for (i, j), q
-                                                    in zip(edges.tolist(), p.tolist())]))
+                                                    in zip(edges.tolist(), p.tolist())],
+                                            show_labels=False))  # on hover: a dozen numbers
+        # at the viewer's fixed label size pile up unreadably on the image
     def _grow_focus(self, labels: np.ndarray) -> None:
         vs, us = np.nonzero(labels >= 0)
         if vs.size == 0:
@@ -334,6 +339,11 @@ class RerunEpisodeWriter:
         self.total_reward += reward
         self._log(f"{bp.SERIES}/reward/step", rr.Scalars(reward))
         self._log(f"{bp.SERIES}/reward/total", rr.Scalars(self.total_reward))
+        lo, hi = self._reward_range
+        self._reward_range = (min(lo, reward, self.total_reward), max(hi, reward, self.total_reward))
+        k = int(record.step)
+        self._steps = (k, k) if self._steps is None else (min(self._steps[0], k),
+                                                          max(self._steps[1], k))
         stats = record.belief.stats if isinstance(record.belief.stats, dict) else {}
         ess = stats.get("ess_min", stats.get("ess"))
         if isinstance(ess, (int, float, np.integer, np.floating)):
@@ -344,7 +354,7 @@ class RerunEpisodeWriter:
             path = f"{bp.SERIES}/timing/{stage}"
             if stage not in self._timing_stages:
                 self._timing_stages.add(stage)
-                self._log(path, rr.SeriesLines(names=f"{stage} (s)"), static=True)
+                self._log(path, *panels.step_series(f"{stage} (s)"), static=True)
             self._log(path, rr.Scalars(float(seconds)))
 
     # -------------------------------------------------------------- end
@@ -363,9 +373,11 @@ class RerunEpisodeWriter:
             return
         self._closed = True
         focus = self._focus_box()
-        if focus is not None:  # the layout again, zoomed onto where the patches were
-            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus), make_active=True,
-                                     make_default=True)
+        if focus is not None or self._steps is not None:
+            # the layout again, zoomed onto where the patches were, plots sized to the data
+            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus, steps=self._steps,
+                                                          reward_range=self._reward_range),
+                                     make_active=True, make_default=True)
         self._rec.flush()
         self._rec.disconnect()
 

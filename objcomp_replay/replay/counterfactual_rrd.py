@@ -37,16 +37,23 @@ def value_axis(lo: float, hi: float) -> rrb.ScalarAxis | None:
     return rrb.ScalarAxis(range=(lo - 0.1 * span, hi + LEGEND_HEADROOM * span))
 
 
-def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None) -> rrb.Blueprint:
+def _blueprint(methods: Sequence[str], axis: rrb.ScalarAxis | None,
+               steps: tuple[int, int] | None = None) -> rrb.Blueprint:
+    """Frame, value plot and decision log on top; below, the methods' value tables side by side,
+    each the full height of the lower half (stacked, each showed only one or two rows)."""
     bars = [rrb.TextDocumentView(origin=f"values/{m}", name=f"{m}: value of every action")
             for m in methods]
-    return rrb.Blueprint(rrb.Horizontal(
-        rrb.Vertical(rrb.Spatial2DView(origin="frame", name="frame and patches"),
-                     rrb.TextLogView(origin="decisions", name="decisions")),
-        rrb.Vertical(rrb.TimeSeriesView(origin="value", name="value of the chosen action",
-                                        axis_y=axis,
-                                        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightTop)),
-                     *bars, row_shares=[2.0] + [1.0] * len(bars))),
+    return rrb.Blueprint(rrb.Vertical(
+        rrb.Horizontal(
+            rrb.Spatial2DView(origin="frame", name="frame and patches"),
+            rrb.Vertical(rrb.TimeSeriesView(
+                origin="value", name="value of the chosen action", axis_y=axis,
+                axis_x=panels.step_axis(*steps) if steps is not None else None,
+                plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop)),
+                rrb.TextLogView(origin="decisions", name="decisions")),
+            column_shares=[1, 1]),
+        rrb.Horizontal(*bars),
+        row_shares=[2, 3]),
         rrb.TimePanel(state="collapsed", timeline="step"),
         rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
 
@@ -79,14 +86,18 @@ class CounterfactualRrdWriter:
             self.rec.send_property("lineage", props)
         self._lo, self._hi = np.inf, -np.inf
         self._first_step: int | None = None
+        self._steps: tuple[int, int] | None = None
         for m in self.methods:
-            self.rec.log(f"value/{m}", rr.SeriesLines(colors=[method_colour(m)], names=[m]),
-                         static=True)
+            self.rec.log(f"value/{m}", *panels.step_series(m, method_colour(m)), static=True)
 
     def log_step(self, record: StepRecord, rows: list[dict[str, Any]]) -> None:
         rec = self.rec
-        rec.set_time("step", sequence=int(record.step))
+        k = int(record.step)
+        rec.set_time("step", sequence=k)
+        self._steps = (k, k) if self._steps is None else (min(self._steps[0], k),
+                                                          max(self._steps[1], k))
         rec.log("frame/rgb", rr.Image(record.frame.rgb))
+        rec.log("frame", panels.patch_annotation(record.percept.n_patches))
         labels = np.asarray(record.percept.patch_labels, dtype=np.int32)
         rec.log("frame/patches", rr.SegmentationImage((labels + 1).astype(np.uint16), opacity=0.4))
         executed = record.decision
@@ -111,7 +122,8 @@ class CounterfactualRrdWriter:
                 title=f"{row['method']}, step {record.step}: {row['action']}"))
 
     def close(self) -> None:
-        self.rec.send_blueprint(_blueprint(self.methods, value_axis(self._lo, self._hi)),
+        self.rec.send_blueprint(_blueprint(self.methods, value_axis(self._lo, self._hi),
+                                           self._steps),
                                 make_active=True, make_default=True)
         self.rec.flush()
         self.rec.disconnect()

@@ -57,10 +57,11 @@ class DiffRrdWriter:
         self.rec.send_recording_name(f"diff {self.a.stem} vs {self.b.stem}")
         self.rec.send_property("compared", rr.AnyValues(a=self.a.name, b=self.b.name))
         self._marked = False
+        self._steps: tuple[int, int] | None = None
         for q in SERIES:
             for side in ("a", "b"):
-                self.rec.log(f"series/{q}/{side}", rr.SeriesLines(
-                    colors=[self.colours[side]], names=[f"{side.upper()} ({self.names[side].split('(')[-1]}"]),
+                self.rec.log(f"series/{q}/{side}", *panels.step_series(
+                    f"{side.upper()} ({self.names[side].split('(')[-1]}", self.colours[side]),
                     static=True)
             self.rec.log(f"series/{q}/divergence", rr.SeriesPoints(
                 colors=[DIVERGENCE_COLOUR], markers=["cross"], marker_sizes=[8.0],
@@ -74,6 +75,7 @@ class DiffRrdWriter:
                                                            (160.0, 10.0)))
             return
         self.rec.log(f"{root}/rgb", rr.Image(rec.frame.rgb))
+        self.rec.log(root, panels.patch_annotation(rec.percept.n_patches))
         labels = np.asarray(rec.percept.patch_labels, dtype=np.int32)
         self.rec.log(f"{root}/patches", rr.SegmentationImage((labels + 1).astype(np.uint16),
                                                              opacity=0.35))
@@ -94,12 +96,16 @@ class DiffRrdWriter:
         self.rec.set_time("step", sequence=int(step))
         self._side("a", rec_a)
         self._side("b", rec_b)
+        self._steps = (step, step) if self._steps is None else (min(self._steps[0], step),
+                                                                max(self._steps[1], step))
         for side, rec in (("a", rec_a), ("b", rec_b)):
             if rec is not None:
-                text = f"step {step}: {rec.decision.action.label}"
+                # short: a caption is centred on its point and a long one runs off the view
+                # (the action is in the value table below, the stage's detail in the log)
+                text = f"step {step}"
                 if diffs and not self._marked:
                     stage = next(s for s in STAGES if s in diffs)
-                    text = f"DIVERGES HERE ({stage}) - " + text
+                    text = f"step {step}: DIVERGES ({stage})"
                 self.rec.log(f"{side}/frame/caption", panels.caption(
                     text, panels.caption_point(rec.frame.rgb.shape[1]),
                     colour=DIVERGENCE_COLOUR if diffs and not self._marked else (255, 255, 255)))
@@ -127,8 +133,9 @@ class DiffRrdWriter:
         self.rec.log("summary", rr.TextDocument(
             f"**A** {self.names['a'][2:]}\n\n**B** {self.names['b'][2:]}\n\n{text}",
             media_type=rr.MediaType.MARKDOWN), static=True)
+        axis_x = panels.step_axis(*self._steps) if self._steps is not None else None
         plots = [rrb.TimeSeriesView(origin=f"series/{q}", name=SERIES_NAMES[q],
-                                    axis_y=value_axis(*self._range[q]),
+                                    axis_y=value_axis(*self._range[q]), axis_x=axis_x,
                                     plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.LeftTop))
                  for q in SERIES]
         blueprint = rrb.Blueprint(
@@ -137,11 +144,11 @@ class DiffRrdWriter:
                     rrb.Spatial2DView(origin=f"{side}/frame", name=self.names[side]),
                     rrb.TextDocumentView(origin=f"{side}/values",
                                          name=f"{side.upper()}: value of every action"),
-                    row_shares=[3, 2]) for side in ("a", "b")]),
+                    row_shares=[1, 1]) for side in ("a", "b")]),
                 rrb.Horizontal(rrb.Grid(*plots, grid_columns=2), rrb.Vertical(
                     rrb.TextDocumentView(origin="summary", name="summary"),
                     rrb.TextLogView(origin="log", name="stages that differ, per step")),
-                    column_shares=[3, 2]),
+                    column_shares=[1, 1]),
                 row_shares=[3, 2]),
             rrb.TimePanel(state="collapsed", timeline="step"),
             rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
