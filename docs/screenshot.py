@@ -31,7 +31,8 @@ from urllib.parse import quote
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                   "--ignore-gpu-blocklist", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+                  "--disable-component-update", "--disable-sync", "--no-first-run",
+                  "--disable-quic"]
 
 
 def free_port() -> int:
@@ -70,11 +71,13 @@ def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None
         image = Image.open(BytesIO(data)).convert("RGB")
         return image.crop((0, 40, image.width, image.height))
 
-    previous = page.screenshot()
+    shot_timeout_ms = 180_000  # one frame can take a minute with a software rasteriser on a
+    # loaded machine (Playwright's default of 30 s timed out there)
+    previous = page.screenshot(timeout=shot_timeout_ms)
     end = time.monotonic() + max_wait_s
     while time.monotonic() < end:
         time.sleep(every_s)
-        current = page.screenshot()
+        current = page.screenshot(timeout=shot_timeout_ms)
         if ImageChops.difference(body(previous), body(current)).getbbox() is None:
             break
         previous = current

@@ -37,6 +37,19 @@ def import_ray() -> Any:
     return ray
 
 
+def auth_advice(address: str | None, mode: str | None) -> str:
+    """One line for a cluster that refused this driver's token (Ray 2.61's InvalidAuthToken)."""
+    if (mode or "").lower() == "disabled":
+        return (f"Ray at {address} wants an authentication token, and RAY_AUTH_MODE=disabled "
+                "here sends none: unset RAY_AUTH_MODE and copy the head's token (`ray "
+                "get-auth-token` on the head) to ~/.ray/auth_token or a file RAY_AUTH_TOKEN_PATH "
+                "names")
+    return (f"Ray at {address} refused this machine's authentication token (InvalidAuthToken): "
+            "copy the head's token (`ray get-auth-token` on the head) to ~/.ray/auth_token here "
+            "or to a file RAY_AUTH_TOKEN_PATH names; a cluster started with "
+            "RAY_AUTH_MODE=disabled needs RAY_AUTH_MODE=disabled here too")
+
+
 class _Worker:
     """The actor's body (wrapped by ``ray.remote`` in ``RayBackend``): warm once, run many."""
 
@@ -46,10 +59,13 @@ class _Worker:
         self.warm_s = warm_worker()
 
     def info(self) -> dict[str, Any]:
+        import ray
+
         from objcomp_replay.execution.jobs import worker_id
         from objcomp_replay.execution.warm import limit_threads
 
-        return {"worker": worker_id(), "warm_s": self.warm_s, "threads": limit_threads()}
+        return {"worker": worker_id(), "warm_s": self.warm_s, "threads": limit_threads(),
+                "node": ray.get_runtime_context().get_node_id()}
 
     def sees(self, path: str, token: str | None, size: int) -> bool:
         """Whether this worker sees the driver's file: the token's text, or the input's size."""
@@ -68,8 +84,12 @@ class RayBackend:
     """Jobs on ``workers`` Ray actors (default: the cluster's CPUs).
 
     ``address`` None starts a local Ray with this machine's cores (ended by ``close``); ``auto``
-    joins the cluster started with ``ray start`` on this machine, ``ray://host:10001`` a remote
-    one. If Ray is already initialised in this process (a test session), that instance is used.
+    joins the cluster started with ``ray start`` on this machine, ``HOST:6379`` the cluster whose
+    head is there (this machine must be able to reach every node: run the driver inside the
+    cluster's network), ``ray://host:10001`` a remote one through Ray Client. Token
+    authentication (Ray 2.61's default) needs the head's token here (``~/.ray/auth_token`` or
+    ``RAY_AUTH_TOKEN_PATH``); a refused token is one line saying so (``auth_advice``). If Ray is
+    already initialised in this process (a test session), that instance is used.
     """
 
     name = "ray"
@@ -92,9 +112,12 @@ class RayBackend:
                 kwargs["address"] = address
             try:
                 ray.init(**kwargs)
+            except ray.exceptions.AuthenticationError as exc:
+                raise InputError(auth_advice(address, os.environ.get("RAY_AUTH_MODE"))) from exc
             except (ConnectionError, RuntimeError, ValueError) as exc:
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
                 raise InputError(f"cannot start or join Ray at {address or 'a local instance'}: "
-                                 f"{exc}") from exc
+                                 f"{first}") from exc
             self._started = True
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = workers or max(cpus, 1)
