@@ -73,12 +73,21 @@ def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None
 
     shot_timeout_ms = 180_000  # one frame can take a minute with a software rasteriser on a
     # loaded machine (Playwright's default of 30 s timed out there)
+    def empty(data: bytes) -> bool:
+        """The welcome page (no recording shown yet): almost every pixel is the background."""
+        import numpy as np
+
+        pixels = np.asarray(body(data), dtype=np.int16)
+        background = np.median(pixels.reshape(-1, 3), axis=0)
+        return float((np.abs(pixels - background).sum(axis=2) > 60).mean()) < 0.08
+
     previous = page.screenshot(timeout=shot_timeout_ms)
     end = time.monotonic() + max_wait_s
     while time.monotonic() < end:
         time.sleep(every_s)
         current = page.screenshot(timeout=shot_timeout_ms)
-        if ImageChops.difference(body(previous), body(current)).getbbox() is None:
+        if not empty(current) and \
+                ImageChops.difference(body(previous), body(current)).getbbox() is None:
             break
         previous = current
     png.write_bytes(current if "current" in locals() else previous)
@@ -98,6 +107,7 @@ def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float,
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         wait_for_port(web, 60)
+        wait_for_port(grpc, 60)  # a page opened before the file's server is up stays empty
         url = (f"http://127.0.0.1:{web}/?url="
                + quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe=""))
         with sync_playwright() as pw:

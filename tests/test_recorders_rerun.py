@@ -149,3 +149,34 @@ def test_empty_table_step_logs_in_strict_mode(tmp_path):
     rows = _rows(path)
     assert rows[f"/{bp.PATCHES}"] == 2 and rows[f"/{bp.ACTION_VALUES}"] == 2
     assert rows[f"/{bp.composition_path(0)}"] == 2  # image, then a clear
+
+
+def test_step_series_are_steps_with_points_and_pair_numbers_are_on_hover(rrd):
+    """Issue 26: per-step series drawn as steps (not interpolated lines) with a point per step;
+    the pair model's numbers are hover labels (drawn, a dozen piled up on the RGB panel)."""
+    path, _ = rrd
+    step_after = int(rr.components.InterpolationMode.StepAfter.value)
+    seen = {}
+    for chunk in RrdReader(path).stream():
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if chunk.is_static and "SeriesLines:interpolation_mode" in names:
+            seen[chunk.entity_path] = (batch.column("SeriesLines:interpolation_mode").to_pylist(),
+                                       "SeriesPoints:markers" in names)
+        if chunk.entity_path == f"/{bp.PAIRS}" and "LineStrips2D:show_labels" in names:
+            assert set(map(str, batch.column("LineStrips2D:show_labels").to_pylist())) == {"[False]"}
+    for entity in ("reward/total", "reward/step", "belief/entropy", "timing/belief"):
+        modes, points = seen[f"/{bp.SERIES}/{entity}"]
+        assert modes == [[step_after]] and points, entity
+
+
+def test_closing_layout_sizes_plots_to_the_steps_and_rewards():
+    from recorders.rerun_panels import step_axis
+
+    blueprint = bp.episode_blueprint(steps=(0, 0), reward_range=(0.0, 1.0))
+    assert blueprint is not None
+    axis = step_axis(0, 0)  # one step: a range of three, not under one step ("#0 #0 #0")
+    assert axis.view_range.as_arrow_array().to_pylist() == [{"start": -1, "end": 2}]
+    assert step_axis(2, 5).view_range.as_arrow_array().to_pylist() == [{"start": 1, "end": 6}]
+    # rewards 0..1: the range doubles upward, the legend's room above the line
+    assert bp.value_axis(0.0, 1.0).range.as_arrow_array().to_pylist() == [[-0.1, 2.0]]
