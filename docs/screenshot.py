@@ -59,10 +59,12 @@ def wait_for_port(port: int, timeout: float) -> None:
     raise SystemExit(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
-def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None:
-    """Screenshot until two in a row agree below the top bar (whose latency counter always
-    ticks): with a software rasteriser on a busy machine the viewer can take a minute to ingest
-    a file, and an early picture shows a half-loaded recording."""
+def settled(page, png: Path, *, max_wait_s: float, every_s: float = 10.0,
+            still: int = 2) -> None:
+    """Screenshot until ``still`` + 1 in a row agree below the top bar (whose latency counter
+    always ticks) and show more than the empty start page: with a software rasteriser on a busy
+    machine the viewer can take minutes to ingest a file, and an early picture shows a
+    half-loaded recording."""
     from io import BytesIO
 
     from PIL import Image, ImageChops
@@ -79,15 +81,17 @@ def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None
 
         pixels = np.asarray(body(data), dtype=np.int16)
         background = np.median(pixels.reshape(-1, 3), axis=0)
-        return float((np.abs(pixels - background).sum(axis=2) > 60).mean()) < 0.08
+        return float((np.abs(pixels - background).sum(axis=2) > 60).mean()) < 0.03
 
     previous = page.screenshot(timeout=shot_timeout_ms)
     end = time.monotonic() + max_wait_s
+    same = 0  # the viewer ingests a file in bursts: one unchanged pair can be a pause
     while time.monotonic() < end:
         time.sleep(every_s)
         current = page.screenshot(timeout=shot_timeout_ms)
-        if not empty(current) and \
-                ImageChops.difference(body(previous), body(current)).getbbox() is None:
+        unchanged = ImageChops.difference(body(previous), body(current)).getbbox() is None
+        same = same + 1 if unchanged and not empty(current) else 0
+        if same >= still:
             break
         previous = current
     png.write_bytes(current if "current" in locals() else previous)
