@@ -31,7 +31,8 @@ from urllib.parse import quote
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_FLAGS = ["--no-sandbox", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
                   "--ignore-gpu-blocklist", "--disable-background-networking",
-                  "--disable-component-update", "--disable-sync", "--no-first-run"]
+                  "--disable-component-update", "--disable-sync", "--no-first-run",
+                  "--disable-quic"]
 
 
 def free_port() -> int:
@@ -58,10 +59,12 @@ def wait_for_port(port: int, timeout: float) -> None:
     raise SystemExit(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
-def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None:
-    """Screenshot until two in a row agree below the top bar (whose latency counter always
-    ticks): with a software rasteriser on a busy machine the viewer can take a minute to ingest
-    a file, and an early picture shows a half-loaded recording."""
+def settled(page, png: Path, *, max_wait_s: float, every_s: float = 10.0,
+            still: int = 2) -> None:
+    """Screenshot until ``still`` + 1 in a row agree below the top bar (whose latency counter
+    always ticks) and show more than the empty start page: with a software rasteriser on a busy
+    machine the viewer can take minutes to ingest a file, and an early picture shows a
+    half-loaded recording."""
     from io import BytesIO
 
     from PIL import Image, ImageChops
@@ -70,12 +73,25 @@ def settled(page, png: Path, *, max_wait_s: float, every_s: float = 5.0) -> None
         image = Image.open(BytesIO(data)).convert("RGB")
         return image.crop((0, 40, image.width, image.height))
 
-    previous = page.screenshot()
+    shot_timeout_ms = 180_000  # one frame can take a minute with a software rasteriser on a
+    # loaded machine (Playwright's default of 30 s timed out there)
+    def empty(data: bytes) -> bool:
+        """The welcome page (no recording shown yet): almost every pixel is the background."""
+        import numpy as np
+
+        pixels = np.asarray(body(data), dtype=np.int16)
+        background = np.median(pixels.reshape(-1, 3), axis=0)
+        return float((np.abs(pixels - background).sum(axis=2) > 60).mean()) < 0.03
+
+    previous = page.screenshot(timeout=shot_timeout_ms)
     end = time.monotonic() + max_wait_s
+    same = 0  # the viewer ingests a file in bursts: one unchanged pair can be a pause
     while time.monotonic() < end:
         time.sleep(every_s)
-        current = page.screenshot()
-        if ImageChops.difference(body(previous), body(current)).getbbox() is None:
+        current = page.screenshot(timeout=shot_timeout_ms)
+        unchanged = ImageChops.difference(body(previous), body(current)).getbbox() is None
+        same = same + 1 if unchanged and not empty(current) else 0
+        if same >= still:
             break
         previous = current
     png.write_bytes(current if "current" in locals() else previous)
@@ -95,6 +111,7 @@ def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float,
         env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     try:
         wait_for_port(web, 60)
+        wait_for_port(grpc, 60)  # a page opened before the file's server is up stays empty
         url = (f"http://127.0.0.1:{web}/?url="
                + quote(f"rerun+http://127.0.0.1:{grpc}/proxy", safe=""))
         with sync_playwright() as pw:

@@ -60,9 +60,31 @@ def _grasp_strip(g: T.Grasp) -> np.ndarray:
     return np.stack([c[0], c[1], p, top])
 
 
+def _apply(M: np.ndarray | None, pts: np.ndarray) -> np.ndarray:
+    """Points (n, 3) through the rigid map ``M`` (4 x 4); unchanged when ``M`` is None."""
+    if M is None:
+        return pts
+    return pts @ M[:3, :3].T + M[:3, 3]
+
+
 def _markdown_config(config: T.EpisodeConfig) -> str:
     rows = [f"| {k} | {v} |" for k, v in vars(config).items()]
     return "| field | value |\n|---|---|\n" + "\n".join(rows)
+
+
+def live_url(address: str) -> str:
+    """A running viewer's gRPC address as the SDK's URL: ``HOST:PORT`` (or a bare port, on this
+    machine) becomes ``rerun+http://HOST:PORT/proxy``; a ``rerun+http(s)://`` URL is kept."""
+    a = address.strip()
+    if a.startswith(("rerun://", "rerun+http://", "rerun+https://")):
+        return a
+    if a.isdigit():
+        a = f"127.0.0.1:{a}"
+    host, sep, port = a.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise InputError(f"{address!r} is not a viewer address: give HOST:PORT (e.g. "
+                         "127.0.0.1:9876) or rerun+http://HOST:PORT/proxy")
+    return f"rerun+http://{host}:{port}/proxy"
 
 
 class RerunEpisodeWriter:
@@ -70,16 +92,23 @@ class RerunEpisodeWriter:
 
     ``cloud_stride`` subsamples the depth cloud (4: every 4th pixel in both directions);
     ``jpeg_quality`` compresses the RGB image when given (smaller files, lossy, for eyes only).
+    ``live``: also stream the episode, as it runs and with the same blueprint, to the viewer at
+    this gRPC address (``live_url``); ``path`` may then be None (stream only). Each step is
+    flushed to every sink at its end.
     """
 
-    def __init__(self, path: str | Path, config: T.EpisodeConfig, *, cloud_stride: int = 4,
+    def __init__(self, path: str | Path | None, config: T.EpisodeConfig, *, cloud_stride: int = 4,
                  n_top_compositions: int = bp.N_TOP_COMPOSITIONS,
-                 jpeg_quality: int | None = None, lineage: Lineage | None = None) -> None:
+                 jpeg_quality: int | None = None, lineage: Lineage | None = None,
+                 live: str | None = None) -> None:
         if not isinstance(config, T.EpisodeConfig):
             raise InputError(f"config must be an EpisodeConfig, got {type(config).__name__}")
         if cloud_stride < 1:
             raise InputError(f"cloud_stride must be >= 1, got {cloud_stride}")
-        self.path = Path(path)
+        if path is None and live is None:
+            raise InputError("a Rerun recording needs a file, a live viewer, or both")
+        self.path = Path(path) if path is not None else None
+        self.live = live_url(live) if live is not None else None
         self.config = config
         self.cloud_stride = int(cloud_stride)
         self.n_top = int(n_top_compositions)
@@ -90,6 +119,9 @@ class RerunEpisodeWriter:
         self._closed = False
         self._timing_stages: set[str] = set()
         self._focus: list[float] | None = None  # union of the patches' pixel bounds, all steps
+        self._scene_frame: str | None = None  # "world" or "camera", fixed by the first step
+        self._reward_range = (0.0, 0.0)  # of the step and total rewards so far
+        self._steps: tuple[int, int] | None = None  # first and last step written
         # chunks cut by size and at step ends, never by the clock: same episode, same chunks
         batching = rr.ChunkBatcherConfig(flush_tick=timedelta(hours=1),
                                          flush_num_bytes=2 * 1024 * 1024, flush_num_rows=1 << 40)
@@ -97,7 +129,10 @@ class RerunEpisodeWriter:
                                        send_properties=False, batcher_config=batching)
         self._rec.set_log_time_enabled(False)
         self._rec.set_log_tick_enabled(False)
-        self._rec.save(self.path, default_blueprint=bp.episode_blueprint(self.n_top))
+        sinks: list[Any] = [rr.FileSink(str(self.path))] if self.path else []
+        if self.live is not None:
+            sinks.append(rr.GrpcSink(self.live))
+        self._rec.set_sinks(*sinks, default_blueprint=bp.episode_blueprint(self.n_top))
         self._rec.send_recording_name(f"{config.task} {config.method} {config.suite} "
                                       f"#{config.scene_index} seed {config.seed}"
                                       + (f" ({lineage.kind} of {lineage.parent_file} at step "
@@ -115,36 +150,59 @@ class RerunEpisodeWriter:
         self._log(bp.WORLD, rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         self._log(bp.CONFIG, rr.TextDocument(_markdown_config(self.config),
                                              media_type=rr.MediaType.MARKDOWN), static=True)
-        self._log(f"{bp.SERIES}/reward/step", rr.SeriesLines(names="step reward"), static=True)
-        self._log(f"{bp.SERIES}/reward/total", rr.SeriesLines(names="total reward"), static=True)
-        self._log(f"{bp.SERIES}/belief/ess", rr.SeriesLines(names="ESS"), static=True)
-        self._log(f"{bp.SERIES}/belief/entropy", rr.SeriesLines(names="entropy (nats)"), static=True)
+        for path, name in ((f"{bp.SERIES}/reward/step", "step reward"),
+                           (f"{bp.SERIES}/reward/total", "total reward"),
+                           (f"{bp.SERIES}/belief/ess", "ESS"),
+                           (f"{bp.SERIES}/belief/entropy", "entropy (nats)")):
+            self._log(path, *panels.step_series(name), static=True)
 
     # -------------------------------------------------------------- per step
 
     def write_step(self, record: T.StepRecord) -> None:
         """Log everything of one step at ``step = record.step`` and ``sim_time = frame.stamp``."""
         if self._closed:
-            raise InputError(f"recording {self.path} is already closed")
+            raise InputError(f"recording {self.path or self.live} is already closed")
         t0 = time.perf_counter()
         self._rec.set_time("step", sequence=int(record.step))
         self._rec.set_time("sim_time", duration=float(record.frame.stamp))
+        to_view = self._view_from_world(record)
         self._log_camera(record.frame)
-        self._log_patches(record.percept)
+        self._log_patches(record.percept, to_view)
         self._log_compositions(record.percept, record.belief)
-        self._log_grasps(record.decision)
+        self._log_grasps(record.decision, to_view)
         self._log_decision(record)
         self._log_series(record)
         self._rec.flush()  # the step is on disk: a crash later loses nothing of it
         self.n_steps += 1
         self.write_seconds.append(time.perf_counter() - t0)
 
+    def _view_from_world(self, record: T.StepRecord) -> np.ndarray | None:
+        """The map from perception's world frame into the 3D view's frame (None: identity).
+
+        The first step fixes the view's frame. With a camera pose it is the world (z up, table at
+        z = 0) and the cloud hangs under the camera's transform. Without one (a real session)
+        the pose perception used is only an estimate from the table plane: the view is then the
+        camera frame with RDF axes (not drawn upside down), the cloud as measured, and the
+        patches and grasps (computed in the estimated table frame) are mapped back into it with
+        the pose perception used, so one 3D view never mixes two frames. A later step of the
+        other kind follows the first step's frame (a world view places an unposed camera at
+        perception's estimate).
+        """
+        posed = record.frame.T_world_camera is not None
+        if self._scene_frame is None:
+            self._scene_frame = "world" if posed else "camera"
+            if not posed:
+                self._log(bp.WORLD, rr.ViewCoordinates.RDF, static=True)
+        T_used = np.asarray(record.frame.T_world_camera if posed
+                            else record.percept.T_world_camera, dtype=np.float64)
+        if self._scene_frame == "world":
+            self._log(bp.CAMERA, rr.Transform3D(translation=T_used[:3, 3], mat3x3=T_used[:3, :3]))
+            return None
+        return np.linalg.inv(T_used)
+
     def _log_camera(self, frame: T.Frame) -> None:
         h, w = frame.shape
         K = np.asarray(frame.K, dtype=np.float64)
-        if frame.T_world_camera is not None:
-            T_wc = np.asarray(frame.T_world_camera, dtype=np.float64)
-            self._log(bp.CAMERA, rr.Transform3D(translation=T_wc[:3, 3], mat3x3=T_wc[:3, :3]))
         self._log(bp.IMAGE, rr.Pinhole(image_from_camera=K, resolution=[w, h],
                                        camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.1))
         image = rr.Image(np.ascontiguousarray(frame.rgb), color_model="RGB")
@@ -155,7 +213,7 @@ class RerunEpisodeWriter:
         pts, colours = camera_cloud(frame.depth, frame.rgb, K, self.cloud_stride)
         self._log(bp.CLOUD, rr.Points3D(pts, colors=colours, radii=0.0015))
 
-    def _log_patches(self, percept: T.Percept) -> None:
+    def _log_patches(self, percept: T.Percept, to_view: np.ndarray | None) -> None:
         n = percept.n_patches
         self._log(bp.IMAGE, _annotation(n, "patch"))
         self._log(bp.PATCH_POINTS, _annotation(n, "patch"))
@@ -168,7 +226,8 @@ class RerunEpisodeWriter:
                                   for p in percept.patches])
             ids = np.concatenate([np.full(len(np.asarray(p.points).reshape(-1, 3)), p.index + 1)
                                   for p in percept.patches]).astype(np.uint16)
-            self._log(bp.PATCH_POINTS, rr.Points3D(pts, class_ids=ids, radii=0.002))
+            self._log(bp.PATCH_POINTS, rr.Points3D(_apply(to_view, pts), class_ids=ids,
+                                                   radii=0.002))
 
     def _log_pairs(self, percept: T.Percept) -> None:
         """Candidate connections as image-space lines between patch centroids, red (P = 0) to
@@ -183,7 +242,9 @@ class RerunEpisodeWriter:
         self._log(bp.PAIRS, rr.LineStrips2D(np.stack([c[edges[:, 0]], c[edges[:, 1]]], axis=1),
                                             colors=colours, radii=1.0,
                                             labels=[f"{i}-{j}: {q:.2f}" for (i, j), q
-                                                    in zip(edges.tolist(), p.tolist())]))
+                                                    in zip(edges.tolist(), p.tolist())],
+                                            show_labels=False))  # on hover: a dozen numbers
+        # at the viewer's fixed label size pile up unreadably on the image
     def _grow_focus(self, labels: np.ndarray) -> None:
         vs, us = np.nonzero(labels >= 0)
         if vs.size == 0:
@@ -235,18 +296,18 @@ class RerunEpisodeWriter:
                 f"weight {weight:.2f}, {n_objects} obj.",
                 caption_at))
 
-    def _log_grasps(self, decision: T.Decision) -> None:
+    def _log_grasps(self, decision: T.Decision, to_view: np.ndarray | None) -> None:
         grasps = sorted((decision.hypothesis_grasps or {}).items())
         if grasps:
             self._log(bp.HYPOTHESIS_GRASPS, rr.LineStrips3D(
-                [_grasp_strip(g) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
+                [_apply(to_view, _grasp_strip(g)) for _, g in grasps], radii=0.0015, colors=HYPOTHESIS_COLOUR,
                 labels=[f"h{h}" for h, _ in grasps], show_labels=False))  # labels on hover only:
             # a dozen grasps in clutter print their names on top of each other
         else:
             self._log(bp.HYPOTHESIS_GRASPS, rr.Clear(recursive=False))
         if decision.grasp is not None:
             self._log(bp.CHOSEN_GRASP, rr.LineStrips3D(
-                [_grasp_strip(decision.grasp)], radii=0.004, colors=CHOSEN_COLOUR,
+                [_apply(to_view, _grasp_strip(decision.grasp))], radii=0.004, colors=CHOSEN_COLOUR,
                 labels=[decision.action.label], show_labels=True))
         else:
             self._log(bp.CHOSEN_GRASP, rr.Clear(recursive=False))
@@ -278,6 +339,11 @@ class RerunEpisodeWriter:
         self.total_reward += reward
         self._log(f"{bp.SERIES}/reward/step", rr.Scalars(reward))
         self._log(f"{bp.SERIES}/reward/total", rr.Scalars(self.total_reward))
+        lo, hi = self._reward_range
+        self._reward_range = (min(lo, reward, self.total_reward), max(hi, reward, self.total_reward))
+        k = int(record.step)
+        self._steps = (k, k) if self._steps is None else (min(self._steps[0], k),
+                                                          max(self._steps[1], k))
         stats = record.belief.stats if isinstance(record.belief.stats, dict) else {}
         ess = stats.get("ess_min", stats.get("ess"))
         if isinstance(ess, (int, float, np.integer, np.floating)):
@@ -288,7 +354,7 @@ class RerunEpisodeWriter:
             path = f"{bp.SERIES}/timing/{stage}"
             if stage not in self._timing_stages:
                 self._timing_stages.add(stage)
-                self._log(path, rr.SeriesLines(names=f"{stage} (s)"), static=True)
+                self._log(path, *panels.step_series(f"{stage} (s)"), static=True)
             self._log(path, rr.Scalars(float(seconds)))
 
     # -------------------------------------------------------------- end
@@ -296,7 +362,7 @@ class RerunEpisodeWriter:
     def write_summary(self, summary: dict[str, Any]) -> None:
         """Log the episode summary as a static markdown document next to the config."""
         if self._closed:
-            raise InputError(f"recording {self.path} is already closed")
+            raise InputError(f"recording {self.path or self.live} is already closed")
         rows = "\n".join(f"| {k} | {v} |" for k, v in summary.items())
         self._log("episode/summary", rr.TextDocument(
             f"| summary | value |\n|---|---|\n{rows}", media_type=rr.MediaType.MARKDOWN), static=True)
@@ -307,9 +373,11 @@ class RerunEpisodeWriter:
             return
         self._closed = True
         focus = self._focus_box()
-        if focus is not None:  # the layout again, zoomed onto where the patches were
-            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus), make_active=True,
-                                     make_default=True)
+        if focus is not None or self._steps is not None:
+            # the layout again, zoomed onto where the patches were, plots sized to the data
+            self._rec.send_blueprint(bp.episode_blueprint(self.n_top, focus, steps=self._steps,
+                                                          reward_range=self._reward_range),
+                                     make_active=True, make_default=True)
         self._rec.flush()
         self._rec.disconnect()
 
