@@ -2,7 +2,7 @@
 composition offer no grasp above its stop threshold?
 
 Best segmentation stops when every grasp on an object of the most likely composition has an
-expected reward <= 1e-12 (``planning.manipulation.policies._greedy``): in clearing, when each of
+expected reward <= 1e-12 (``planning.manipulation.greedy.greedy_choice``): in clearing, when each of
 them is infeasible (wider than the hand, a finger's path blocked, or a repeat of a failed grasp).
 The paper's Maximum-utility advantage came from that stop. This script counts it on the TRAINING
 suite clearing-v1 under three conditions:

@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
 from clearing_mechanism import best_composition_offer, wilson  # noqa: E402
 
 from objcomp_replay.episode.step import planner_config  # noqa: E402
-from objcomp_replay.planning.manipulation.policies import decide  # noqa: E402
+from objcomp_replay.methods import decide  # noqa: E402
 from objcomp_replay.replay.reader import EpisodeReader  # noqa: E402
 
 
