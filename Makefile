@@ -3,7 +3,7 @@ SHELL := /bin/bash
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-SYSTEM_PACKAGES := libusb-1.0-0 libgl1 libgomp1
+SYSTEM_PACKAGES := libusb-1.0-0 libgl1 libgomp1 iproute2
 export MPLBACKEND := Agg
 
 .PHONY: setup system-packages demo test test-all bench lock clean

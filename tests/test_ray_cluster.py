@@ -9,8 +9,10 @@ the wrong token gets one line naming the fix. Nodes run with ``--block`` in thei
 groups and are ended by process group at the end, never by ``ray stop`` (which would end every
 Ray on the machine). The nodes are given 127.0.0.1, but Ray 2.61 registers a multi-node cluster
 under the machine's own address (``ray._private.services.resolve_ip_for_localhost``; the switch
-that keeps loopback, ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, refuses a second node); the driver
-connects through 127.0.0.1.
+that keeps loopback, ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, refuses a second node). So the
+whole cluster and its drivers run inside a network namespace of the test's own (``ip netns``)
+whose only interface is loopback: there the machine's own address is 127.0.0.1, and no packet
+of the test reaches any address but loopback.
 """
 
 from __future__ import annotations
@@ -87,6 +89,14 @@ def _end(proc: subprocess.Popen) -> None:
     proc.wait(timeout=10)
 
 
+def _netns_prefix() -> list[str]:
+    """``ip netns exec NS`` of the module's namespace (created by the ``netns`` fixture)."""
+    return ["ip", "netns", "exec", NETNS]
+
+
+NETNS = f"objcomp-ray-{os.getpid()}"
+
+
 def _env(tmp: Path, token_file: Path) -> dict[str, str]:
     env = dict(os.environ, RAY_AUTH_MODE="token", RAY_AUTH_TOKEN_PATH=str(token_file),
                RAY_USAGE_STATS_ENABLED="0",
@@ -110,13 +120,28 @@ def _wait_cpus(address: str, cpus: int, env: dict[str, str]) -> None:
              "while ray.cluster_resources().get('CPU', 0) < int(sys.argv[2]):\n"
              "    assert time.monotonic() < end, ray.cluster_resources()\n"
              "    time.sleep(0.5)\n")
-    proc = subprocess.run([sys.executable, "-c", probe, address, str(cpus)], env=env,
+    proc = subprocess.run([*_netns_prefix(), sys.executable, "-c", probe, address, str(cpus)], env=env,
                           timeout=NODE_TIMEOUT_S, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
 
 
 @pytest.fixture(scope="module")
-def cluster():
+def netns():
+    """A network namespace with loopback only, for the cluster and its drivers (root, iproute2:
+    CI runs as root and `make setup` installs iproute2)."""
+    if os.geteuid() != 0 or shutil.which("ip") is None:
+        pytest.skip("a two-node Ray cluster is tested in a network namespace: needs root and "
+                    "iproute2's ip")
+    subprocess.run(["ip", "netns", "add", NETNS], check=True, timeout=30)
+    try:
+        subprocess.run([*_netns_prefix(), "ip", "link", "set", "lo", "up"], check=True, timeout=30)
+        yield NETNS
+    finally:
+        subprocess.run(["ip", "netns", "delete", NETNS], timeout=30)
+
+
+@pytest.fixture(scope="module")
+def cluster(netns):
     """(head address, env with the cluster's token) of a running two-node cluster."""
     if not RAY.exists():
         pytest.skip("the ray command line is not installed (the ray extra)")
@@ -133,12 +158,12 @@ def cluster():
     nodes = []
     try:
         nodes.append(subprocess.Popen(
-            [str(RAY), "start", "--head", "--port", str(port), "--include-dashboard=false",
+            [*_netns_prefix(), str(RAY), "start", "--head", "--port", str(port), "--include-dashboard=false",
              "--temp-dir", str(tmp / "ray"), *common], env=env, start_new_session=True,
             stdout=subprocess.DEVNULL, stderr=open(tmp / "head.log", "w")))
         _wait_cpus(address, 1, env)
         nodes.append(subprocess.Popen(
-            [str(RAY), "start", "--address", address, *common], env=env,
+            [*_netns_prefix(), str(RAY), "start", "--address", address, *common], env=env,
             start_new_session=True, stdout=subprocess.DEVNULL,
             stderr=open(tmp / "node2.log", "w")))
         _wait_cpus(address, 2, env)
@@ -150,7 +175,8 @@ def cluster():
 
 
 def _drive(address: str, out: Path, env: dict[str, str]) -> tuple[int, dict]:
-    proc = subprocess.run([sys.executable, "-c", DRIVER, address, str(out)], env=env,
+    proc = subprocess.run([*_netns_prefix(), sys.executable, "-c", DRIVER, address, str(out)],
+                          env=env,
                           capture_output=True, text=True, timeout=DRIVER_TIMEOUT_S, cwd=REPO)
     lines = [ln for ln in proc.stdout.splitlines() if ln.startswith("{")]
     assert lines, proc.stderr[-3000:]
