@@ -79,7 +79,8 @@ def graph_value(graph: PolicyGraph | None, x: int, y: int, p: tuple[float, ...])
 @pytest.mark.parametrize("seed", [0, 1])
 def test_ppgi_within_5_percent_of_exact_optimum(seed):
     n, h = 500, 5
-    planner = PPGI(MODEL, horizon=h, width=5, n_particles=n, iterations=20, discount=GAMMA, seed=seed)
+    planner = PPGI(MODEL, horizon=h, width=5, n_particles=n, iterations=20, discount=GAMMA, seed=seed,
+                   rollout_depth=0)  # the finite-horizon problem: nothing after the horizon
     graph = planner.plan(MODEL.initial_particles(n, np.random.default_rng(seed)))
     p0 = (0.5, 0.5)
     opt = optimal_value(*CFG.start, p0, h)

@@ -20,6 +20,8 @@ class StepOnly:
 
     def __init__(self, inner) -> None:
         self._inner = inner
+        # a wrapper passes the model's declaration on (else its plans would gain rollouts)
+        self.horizon_covers_task = getattr(inner, "horizon_covers_task", False)
 
     def actions(self):
         return self._inner.actions()
@@ -102,18 +104,18 @@ def test_advance_follows_edges_and_reports_unseen():
 
 
 def test_warm_start_reuses_the_advanced_graph():
-    model = Tiger()
+    model = Tiger()  # the 4-step problem (no estimate past the horizon): values comparable exactly
     n = 500
     parts = model.initial_particles(n, np.random.default_rng(0))
-    planner = PPGI(model, horizon=4, width=4, n_particles=n, iterations=12, seed=0)
+    planner = PPGI(model, horizon=4, width=4, n_particles=n, iterations=12, seed=0, rollout_depth=0)
     g = planner.plan(parts)
     assert g.action == "listen"
     # The real observation was "hear-left": re-weight the belief (P(left) = 0.85) and re-plan.
     rng = np.random.default_rng(1)
     posterior = (rng.random(n) >= 0.85).astype(int).tolist()
     advanced = g.advance("hear-left")
-    cold = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1).plan(posterior)
-    warm = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1).plan(
+    cold = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1, rollout_depth=0).plan(posterior)
+    warm = PPGI(model, horizon=4, width=4, n_particles=n, iterations=0, seed=1, rollout_depth=0).plan(
         posterior, warm_start=advanced)
     assert warm.stats.warm_started and not cold.stats.warm_started
     assert [len(layer) for layer in warm.layers] == [1, 4, 4, 4]
@@ -122,7 +124,7 @@ def test_warm_start_reuses_the_advanced_graph():
     # best action against the random layers below).
     assert warm.layers[0][0].action == advanced.action
     assert warm.value > cold.value + 2
-    improved = PPGI(model, horizon=4, width=4, n_particles=n, iterations=6, seed=1).plan(
+    improved = PPGI(model, horizon=4, width=4, n_particles=n, iterations=6, seed=1, rollout_depth=0).plan(
         posterior, warm_start=advanced)
     assert improved.value >= warm.value - 3.0 and improved.action_values
 
@@ -142,14 +144,19 @@ def test_warm_start_with_changed_action_set():
 def test_resampling_and_weighted_particles():
     model = Tiger()
     # 2 weighted states are resampled to n_particles; the result depends only on the belief.
-    g = PPGI(model, horizon=2, width=2, n_particles=400, iterations=4, seed=0).plan(([0, 1], [0.5, 0.5]))
+    g = PPGI(model, horizon=2, width=2, n_particles=400, iterations=4, seed=0,
+             rollout_depth=0).plan(([0, 1], [0.5, 0.5]))  # the 2-step problem
     assert g.action == "listen" and g.value == pytest.approx(-2.0)
 
 
 def test_time_budget_below_one_pass_keeps_the_initial_graph():
-    g = tiger_plan(0, iterations=50, time_budget_s=1e-6)  # no pass fits: none is run or kept
+    # room for the initial evaluation and the root's valuation, none for a pass
+    g = tiger_plan(0, iterations=50, time_budget_s=1e-6, pass_share=1.0)
     assert g.stats.iterations == 0 and g.stats.stopped_by_budget
-    assert set(g.action_values) == set(Tiger().actions())  # the root is still valued
+    # a budget shorter than one model call: not even the evaluation ran; the initial graph returns
+    assert not g.stats.setup_complete and g.stats.elapsed_s < 0.05
+    roomy = tiger_plan(0, iterations=0, time_budget_s=30.0)
+    assert roomy.stats.setup_complete and set(roomy.action_values) == set(Tiger().actions())
 
 
 class SlowTiger(Tiger):
@@ -165,7 +172,7 @@ def test_budget_is_honoured_on_a_slow_model_and_replays_exactly():
     # the first pass starts within the budget and cannot finish in it.
     model = SlowTiger()
     parts = model.initial_particles(200, np.random.default_rng(0))
-    kw = {"horizon": 12, "width": 4, "n_particles": 200, "iterations": 1000, "seed": 3}
+    kw = {"horizon": 12, "width": 4, "n_particles": 200, "iterations": 1000, "seed": 3, "rollout_depth": 0}
     budget = 0.5
     planner = PPGI(model, time_budget_s=budget, **kw)
     t = time.perf_counter()
@@ -176,7 +183,7 @@ def test_budget_is_honoured_on_a_slow_model_and_replays_exactly():
     assert g.stats.stopped_by_budget and g.stats.iterations < 1000
     assert g.stats.particle_steps > g.stats.cut_pass_steps > 0  # the pass it cut was discarded
     # the recorded pass count re-runs without a clock to the identical graph
-    again = planner.fixed(g.stats.iterations).plan(parts)
+    again = planner.fixed(g.stats.iterations, g.stats.pass_share, g.stats.eval_repeats).plan(parts)
     assert graph_signature(again) == graph_signature(g)
     assert again.value == g.value and again.action_values == g.action_values
     assert not again.stats.stopped_by_budget and again.stats.iterations == g.stats.iterations
@@ -199,8 +206,8 @@ def test_budget_within_ten_percent_on_rocksample():
 def test_discount_weighs_later_layers():
     # Listening twice then nothing: value -1 - gamma.
     model = Tiger()
-    g = PPGI(model, horizon=2, width=2, n_particles=200, iterations=5, discount=0.5, seed=0).plan(
-        model.initial_particles(200, np.random.default_rng(0)))
+    g = PPGI(model, horizon=2, width=2, n_particles=200, iterations=5, discount=0.5, seed=0,
+             rollout_depth=0).plan(model.initial_particles(200, np.random.default_rng(0)))
     assert g.value == pytest.approx(-1.5)
 
 
@@ -244,7 +251,8 @@ def test_terminal_particles_stop_collecting_reward():
     # From next to the exit, driving east ends the episode with +10 and nothing after it.
     rs = RockSample(RockSampleConfig(size=2, rocks=((0, 0),), start=(1, 1)))
     parts = [rs.encode(1, 1, 0)] * 50  # the only rock is bad: nothing to gain but the exit
-    g = PPGI(rs, horizon=4, width=3, n_particles=50, iterations=10, discount=1.0, seed=0).plan(parts)
+    g = PPGI(rs, horizon=4, width=3, n_particles=50, iterations=10, discount=1.0, seed=0,
+             rollout_depth=0).plan(parts)
     assert g.value == pytest.approx(10.0)
     assert g.action_values["east"] == pytest.approx(10.0)
 
@@ -259,6 +267,7 @@ def test_leaf_value_counts_beyond_the_horizon_exactly_once():
     rs, gamma = RockSampleExitLeaf(cfg), 0.9
     parts = [rs.encode(1, 1, 0)] * 20
     g = PPGI(rs, horizon=1, width=1, n_particles=20, iterations=2, discount=gamma, seed=0).plan(parts)
+    g_leaf_values = g.action_values
     assert g.action == "east"
     assert g.action_values["east"] == pytest.approx(gamma * 10 * gamma)
     assert g.action_values["west"] == pytest.approx(gamma * 10 * gamma ** 3)
@@ -269,10 +278,13 @@ def test_leaf_value_counts_beyond_the_horizon_exactly_once():
     g = PPGI(rs, horizon=2, width=2, n_particles=20, iterations=4, discount=gamma, seed=0).plan(
         [rs.encode(3, 1, 0)] * 20)
     assert g.action_values["east"] == pytest.approx(10.0)
-    # without leaf values nothing beyond the horizon counts
+    # without leaf values and with the generic estimate off nothing beyond the horizon counts
     g = PPGI(RockSample(cfg), horizon=1, width=1, n_particles=20, iterations=2, discount=gamma,
-             seed=0).plan(parts)
+             seed=0, rollout_depth=0).plan(parts)
     assert g.action_values["east"] == 0.0
+    # a model's own leaf wins over the generic rollouts: the exit leaf's values are exact above
+    assert PPGI(rs, horizon=1, width=1, n_particles=20, iterations=2, discount=gamma, seed=0,
+                rollout_depth=7).plan(parts).action_values == g_leaf_values
 
     class BadLeaf(RockSample):
         def leaf_value(self, states, discount):
@@ -313,7 +325,8 @@ def test_solver_imports_nothing_from_manipulation():
         names |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
     project = {m for m in names if m.startswith("objcomp_replay")}
     assert project <= {"objcomp_replay.errors", "objcomp_replay.planning.ppgi.code_table",
-                       "objcomp_replay.planning.ppgi.graph", "objcomp_replay.planning.ppgi.simulator",
+                       "objcomp_replay.planning.ppgi.graph", "objcomp_replay.planning.ppgi.settings",
+                       "objcomp_replay.planning.ppgi.simulator",
                        "objcomp_replay.planning.ppgi.solver", "objcomp_replay.planning.ppgi.uniforms"}, project
 
 

@@ -1,6 +1,7 @@
 """PPGI on the Tiger problem against its exact finite-horizon optimum.
 
-The exact optimum is a dynamic programme over beliefs b = P(tiger left) written out here; the PPGI
+The problem solved is the finite-horizon one (nothing after the last decision counts), so the
+planner's generic estimate past the horizon is off (``rollout_depth=0``). The exact optimum is a dynamic programme over beliefs b = P(tiger left) written out here; the PPGI
 policy graph is valued exactly the same way (following its edges, default edge for observations it
 never sampled), so the comparison has no Monte Carlo noise on the reference side.
 """
@@ -67,7 +68,8 @@ def test_exact_reference_matches_known_values():
 def test_ppgi_policy_within_few_percent_of_optimum(horizon):
     model = Tiger()
     n = 2000
-    planner = PPGI(model, horizon=horizon, width=5, n_particles=n, iterations=20, seed=horizon)
+    planner = PPGI(model, horizon=horizon, width=5, n_particles=n, iterations=20, seed=horizon,
+                   rollout_depth=0)
     graph = planner.plan(model.initial_particles(n, np.random.default_rng(7)))
     opt = optimal_value(0.5, horizon)
     achieved = graph_value(graph, 0.5)
@@ -79,7 +81,7 @@ def test_ppgi_policy_within_few_percent_of_optimum(horizon):
 def test_action_values_match_exact_q_values():
     model = Tiger()
     n, h = 2000, 3
-    graph = PPGI(model, horizon=h, width=5, n_particles=n, iterations=20, seed=1).plan(
+    graph = PPGI(model, horizon=h, width=5, n_particles=n, iterations=20, seed=1, rollout_depth=0).plan(
         model.initial_particles(n, np.random.default_rng(1)))
     av = graph.action_values
     assert set(av) == set(ACTIONS)
@@ -94,7 +96,7 @@ def test_action_values_match_exact_q_values():
 def test_confident_weighted_belief_opens_the_safe_door():
     model = Tiger()
     # Tiger almost surely left: opening the right door is worth ~+8.9 > listening.
-    graph = PPGI(model, horizon=1, width=1, n_particles=1000, iterations=3, seed=0).plan(
+    graph = PPGI(model, horizon=1, width=1, n_particles=1000, iterations=3, seed=0, rollout_depth=0).plan(
         ([0, 1], [0.99, 0.01]))
     assert graph.action == "open-right"
     assert graph.value == pytest.approx(0.99 * 10 + 0.01 * -100, abs=1.5)

@@ -92,6 +92,10 @@ class RestrictedActions:
                               if a.kind in ("stop", GRASP_REVEALED) or a.target in keep)
         self._to_model = np.array([index[a] for a in self._actions], dtype=np.int64)
 
+    @property
+    def horizon_covers_task(self) -> bool:  # the model's own declaration (no estimate past the horizon)
+        return bool(getattr(self._m, "horizon_covers_task", False))
+
     def actions(self):
         return self._actions
 

@@ -98,6 +98,12 @@ class ManipulationPOMDP:
     revealed-object grasps. ``hidden_prob``/``hidden_p_red`` switch hallucination on.
     """
 
+    # Nothing past the plan's horizon is counted (the solver's generic rollout estimate is off):
+    # the robot re-plans after every grasp, each plan weighs stopping against the next few grasps
+    # (horizon 4, discount 0.9, as the paper plans), and every recorded episode was planned so --
+    # a rollout estimate would change those plans and they would no longer verify.
+    horizon_covers_task = True
+
     def __init__(self, table: HypothesisTable, task: str, grasps: Sequence[int],
                  config: PlannerConfig = PlannerConfig(), *, hidden_prob: np.ndarray | None = None,
                  hidden_p_red: float | None = None) -> None:

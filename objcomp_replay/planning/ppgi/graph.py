@@ -46,6 +46,18 @@ class PlanStats:
     value_history: tuple[float, ...]  # best value estimate after the initial graph and each pass
     warm_started: bool
     cut_pass_steps: int = 0  # of particle_steps, those of a pass the budget cut short (discarded)
+    layers_completed: int = 0  # backward layers done: horizon per completed pass + those of a cut one
+    cut_pass_layers: int = 0  # backward layers the cut pass had finished when the budget ended it
+    pass_share: float = 1.0  # share of each node's particles the passes used (< 1: sized to fit)
+    setup_complete: bool = True  # the initial evaluation and the root's valuation finished
+    final_evaluated: bool = True  # the value is a fresh estimate (False: the kept graph's last one)
+    eval_repeats: int = 0  # forward passes per value estimate (0: none ran)
+    model_calls: int = 0
+
+    @property
+    def passes(self) -> int:
+        """Improvement passes completed (``iterations``)."""
+        return self.iterations
 
 
 class PolicyGraph:

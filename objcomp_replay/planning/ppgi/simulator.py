@@ -16,6 +16,10 @@ random numbers, as the problems in ``planning.problems`` do):
   own int codes, turned into public observations only once per distinct code;
 * ``step_batch(states, action, rng)``: lists in and out, observations interned per particle;
 * ``step(state, action, rng)``: one call per particle.
+
+Every model call is timed (``CallClock``): a plan on a time budget sizes its passes from these
+timings, and a deadline is checked before every call, so no pass outlives the budget by more than
+one model call.
 """
 
 from __future__ import annotations
@@ -31,6 +35,10 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.code_table import CodeTable
 
 
+# states per model call of the grouped paths (step_batch / step) while a deadline is set
+_CHUNK = 1024
+
+
 class OutOfTime(Exception):
     """Raised by a step when the plan's deadline has passed (the running pass is discarded)."""
 
@@ -40,6 +48,40 @@ def object_array(items: Sequence[Any]) -> np.ndarray:
     return np.fromiter(items, dtype=object, count=len(items))
 
 
+class CallClock:
+    """Least-squares fit of a model call's wall time as ``per_call + per_step * n`` (n = states).
+
+    The budget planner predicts a pass from it: a model with a costly call (a network round trip, a
+    Python loop around a compiled kernel) and one with a costly state step shrink differently when
+    a pass is sized to fit (fewer particles save the steps, never the calls).
+    """
+
+    def __init__(self) -> None:
+        self.calls = 0
+        self._n = self._t = self._nn = self._nt = 0.0
+
+    def add(self, n: int, seconds: float) -> None:
+        self.calls += 1
+        self._n += n
+        self._t += seconds
+        self._nn += float(n) * n
+        self._nt += n * seconds
+
+    def coefficients(self) -> tuple[float, float]:
+        """(seconds per call, seconds per state step), both >= 0."""
+        if self.calls == 0:
+            return 0.0, 0.0
+        k, sn, st = float(self.calls), self._n, self._t
+        det = k * self._nn - sn * sn
+        if det > 1e-12 * max(1.0, k * self._nn):
+            per_step = (k * self._nt - sn * st) / det
+            per_call = (st - per_step * sn) / k
+            if per_step >= 0.0 and per_call >= 0.0:
+                return per_call, per_step
+        # degenerate (all calls alike) or a negative coefficient: the cost is all in the steps
+        return 0.0, st / max(sn, 1.0)
+
+
 class Simulator:
     """Array steps of a generative model, observation interning and the particle-step count.
 
@@ -47,9 +89,16 @@ class Simulator:
     edge tables directly; ``keys[code]`` is the public (hashable) observation.
     """
 
-    def __init__(self, model: Any, actions: Sequence[Hashable]) -> None:
+    def __init__(self, model: Any, actions: Sequence[Hashable], rollout_depth: int = 0) -> None:
         self.model = model
         self.actions = tuple(actions)
+        self.clock = CallClock()
+        self.leaf_kind = leaf_kind(model, rollout_depth)
+        self.rollout_depth = int(rollout_depth) if self.leaf_kind == "rollout" else 0
+        policy = getattr(model, "rollout_action", None)
+        self._policy = policy if callable(policy) else None
+        self._action_index = {a: i for i, a in enumerate(self.actions)}
+        self._leaf_memo: dict[Hashable, float] = {}  # rollout value of every state met (one plan)
         self.array = all(callable(getattr(model, m, None))
                          for m in ("states_array", "step_array", "observation"))
         batch = getattr(model, "step_batch", None)
@@ -81,25 +130,95 @@ class Simulator:
             self.keys.append(observation)
         return c
 
-    def leaf(self, S: np.ndarray, discount: float) -> np.ndarray | None:
-        """The model's estimate of the discounted return from each state of ``S`` on, after the
-        plan's last layer (``leaf_value``), or None when the model has none (the plan then values
-        nothing beyond its horizon)."""
-        leaf = getattr(self.model, "leaf_value", None)
-        if not callable(leaf):
-            return None
-        v = np.asarray(leaf(S, discount), dtype=np.float64).reshape(-1)
-        if v.size != S.shape[0] or not np.all(np.isfinite(v)):
-            raise InputError(f"model.leaf_value returned {v.size} values (finite?) for {S.shape[0]} states")
-        return v
+    def leaf(self, S: np.ndarray, discount: float, rng: np.random.Generator) -> np.ndarray | None:
+        """An estimate of the discounted return from each state of ``S`` on, after the plan's last
+        layer: the model's ``leaf_value`` when it has one, else the generic rollout estimate
+        (``rollout_values``), or None when there is none (the model declares
+        ``horizon_covers_task``, or the rollout depth is 0: nothing beyond the horizon counts)."""
+        if self.leaf_kind == "model":
+            v = np.asarray(self.model.leaf_value(S, discount), dtype=np.float64).reshape(-1)
+            if v.size != S.shape[0] or not np.all(np.isfinite(v)):
+                raise InputError(f"model.leaf_value returned {v.size} values (finite?) for {S.shape[0]} states")
+            return v
+        if self.leaf_kind == "rollout":
+            return self.rollout_values(S, discount, rng)
+        return None
+
+    def rollout_values(self, S: np.ndarray, discount: float, rng: np.random.Generator) -> np.ndarray:
+        """Discounted return of ``rollout_depth`` steps of the default policy from each state: the
+        model's ``rollout_action(states, rng)`` when it names one, else uniformly random actions.
+
+        Why a rollout: a plan whose horizon is shorter than the task otherwise values nothing past
+        its last layer (a goal seven moves away is invisible to a five-layer plan). Uniform
+        rollouts are the domain-free estimate POMCP uses; they under-estimate (a random policy is
+        poor) but rank states by how close the rewards are, which is what a plan's last layer needs.
+
+        One rollout per *distinct* state per plan: the value is kept (``_leaf_memo``) and re-used
+        whenever the state recurs -- a plan meets the same last-layer states in every pass, and the
+        leaf would otherwise multiply the cost of a pass by about ``rollout_depth``. States that
+        cannot be keys (unhashable objects) get a fresh rollout every time.
+        """
+        keys = _state_keys(S)
+        if keys is None:
+            return self._rollouts(S, discount, rng)
+        memo = self._leaf_memo
+        out = np.empty(len(keys), np.float64)
+        todo: dict[Hashable, int] = {}
+        first: list[int] = []
+        for i, k in enumerate(keys):
+            v = memo.get(k)
+            if v is None:
+                if k not in todo:
+                    todo[k] = len(first)
+                    first.append(i)
+                out[i] = np.nan
+            else:
+                out[i] = v
+        if first:
+            vals = self._rollouts(S[np.asarray(first, np.int64)], discount, rng)
+            for k, j in todo.items():
+                memo[k] = float(vals[j])
+            miss = np.flatnonzero(np.isnan(out))
+            out[miss] = [memo[keys[i]] for i in miss.tolist()]
+        return out
+
+    def _rollouts(self, S: np.ndarray, discount: float, rng: np.random.Generator) -> np.ndarray:
+        """One rollout per state of ``S``; all advance together (one model call per distinct action
+        and step, through the same paths as every other step; observations are not interned)."""
+        m = S.shape[0]
+        values = np.zeros(m, np.float64)
+        idx = np.arange(m)
+        g = 1.0
+        A = len(self.actions)
+        for _ in range(self.rollout_depth):
+            if idx.size == 0:
+                break
+            if self._policy is not None:
+                chosen = list(self._policy(S, rng))
+                if len(chosen) != S.shape[0]:
+                    raise InputError(f"model.rollout_action returned {len(chosen)} actions for {S.shape[0]} states")
+                try:
+                    acts = np.fromiter((self._action_index[a] for a in chosen), np.int64, len(chosen))
+                except (KeyError, TypeError) as exc:
+                    raise InputError(f"model.rollout_action returned an action not in actions(): {exc}") from exc
+            else:
+                acts = rng.integers(A, size=S.shape[0])
+            S, _, rew, term = self.step(S, acts, rng, intern=False)
+            values[idx] += g * rew
+            g *= discount
+            if term.any():
+                keep = ~term
+                S, idx = S[keep], idx[keep]
+        return values
 
     # ------------------------------------------------------------------- steps
-    def step(self, S: np.ndarray, acts: np.ndarray, rng: np.random.Generator
+    def step(self, S: np.ndarray, acts: np.ndarray, rng: np.random.Generator, intern: bool = True
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Step particle i with action index ``acts[i]``: (next states, obs codes, rewards, terminals).
 
         One model call per distinct action, in increasing action index, each on the particles of
         that action in their order here, so the random stream is a function of the inputs only.
+        ``intern=False`` (rollouts, whose observations no edge uses) returns codes of -1.
         """
         n = int(acts.size)
         if n == 0:
@@ -108,12 +227,15 @@ class Simulator:
             raise OutOfTime
         if self.array:  # the model takes per-particle actions: one call, no grouping
             self.particle_steps += n
+            t = time.perf_counter()
             ns, obs, rew, term = self.model.step_array(S, acts, rng)
-            return self._checked(np.asarray(ns), self._codes_of_model(np.asarray(obs, np.int64).reshape(-1), acts),
-                                 rew, term, n)
+            self.clock.add(n, time.perf_counter() - t)
+            obs = np.asarray(obs, np.int64).reshape(-1)
+            codes = self._codes_of_model(obs, acts) if intern else np.full(obs.size, -1, np.int64)
+            return self._checked(np.asarray(ns), codes, rew, term, n)
         first = int(acts[0])
         if np.all(acts == first):  # the common case: the whole group takes one action
-            return self._step_group(S, first, rng)
+            return self._step_group(S, first, rng, intern)
         order = np.argsort(acts, kind="stable")
         sa = acts[order]
         cuts = np.flatnonzero(sa[1:] != sa[:-1]) + 1
@@ -126,27 +248,42 @@ class Simulator:
             sel = order[bounds[g]:bounds[g + 1]]
             if g and self.deadline is not None and time.perf_counter() > self.deadline:
                 raise OutOfTime
-            ns, c, r, t = self._step_group(S[sel], int(sa[bounds[g]]), rng)
+            ns, c, r, t = self._step_group(S[sel], int(sa[bounds[g]]), rng, intern)
             NS[sel], codes[sel], rew[sel], term[sel] = ns, c, r, t
         return NS, codes, rew, term
 
-    def _step_group(self, S: np.ndarray, ai: int, rng: np.random.Generator
+    def _step_group(self, S: np.ndarray, ai: int, rng: np.random.Generator, intern: bool = True
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         n = S.shape[0]
+        if self.deadline is not None and n > _CHUNK:
+            # Under a deadline a large group is stepped in chunks, the clock checked between them,
+            # so one call never outlasts the budget by much (a pass's rollouts step 10^5 states of
+            # one action at once). Same numbers for models whose step_batch draws state by state
+            # in order, as every problem here does: Generator draws of n1 then n2 equal one of n1 + n2.
+            parts = []
+            for lo in range(0, n, _CHUNK):
+                if lo and time.perf_counter() > self.deadline:
+                    raise OutOfTime
+                parts.append(self._step_group(S[lo:lo + _CHUNK], ai, rng, intern))
+            return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts]),
+                    np.concatenate([q[2] for q in parts]), np.concatenate([q[3] for q in parts]))
         self.particle_steps += n
         action = self.actions[ai]
+        t = time.perf_counter()
         if self._batch is not None:
             ns, obs, rew, term = self._batch(list(S), action, rng)
+            self.clock.add(n, time.perf_counter() - t)
             if not (len(ns) == len(obs) == n):
                 raise InputError(f"model.step_batch returned {len(ns)}/{len(obs)} states/observations "
                                  f"for {n} states")
             ns = object_array(list(ns))
-            codes = self._codes_of(obs)
+            codes = self._codes_of(obs) if intern else np.full(n, -1, np.int64)
         else:
             step = self.model.step
             out = [step(s, action, rng) for s in S]
+            self.clock.add(n, time.perf_counter() - t)
             ns = object_array([o[0] for o in out])
-            codes = self._codes_of([o[1] for o in out])
+            codes = self._codes_of([o[1] for o in out]) if intern else np.full(n, -1, np.int64)
             rew = [o[2] for o in out]
             term = [o[3] for o in out]
         return self._checked(ns, codes, rew, term, n)
@@ -193,6 +330,34 @@ class Simulator:
             self._model_codes.insert(new, [self.code(self.model.observation(m)) for m in new])
             out[miss] = self._model_codes.lookup(obs[miss])[0]
         return out
+
+
+def _state_keys(S: np.ndarray) -> list[Hashable] | None:
+    """Hashable keys of a particle array's states (row bytes for array states), None if the
+    states cannot be keys."""
+    if S.dtype != object:
+        if S.ndim == 1:
+            return S.tolist()
+        flat = np.ascontiguousarray(S).reshape(S.shape[0], -1)
+        return [r.tobytes() for r in flat]
+    keys = S.tolist()
+    try:
+        for k in keys:
+            hash(k)
+    except TypeError:
+        return None
+    return keys
+
+
+def leaf_kind(model: Any, rollout_depth: int) -> str:
+    """Where a plan's values past its horizon come from: ``"model"`` (the model's ``leaf_value``,
+    which always wins), ``"none"`` (the model declares ``horizon_covers_task = True``, or rollouts
+    are off) or ``"rollout"`` (the generic estimate, ``Simulator.rollout_values``)."""
+    if callable(getattr(model, "leaf_value", None)):
+        return "model"
+    if bool(getattr(model, "horizon_covers_task", False)) or int(rollout_depth) <= 0:
+        return "none"
+    return "rollout"
 
 
 def _group_order(acts: np.ndarray) -> np.ndarray:

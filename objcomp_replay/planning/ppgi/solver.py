@@ -45,15 +45,17 @@ The solver knows nothing about manipulation: a model is any object with ``action
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Hashable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.graph import PlanStats, PolicyGraph, PolicyNode
+from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.ppgi.simulator import OutOfTime, Simulator, unique_inverse
 
 # a policy graph's layers as the passes hand them around (root layer first)
@@ -67,12 +69,21 @@ _STREAM_INIT = 2
 _STREAM_EVAL = 3
 _STREAM_BACKWARD = 4
 _STREAM_ROOT = 5
+_STREAM_SHARE = 6
 
-_DENSE_ROUTE = 1 << 22
+_DEFAULTS = PPGISettings()  # the constructor's defaults, declared in settings.py
+
+_DENSE_ROUTE = 1 << 22  # largest nodes x observation codes table routed by direct indexing
 # A pass is started while at least this share of the last pass's duration is left before the
 # deadline: passes vary in cost (the graph changes), so one that looks too long may still fit, and
 # a cut pass only costs time the budget had granted anyway.
-_START_SHARE = 0.25  # largest nodes x observation codes table routed by direct indexing
+_START_SHARE = 0.25
+# A pass is sized to fit when its predicted time exceeds this share of the time left: the
+# prediction ignores terminations (an upper bound) but prices calls from a few dozen timed ones.
+_FIT_MARGIN = 0.5
+# Every value estimate of a budgeted plan is one forward pass (not EVAL_REPEATS) when the
+# estimates at full repeats would take more than this share of the budget.
+_EVAL_SHARE = 0.5
 
 
 @runtime_checkable
@@ -84,7 +95,11 @@ class GenerativeModel(Protocol):
     ``step_array``, ``observation``; see ``simulator.py``), because per-state Python calls dominate
     the cost of a particle solver. Also optional: ``leaf_value(states, discount) -> values``, the
     discounted return a default policy would collect from each state after the plan's last layer
-    (states as the solver holds them; without it a finite-horizon plan values nothing beyond).
+    (states as the solver holds them). Without it the solver estimates that return itself by
+    rollouts of ``rollout_depth`` steps of a default policy: the model's ``rollout_action(states,
+    rng) -> actions`` when it has one, else uniformly random actions. A model whose plans' horizon
+    covers its whole task says so with ``horizon_covers_task = True``: nothing beyond the last
+    layer is then counted (and no rollout is paid for).
     """
 
     def actions(self) -> Sequence[Hashable]: ...
@@ -172,24 +187,76 @@ def checked_settings(model: Any, horizon: Any, width: Any, n_particles: Any, ite
     return actions
 
 
+@dataclass
+class _Run:
+    """The bookkeeping of one ``plan`` call, turned into ``PlanStats`` at the end."""
+
+    sim: Simulator
+    t0: float
+    warm: bool
+    share: float = 1.0
+    repeats: int = 0
+    passes: int = 0
+    improvements: int = 0
+    cut_steps: int = 0
+    cut_layers: int = 0
+    history: tuple[float, ...] = field(default_factory=tuple)
+
+    def result(self, planner: PPGI, layers: _Layers, value: float, root_values: dict[Hashable, float], *,
+               stopped: bool, setup: bool = True, final: bool = True) -> PolicyGraph:
+        history = self.history or ((value,) if math.isfinite(value) else ())
+        stats = PlanStats(iterations=self.passes, improvements=self.improvements,
+                          elapsed_s=time.perf_counter() - self.t0, stopped_by_budget=stopped,
+                          particle_steps=self.sim.particle_steps, value_history=history,
+                          warm_started=self.warm, cut_pass_steps=self.cut_steps,
+                          layers_completed=self.passes * planner.horizon + self.cut_layers,
+                          cut_pass_layers=self.cut_layers, pass_share=self.share,
+                          setup_complete=setup, final_evaluated=final and setup, eval_repeats=self.repeats,
+                          model_calls=self.sim.clock.calls)
+        return PolicyGraph(layers, 0, 0, root_value=float(value), root_action_values=root_values, stats=stats)
+
+
 class PPGI:
     """Particle-based policy graph improvement over a generative POMDP model.
 
     ``seed`` fixes every random number: the same model, particles, parameters and seed give the same
     graph bit for bit. ``discount`` weighs the reward of layer t by ``discount**t``.
 
-    ``time_budget_s`` is a promise about wall time: ``plan`` returns within it (plus the 10 % the
-    issue allows) on any problem whose initial evaluation fits in it. An improvement pass that would
-    end after the budget (less the time kept for the final evaluation) is cut short and discarded,
-    and the best graph so far is returned; ``stats.iterations`` counts the passes that completed,
-    and ``planner.fixed(stats.iterations).plan(particles)`` re-runs exactly those, without a clock,
-    giving the identical graph -- how a replay reproduces a budgeted decision.
+    ``time_budget_s`` is a hard promise about wall time: ``plan`` returns within it plus at most
+    one model call plus a few milliseconds of bookkeeping (the stated slack), whatever the horizon,
+    width, particle count and model speed. The clock is checked before every model call; a stage
+    the deadline overtakes is cut and the best graph completed so far is returned:
+
+    * an improvement pass that would end after the budget (less the time kept for the final
+      evaluation) is discarded (``stats.cut_pass_layers`` says how many of its backward layers
+      were done); ``stats.iterations`` counts the passes that completed;
+    * when the initial evaluation shows that the root's valuation plus one pass cannot fit, the
+      backward passes work on a share of each node's particles (``stats.pass_share`` < 1) sized to
+      fit, so that at least one pass can complete; when the value estimates alone would take half
+      the budget, each is one forward pass instead of ``EVAL_REPEATS`` (``stats.eval_repeats``);
+    * a budget too short for the initial evaluation or the root's valuation returns the initial
+      graph (``stats.setup_complete`` False; value NaN if not even the evaluation finished).
+
+    ``planner.fixed(stats.iterations, stats.pass_share, stats.eval_repeats).plan(particles)`` re-runs exactly the
+    completed passes without a clock, giving the identical graph when ``stats.setup_complete`` and
+    ``stats.final_evaluated`` -- how a replay reproduces a budgeted decision.
+
+    ``rollout_depth`` is the depth of the generic estimate of values past the horizon (see
+    :class:`GenerativeModel`; 0 turns it off, as for a problem whose horizon *is* the task). It is
+    used only for models without ``leaf_value`` that do not declare ``horizon_covers_task``.
     """
 
-    def __init__(self, model: Any, horizon: int = 5, width: int = 5, n_particles: int = 500,
-                 iterations: int = 20, discount: float = 1.0, seed: int = 0,
-                 time_budget_s: float | None = None) -> None:
+    def __init__(self, model: Any, horizon: int = _DEFAULTS.horizon, width: int = _DEFAULTS.width,
+                 n_particles: int = _DEFAULTS.n_particles, iterations: int = _DEFAULTS.iterations,
+                 discount: float = _DEFAULTS.discount, seed: int = 0,
+                 time_budget_s: float | None = _DEFAULTS.time_budget_s, *,
+                 rollout_depth: int = _DEFAULTS.rollout_depth,
+                 pass_share: float | None = None, eval_repeats: int | None = None) -> None:
         actions = checked_settings(model, horizon, width, n_particles, iterations, discount, time_budget_s)
+        if not isinstance(rollout_depth, (int, np.integer)) or isinstance(rollout_depth, bool) or rollout_depth < 0:
+            raise InputError(f"rollout_depth must be an integer >= 0, got {rollout_depth!r}")
+        if pass_share is not None and not (0.0 < float(pass_share) <= 1.0):
+            raise InputError(f"pass_share must be in (0, 1] or None, got {pass_share!r}")
         try:
             self._action_index = {a: i for i, a in enumerate(actions)}
         except TypeError as exc:
@@ -203,14 +270,36 @@ class PPGI:
         self.discount = float(discount)
         self.seed = int(seed)
         self.time_budget_s = None if time_budget_s is None else float(time_budget_s)
+        self.rollout_depth = int(rollout_depth)
+        self.pass_share = None if pass_share is None else float(pass_share)
+        if eval_repeats is not None and (not isinstance(eval_repeats, (int, np.integer)) or eval_repeats < 1):
+            raise InputError(f"eval_repeats must be an integer >= 1 or None, got {eval_repeats!r}")
+        self.eval_repeats = None if eval_repeats is None else int(eval_repeats)
         self._disc = self.discount ** np.arange(self.horizon + 1)
 
     EVAL_REPEATS = 4  # forward passes averaged per value estimate (see _evaluate)
 
-    def fixed(self, iterations: int) -> PPGI:
-        """The same planner with exactly ``iterations`` passes and no clock (replays of budgeted plans)."""
+    @classmethod
+    def from_settings(cls, model: Any, settings: PPGISettings, seed: int = 0) -> PPGI:
+        """A planner with the settings of ``settings`` (the one place PPGI's settings are declared)."""
+        return cls(model, horizon=settings.horizon, width=settings.width, n_particles=settings.n_particles,
+                   iterations=settings.iterations, discount=settings.discount, seed=seed,
+                   time_budget_s=settings.time_budget_s, rollout_depth=settings.rollout_depth)
+
+    @property
+    def settings(self) -> PPGISettings:
+        """This planner's settings as one value (what a recording or a config stores)."""
+        return PPGISettings(horizon=self.horizon, width=self.width, n_particles=self.n_particles,
+                            iterations=self.iterations, discount=self.discount,
+                            time_budget_s=self.time_budget_s, rollout_depth=self.rollout_depth)
+
+    def fixed(self, iterations: int, pass_share: float = 1.0, eval_repeats: int | None = None) -> PPGI:
+        """The same planner with exactly ``iterations`` passes and no clock (replays of budgeted
+        plans; ``pass_share`` and ``eval_repeats`` are the recorded ``stats`` fields)."""
         return PPGI(self.model, horizon=self.horizon, width=self.width, n_particles=self.n_particles,
-                    iterations=iterations, discount=self.discount, seed=self.seed, time_budget_s=None)
+                    iterations=iterations, discount=self.discount, seed=self.seed, time_budget_s=None,
+                    rollout_depth=self.rollout_depth, pass_share=pass_share,
+                    eval_repeats=self.EVAL_REPEATS if eval_repeats is None else eval_repeats)
 
     # ------------------------------------------------------------------ public
     def plan(self, particles: Any, warm_start: PolicyGraph | None = None) -> PolicyGraph:
@@ -223,7 +312,7 @@ class PPGI:
         horizon keeps what was already planned instead of starting from a random graph.
         """
         t0 = time.perf_counter()
-        sim = Simulator(self.model, self.actions)
+        sim = Simulator(self.model, self.actions, self.rollout_depth)
         states, weights = self._prepare_particles(particles, sim)
         if warm_start is not None:
             if not isinstance(warm_start, PolicyGraph):
@@ -231,20 +320,58 @@ class PPGI:
             layers = self._warm_layers(warm_start, self._rng(_STREAM_INIT))
         else:
             layers = self._random_layers(self._rng(_STREAM_INIT))
+        hard = None if self.time_budget_s is None else t0 + self.time_budget_s
+        run = _Run(sim=sim, t0=t0, warm=warm_start is not None)
+        sim.deadline = hard  # every model call of the plan checks it (OutOfTime)
+        try:
+            return self._plan(run, layers, states, weights, hard)
+        finally:
+            sim.deadline = None
 
+    def _plan(self, run: _Run, layers: _Layers, states: np.ndarray, weights: np.ndarray,
+              hard: float | None) -> PolicyGraph:
+        """The stages of a plan under an optional hard deadline ``hard`` (perf_counter time).
+
+        Stages: the initial evaluation, the root's action values, the improvement passes, the final
+        evaluation. Each is cut by ``OutOfTime`` when the deadline passes, and the plan then returns
+        the best graph completed so far (see the class docstring for what each cut leaves).
+        """
+        sim = run.sim
         best_layers = layers
         t_eval = time.perf_counter()
-        best_value, best_beliefs = self._evaluate(sim, best_layers, states, weights, 0)
+        repeats = self.eval_repeats
+        try:
+            first = self._forward(sim, _Routes(best_layers, sim, self._action_index), states, weights,
+                                  self._rng(_STREAM_EVAL, 0, 0))
+            if repeats is None:
+                # Under a budget where the value estimates alone would eat a large part of it (four
+                # per pass and two more), every estimate of this plan is a single forward pass.
+                one = time.perf_counter() - t_eval
+                tight = hard is not None and 4 * self.EVAL_REPEATS * one > _EVAL_SHARE * self.time_budget_s
+                repeats = 1 if tight else self.EVAL_REPEATS
+            run.repeats = repeats
+            best_value, best_beliefs = self._evaluate(sim, best_layers, states, weights, 0, repeats, first)
+        except OutOfTime:  # not even the initial graph could be valued: return it as it is
+            return run.result(self, best_layers, math.nan, {}, stopped=True, setup=False)
+        eval_s = time.perf_counter() - t_eval
         # what the final evaluation will cost, kept free at the end of the budget
-        reserve = 1.2 * (time.perf_counter() - t_eval)
-        root = self._improve_layer(sim, _Routes(best_layers, sim, self._action_index), best_layers, 0,
-                                   best_beliefs, self._rng(_STREAM_ROOT))[0]
+        reserve = 1.2 * eval_s
+        share = self.pass_share
+        if share is None:
+            share = 1.0 if hard is None else self._fitted_share(sim, best_layers, best_beliefs,
+                                                                hard - reserve - time.perf_counter(), repeats)
+        run.share = share
+        try:
+            root = self._improve_layer(sim, _Routes(best_layers, sim, self._action_index), best_layers, 0,
+                                       self._shrunk(best_beliefs, share, -1), self._rng(_STREAM_ROOT))[0]
+        except OutOfTime:  # the root's actions could not be valued: the initial graph, its value
+            return run.result(self, best_layers, best_value, {}, stopped=True, setup=False)
         best_root_values = dict(root.action_values)
         history = [best_value]
-        improvements = it_done = cut_steps = 0
+        improvements = it_done = 0
         stopped = False
         last_pass = 0.0
-        deadline = None if self.time_budget_s is None else t0 + self.time_budget_s - reserve
+        deadline = None if hard is None else hard - reserve
         for it in range(self.iterations):
             if deadline is not None and time.perf_counter() + _START_SHARE * last_pass > deadline:
                 stopped = True  # too little time left for a pass to have a chance to finish
@@ -252,24 +379,25 @@ class PPGI:
             t_pass = time.perf_counter()
             steps_before = sim.particle_steps
             sim.deadline = deadline
+            layers_done: list[int] = []
             try:
                 rng = self._rng(_STREAM_BACKWARD, it)
-                beliefs = self._fill_unreached(sim, best_layers, best_beliefs, rng)
-                cand = self._backward(sim, best_layers, beliefs, rng)
+                beliefs = self._shrunk(self._fill_unreached(sim, best_layers, best_beliefs, rng), share, it)
+                cand = self._backward(sim, best_layers, beliefs, rng, layers_done)
                 # Candidate and incumbent are valued on the same fresh random stream: a fixed stream
                 # would let a graph that is merely lucky on it block every later improvement.
-                value, cand_beliefs = self._evaluate(sim, cand, states, weights, it + 1)
-                incumbent, _ = self._evaluate(sim, best_layers, states, weights, it + 1)
+                value, cand_beliefs = self._evaluate(sim, cand, states, weights, it + 1, repeats)
+                incumbent, _ = self._evaluate(sim, best_layers, states, weights, it + 1, repeats)
             except OutOfTime:
                 stopped = True
-                cut_steps = sim.particle_steps - steps_before
+                run.cut_steps = sim.particle_steps - steps_before
+                run.cut_layers = len(layers_done)
                 break
             finally:
-                sim.deadline = None
+                sim.deadline = hard
             it_done += 1
             if value > incumbent:
                 best_layers, best_value, best_beliefs = cand, value, cand_beliefs
-                best_root_values = dict(cand[0][0].action_values)
                 improvements += 1
             else:
                 # Rejected, but what the pass made of nodes the belief never reaches is kept: the
@@ -280,6 +408,7 @@ class PPGI:
                     for t, layer in enumerate(best_layers))
             history.append(best_value)
             last_pass = time.perf_counter() - t_pass
+        run.passes, run.improvements, run.history = it_done, improvements, tuple(history)
         if improvements == 0:
             # No pass was kept (too little time, or none beat the initial graph): the root at least
             # takes its best action against the graph below, valued right after the initial
@@ -288,13 +417,81 @@ class PPGI:
         # The value reported is a fresh estimate: the kept graph's last estimate won a comparison,
         # so it is biased upwards (more so the more passes were tried). Its stream depends on the
         # passes completed only, so a fixed-iteration replay of a budgeted plan draws the same.
-        final_value, _ = self._evaluate(sim, best_layers, states, weights, it_done + 1)
-        stats = PlanStats(iterations=it_done, improvements=improvements,
-                          elapsed_s=time.perf_counter() - t0, stopped_by_budget=stopped,
-                          particle_steps=sim.particle_steps, value_history=tuple(history),
-                          warm_started=warm_start is not None, cut_pass_steps=cut_steps)
-        return PolicyGraph(best_layers, 0, 0, root_value=float(final_value),
-                           root_action_values=best_root_values, stats=stats)
+        try:
+            final_value, _ = self._evaluate(sim, best_layers, states, weights, it_done + 1, repeats)
+        except OutOfTime:  # the reserve was too small (a model slower now): the kept estimate
+            return run.result(self, best_layers, best_value, best_root_values, stopped=True,
+                              final=False)
+        return run.result(self, best_layers, float(final_value), best_root_values, stopped=stopped)
+
+    def _fitted_share(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
+                      available_s: float, repeats: int) -> float:
+        """The share of each node's particles the backward passes use so that the root's valuation
+        and one pass fit in ``available_s`` seconds (1.0 when they fit whole).
+
+        The prediction counts the model calls and state steps of the root valuation and of one pass
+        (terminations ignored: an upper bound) and prices them with the call timings of the initial
+        evaluation (``CallClock``). Fewer particles per node save steps, not calls; the share never
+        leaves a node without a particle. Budgets shorter than what remains are cut anyway.
+        """
+        per_call, per_step = sim.clock.coefficients()
+        calls, steps = self._pass_cost(sim, layers, beliefs, repeats)
+        full = per_call * calls + per_step * steps
+        if full <= _FIT_MARGIN * available_s:
+            return 1.0
+        room = _FIT_MARGIN * available_s - per_call * calls
+        share = room / (per_step * steps) if per_step > 0 and room > 0 else 0.0
+        floor = 1.0 / max(1, self.n_particles)
+        return float(min(1.0, max(floor, share)))
+
+    def _pass_cost(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
+                   repeats: int) -> tuple[float, float]:
+        """(model calls, state steps) of the root valuation plus one backward pass, at full size."""
+        A = len(self.actions)
+        h = len(layers)
+        D = sim.rollout_depth
+        k = max(1, self.n_particles // self.width)
+        array = sim.array
+        calls = steps = 0.0
+        for t in range(h):
+            m = sum(b.states.shape[0] for b in beliefs[t] if b is not None)
+            m += k * sum(1 for b in beliefs[t] if b is None)  # virtual beliefs of unreached nodes
+            if t == 0:
+                m *= 2  # the root is valued once more before the passes
+            n_next = len(layers[t + 1]) if t + 1 < h else 0
+            later = h - 1 - t
+            steps += m * A * (1 + n_next * (later + D) + (D if n_next == 0 else 0))
+            per_layer = 1 if array else min(A, max(1, n_next))
+            calls += (2 if t == 0 else 1) * ((1 if array else A) + later * per_layer
+                                             + D * (1 if array else A))
+        # the two evaluations of a pass
+        R = 2 * repeats
+        steps += R * self.n_particles * (h + D)
+        calls += R * (h + D) * (1 if array else min(A, self.width))
+        return calls, steps
+
+    def _shrunk(self, beliefs: list[list[_Belief | None]], share: float, index: int
+                ) -> list[list[_Belief | None]]:
+        """Beliefs cut to ``share`` of their particles each (systematic resampling, mass kept), on
+        a stream of their own so the pass's draws stay those of a full-size pass. Share 1: as is."""
+        if share >= 1.0:
+            return beliefs
+        rng = self._rng(_STREAM_SHARE, index + 1)
+        out: list[list[_Belief | None]] = []
+        for layer in beliefs:
+            row: list[_Belief | None] = []
+            for b in layer:
+                m = 0 if b is None else b.states.shape[0]
+                keep = max(1, int(math.ceil(share * m)))
+                if b is None or keep >= m:
+                    row.append(b)
+                    continue
+                tot = float(b.weights.sum())
+                w = b.weights / tot if tot > 0 else np.full(m, 1.0 / m)
+                pick = _systematic_resample(w, keep, rng)
+                row.append(_Belief(b.states[pick], np.full(keep, (tot if tot > 0 else 1.0) / keep)))
+            out.append(row)
+        return out
 
     # --------------------------------------------------------------- particles
     def _rng(self, purpose: int, index: int = 0, sub: int = 0) -> np.random.Generator:
@@ -378,21 +575,26 @@ class PPGI:
         return tuple(layers)
 
     # ----------------------------------------------------------------- passes
-    def _evaluate(self, sim: Simulator, layers: _Layers, states: np.ndarray, weights: np.ndarray, index: int
+    def _evaluate(self, sim: Simulator, layers: _Layers, states: np.ndarray, weights: np.ndarray, index: int,
+                  repeats: int | None = None, first: tuple[float, list[Any]] | None = None
                   ) -> tuple[float, list[list[_Belief | None]]]:
-        """Value of a graph averaged over ``EVAL_REPEATS`` forward passes on streams fixed by ``index``.
+        """Value of a graph averaged over ``repeats`` (default ``EVAL_REPEATS``) forward passes on
+        streams fixed by ``index``; ``first`` is the result of the first pass when already run.
 
         Acceptance compares two such estimates; a forward pass costs about 1/(|A| width horizon / 2)
         of a backward pass, so repeating it is a cheap way to stop noise from rejecting real
         improvements (or accepting lucky ones). The beliefs returned are those of the first pass.
         """
+        repeats = self.EVAL_REPEATS if repeats is None else repeats
         routes = _Routes(layers, sim, self._action_index)
-        value, visits = self._forward(sim, routes, states, weights, self._rng(_STREAM_EVAL, index, 0))
-        for r in range(1, self.EVAL_REPEATS):
+        if first is None:
+            first = self._forward(sim, routes, states, weights, self._rng(_STREAM_EVAL, index, 0))
+        value, visits = first
+        for r in range(1, repeats):
             value += self._forward(sim, routes, states, weights, self._rng(_STREAM_EVAL, index, r))[0]
         beliefs = [_split_by_node(S, w, nodes, len(layer)) for (S, w, nodes), layer in zip(visits, layers)]
         beliefs += [[None] * len(layer) for layer in layers[len(visits):]]
-        return value / self.EVAL_REPEATS, beliefs
+        return value / repeats, beliefs
 
     def _forward(self, sim: Simulator, routes: _Routes, states: np.ndarray, weights: np.ndarray,
                  rng: np.random.Generator) -> tuple[float, list[tuple[np.ndarray, np.ndarray, np.ndarray]]]:
@@ -417,7 +619,7 @@ class PPGI:
         for t in range(t0, self.horizon):
             ns, codes, rew, term = sim.step(S, routes.act[t][nodes], rng)
             if t + 1 >= self.horizon:
-                yield t, S, nodes, tag, self._with_leaf(sim, rew, ns, term)
+                yield t, S, nodes, tag, self._with_leaf(sim, rew, ns, term, rng)
                 return
             yield t, S, nodes, tag, rew
             if term.any():
@@ -428,10 +630,19 @@ class PPGI:
             nodes = routes.route(t, nodes, codes)
             S = ns
 
-    def _with_leaf(self, sim: Simulator, rew: np.ndarray, ns: np.ndarray, term: np.ndarray) -> np.ndarray:
+    def _with_leaf(self, sim: Simulator, rew: np.ndarray, ns: np.ndarray, term: np.ndarray,
+                   rng: np.random.Generator) -> np.ndarray:
         """Last-layer rewards plus the discounted leaf value of the states still running (a
-        model's ``leaf_value``; unchanged without one)."""
-        leaf = sim.leaf(ns, self.discount) if ns.shape[0] else None
+        model's ``leaf_value`` or the generic rollouts, ``Simulator.leaf``; unchanged without)."""
+        if not ns.shape[0]:
+            return rew
+        if sim.leaf_kind == "rollout":  # terminal states need no rollout
+            leaf = np.zeros(ns.shape[0])
+            alive = np.flatnonzero(~term)
+            if alive.size:
+                leaf[alive] = sim.rollout_values(ns[alive], self.discount, rng)
+        else:
+            leaf = sim.leaf(ns, self.discount, rng)
         if leaf is None:
             return rew
         out: np.ndarray = rew + self.discount * np.where(term, 0.0, leaf)
@@ -489,13 +700,16 @@ class PPGI:
         return out
 
     def _backward(self, sim: Simulator, layers: _Layers, beliefs: list[list[_Belief | None]],
-                  rng: np.random.Generator) -> _Layers:
-        """Re-choose actions and edges from the last layer to the root (lower layers first)."""
+                  rng: np.random.Generator, done: list[int] | None = None) -> _Layers:
+        """Re-choose actions and edges from the last layer to the root (lower layers first);
+        ``done`` collects the layers finished (what a cut pass got through)."""
         new = list(layers)
         routes = _Routes(new, sim, self._action_index)
         for t in range(len(layers) - 1, -1, -1):
             new[t] = self._improve_layer(sim, routes, tuple(new), t, beliefs, rng)
             routes.set_layer(t, new[t])
+            if done is not None:
+                done.append(t)
         return _merge_duplicates(tuple(new))
 
     def _improve_layer(self, sim: Simulator, routes: _Routes, layers: _Layers, t: int,
@@ -539,7 +753,7 @@ class PPGI:
         G = len(todo) * A
         ns, codes, rew, term = sim.step(S_all[src_i], act_i, rng)
         if not has_next:
-            rew = self._with_leaf(sim, rew, ns, term)
+            rew = self._with_leaf(sim, rew, ns, term, rng)
         q: np.ndarray = np.bincount(grp_i, weights=W * rew, minlength=G).astype(np.float64)
         default = np.repeat(np.array([nodes[n].default for n in todo], np.int64), A)
         key_u = np.zeros(0, np.int64)
