@@ -111,16 +111,21 @@ def pomcp_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int
     return {"return": ret, "steps": len(plan_s), "plan_s": plan_s, "belief_restarts": agent.deprived}
 
 
+_COMPILED: dict[int, Any] = {}  # one compiled model per size: its value table is built once
+
+
 def compiled_episode(size: int, seed: int, budget: float, max_steps: int) -> dict[str, Any]:
     from ppgi_bench import RS_SETTINGS
 
     from objcomp_replay.planning.problems import RockSampleConfig
-    from objcomp_replay.planning.problems.rocksample_episode import run_episode
+    from objcomp_replay.planning.problems.rocksample_episode import LEAF_MODELS, run_episode
 
     inst = RS_7_8 if size == 7 else RS_11_11
     cfg = RockSampleConfig(size=inst.size, rocks=inst.rocks, start=inst.start)
     settings = RS_SETTINGS.__class__(**(RS_SETTINGS.__dict__ | {"time_budget_s": budget}))
-    r = run_episode(settings, seed, config=cfg, discount=DISCOUNT, max_steps=max_steps)
+    if size not in _COMPILED:
+        _COMPILED[size] = LEAF_MODELS[settings.leaf](cfg)
+    r = run_episode(settings, seed, config=cfg, discount=DISCOUNT, max_steps=max_steps, model=_COMPILED[size])
     return {"return": r.discounted_return, "steps": r.steps, "plan_s": r.plan_s, "passes": r.passes}
 
 
@@ -130,6 +135,7 @@ def summary(rows: list[dict[str, Any]], budget: float) -> dict[str, Any]:
     out = {"episodes": len(rows), "mean_return": m, "ci95": h,
            "plan_s_mean": float(np.mean(plans)), "plan_s_max": float(np.max(plans)),
            "plans": len(plans), "plans_over_budget": int(sum(s > budget + SLACK_S for s in plans)),
+           "over_budget_plan_s": sorted(float(s) for s in plans if s > budget + SLACK_S),
            "returns": [r["return"] for r in rows]}
     if rows and "passes" in rows[0]:
         out["passes_per_step"] = float(np.mean([p for r in rows for p in r["passes"]]))
@@ -186,7 +192,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
             dd = res["ppgi_minus_pomcp"]
             print(f"  {part} ppgi - pomcp (paired): {dd['mean']:+.2f} +- {dd['ci95']:.2f}", flush=True)
         RESULTS.mkdir(parents=True, exist_ok=True)
-        (RESULTS / "ppgi_generic_bench.json").write_text(json.dumps(out, indent=2))
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(out, indent=2))
     return out
 
 
@@ -216,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--parts", default="plain78,compiled78,plain1111,compiled1111")
     ap.add_argument("--part-limit-s", type=float, default=float("inf"),
                     help="stop a part after the episode that passes this many seconds")
+    ap.add_argument("--out", default=str(RESULTS / "ppgi_generic_bench.json"), help="JSON written")
     ap.add_argument("--train", action="store_true")
     ap.add_argument("--seeds", default="0-3")
     ap.add_argument("--settings", default="5,5,500,10;5,4,100,10")

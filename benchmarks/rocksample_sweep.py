@@ -11,8 +11,9 @@ the same seeds (same true rocks, same environment noise).
         --settings "10,6,100,25;10,6,100,25,exit;10,6,100,25,mdp"
 
 A setting is ``horizon,width,particles,passes`` with optional flags for the value beyond the
-horizon, ``exit`` (driving east, ``RockSampleExitLeaf``) or ``mdp`` (the fully observable value,
-``RockSampleMDPLeaf``), and ``cold`` (no warm start between steps).
+horizon, ``exit`` (driving east, ``RockSampleExitLeaf``), ``mdp`` (the fully observable value,
+``RockSampleMDPLeaf``) or ``rollout`` (the solver's generic random rollouts), and ``cold`` (no warm
+start between steps). Without a flag nothing beyond the horizon counts.
 """
 
 from __future__ import annotations
@@ -34,12 +35,12 @@ def parse_setting(text: str) -> tuple[str, PlannerSettings]:
     parts = [p.strip() for p in text.split(",") if p.strip()]
     h, w, p, it = (int(v) for v in parts[:4])
     flags = set(parts[4:])
-    unknown = flags - {"exit", "mdp", "cold"}
+    unknown = flags - {"exit", "mdp", "rollout", "cold"}
     if unknown:
         raise SystemExit(f"rocksample_sweep: unknown flag(s) {sorted(unknown)} in {text!r}")
     return text.strip(), PlannerSettings(horizon=h, width=w, n_particles=p, iterations=it,
                                          time_budget_s=None, warm_start="cold" not in flags,
-                                         leaf="mdp" if "mdp" in flags else "exit" if "exit" in flags else "none")
+                                         leaf=next((f for f in ("mdp", "exit", "rollout") if f in flags), "none"))
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -181,9 +181,7 @@ def choose(method: str, model: ManipulationPOMDP, particles: list[bytes], config
         codes = np.stack([model.describe(s)["loc"] for s in particles])
         on_table = (codes == LOC_TABLE).mean(axis=0)
         keep = restrict_action_set(table.root_success(), on_table, config.max_grasps).grasps
-        planner = PPGI(RestrictedActions(model, list(keep)), horizon=config.horizon, width=config.width,
-                       n_particles=config.n_particles, iterations=config.iterations,
-                       discount=config.discount, seed=seed)
+        planner = PPGI.from_settings(RestrictedActions(model, list(keep)), config.solver(), seed=seed)
         graph = planner.plan(particles)
         values = graph.action_values
         best = cast(Action, graph.action)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from objcomp_replay.errors import InputError
+from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.manipulation.attributes import AttributeParams
 from objcomp_replay.planning.manipulation.gripper import GripperSpec
 from objcomp_replay.planning.manipulation.success import SuccessParams
@@ -67,6 +68,14 @@ class PlannerConfig:
         if not 0.0 < self.discount <= 1.0:
             raise InputError(f"PlannerConfig.discount must be in (0, 1], got {self.discount}")
         self.gripper(), self.success(), self.attributes()  # validate the grouped parameters
+
+    def solver(self) -> PPGISettings:
+        """The PPGI settings of these parameters -- the one place a manipulation plan's solver is
+        configured (``PPGI.from_settings``). No estimate past the horizon (``rollout_depth`` 0):
+        the manipulation POMDP declares its horizon covers the task (see ``ManipulationPOMDP``)."""
+        return PPGISettings(horizon=self.horizon, width=self.width, n_particles=self.n_particles,
+                            iterations=self.iterations, discount=self.discount,
+                            time_budget_s=self.time_budget_s, rollout_depth=0)
 
     def gripper(self) -> GripperSpec:
         return GripperSpec(max_opening=self.max_opening, finger_width=self.finger_width,

@@ -176,10 +176,7 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
             drawn = sample_hidden(belief, rng, config.n_particles)
     particles = model.initial_particles(config.n_particles, rng, drawn=drawn)
     t = time.perf_counter()
-    planner = PPGI(model, horizon=config.horizon, width=config.width,
-                   n_particles=config.n_particles, iterations=config.iterations,
-                   discount=config.discount, seed=_sub_seed(seed, _STREAM_SOLVER),
-                   time_budget_s=config.time_budget_s)
+    planner = PPGI.from_settings(model, config.solver(), seed=_sub_seed(seed, _STREAM_SOLVER))
     if solver_iterations is not None:
         planner = planner.fixed(int(solver_iterations))
     graph = planner.plan(particles)

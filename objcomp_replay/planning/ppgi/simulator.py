@@ -24,6 +24,7 @@ one model call.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Hashable, Sequence
 from typing import Any
@@ -37,6 +38,8 @@ from objcomp_replay.planning.ppgi.code_table import CodeTable
 
 # states per model call of the grouped paths (step_batch / step) while a deadline is set
 _CHUNK = 1024
+# states between two looks at the clock in the Python loops over states (leaf memo look-ups)
+_LOOKUP_CHUNK = 4096
 
 
 class OutOfTime(Exception):
@@ -59,9 +62,12 @@ class CallClock:
     def __init__(self) -> None:
         self.calls = 0
         self._n = self._t = self._nn = self._nt = 0.0
+        self._min = (math.inf, 0)  # (seconds, states) of the quickest call
 
     def add(self, n: int, seconds: float) -> None:
         self.calls += 1
+        if seconds < self._min[0]:
+            self._min = (seconds, n)
         self._n += n
         self._t += seconds
         self._nn += float(n) * n
@@ -78,8 +84,10 @@ class CallClock:
             per_call = (st - per_step * sn) / k
             if per_step >= 0.0 and per_call >= 0.0:
                 return per_call, per_step
-        # degenerate (all calls alike) or a negative coefficient: the cost is all in the steps
-        return 0.0, st / max(sn, 1.0)
+        # Degenerate (calls of alike sizes) or a negative coefficient: the quickest call is taken
+        # as what any call costs beyond its states (a loaded machine's wake-up latency, say).
+        per_call = self._min[0] if math.isfinite(self._min[0]) else 0.0
+        return per_call, max(0.0, st - k * per_call) / max(sn, 1.0)
 
 
 class Simulator:
@@ -158,7 +166,7 @@ class Simulator:
         leaf would otherwise multiply the cost of a pass by about ``rollout_depth``. States that
         cannot be keys (unhashable objects) get a fresh rollout every time.
         """
-        keys = _state_keys(S)
+        keys = _state_keys(S, self.deadline)
         if keys is None:
             return self._rollouts(S, discount, rng)
         memo = self._leaf_memo
@@ -166,6 +174,8 @@ class Simulator:
         todo: dict[Hashable, int] = {}
         first: list[int] = []
         for i, k in enumerate(keys):
+            if not i % _LOOKUP_CHUNK and i and self.deadline is not None and time.perf_counter() > self.deadline:
+                raise OutOfTime  # Python work per state: the clock is checked as it goes
             v = memo.get(k)
             if v is None:
                 if k not in todo:
@@ -332,9 +342,9 @@ class Simulator:
         return out
 
 
-def _state_keys(S: np.ndarray) -> list[Hashable] | None:
+def _state_keys(S: np.ndarray, deadline: float | None = None) -> list[Hashable] | None:
     """Hashable keys of a particle array's states (row bytes for array states), None if the
-    states cannot be keys."""
+    states cannot be keys. Raises OutOfTime between chunks once ``deadline`` has passed."""
     if S.dtype != object:
         if S.ndim == 1:
             return S.tolist()
@@ -342,7 +352,9 @@ def _state_keys(S: np.ndarray) -> list[Hashable] | None:
         return [r.tobytes() for r in flat]
     keys = S.tolist()
     try:
-        for k in keys:
+        for i, k in enumerate(keys):
+            if not i % _LOOKUP_CHUNK and i and deadline is not None and time.perf_counter() > deadline:
+                raise OutOfTime
             hash(k)
     except TypeError:
         return None

@@ -30,8 +30,8 @@ ROCKSAMPLE_7_8 = RockSampleConfig(size=7, rocks=((2, 0), (0, 1), (3, 1), (6, 3),
                                                  (5, 5), (1, 6)), start=(0, 3))
 
 
-LEAF_MODELS: dict[str, type[RockSample]] = {"none": RockSample, "exit": RockSampleExitLeaf,
-                                            "mdp": RockSampleMDPLeaf}
+LEAF_MODELS: dict[str, type[RockSample]] = {"none": RockSample, "rollout": RockSample,
+                                            "exit": RockSampleExitLeaf, "mdp": RockSampleMDPLeaf}
 
 
 @dataclass(frozen=True)
@@ -44,8 +44,9 @@ class PlannerSettings:
     iterations: int = 10_000
     time_budget_s: float | None = 1.0
     warm_start: bool = True
-    # What a plan counts beyond its horizon: nothing ("none"), driving east ("exit",
-    # RockSampleExitLeaf) or the fully observable value ("mdp", RockSampleMDPLeaf). Measured on
+    # What a plan counts beyond its horizon: nothing ("none"), the solver's generic random
+    # rollouts ("rollout", PPGI's rollout_depth), driving east ("exit", RockSampleExitLeaf) or the
+    # fully observable value ("mdp", RockSampleMDPLeaf). Measured on
     # training seeds 0-9, 25 passes per step (benchmarks/rocksample_sweep.py): horizon 10 none
     # 14.61, exit 15.81; horizon 5 exit 13.21, mdp 17.11; the evaluation's choice is in
     # benchmarks/ppgi_bench.py (RS_SETTINGS).
@@ -96,12 +97,18 @@ class RockBelief:
 
 
 def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfig = ROCKSAMPLE_7_8,
-                discount: float = 0.95, max_steps: int = 100) -> EpisodeResult:
+                discount: float = 0.95, max_steps: int = 100, model: RockSample | None = None) -> EpisodeResult:
     """One episode: the true rocks and all noise depend on ``seed`` only (plans on the budget also
-    depend on the clock)."""
+    depend on the clock). ``model``: one built before (its leaf tables kept across episodes);
+    it must be of the class ``settings.leaf`` names and have ``config``."""
     if settings.leaf not in LEAF_MODELS:
         raise InputError(f"leaf must be one of {sorted(LEAF_MODELS)}, got {settings.leaf!r}")
-    model = LEAF_MODELS[settings.leaf](config)
+    if model is None:
+        model = LEAF_MODELS[settings.leaf](config)
+    elif type(model) is not LEAF_MODELS[settings.leaf] or model.config != config:
+        raise InputError(f"model must be a {LEAF_MODELS[settings.leaf].__name__} of the episode's config")
+    if isinstance(model, RockSampleMDPLeaf):
+        model.mdp_values(discount)  # the leaf's table: model set-up, not a plan's time
     env = np.random.default_rng([seed, 1])
     agent = np.random.default_rng([seed, 2])
     state = model.initial_particles(1, env)[0]
@@ -112,7 +119,8 @@ def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfi
     for t in range(max_steps):
         planner = PPGI(model, horizon=settings.horizon, width=settings.width,
                        n_particles=settings.n_particles, iterations=settings.iterations,
-                       discount=discount, seed=seed * 1000 + t, time_budget_s=settings.time_budget_s)
+                       discount=discount, seed=seed * 1000 + t, time_budget_s=settings.time_budget_s,
+                       **({"rollout_depth": 0} if settings.leaf == "none" else {}))
         t0 = time.perf_counter()
         graph = planner.plan(belief.particles(settings.n_particles, agent),
                              warm_start=graph if settings.warm_start else None)
