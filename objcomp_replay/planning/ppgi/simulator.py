@@ -212,7 +212,7 @@ class Simulator:
                 except (KeyError, TypeError) as exc:
                     raise InputError(f"model.rollout_action returned an action not in actions(): {exc}") from exc
             else:
-                acts = rng.integers(A, size=S.shape[0])
+                acts = np.asarray(rng.integers(A, size=S.shape[0]), dtype=np.int64)
             S, _, rew, term = self.step(S, acts, rng, intern=False)
             values[idx] += g * rew
             g *= discount
@@ -237,9 +237,9 @@ class Simulator:
             raise OutOfTime
         if self.array:  # the model takes per-particle actions: one call, no grouping
             self.particle_steps += n
-            t = time.perf_counter()
+            t_call = time.perf_counter()
             ns, obs, rew, term = self.model.step_array(S, acts, rng)
-            self.clock.add(n, time.perf_counter() - t)
+            self.clock.add(n, time.perf_counter() - t_call)
             obs = np.asarray(obs, np.int64).reshape(-1)
             codes = self._codes_of_model(obs, acts) if intern else np.full(obs.size, -1, np.int64)
             return self._checked(np.asarray(ns), codes, rew, term, n)
@@ -347,10 +347,11 @@ def _state_keys(S: np.ndarray, deadline: float | None = None) -> list[Hashable] 
     states cannot be keys. Raises OutOfTime between chunks once ``deadline`` has passed."""
     if S.dtype != object:
         if S.ndim == 1:
-            return S.tolist()
+            values: list[Hashable] = S.tolist()
+            return values
         flat = np.ascontiguousarray(S).reshape(S.shape[0], -1)
         return [r.tobytes() for r in flat]
-    keys = S.tolist()
+    keys: list[Hashable] = S.tolist()
     try:
         for i, k in enumerate(keys):
             if not i % _LOOKUP_CHUNK and i and deadline is not None and time.perf_counter() > deadline:

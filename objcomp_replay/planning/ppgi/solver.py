@@ -347,7 +347,8 @@ class PPGI:
                 # Under a budget where the value estimates alone would eat a large part of it (four
                 # per pass and two more), every estimate of this plan is a single forward pass.
                 one = time.perf_counter() - t_eval
-                tight = hard is not None and 4 * self.EVAL_REPEATS * one > _EVAL_SHARE * self.time_budget_s
+                tight = (self.time_budget_s is not None
+                         and 4 * self.EVAL_REPEATS * one > _EVAL_SHARE * self.time_budget_s)
                 repeats = 1 if tight else self.EVAL_REPEATS
             run.repeats = repeats
             best_value, best_beliefs = self._evaluate(sim, best_layers, states, weights, 0, repeats, first)
@@ -636,6 +637,7 @@ class PPGI:
         model's ``leaf_value`` or the generic rollouts, ``Simulator.leaf``; unchanged without)."""
         if not ns.shape[0]:
             return rew
+        leaf: np.ndarray | None
         if sim.leaf_kind == "rollout":  # terminal states need no rollout
             leaf = np.zeros(ns.shape[0])
             alive = np.flatnonzero(~term)
