@@ -399,6 +399,7 @@ class PPGI:
             it_done += 1
             if value > incumbent:
                 best_layers, best_value, best_beliefs = cand, value, cand_beliefs
+                best_root_values = dict(cand[0][0].action_values)
                 improvements += 1
             else:
                 # Rejected, but what the pass made of nodes the belief never reaches is kept: the
