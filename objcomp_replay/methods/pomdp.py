@@ -70,10 +70,8 @@ class PomdpPlanner:
                 drawn = sample_hidden(belief, rng, config.n_particles)
         particles = model.initial_particles(config.n_particles, rng, drawn=drawn)
         t = time.perf_counter()
-        planner = PPGI(model, horizon=config.horizon, width=config.width,
-                       n_particles=config.n_particles, iterations=config.iterations,
-                       discount=config.discount, seed=sub_seed(inputs.seed, _STREAM_SOLVER),
-                       time_budget_s=config.time_budget_s)
+        planner = PPGI.from_settings(model, config.solver(),
+                                     seed=sub_seed(inputs.seed, _STREAM_SOLVER))
         if inputs.solver_iterations is not None:
             planner = planner.fixed(int(inputs.solver_iterations))
         graph = planner.plan(particles)
@@ -104,9 +102,7 @@ class PomdpPlanner:
         from objcomp_replay.planning.ppgi import PPGI
 
         keep = restricted_grasps(model, particles, config)
-        planner = PPGI(RestrictedActions(model, keep), horizon=config.horizon, width=config.width,
-                       n_particles=config.n_particles, iterations=config.iterations,
-                       discount=config.discount, seed=seed)
+        planner = PPGI.from_settings(RestrictedActions(model, keep), config.solver(), seed=seed)
         graph = planner.plan(particles)
         values = graph.action_values
         best = cast(Action, graph.action)
