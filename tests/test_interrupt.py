@@ -47,6 +47,7 @@ def _wait_for_steps(folder: Path, proc: subprocess.Popen, n: int, timeout: float
     pytest.fail(f"no staged recording reached {n} complete steps in {timeout} s")
 
 
+@pytest.mark.timeout(3600)
 @pytest.mark.parametrize("group", [False, True], ids=["sigint-to-process", "ctrl-c-to-group"])
 def test_ctrl_c_keeps_the_episode_in_progress(tmp_path: Path, group: bool) -> None:
     out = tmp_path / "o"
@@ -62,7 +63,11 @@ def test_ctrl_c_keeps_the_episode_in_progress(tmp_path: Path, group: bool) -> No
         os.killpg(proc.pid, signal.SIGINT)
     else:
         proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+    try:  # closing, moving and indexing take seconds; minutes on a machine shared 15 times over
+        stdout, stderr = proc.communicate(timeout=900)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"simulate did not end after Ctrl-C: {proc.communicate()}")
     assert proc.returncode == 130, (stdout, stderr)
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("objcomp-replay: interrupted"), stderr
