@@ -21,7 +21,7 @@ from objcomp_replay.execution.jobs import STAGING_PREFIX
 from recorders.topics import TOPIC_STEP_END, TOPIC_SUMMARY
 
 REPO = Path(__file__).resolve().parents[1]
-STEPS_BEFORE_CTRL_C = 2
+STEPS_BEFORE_CTRL_C = 1  # early, so the episode is surely still running when Ctrl-C comes
 
 
 def _complete_steps(path: Path) -> int:
@@ -59,6 +59,7 @@ def test_ctrl_c_keeps_the_episode_in_progress(tmp_path: Path, group: bool) -> No
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, cwd=tmp_path, start_new_session=group)
     staged = _wait_for_steps(out, proc, STEPS_BEFORE_CTRL_C, timeout=600)
+    assert proc.poll() is None, "the episode ended before Ctrl-C could be sent (test too slow)"
     if group:
         os.killpg(proc.pid, signal.SIGINT)
     else:
