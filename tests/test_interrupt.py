@@ -21,7 +21,7 @@ from objcomp_replay.execution.jobs import STAGING_PREFIX
 from recorders.topics import TOPIC_STEP_END, TOPIC_SUMMARY
 
 REPO = Path(__file__).resolve().parents[1]
-STEPS_BEFORE_CTRL_C = 2
+STEPS_BEFORE_CTRL_C = 1  # early, so the episode is surely still running when Ctrl-C comes
 
 
 def _complete_steps(path: Path) -> int:
@@ -47,6 +47,7 @@ def _wait_for_steps(folder: Path, proc: subprocess.Popen, n: int, timeout: float
     pytest.fail(f"no staged recording reached {n} complete steps in {timeout} s")
 
 
+@pytest.mark.timeout(3600)
 @pytest.mark.parametrize("group", [False, True], ids=["sigint-to-process", "ctrl-c-to-group"])
 def test_ctrl_c_keeps_the_episode_in_progress(tmp_path: Path, group: bool) -> None:
     out = tmp_path / "o"
@@ -58,11 +59,16 @@ def test_ctrl_c_keeps_the_episode_in_progress(tmp_path: Path, group: bool) -> No
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=env, cwd=tmp_path, start_new_session=group)
     staged = _wait_for_steps(out, proc, STEPS_BEFORE_CTRL_C, timeout=600)
+    assert proc.poll() is None, "the episode ended before Ctrl-C could be sent (test too slow)"
     if group:
         os.killpg(proc.pid, signal.SIGINT)
     else:
         proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
+    try:  # closing, moving and indexing take seconds; minutes on a machine shared 15 times over
+        stdout, stderr = proc.communicate(timeout=900)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"simulate did not end after Ctrl-C: {proc.communicate()}")
     assert proc.returncode == 130, (stdout, stderr)
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("objcomp-replay: interrupted"), stderr
