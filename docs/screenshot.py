@@ -117,7 +117,7 @@ def screenshot(rrd: Path, png: Path, *, width: int, height: int, wait_s: float,
         with sync_playwright() as pw:
             browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_FLAGS)
             page = browser.new_page(viewport={"width": width, "height": height})
-            page.goto(url)
+            page.goto(url, timeout=180_000)  # the first load can take a minute on a busy machine
             time.sleep(wait_s)  # the wasm viewer starts, streams the file and lays it out
             png.parent.mkdir(parents=True, exist_ok=True)
             settled(page, png, max_wait_s=max_wait_s)
