@@ -21,6 +21,7 @@ import importlib
 import os
 import pkgutil
 import sys
+import textwrap
 from collections.abc import Sequence
 from typing import IO
 
@@ -53,6 +54,12 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if not self._shows_default(action) or "default" in text.lower():
             return text
         return f"{text} (default: %(default)s)" if text else "default: %(default)s"
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        """argparse's wrapping without breaking at hyphens: a method or option name such as
+        ``best-segmentation`` stays one word (and one search hit) in ``--help``."""
+        return textwrap.wrap(self._whitespace_matcher.sub(" ", text).strip(), width,
+                             break_on_hyphens=False)
 
     def _format_action(self, action: argparse.Action) -> str:
         if not (action.help or "").strip() and (self._shows_default(action)

@@ -74,6 +74,17 @@ def _complete_steps(path) -> int:
         return 0
 
 
+def _cut_off(path) -> bool:
+    """Whether a recording ends early (its reader reports it cut off or damaged)."""
+    from objcomp_replay.errors import RecordingError
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    try:
+        return EpisodeReader(path).truncated
+    except (RecordingError, OSError):
+        return False  # not even its first chunk: index names that differently
+
+
 def _kill_mid_batch(out: Path) -> None:
     """Start a batch and SIGKILL it once one episode has finished and the next one has recorded a
     complete step (in its staging folder: an episode reaches its final name only when it ends)."""
@@ -99,10 +110,14 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
         _kill_mid_batch(out)
         finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
         assert finished == {p.stem for p in out.glob("*.mcap")}  # only whole episodes in place
-        recordings = finished | {p.stem for p in out.glob(".incoming-*/*.mcap")}
-        if recordings > finished:
+        staged = list(out.glob(".incoming-*/*.mcap"))
+        recordings = finished | {p.stem for p in staged}
+        # killed mid-episode: a staged recording that is cut off (one that had just closed but
+        # not yet moved to its final name is whole, and index rightly says "left in staging" of
+        # it, not "cut off": then kill again)
+        if recordings > finished and any(_cut_off(p) for p in staged):
             break
-    assert recordings > finished
+    assert recordings > finished and any(_cut_off(p) for p in staged)
     # the table already holds every finished episode (merged as each one ended)
     table = pd.read_parquet(out / "episodes.parquet")
     assert set(table["episode"]) == finished
