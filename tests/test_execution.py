@@ -245,3 +245,26 @@ def test_map_recordings_passes_non_path_items_and_reports_progress(tmp_path):
     out = map_recordings(count_items, items, progress=lambda *a: seen.append(a))
     assert out == [(("a.mcap", "b.mcap"), 2, ""), (("c.mcap",), 1, "")]
     assert seen == [(1, 2, ("a.mcap", "b.mcap"), ""), (2, 2, ("c.mcap",), "")]
+
+
+def _ctrl_c_swallowed_by_a_library() -> None:
+    """What numpy does with a KeyboardInterrupt raised inside a structured-array comparison."""
+    import signal as _signal
+
+    try:
+        _signal.raise_signal(_signal.SIGINT)
+    except KeyboardInterrupt:
+        raise TypeError("Cannot compare structured arrays") from None
+
+
+def test_a_ctrl_c_that_a_library_turns_into_another_error_still_stops_the_batch(tmp_path):
+    """Seen in CI: a Ctrl-C inside numpy came out as TypeError, and the episode was reported as
+    failed and retried instead of the batch stopping with the episode kept."""
+    from objcomp_replay.execution.jobs import Job, execute
+
+    job = Job(name="swallowed", func=_ctrl_c_swallowed_by_a_library)
+    with pytest.raises(KeyboardInterrupt, match="Cannot compare structured"):
+        execute(job, shared=True)
+    plain = Job(name="plain", func=lambda: (_ for _ in ()).throw(TypeError("no Ctrl-C here")))
+    result = execute(plain, shared=True)  # without a Ctrl-C an error stays an error
+    assert not result.ok and "no Ctrl-C here" in result.error

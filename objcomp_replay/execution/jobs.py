@@ -18,12 +18,15 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
 import socket
 import tempfile
+import threading
 import time
 import traceback
 import uuid
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -81,6 +84,33 @@ def shipped_inputs(job: Job) -> dict[str, tuple[str, bytes]]:
     return {key: (Path(p).name, Path(p).read_bytes()) for key, p in job.inputs.items()}
 
 
+@contextmanager
+def _ctrl_c_watch() -> Iterator[Callable[[], bool]]:
+    """Notice a Ctrl-C during a job even when a library swallows its KeyboardInterrupt.
+
+    A SIGINT raises KeyboardInterrupt wherever the main thread is; inside some C code it comes
+    out as another exception (numpy turns one raised during a structured-array comparison into
+    ``TypeError: Cannot compare structured ...``), and the job would be reported as failed and
+    retried instead of stopping the batch. Around the job, in the main thread, the SIGINT handler
+    also records that it ran; elsewhere (threads) nothing changes.
+    """
+    pressed = [False]
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+        yield lambda: False
+        return
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        pressed[0] = True
+        previous(signum, frame)  # type: ignore[operator]  # raises KeyboardInterrupt as before
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield lambda: pressed[0]
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def execute(job: Job, *, shared: bool, shipped: Mapping[str, tuple[str, bytes]] | None = None
             ) -> JobResult:
     """Run one job on this worker; never raises, so one broken job cannot take the others down.
@@ -112,7 +142,13 @@ def execute(job: Job, *, shared: bool, shipped: Mapping[str, tuple[str, bytes]] 
                 staging.mkdir()
             kwargs["out_dir"] = staging
         try:
-            result.value = job.func(*job.args, **kwargs)
+            with _ctrl_c_watch() as pressed:
+                try:
+                    result.value = job.func(*job.args, **kwargs)
+                except Exception as exc:
+                    if pressed():  # a Ctrl-C that a library turned into another exception
+                        raise KeyboardInterrupt(one_line(exc)) from exc
+                    raise
         except Exception as exc:  # noqa: BLE001 - reported by name, retried once by the driver
             result.error = one_line(exc)
             result.retry = not isinstance(exc, ObjcompError)
