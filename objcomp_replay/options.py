@@ -213,3 +213,17 @@ def add_pair_model_option(p: argparse.ArgumentParser) -> None:
     """``--pair-model PATH`` on every command where perception runs (see PAIR_MODEL_HELP)."""
     p.add_argument("--pair-model", type=pair_model, default=None, metavar="PATH",
                    help=PAIR_MODEL_HELP)
+
+
+def add_import_session_options(p: argparse.ArgumentParser) -> None:
+    """What an imported real session records: ``--task``, ``--method``, ``--seed``,
+    ``--max-frames``, ``--samples`` (the same for every importer: bags and frame folders)."""
+    from objcomp_replay.types import TASKS
+
+    p.add_argument("--task", choices=TASKS, default="clearing")
+    p.add_argument("--method", type=method, default="max-utility", metavar="METHOD",
+                   help="method whose decision is recorded at every frame")
+    p.add_argument("--seed", type=seed, default=0)
+    p.add_argument("--max-frames", type=count, default=None)
+    p.add_argument("--samples", type=count, default=None,
+                   help="MCMC samples kept per belief (paper: 2000)")

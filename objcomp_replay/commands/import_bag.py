@@ -7,7 +7,6 @@ import sys
 from pathlib import Path
 
 from objcomp_replay import options as opt
-from objcomp_replay.types import TASKS
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -36,13 +35,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--rrd", type=opt.out_file(".rrd"), help="also write a Rerun recording")
     p.add_argument("--tolerance", type=opt.positive_float, default=None,
                    help="stamp pairing tolerance in seconds (default 0.02)")
-    p.add_argument("--task", choices=TASKS, default="clearing")
-    p.add_argument("--method", type=opt.method, default="max-utility", metavar="METHOD",
-                   help="method whose decision is recorded at every frame")
-    p.add_argument("--seed", type=opt.seed, default=0)
-    p.add_argument("--max-frames", type=opt.count, default=None)
-    p.add_argument("--samples", type=opt.count, default=None,
-                   help="MCMC samples kept per belief (paper: 2000)")
+    opt.add_import_session_options(p)
     p.add_argument("--no-table", action="store_true",
                    help="do not add the episode to episodes.parquet beside --out (which lets "
                    "`compare` include it)")
