@@ -13,7 +13,8 @@ Parts (``--parts``, all by default):
   fully observable leaf (``RockSampleMDPLeaf``) at the evaluation settings of ``ppgi_bench.py``.
 
 Every figure: mean discounted return with a 95 % t interval, plan seconds per step (mean, max),
-passes per step, and the share of plans over their budget. Evaluation seeds are 1000 + i; the
+passes per step, and the share of plans over their budget. Evaluation seeds are 1000 + i
+(``--first-seed``; 2000 + i is the confirmatory set of ``docs/ppgi-generic.md``); the
 environment (true rocks, noise) depends on the seed only, so PPGI and POMCP meet the same episodes.
 
     python benchmarks/ppgi_generic_bench.py [--episodes 20] [--budget 1.0] [--parts plain78,...]
@@ -154,14 +155,17 @@ def line(name: str, s: dict[str, Any]) -> str:
 
 
 def evaluate(args: argparse.Namespace) -> dict[str, Any]:
+    if args.first_seed < 1000:
+        raise SystemExit("ppgi_generic_bench: evaluation seeds start at 1000 (below are training seeds)")
     out: dict[str, Any] = {"budget_s": args.budget, "episodes_requested": args.episodes,
+                           "first_seed": args.first_seed,
                            "max_steps": args.max_steps, "note": "wall-clock budgets on a shared, loaded machine"}
     parts = [p for p in args.parts.split(",") if p]
     for part in parts:
         t_part = time.perf_counter()
         rows: dict[str, list[dict[str, Any]]] = {}
         for e in range(args.episodes):
-            seed = 1000 + e
+            seed = args.first_seed + e
             if part.startswith("plain"):
                 inst = RS_7_8 if part == "plain78" else RS_11_11
                 a = ppgi_plain_episode(inst, seed, args.budget, args.max_steps)
@@ -184,13 +188,19 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         if "ppgi" in res and "pomcp" in res:
             d = np.array(res["ppgi"]["returns"]) - np.array(res["pomcp"]["returns"])
             res["ppgi_minus_pomcp"] = dict(zip(("mean", "ci95"), ci95(d.tolist())))
+            if d.size >= 2 and np.any(d != 0):
+                # the confirmatory test of docs/ppgi-generic.md: H1 PPGI - POMCP > 0, paired
+                res["ppgi_minus_pomcp"]["p_one_sided_t"] = float(st.ttest_1samp(d, 0.0, alternative="greater").pvalue)
+                res["ppgi_minus_pomcp"]["p_one_sided_wilcoxon"] = float(st.wilcoxon(d, alternative="greater").pvalue)
         out[part] = res
         for k, v in res.items():
             if isinstance(v, dict) and "mean_return" in v:
                 print(line(f"{part} {k}", v), flush=True)
         if "ppgi_minus_pomcp" in res:
             dd = res["ppgi_minus_pomcp"]
-            print(f"  {part} ppgi - pomcp (paired): {dd['mean']:+.2f} +- {dd['ci95']:.2f}", flush=True)
+            tests = (f", one-sided p: t {dd['p_one_sided_t']:.3f}, Wilcoxon {dd['p_one_sided_wilcoxon']:.3f}"
+                     if "p_one_sided_t" in dd else "")
+            print(f"  {part} ppgi - pomcp (paired): {dd['mean']:+.2f} +- {dd['ci95']:.2f}{tests}", flush=True)
         RESULTS.mkdir(parents=True, exist_ok=True)
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(out, indent=2))
@@ -220,6 +230,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=20)
     ap.add_argument("--budget", type=float, default=1.0, help="seconds per plan")
     ap.add_argument("--max-steps", type=int, default=100)
+    ap.add_argument("--first-seed", type=int, default=1000,
+                    help="first evaluation seed (episodes use first-seed + i; 2000- is the confirmatory set)")
     ap.add_argument("--parts", default="plain78,compiled78,plain1111,compiled1111")
     ap.add_argument("--part-limit-s", type=float, default=float("inf"),
                     help="stop a part after the episode that passes this many seconds")
