@@ -31,11 +31,13 @@ $(STAMP): pyproject.toml constraints.txt
 demo: setup
 	$(PY) -m objcomp_replay demo --out demo-output
 
-# lint, types, then the whole test suite (slow tests included): what CI runs (.ci/run)
+# lint, types, then the whole test suite (slow tests included): what CI runs (.ci/run).
+# The suite runs on every core (pytest-xdist), one test file per worker so a file's module
+# fixtures are built once; the 25 slowest tests are listed at the end of the run.
 test: setup
 	$(PY) -m ruff check .
 	$(PY) -m mypy
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
 
 # kept for old habits: the same as `make test`
 test-all: test
