@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import argparse
 import json
+from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -21,11 +23,14 @@ import pandas as pd
 
 from objcomp_replay.bags.ground_truth import patch_truth
 from objcomp_replay.replay.reader import EpisodeReader
+from objcomp_replay.types import EpisodeConfig, StepRecord
 
 OUT = Path(__file__).resolve().parent / "results" / "grasp_truth_eval.json"
 
 
 def grasp_class(hypothesis: tuple[int, ...], object_of: np.ndarray) -> str:
+    """``object`` / ``part`` / ``merged`` / ``unlabelled`` of a patch set against the truth
+    (``object_of``: majority ground-truth object of each patch, -1 for none)."""
     objs = {int(object_of[p]) for p in hypothesis}
     if len(objs) > 1 or -1 in objs:
         return "merged" if len(objs - {-1}) > 1 else "unlabelled"
@@ -34,20 +39,46 @@ def grasp_class(hypothesis: tuple[int, ...], object_of: np.ndarray) -> str:
     return "object" if whole == set(hypothesis) else "part"
 
 
-def rows_of(path: Path) -> list[dict]:
+@dataclass(frozen=True)
+class ExecutedGrasp:
+    """One executed grasp of a simulated recording, with the truth it acted on."""
+
+    config: EpisodeConfig
+    rec: StepRecord
+    target: int  # index of the grasped hypothesis in ``rec.belief.hypotheses``
+    object_of: np.ndarray  # majority ground-truth object of each patch of the step (-1: none)
+    grasp_class: str  # ``grasp_class`` of the grasped hypothesis
+
+    @property
+    def hypothesis(self) -> tuple[int, ...]:
+        return tuple(self.rec.belief.hypotheses[self.target])
+
+
+def executed_grasps(path: Path) -> Iterator[ExecutedGrasp]:
+    """Every executed grasp of the recording at ``path`` (not "stop", not a non-grasp action,
+    only steps whose frame carries ground truth) -- the one place this benchmark and
+    ``success_calibration.py`` pick and class grasps, so the two count the same grasps."""
     reader = EpisodeReader(path)
-    rows = []
     for rec in reader.steps():
         d = rec.decision
-        if d.stop or d.action.kind != "grasp" or rec.frame.gt_body is None:
+        if d.stop or d.action.kind != "grasp" or rec.frame.gt_body is None or rec.outcome is None:
             continue
         gt = np.where(rec.frame.gt_body >= 0, rec.frame.gt_body + 1, 0)
         truth = patch_truth(rec.percept.patch_labels, gt, rec.percept.n_patches)
-        h = rec.belief.hypotheses[d.action.target]
-        rows.append({"episode": path.stem, "method": reader.config.method, "step": rec.step,
-                     "class": grasp_class(h, truth.object_of), "success": bool(rec.outcome.success),
+        k = int(d.action.target)
+        yield ExecutedGrasp(reader.config, rec, k, truth.object_of,
+                            grasp_class(tuple(rec.belief.hypotheses[k]), truth.object_of))
+
+
+def rows_of(path: Path) -> list[dict]:
+    rows = []
+    for g in executed_grasps(path):
+        rec, k = g.rec, g.target
+        assert rec.outcome is not None  # executed_grasps keeps executed steps only
+        rows.append({"episode": path.stem, "method": g.config.method, "step": rec.step,
+                     "class": g.grasp_class, "success": bool(rec.outcome.success),
                      "lifted": len(rec.outcome.lifted_bodies), "reward": rec.outcome.reward,
-                     "hyp_prob": float(rec.belief.hypothesis_prob[d.action.target])})
+                     "hyp_prob": float(rec.belief.hypothesis_prob[k])})
     return rows
 
 
