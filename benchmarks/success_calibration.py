@@ -390,6 +390,33 @@ def report(t: pd.DataFrame, md_path: Path | None, png: Path | None) -> dict:
     return {k: v for k, v in cv.items()}
 
 
+def decisions_changed(paths: list[Path], exponent: float) -> list[dict]:
+    """Open-loop: each recorded step's decision made again, on the recorded belief with the
+    recorded seed, by the recorded method with the success model's ``quality_exponent`` set to
+    ``exponent`` instead of the recorded one; whether the chosen action changes. (Closed-loop
+    episodes diverge after the first changed step; this counts the steps where they could.)"""
+    from dataclasses import asdict, replace
+
+    from objcomp_replay.episode.step import decide_step, planner_config, step_seeds
+    from objcomp_replay.replay.reader import EpisodeReader
+
+    rows = []
+    for path in paths:
+        reader = EpisodeReader(path)
+        config = reader.config
+        if config.suite.endswith("-v2"):
+            raise SystemExit(f"{path}: {config.suite} is an evaluation suite")
+        new = replace(config, planner={**asdict(planner_config(config)),
+                                       "quality_exponent": exponent})
+        for rec in reader.steps():
+            d = decide_step(config.method, rec.belief, rec.percept, list(rec.history), new,
+                            step_seeds(config, rec.step)["decide"])
+            rows.append({"episode": path.stem, "method": config.method, "task": config.task,
+                         "step": rec.step, "recorded": str(rec.decision.action),
+                         "new": str(d.action), "changed": d.action != rec.decision.action})
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -404,7 +431,17 @@ def main() -> None:
     rp.add_argument("--trials", type=Path, nargs="*", default=[], help="trials JSON-lines files")
     rp.add_argument("--md", type=Path, default=None)
     rp.add_argument("--png", type=Path, default=None)
+    dc = sub.add_parser("decisions", help="recorded steps whose decision a new exponent changes")
+    dc.add_argument("folders", type=Path, nargs="+")
+    dc.add_argument("--exponent", type=float, required=True)
     args = ap.parse_args()
+    if args.cmd == "decisions":
+        paths = [p for f in args.folders for p in sorted(f.glob("*.mcap"))
+                 if p.with_suffix(".row.json").exists()]
+        d = pd.DataFrame(decisions_changed(paths, args.exponent))
+        print(d.groupby(["task", "method"])["changed"].agg(["sum", "size"]).to_string())
+        print(f"changed {int(d['changed'].sum())} of {len(d)} recorded decisions")
+        return
     if args.cmd == "trials":
         run_trials(args.out, args.suite, range(args.first, args.first + args.scenes), args.noise)
         return

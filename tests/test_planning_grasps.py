@@ -16,7 +16,7 @@ from objcomp_replay.planning.manipulation.gripper import GripperSpec
 from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table, hypothesis_occlusions
 from objcomp_replay.planning.manipulation.quality import grasp_quality
 from objcomp_replay.planning.manipulation.success import (HistorySuccessModel, SuccessParams, occlusion_factor,
-                                             repeats_failed_grasp)
+                                             repeats_failed_grasp, success_probability)
 from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_belief, make_percept
 from objcomp_replay.types import GraspRecord
 
@@ -167,3 +167,42 @@ def test_planner_config_round_trips_through_asdict() -> None:
     assert PlannerConfig(**dataclasses.asdict(cfg)) == cfg
     with pytest.raises(InputError):
         PlannerConfig(horizon=0)
+
+
+def test_quality_exponent_is_recorded_and_old_recordings_keep_theirs() -> None:
+    """A new episode records the exponent it plans with; a recording made before the field
+    existed (its planner dict lacks it, or records no planner) is rebuilt with the legacy
+    exponent 1, the model it was planned with."""
+    from objcomp_replay.planning.manipulation.success import (LEGACY_QUALITY_EXPONENT,
+                                                              QUALITY_EXPONENT)
+
+    recorded = dataclasses.asdict(PlannerConfig())
+    assert recorded["quality_exponent"] == QUALITY_EXPONENT
+    assert PlannerConfig.from_record(recorded) == PlannerConfig()
+    old = {k: v for k, v in recorded.items() if k != "quality_exponent"}
+    assert PlannerConfig.from_record(old).quality_exponent == LEGACY_QUALITY_EXPONENT == 1.0
+    assert PlannerConfig.from_record({}).success().quality_exponent == 1.0
+    assert PlannerConfig.from_record({**old, "quality_exponent": 0.3}).success().quality_exponent == 0.3
+    with pytest.raises(InputError):
+        SuccessParams(quality_exponent=0.0)  # quality 0 must not succeed (0 ** 0 = 1)
+
+
+def test_quality_exponent_in_the_tables_and_the_formula() -> None:
+    """Exponent 1 is the old model bit for bit; a smaller one raises a partial fit's success
+    and leaves a perfect fit's, in ``success_probability`` and in ``root_success`` alike."""
+    q = np.array([0.0, 0.25, 0.6, 1.0])
+    legacy = SuccessParams(quality_exponent=1.0)
+    assert np.array_equal(success_probability(q, 0.3, legacy), q * occlusion_factor(0.3, legacy))
+    soft = SuccessParams(quality_exponent=0.5)
+    got = success_probability(q, 0.3, soft)
+    assert got[0] == 0.0 and got[3] == success_probability(1.0, 0.3, legacy)
+    assert np.allclose(got, np.sqrt(q) * occlusion_factor(0.3, legacy))
+    pc = make_percept([BoxPatch(-0.04, -0.015, 0.0, 0.015, 0.03), BoxPatch(0.0, -0.015, 0.04, 0.015, 0.03)])
+    belief = make_belief([[0, 1], [0, 0]])
+    tables = {e: build_hypothesis_table(pc, belief, config=PlannerConfig(quality_exponent=e))
+              for e in (1.0, 0.5)}
+    q1 = tables[1.0].quality
+    partial = (q1 > 0) & (q1 < 1)
+    assert partial.any()
+    r1, r5 = tables[1.0].root_success(), tables[0.5].root_success()
+    assert np.all(r5[partial] > r1[partial]) and np.array_equal(r5[q1 == 1.0], r1[q1 == 1.0])

@@ -330,7 +330,8 @@ def test_kernel_success_is_success_probability_on_random_inputs() -> None:
     rng = np.random.default_rng(5)
     for _ in range(20):
         params = SuccessParams(p_max=float(rng.uniform(0.05, 1.0)),
-                               occlusion_decay=float(rng.uniform(0.0, 4.0)))
+                               occlusion_decay=float(rng.uniform(0.0, 4.0)),
+                               quality_exponent=float(rng.choice([1.0, rng.uniform(0.05, 1.0)])))
         n_slots, H = int(rng.integers(1, 6)), int(rng.integers(1, 30))
         quality = rng.random((n_slots, H))
         quality[rng.random((n_slots, H)) < 0.2] = 1.0
@@ -340,13 +341,14 @@ def test_kernel_success_is_success_probability_on_random_inputs() -> None:
                 for _ in range(n_slots)]
         flat = np.concatenate(cand).astype(np.int64)
         off = np.concatenate([[0], np.cumsum([c.size for c in cand])]).astype(np.int64)
-        got = unoccluded_success(flat, off, quality, params.p_max, params.occlusion_decay, occ0)
+        got = unoccluded_success(flat, off, quality, params.p_max, params.occlusion_decay,
+                                 params.quality_exponent, occ0)
         want = np.concatenate([success_probability(quality[i, c], occ0[c], params)
                                for i, c in enumerate(cand)])
         assert np.array_equal(got, want)
         for q, o in zip(rng.random(50), rng.random(50)):
-            assert _success(q, o, params.p_max, params.occlusion_decay) == \
-                success_probability(q, o, params)
+            assert _success(q, o, params.p_max, params.occlusion_decay,
+                            params.quality_exponent) == success_probability(q, o, params)
 
 
 def clutter_model(task: str, hallucinate: bool) -> ManipulationPOMDP:

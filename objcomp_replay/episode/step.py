@@ -24,7 +24,7 @@ from objcomp_replay.belief.occlusion import hypothesis_occlusion
 from objcomp_replay.methods import decide
 from objcomp_replay.methods import get as get_method
 from objcomp_replay.planning.manipulation.config import PlannerConfig
-from objcomp_replay.planning.manipulation.success import HistorySuccessModel
+from objcomp_replay.planning.manipulation.success import HistorySuccessModel, SuccessParams
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.types import (Belief, Decision, EpisodeConfig, Frame, Grasp, GraspRecord,
                                   Percept, StepRecord, Workspace)
@@ -169,8 +169,9 @@ def mcmc_params(config: EpisodeConfig) -> MCMCParams:
 
 
 def planner_config(config: EpisodeConfig) -> PlannerConfig:
-    """The episode's planner settings (the defaults when the config records none)."""
-    return PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+    """The episode's planner settings (a field the config does not record -- a recording made
+    before it existed -- takes the value it was planned with, ``PlannerConfig.from_record``)."""
+    return PlannerConfig.from_record(config.planner or {})
 
 
 def step_seeds(config: EpisodeConfig, step: int) -> dict[str, int]:
@@ -194,10 +195,12 @@ def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
 
 
 def estimate_step_belief(percept: Percept, history: list[GraspRecord], *, hallucinate: bool,
-                         workspace: Workspace, params: MCMCParams, seed: int) -> Belief:
+                         workspace: Workspace, params: MCMCParams, seed: int,
+                         success: SuccessParams = SuccessParams()) -> Belief:
     """The belief stage: compositions sampled from the percept, reweighted by the grasp history
-    with the history success model, hidden objects hallucinated when asked."""
-    return estimate_belief(percept, history, success_model=HistorySuccessModel(),
+    with the history success model (``success``: the episode's own success model,
+    ``planner_config(config).success()``), hidden objects hallucinated when asked."""
+    return estimate_belief(percept, history, success_model=HistorySuccessModel(success),
                            hallucinate=hallucinate, workspace=workspace, params=params, seed=seed)
 
 
@@ -221,7 +224,7 @@ def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[G
     belief = estimate_step_belief(percept, history,
                                   hallucinate=get_method(config.method).hallucinates,
                                   workspace=workspace, params=mcmc_params(config),
-                                  seed=seeds["belief"])
+                                  seed=seeds["belief"], success=planner_config(config).success())
     timings["belief"] = time.perf_counter() - t
     t = time.perf_counter()
     decision = decide_step(config.method, belief, percept, history, config, seeds["decide"],

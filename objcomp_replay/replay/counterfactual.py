@@ -64,7 +64,7 @@ class BeliefSource:
 
     def _estimate(self, hallucinate: bool) -> Belief:
         from objcomp_replay.belief import MCMCParams
-        from objcomp_replay.episode.step import estimate_step_belief
+        from objcomp_replay.episode.step import estimate_step_belief, planner_config
 
         params = dict(self.config.mcmc or {})
         params.update(self.resample or {})
@@ -72,7 +72,8 @@ class BeliefSource:
                                                           "belief"))
         return estimate_step_belief(self.record.percept, self.record.history,
                                     hallucinate=hallucinate, workspace=self.workspace,
-                                    params=MCMCParams(**params), seed=seed)
+                                    params=MCMCParams(**params), seed=seed,
+                                    success=planner_config(self.config).success())
 
 
 def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig

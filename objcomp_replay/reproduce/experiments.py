@@ -178,7 +178,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
     record = next(iter(reader.steps()), None)
     if record is None:
         raise InputError(f"{path} holds no complete step")
-    planner = PlannerConfig(**config.planner) if config.planner else PlannerConfig()
+    planner = PlannerConfig.from_record(config.planner or {})
     belief = record.belief
     if belief.hidden_prob is None:
         belief = hallucinate(belief, record.percept, step_workspace(config, record.percept))

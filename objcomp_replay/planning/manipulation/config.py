@@ -1,19 +1,26 @@
 """PlannerConfig: every planning parameter in one flat, recordable dataclass.
 
 Flat (numbers and strings only) because the episode runner records it with ``asdict`` in the
-EpisodeConfig and rebuilds it with ``PlannerConfig(**recorded)``; the parameter objects the
-modules take (GripperSpec, SuccessParams, AttributeParams) are built from it on demand.
+EpisodeConfig and rebuilds it with ``PlannerConfig.from_record(recorded)``; the parameter objects
+the modules take (GripperSpec, SuccessParams, AttributeParams) are built from it on demand. A
+field added after recordings were made has a legacy value in ``LEGACY_FIELDS``: a recording
+without the field was planned with that value and replays with it.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.manipulation.attributes import AttributeParams
 from objcomp_replay.planning.manipulation.gripper import GripperSpec
-from objcomp_replay.planning.manipulation.success import SuccessParams
+from objcomp_replay.planning.manipulation.success import (LEGACY_QUALITY_EXPONENT,
+                                                          QUALITY_EXPONENT, SuccessParams)
+
+#: fields added after episodes were first recorded -> the value those recordings were planned with
+LEGACY_FIELDS: dict[str, float] = {"quality_exponent": LEGACY_QUALITY_EXPONENT}
 
 
 @dataclass(frozen=True)
@@ -47,6 +54,7 @@ class PlannerConfig:
     # grasp success
     p_max: float = 0.95
     occlusion_decay: float = 1.5
+    quality_exponent: float = QUALITY_EXPONENT  # success.py: chosen against the physics
     same_position_tol: float = 0.01
     same_yaw_tol: float = 0.2
     same_opening_tol: float = 0.015
@@ -70,6 +78,13 @@ class PlannerConfig:
             raise InputError(f"PlannerConfig.discount must be in (0, 1], got {self.discount}")
         self.gripper(), self.success(), self.attributes()  # validate the grouped parameters
 
+    @classmethod
+    def from_record(cls, recorded: dict[str, Any]) -> PlannerConfig:
+        """The planner of a recorded episode config: its fields, and for a field it lacks (a
+        recording made before that field existed) the value it was planned with
+        (``LEGACY_FIELDS``). An empty record (no planner recorded) is such a recording too."""
+        return cls(**{**LEGACY_FIELDS, **dict(recorded)})
+
     def solver(self) -> PPGISettings:
         """The PPGI settings of these parameters -- the one place a manipulation plan's solver is
         configured (``PPGI.from_settings``). No estimate past the horizon (``rollout_depth`` 0):
@@ -85,6 +100,7 @@ class PlannerConfig:
 
     def success(self) -> SuccessParams:
         return SuccessParams(p_max=self.p_max, occlusion_decay=self.occlusion_decay,
+                             quality_exponent=self.quality_exponent,
                              same_position_tol=self.same_position_tol,
                              same_yaw_tol=self.same_yaw_tol,
                              same_opening_tol=self.same_opening_tol,

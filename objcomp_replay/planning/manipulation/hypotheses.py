@@ -20,7 +20,8 @@ from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.grasps import (HypothesisGeometry, blocking_points, grasp_line,
                                            top_down_grasp)
 from objcomp_replay.planning.manipulation.quality import grasp_quality
-from objcomp_replay.planning.manipulation.success import SuccessParams, occlusion_factor, repeats_failed_grasp
+from objcomp_replay.planning.manipulation.success import (SuccessParams, occlusion_factor, quality_fit,
+                                                          repeats_failed_grasp)
 from objcomp_replay.types import Belief, GraspRecord, Percept
 
 
@@ -50,7 +51,7 @@ class HypothesisTable:
         """(H, H) [k, x]: P(grasp k succeeds if x is the object it acts on), in the scene now."""
         ok = self.feasible & ~self.blockers.any(axis=1) & ~self.repeat
         f = occlusion_factor(self.occlusion, self.success_params)
-        return self.quality * f[None, :] * ok[:, None]
+        return quality_fit(self.quality, self.success_params) * f[None, :] * ok[:, None]
 
 
 def _patch_indicator(hypotheses: Sequence[tuple[int, ...]], n: int) -> np.ndarray:

@@ -50,7 +50,7 @@ def _occlusion(h, occ0, drop, moved, n_moved):
 
 
 @njit(cache=True)
-def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
+def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, exponent, occ0):
     """Per (slot, candidate): the success ``step_rows`` computes while nothing covering the
     candidate has moved -- the same expression in the same compiled code, so using it is exact."""
     out = np.empty(cand_flat.shape[0], np.float64)
@@ -62,14 +62,14 @@ def unoccluded_success(cand_flat, cand_off, quality, p_max, decay, occ0):
                 o = 0.0
             elif o > 1.0:
                 o = 1.0
-            out[c] = _success(quality[i, x], o, p_max, decay)
+            out[c] = _success(quality[i, x], o, p_max, decay, exponent)
     return out
 
 
 @njit(cache=True)
 def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_fx, o_fo,
               n_comp, mem, mem_off, cand, succ0, sc_pos, sc_bound, sc_off, blk, blk_off, unc,
-              unc_drop, unc_off, quality, grasp_h, occ0, drop, p_max, decay, tol_q, occ_scale,
+              unc_drop, unc_off, quality, grasp_h, occ0, drop, p_max, decay, exponent, tol_q, occ_scale,
               n_read, acc_a, acc_b, rev_acc, hallucinate, rev_success, invalid_penalty, U, obs, rew,
               term, radix_off, radix_mult, codes):
     """Step every row of ``S_in`` (P, D) int16 with its own action index ``acts[p]`` into ``S``
@@ -85,7 +85,7 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
     block in increasing action order draws, so one call here equals one call per action group.
 
     A grasp acts on the on-table candidate with the highest success; success is
-    ``success.success_formula`` (quality x p_max x exp(-decay x occlusion)), the occlusion lowered
+    ``success.success_formula`` (quality ** exponent x p_max x exp(-decay x occlusion)), the occlusion lowered
     by what has moved; a blocked
     grasp does nothing; a repeat of a failed grasp at an unchanged occlusion cannot succeed. On
     success the object moves, a hidden object behind it is revealed (and read), and the up to
@@ -169,9 +169,9 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
         # The best candidate: highest success, the first in candidate order among equals (as a
         # scan in candidate order with ">" finds it). The composition's candidates are visited by
         # unoccluded success, highest first; one whose occlusion nothing moved has changed keeps
-        # that success ``succ0``, the others are valued anew. No success can exceed quality x
-        # p_max, so the visit stops once the best so far beats ``sc_bound[c]``, the largest
-        # quality x p_max among the candidates still to visit: the same choice, usually after a
+        # that success ``succ0``, the others are valued anew. No success can exceed quality **
+        # exponent x p_max, so the visit stops once the best so far beats ``sc_bound[c]``, the
+        # largest such among the candidates still to visit: the same choice, usually after a
         # handful of candidates instead of all of them.
         best = -1
         pb = 0.0
@@ -196,7 +196,7 @@ def step_rows(S_in, S, acts, kind, slot_of, dest_of, group_base, group_size, o_f
                 o = 0.0
             elif o > 1.0:
                 o = 1.0
-            pr = _success(quality[i, x], o, p_max, decay) if changed else succ0[pos]
+            pr = _success(quality[i, x], o, p_max, decay, exponent) if changed else succ0[pos]
             if pr > pb or (pr == pb and best >= 0 and pos < bpos):
                 pb = pr
                 best = x

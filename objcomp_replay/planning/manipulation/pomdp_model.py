@@ -198,7 +198,8 @@ class ManipulationPOMDP:
                            else np.zeros((0, self.H), np.float64))
         sp = self.success_params
         self._succ0 = unoccluded_success(self._cand_r[0], self._cand_r[1], self._quality_k,
-                                         sp.p_max, sp.occlusion_decay, self._occ0)
+                                         sp.p_max, sp.occlusion_decay, sp.quality_exponent,
+                                         self._occ0)
         self._scan_tables()
 
     def _scan_tables(self) -> None:
@@ -227,8 +228,10 @@ class ManipulationPOMDP:
             visit = lo + np.lexsort((np.arange(hi - lo), -self._succ0[lo:hi]))
             keep = member[:, cf[visit]]  # (C, this slot's candidates in visiting order)
             if sp.occlusion_decay >= 0:
-                # no occlusion: the most any candidate's success can reach (quality x p_max)
-                top = success_formula(self._quality_k[i, cf[visit]], 0.0, sp.p_max, sp.occlusion_decay)
+                # no occlusion: the most any candidate's success can reach (quality ** exponent
+                # x p_max)
+                top = success_formula(self._quality_k[i, cf[visit]], 0.0, sp.p_max,
+                                      sp.occlusion_decay, sp.quality_exponent)
                 own = np.where(keep, top[None, :], -np.inf)
                 reach = np.maximum.accumulate(own[:, ::-1], axis=1)[:, ::-1]
             else:
@@ -384,7 +387,8 @@ class ManipulationPOMDP:
                         size, self.o_fx, self.o_fo, self._n_comp, mf, mo, cf, self._succ0,
                         self._sc_pos, self._sc_bound, self._sc_off, bf, bo, self._unc_flat,
                         self._unc_drop, self._unc_off, self._quality_k, self._grasp_h, self._occ0,
-                        self._drop, sp.p_max, sp.occlusion_decay, sp.same_occlusion_tol * OCC_SCALE,
+                        self._drop, sp.p_max, sp.occlusion_decay, sp.quality_exponent,
+                        sp.same_occlusion_tol * OCC_SCALE,
                         float(OCC_SCALE), ap.max_readings, ap.obs_a, ap.obs_b, self._rev_accuracy,
                         self.hallucinate, self._rev_success, float(self.config.invalid_action_penalty),
                         U, obs, rew, term, r_off, r_mult, code_out)

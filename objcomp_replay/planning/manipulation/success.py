@@ -5,6 +5,9 @@ our sources; the project's reading (docs/method-notes.md "Planning") is a smooth
 hypothesis's occlusion, here ``p_max * exp(-occlusion_decay * occlusion)``: 0.95 for a fully visible
 hypothesis, 0.21 for a fully occluded one with the defaults. Grasps on a well-seen object rarely
 fail for reasons the model knows about; occlusion hides both shape and supports, so it discounts.
+The grasp's fit to the object it acts on enters as ``quality ** quality_exponent``
+(``QUALITY_EXPONENT``, measured against the physics in docs/success-calibration.md): how much a
+grasp computed on part of an object, or on several objects, is worth on the true object.
 
 The formula is written once, ``success_formula``: numpy evaluates it here for the greedy methods'
 tables and the POMDP's numba kernel (``pomdp_kernel.py``) compiles the same function for the
@@ -32,12 +35,21 @@ from objcomp_replay.planning.manipulation.quality import DEFAULT_LINE_TOLERANCE,
 from objcomp_replay.types import Grasp, GraspRecord
 
 
+#: Exponent of grasp quality in the success model. PLACEHOLDER, set by the calibration.
+QUALITY_EXPONENT = 1.0
+#: The exponent of recordings written before ``quality_exponent`` was a recorded parameter (their
+#: planner config lacks the field; ``PlannerConfig.from_record`` fills this in, so they replay
+#: with the model they were planned with).
+LEGACY_QUALITY_EXPONENT = 1.0
+
+
 @dataclass(frozen=True)
 class SuccessParams:
     """Named parameters of the success model and of "the same grasp again"."""
 
     p_max: float = 0.95  # success of a quality-1 grasp on an unoccluded hypothesis
     occlusion_decay: float = 1.5  # rate of the exponential decrease with occlusion
+    quality_exponent: float = QUALITY_EXPONENT  # success grows as quality ** this (see above)
     same_position_tol: float = 0.01  # metres, grasp centroids (xy) closer than this are "the same"
     same_yaw_tol: float = 0.2  # radians, modulo pi (a parallel grasp is symmetric)
     same_opening_tol: float = 0.015  # metres
@@ -48,33 +60,49 @@ class SuccessParams:
             raise InputError(f"SuccessParams.p_max must be in (0, 1], got {self.p_max}")
         if self.occlusion_decay < 0:
             raise InputError("SuccessParams.occlusion_decay must be non-negative")
+        if not 0.0 < self.quality_exponent <= 1.0:
+            # > 0: a grasp that does not fit at all (quality 0) must not succeed (0 ** 0 = 1)
+            raise InputError("SuccessParams.quality_exponent must be in (0, 1], got "
+                             f"{self.quality_exponent}")
 
 
-def success_formula(quality: Any, occlusion: Any, p_max: float, decay: float) -> Any:
+def success_formula(quality: Any, occlusion: Any, p_max: float, decay: float,
+                    exponent: float) -> Any:
     """P(success) of a grasp of ``quality`` on a hypothesis with ``occlusion`` (both in [0, 1]):
-    quality x p_max x exp(-decay x occlusion), evaluated as quality x (p_max x exp(...)).
+    quality ** exponent x p_max x exp(-decay x occlusion), evaluated as
+    quality ** exponent x (p_max x exp(...)).
 
     The success model's one formula: numpy calls it on arrays (this module) and numba compiles it
     for floats inside the POMDP's kernel (hence ``Any``), so it must stay plain arithmetic on its
-    arguments. Inputs are clipped by the callers.
+    arguments. Inputs are clipped by the callers. Exponent 1 takes ``quality`` itself (no power),
+    so the model of recordings made before the exponent existed is computed bit for bit as then.
     """
-    return quality * (p_max * np.exp(-decay * occlusion))
+    fit = quality if exponent == 1.0 else quality ** exponent
+    return fit * (p_max * np.exp(-decay * occlusion))
+
+
+def quality_fit(quality: np.ndarray, params: SuccessParams = SuccessParams()) -> np.ndarray:
+    """The quality term of ``success_formula`` for tables that multiply it by an
+    ``occlusion_factor`` themselves (``HypothesisTable.root_success``): the same expression."""
+    q = np.asarray(quality, dtype=np.float64)
+    return q if params.quality_exponent == 1.0 else q ** params.quality_exponent
 
 
 def occlusion_factor(occlusion: float | np.ndarray, params: SuccessParams = SuccessParams()
                      ) -> float | np.ndarray:
     """Success of a perfect-quality grasp on a hypothesis with this occlusion (in [0, 1])."""
     occ = np.clip(np.asarray(occlusion, dtype=np.float64), 0.0, 1.0)
-    out = np.asarray(success_formula(1.0, occ, params.p_max, params.occlusion_decay))
+    out = np.asarray(success_formula(1.0, occ, params.p_max, params.occlusion_decay,
+                                     params.quality_exponent))
     return float(out) if out.ndim == 0 else out
 
 
 def success_probability(quality: float | np.ndarray, occlusion: float | np.ndarray,
                         params: SuccessParams = SuccessParams()) -> float | np.ndarray:
-    """P(success) = grasp quality x occlusion factor."""
+    """P(success) = grasp quality ** quality_exponent x occlusion factor."""
     q = np.clip(np.asarray(quality, dtype=np.float64), 0.0, 1.0)
     occ = np.clip(np.asarray(occlusion, dtype=np.float64), 0.0, 1.0)
-    out = success_formula(q, occ, params.p_max, params.occlusion_decay)
+    out = success_formula(q, occ, params.p_max, params.occlusion_decay, params.quality_exponent)
     return float(out) if np.ndim(out) == 0 else out
 
 
