@@ -30,7 +30,8 @@ Wilson 95 % intervals), Brier scores of model variants (quality^gamma, occlusion
 leave-one-scene-out cross-validation, and the reliability figure:
 
     python benchmarks/success_calibration.py trials T.jsonl --suite search-v1 --scenes 30
-    python benchmarks/success_calibration.py report DIR [DIR ...] --trials T.jsonl \
+    python benchmarks/success_calibration.py episodes E.jsonl DIR [DIR ...]
+    python benchmarks/success_calibration.py report --rows E.jsonl T.jsonl \
         --md docs/success-calibration-table.md --png docs/images/success-reliability.png
 """
 
@@ -151,7 +152,8 @@ def trial_rows(suite: str, scene: int, *, camera_noise: bool = False, seed: int 
         belief = estimate_step_belief(percept, [], hallucinate=False,
                                       workspace=step_workspace(config, percept),
                                       params=mcmc_params(config),
-                                      seed=step_seeds(config, 0)["belief"])
+                                      seed=step_seeds(config, 0)["belief"],
+                                      success=planner.success())
         table = build_hypothesis_table(percept, belief, [], planner)
         gt = np.where(frame.gt_body >= 0, frame.gt_body + 1, 0)
         object_of = patch_truth(percept.patch_labels, gt, percept.n_patches).object_of
@@ -358,10 +360,11 @@ def run_trials(out: Path, suite: str, scenes: range, camera_noise: bool) -> None
         print(f"{suite} scene {scene}: {len(rows)} trials", flush=True)
 
 
-def load_rows(folders: list[Path], trials: list[Path]) -> pd.DataFrame:
+def load_rows(folders: list[Path], files: list[Path]) -> pd.DataFrame:
+    """Grasps of the finished episodes in ``folders`` and of JSON-lines ``files``."""
     rows = [r for f in folders for p in sorted(f.glob("*.mcap"))
             if p.with_suffix(".row.json").exists() for r in rows_of(p)]  # finished episodes
-    rows += [json.loads(line) for t in trials for line in t.read_text().splitlines() if line]
+    rows += [json.loads(line) for t in files for line in t.read_text().splitlines() if line]
     t = pd.DataFrame(rows)
     t["occ_bin"] = pd.cut(t["occlusion"], OCC_BINS, right=False, labels=OCC_LABELS).astype(str)
     return t
@@ -426,9 +429,13 @@ def main() -> None:
     tr.add_argument("--first", type=int, default=0)
     tr.add_argument("--scenes", type=int, default=1)
     tr.add_argument("--noise", action="store_true", help="Kinect noise model on the frames")
+    er = sub.add_parser("episodes", help="the executed grasps of recorded episodes as JSON lines")
+    er.add_argument("out", type=Path)
+    er.add_argument("folders", type=Path, nargs="+", help="folders of recorded episodes")
     rp = sub.add_parser("report", help="calibration table, variants, cross-validation, figure")
     rp.add_argument("folders", type=Path, nargs="*", help="folders of recorded episodes")
-    rp.add_argument("--trials", type=Path, nargs="*", default=[], help="trials JSON-lines files")
+    rp.add_argument("--rows", type=Path, nargs="*", default=[],
+                    help="JSON-lines files written by 'trials' or 'episodes'")
     rp.add_argument("--md", type=Path, default=None)
     rp.add_argument("--png", type=Path, default=None)
     dc = sub.add_parser("decisions", help="recorded steps whose decision a new exponent changes")
@@ -445,14 +452,23 @@ def main() -> None:
     if args.cmd == "trials":
         run_trials(args.out, args.suite, range(args.first, args.first + args.scenes), args.noise)
         return
-    t = load_rows(args.folders, args.trials)
+    if args.cmd == "episodes":
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        with args.out.open("w") as f:
+            for folder in args.folders:
+                for p in sorted(folder.glob("*.mcap")):
+                    if p.with_suffix(".row.json").exists():  # finished episodes only
+                        for r in rows_of(p):
+                            f.write(json.dumps(r) + "\n")
+        return
+    t = load_rows(args.folders, args.rows)
     cv = report(t, args.md, args.png)
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps({"folders": [f.name for f in args.folders],
-                               "trials": [f.name for f in args.trials],
+                               "rows": [f.name for f in args.rows],
                                "cv": {k: {**v, "full_fit": list(v["full_fit"])}
                                       for k, v in cv.items()},
-                               "rows": t.drop(columns=["occ_bin"]).to_dict(orient="records")},
+                               "grasps": t.drop(columns=["occ_bin"]).to_dict(orient="records")},
                               indent=1, default=str))
 
 
