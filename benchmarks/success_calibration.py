@@ -220,7 +220,7 @@ def table_md(t: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
-GAMMAS = tuple(round(0.1 * i, 1) for i in range(11))  # quality exponent grid
+GAMMAS = tuple(round(0.05 * i, 2) for i in range(1, 21))  # quality exponent grid, (0, 1]: 0 is no model (0 ** 0 = 1)
 DECAYS = tuple(round(0.25 * i, 2) for i in range(13))  # occlusion decay grid, 0 .. 3
 
 
@@ -255,6 +255,25 @@ def candidates_md(t: pd.DataFrame) -> str:
             m = (t["class"] == c).to_numpy()
             cells.append(f"{brier(pred[m], y[m]):.3f}")
         lines.append(f"| {gamma:g} | {decay:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def quality_md(t: pd.DataFrame, gamma: float) -> str:
+    """The form's check: realised success per bin of the truth-told quality (feasible grasps),
+    against the model (gamma 1) and the variant gamma, both at decay 1.5."""
+    ok = t[t["feasible"].astype(bool)]
+    edges = (0.0, 1e-9, 0.25, 0.5, 0.75, 1.0 - 1e-9, 1.0 + 1e-9)
+    names = ("0", "(0, 0.25)", "[0.25, 0.5)", "[0.5, 0.75)", "[0.75, 1)", "1")
+    lines = ["| quality on the true object | n | realised (95 % Wilson) | model γ=1 | "
+             f"γ={gamma:g} |", "|---|---:|---|---:|---:|"]
+    q = ok["truth_quality"].to_numpy(dtype=np.float64)
+    for lo, hi, name in zip(edges[:-1], edges[1:], names):
+        s = ok[(q >= lo) & (q < hi)]
+        if s.empty:
+            continue
+        c = cell(s)
+        lines.append(f"| {name} | {c['n']} | {c['realised']:.2f} [{c['lo']:.2f}, {c['hi']:.2f}] "
+                     f"| {variant(s, 1.0, 1.5).mean():.2f} | {variant(s, gamma, 1.5).mean():.2f} |")
     return "\n".join(lines)
 
 
@@ -383,11 +402,13 @@ def report(t: pd.DataFrame, md_path: Path | None, png: Path | None) -> dict:
     cv = cross_validate(t)
     sections["cv"] = cv_md(cv, t["scene"].nunique())
     print(sections["cv"])
+    sections["quality"] = quality_md(t, cv["γ fitted"]["full_fit"][0])
+    print(sections["quality"])
     if md_path is not None:
         md_path.parent.mkdir(parents=True, exist_ok=True)
         md_path.write_text("\n\n".join(
             f"### {k}\n\n{v['table']}\n\n{v['candidates']}" if isinstance(v, dict)
-            else f"### cross-validation\n\n{v}" for k, v in sections.items()) + "\n")
+            else f"### {k}\n\n{v}" for k, v in sections.items()) + "\n")
     if png is not None:
         reliability(t, png)
     return {k: v for k, v in cv.items()}

@@ -15,6 +15,9 @@ from objcomp_replay.types import Action
 METHODS = tuple(names())  # every registered method
 
 FAST = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6)
+# the paper's success model (quality enters linearly, as before docs/success-calibration.md): the
+# scenes of the paper's figures, whose greedy choices follow from that model
+PAPER = PlannerConfig(horizon=3, width=3, n_particles=200, iterations=6, quality_exponent=1.0)
 
 
 def smart_pomdp_scene():
@@ -38,9 +41,16 @@ def check_decision(d, belief) -> None:
 
 def test_smart_pomdp_moves_the_non_red_part_first() -> None:
     pc, belief = smart_pomdp_scene()
-    greedy = decide("max-utility", belief, pc, [], "search", config=FAST)
+    greedy = decide("max-utility", belief, pc, [], "search", config=PAPER)
     best = decide("best-segmentation", belief, pc, [], "search", config=FAST)
     assert greedy.action == Action("grasp", 1, "red_box") == best.action
+    # with the calibrated model (quality ** 0.2) a grasp on the red part may lift the whole
+    # red-and-blue object (as the physics does), which does not belong in the red box: Maximum
+    # utility then values it below stopping, and the POMDP still moves the blue part first
+    calibrated = decide("max-utility", belief, pc, [], "search", config=FAST)
+    red_to_red = dict(zip(calibrated.candidates, calibrated.values))[Action("grasp", 1, "red_box")]
+    assert red_to_red < 0 < dict(zip(greedy.candidates, greedy.values))[Action("grasp", 1, "red_box")]
+    assert calibrated.stop
     red_part = belief.hypotheses.index((1,))
     for seed in (0, 1, 2):
         d = decide("pomdp", belief, pc, [], "search", config=FAST, seed=seed)
@@ -79,7 +89,7 @@ def test_search_best_segmentation_stops_without_red_in_the_likeliest_composition
     belief = make_belief([[0, 0], [0, 1]], [0.6, 0.4])  # likeliest: one red/blue object
     best = decide("best-segmentation", belief, pc, [], "search", config=FAST)
     assert best.stop
-    util = decide("max-utility", belief, pc, [], "search", config=FAST)
+    util = decide("max-utility", belief, pc, [], "search", config=PAPER)
     assert util.action == Action("grasp", belief.hypotheses.index((1,)), "red_box")
 
 

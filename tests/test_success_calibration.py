@@ -56,14 +56,18 @@ def test_episodes_of_evaluation_suites_are_refused(clearing_episode):
         success_calibration.rows_of(clearing_episode)  # a clearing-v2 recording
 
 
-def test_the_unchanged_variant_is_the_planners_success_model():
+def test_the_variants_are_the_planners_success_model():
+    """variant(gamma, decay) is ``success_probability`` with those parameters: gamma 1 the model
+    the grasps were planned with, any other gamma the model with that ``quality_exponent``."""
     rng = np.random.default_rng(3)
     t = pd.DataFrame({"truth_quality": rng.uniform(0, 1, 50), "truth_occlusion": rng.uniform(0, 1, 50),
                       "feasible": rng.uniform(0, 1, 50) > 0.2})
-    want = success_probability(t["truth_quality"].to_numpy(), t["truth_occlusion"].to_numpy(),
-                               SuccessParams()) * t["feasible"].to_numpy()
-    got = success_calibration.variant(t, 1.0, SuccessParams().occlusion_decay, SuccessParams().p_max)
-    assert np.allclose(got, want, rtol=0, atol=1e-15)
+    for gamma, decay in ((1.0, 1.5), (0.2, 1.5), (0.5, 0.75)):
+        params = SuccessParams(occlusion_decay=decay, quality_exponent=gamma)
+        want = success_probability(t["truth_quality"].to_numpy(), t["truth_occlusion"].to_numpy(),
+                                   params) * t["feasible"].to_numpy()
+        got = success_calibration.variant(t, gamma, decay, params.p_max)
+        assert np.allclose(got, want, rtol=0, atol=1e-15)
 
 
 def test_cross_validation_holds_each_scene_out():
