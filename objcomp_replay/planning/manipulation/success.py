@@ -37,12 +37,12 @@ from objcomp_replay.types import Grasp, GraspRecord
 
 #: Exponent of grasp quality in the success model: 0.2, chosen against the physics on TRAINING
 #: grasps only (issue 23 item 5, docs/success-calibration.md; benchmarks/success_calibration.py
-#: report): 598 executed grasps of clearing-v1 / search-v1 (262 in episodes, 336 trials), 24
-#: scenes. Leave-one-scene-out, gamma fitted on the grid 0.05..1 picks 0.2 in 22 of 24 folds
-#: (0.15 in 2) and the held-out Brier score falls from 0.150 (gamma 1, the paper's quality x ...)
-#: to 0.116; part-of-an-object grasps 0.220 -> 0.146, merged 0.346 -> 0.194, whole objects
-#: unchanged (0.091: their quality is 1). The physics lifts a partly or doubly grasped object far
-#: more often (0.80, 0.86) than quality x occlusion factor predicts (0.54, 0.42).
+#: report): 866 executed grasps of clearing-v1 / search-v1 (348 in episodes, 518 trials), 33
+#: scenes. Leave-one-scene-out, gamma fitted on the grid 0.05..1 picks 0.2 in 31 of 33 folds
+#: (0.15 in 2) and the held-out Brier score falls from 0.154 (gamma 1, quality entering linearly)
+#: to 0.118; part-of-an-object grasps 0.218 -> 0.154, merged 0.378 -> 0.214, whole objects
+#: unchanged (0.085: their quality is 1). The physics lifts a partly or doubly grasped object far
+#: more often (0.79, 0.86) than quality x occlusion factor predicts (0.55, 0.40).
 QUALITY_EXPONENT = 0.2
 #: The exponent of recordings written before ``quality_exponent`` was a recorded parameter (their
 #: planner config lacks the field; ``PlannerConfig.from_record`` fills this in, so they replay
