@@ -2,8 +2,10 @@
 
 Four parts, each measured in this run:
 
-1. **Pass speed.** Seconds per improvement pass of the previous implementation (kept here only,
-   ``_ppgi_baseline.py``) and of the current one on the same model, settings and particles:
+1. **Pass speed.** Seconds per improvement pass of the previous implementation (the solver and
+   RockSample of git revision ``PREVIOUS_REVISION``, read from this checkout's history with
+   ``git show`` into a temporary package, see ``previous_solver``) and of the current one on the
+   same model, settings and particles:
    RockSample(7, 8), Tiger and a manipulation POMDP of a synthetic pile. Per pass = (plan with k
    passes - plan with 0 passes) / k, CPU time of this process (the machine is shared). Beside
    it the model's own steps of those passes, replayed alone on the recorded inputs and random
@@ -29,17 +31,22 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
+import importlib
 import io
 import json
 import math
 import random
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any
+from types import ModuleType
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -58,11 +65,73 @@ from objcomp_replay.planning.problems.rocksample_episode import (
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _ppgi_baseline import PPGI as OldPPGI
-from _ppgi_baseline import OldRockSample
 from planning_bench import scenes as manipulation_scenes
 
 RESULTS = Path(__file__).resolve().parent / "results" / "ppgi_bench.json"
+
+# The last commit before the vectorised passes (the parent of ad29020): its one-module solver
+# (objcomp_replay/planning/ppgi.py) and list-based RockSample step are "the previous solver".
+PREVIOUS_REVISION = "62295ede91de830eeab188661af8fa4e85be16c3"
+PREVIOUS_FILES = {"errors.py": "objcomp_replay/errors.py",
+                  "ppgi.py": "objcomp_replay/planning/ppgi.py",
+                  "rocksample.py": "objcomp_replay/planning/problems/rocksample.py"}
+
+
+@dataclass(frozen=True)
+class PreviousSolver:
+    """The modules of ``PREVIOUS_REVISION`` the benchmark runs: the solver and RockSample."""
+
+    ppgi: ModuleType
+    rocksample: ModuleType
+
+    def rocksample_model(self, config: Any) -> Any:
+        """The previous RockSample on the same layout (its config has the same fields)."""
+        rs = self.rocksample
+        return rs.RockSample(rs.RockSampleConfig(**{f.name: getattr(config, f.name)
+                                                    for f in dataclasses.fields(config)}))
+
+
+def _fail(message: str) -> NoReturn:
+    """One line on stderr and exit 2, the project's answer to an input it cannot use."""
+    print(f"ppgi_bench: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def previous_solver() -> PreviousSolver:
+    """The previous PPGI solver and RockSample, exactly as committed at ``PREVIOUS_REVISION``.
+
+    The files are read with ``git show`` into a temporary package; the only edit is their import
+    of the package's errors module, pointed at the copy beside them, so nothing of the live package
+    runs (checked: no other import of it is left). Exits with one line when this is not a git
+    checkout holding that revision (a release archive, a shallow clone).
+    """
+    root = Path(__file__).resolve().parents[1]
+    tmp = Path(tempfile.mkdtemp(prefix="ppgi_previous_"))
+    pkg = tmp / "_ppgi_previous"
+    pkg.mkdir()
+    for name, path in PREVIOUS_FILES.items():
+        try:
+            text = subprocess.run(["git", "-C", str(root), "show", f"{PREVIOUS_REVISION}:{path}"],
+                                  check=True, capture_output=True, text=True).stdout
+        except (OSError, subprocess.CalledProcessError) as exc:
+            detail = (getattr(exc, "stderr", None) or str(exc)).strip().splitlines()
+            _fail(f"the previous solver is read from git revision {PREVIOUS_REVISION[:7]} ({path}), "
+                  f"which needs a git checkout with that history: "
+                  f"{detail[0] if detail else type(exc).__name__}")
+        text = text.replace("from objcomp_replay.errors import", "from _ppgi_previous.errors import")
+        if any(line.lstrip().startswith(("import objcomp_replay", "from objcomp_replay"))
+               for line in text.splitlines()):
+            _fail(f"{path} at {PREVIOUS_REVISION[:7]} imports more of the package than its errors "
+                  "module; the loader does not handle that")
+        (pkg / name).write_text(text)
+    (pkg / "__init__.py").write_text('"""The PPGI solver of one earlier git revision."""\n')
+    sys.path.insert(0, str(tmp))
+    try:
+        return PreviousSolver(importlib.import_module("_ppgi_previous.ppgi"),
+                              importlib.import_module("_ppgi_previous.rocksample"))
+    finally:
+        sys.path.remove(str(tmp))
+
 
 try:  # optional comparison partner; the benchmark still runs PPGI and random without it
     import pomdp_py
@@ -422,7 +491,8 @@ def _model_cpu(model: Any, parts: list, kw: dict, iterations: int) -> float:
     return time.process_time() - c
 
 
-def pass_speed(quick: bool) -> dict[str, Any]:
+def pass_speed(quick: bool, previous: PreviousSolver) -> dict[str, Any]:
+    OldPPGI = previous.ppgi.PPGI
     rs = RockSample(ROCKSAMPLE_7_8)
     tiger = Tiger()
     seed, pc, belief = next(manipulation_scenes(1))
@@ -430,7 +500,7 @@ def pass_speed(quick: bool) -> dict[str, Any]:
     table = build_hypothesis_table(pc, belief, [], cfg)
     grasps = restrict_action_set(table.root_success(), table.hyp_prob, cfg.max_grasps).grasps
     manip = ManipulationPOMDP(table, "search", grasps, cfg)
-    old_rs = OldRockSample(ROCKSAMPLE_7_8)
+    old_rs = previous.rocksample_model(ROCKSAMPLE_7_8)
     rs10 = {"horizon": 10, "width": 4, "n_particles": 200, "discount": 0.95}
     rs20 = {"horizon": 20, "width": 4, "n_particles": 300, "discount": 0.95}
     # (name, previous model, current model, settings, passes timed previous / current); "as run"
@@ -527,7 +597,8 @@ def tiger(episodes: int, budget: float) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- 4. manipulation
-def manipulation(n_scenes: int) -> dict[str, Any]:
+def manipulation(n_scenes: int, previous: PreviousSolver) -> dict[str, Any]:
+    OldPPGI = previous.ppgi.PPGI
     cfg = PlannerConfig()
     print(f"4. manipulation pomdp decision at the default settings (horizon {cfg.horizon}, width "
           f"{cfg.width}, particles {cfg.n_particles}, iterations {cfg.iterations}), solver CPU seconds")
@@ -579,15 +650,18 @@ def main(argv: list[str] | None = None) -> int:
         print(f"NOTE: {POMDP_PY_ERROR}; POMCP is left out")
     out: dict[str, Any] = {"pomdp_py": None if pomdp_py is None else getattr(pomdp_py, "__version__", "installed"),
                            "pomdp_py_error": POMDP_PY_ERROR}
-    if "pass" not in skip:
-        out["pass_speed"] = pass_speed(args.quick)
+    previous = previous_solver() if {"pass", "manipulation"} - skip else None
+    if previous is not None:
+        out["previous_solver_revision"] = PREVIOUS_REVISION
+    if previous is not None and "pass" not in skip:
+        out["pass_speed"] = pass_speed(args.quick, previous)
     if "rocksample" not in skip:
         out["rocksample_7_8"] = rocksample_78(args.episodes, args.budget,
                                               RS_SETTINGS.__class__(**(RS_SETTINGS.__dict__ | {"time_budget_s": args.budget})))
     if "tiger" not in skip:
         out["tiger"] = tiger(args.tiger_episodes, args.tiger_budget)
-    if "manipulation" not in skip:
-        out["manipulation"] = manipulation(args.scenes)
+    if previous is not None and "manipulation" not in skip:
+        out["manipulation"] = manipulation(args.scenes, previous)
     print("summary (targets of issue 14):")
     if "pass_speed" in out:
         for k, v in out["pass_speed"].items():
