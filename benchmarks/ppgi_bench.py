@@ -56,9 +56,10 @@ from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_tab
 from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
 from objcomp_replay.planning.problems import RockSample, RockSampleMDPLeaf, Tiger
+from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.problems.rocksample_episode import (
     ROCKSAMPLE_7_8,
-    PlannerSettings,
+    RockSampleSettings,
 )
 from objcomp_replay.planning.problems.rocksample_episode import (
     run_episode as rocksample_episode,
@@ -535,9 +536,10 @@ def pass_speed(quick: bool, previous: PreviousSolver) -> dict[str, Any]:
 
 
 # --------------------------------------------------------------------------- 2. RockSample(7,8)
-def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> dict[str, Any]:
+def rocksample_78(episodes: int, budget: float, settings: RockSampleSettings) -> dict[str, Any]:
+    ppgi = settings.ppgi
     print(f"2. RockSample(7,8), {episodes} episodes, {budget:.2f} s budget per step, PPGI horizon "
-          f"{settings.horizon} width {settings.width} particles {settings.n_particles}, leaf {settings.leaf}, warm starts")
+          f"{ppgi.horizon} width {ppgi.width} particles {ppgi.n_particles}, leaf {settings.leaf}, warm starts")
     rs = RockSample(ROCKSAMPLE_7_8)
     PPGI(rs, horizon=2, width=2, n_particles=10, iterations=1).plan([rs.encode(0, 3, 0)])  # compile
     eps = []
@@ -551,7 +553,7 @@ def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> di
               f"{np.mean(r.passes):.1f}", flush=True)
     res: dict[str, Any] = {"ppgi": summarise(eps) | {"plan_s_max": float(np.max(plan_times)),
                                                      "plan_s_p95": float(np.quantile(plan_times, 0.95))},
-                           "settings": settings.__dict__}
+                           "settings": dataclasses.asdict(settings)}
     print(_line("rocksample(7,8)", "ppgi", res["ppgi"]) + f"  max {res['ppgi']['plan_s_max']:.3f} s", flush=True)
     if pomdp_py is not None:
         matched = max(budget, res["ppgi"]["planning_s_per_decision"])
@@ -560,9 +562,9 @@ def rocksample_78(episodes: int, budget: float, settings: PlannerSettings) -> di
         rollout = None
         if settings.leaf == "mdp":
             mdp = RockSampleMDPLeaf(ROCKSAMPLE_7_8)
-            rollout = partial(mdp.greedy_action, discount=0.95)
-        prob = Problem("rocksample(7,8)", rs, steps=100, discount=0.95, ppgi_horizon=settings.horizon,
-                       ppgi_particles=settings.n_particles, pomcp_depth=30, exploration_const=20.0,
+            rollout = partial(mdp.greedy_action, discount=ppgi.discount)
+        prob = Problem("rocksample(7,8)", rs, steps=100, discount=ppgi.discount, ppgi_horizon=ppgi.horizon,
+                       ppgi_particles=ppgi.n_particles, pomcp_depth=30, exploration_const=20.0,
                        rollout_action=rollout)
         pe, dep = [], 0
         for e in range(episodes):
@@ -657,7 +659,7 @@ def main(argv: list[str] | None = None) -> int:
         out["pass_speed"] = pass_speed(args.quick, previous)
     if "rocksample" not in skip:
         out["rocksample_7_8"] = rocksample_78(args.episodes, args.budget,
-                                              RS_SETTINGS.__class__(**(RS_SETTINGS.__dict__ | {"time_budget_s": args.budget})))
+                                              RS_SETTINGS.with_ppgi(time_budget_s=args.budget))
     if "tiger" not in skip:
         out["tiger"] = tiger(args.tiger_episodes, args.tiger_budget)
     if previous is not None and "manipulation" not in skip:
@@ -695,7 +697,9 @@ def main(argv: list[str] | None = None) -> int:
 # horizons did worse with the leaf (horizon 20: -3.9 +- 0.7 against 10, paired, seeds 0-9).
 # Until stop 3 the evaluation ran horizon 20, width 6, 100 particles, no leaf (chosen on seeds
 # 0-2): 14.91 and 15.26.
-RS_SETTINGS = PlannerSettings(horizon=5, width=10, n_particles=300, leaf="mdp")
+# Passes per step are bounded by the 1 s budget (``--budget``), not by ``iterations``.
+RS_SETTINGS = RockSampleSettings(PPGISettings(horizon=5, width=10, n_particles=300, iterations=10_000,
+                                              discount=0.95, time_budget_s=1.0), leaf="mdp")
 
 
 if __name__ == "__main__":

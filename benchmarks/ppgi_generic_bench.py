@@ -122,10 +122,10 @@ def compiled_episode(size: int, seed: int, budget: float, max_steps: int) -> dic
 
     inst = RS_7_8 if size == 7 else RS_11_11
     cfg = RockSampleConfig(size=inst.size, rocks=inst.rocks, start=inst.start)
-    settings = RS_SETTINGS.__class__(**(RS_SETTINGS.__dict__ | {"time_budget_s": budget}))
+    settings = RS_SETTINGS.with_ppgi(time_budget_s=budget, discount=DISCOUNT)
     if size not in _COMPILED:
         _COMPILED[size] = LEAF_MODELS[settings.leaf](cfg)
-    r = run_episode(settings, seed, config=cfg, discount=DISCOUNT, max_steps=max_steps, model=_COMPILED[size])
+    r = run_episode(settings, seed, config=cfg, max_steps=max_steps, model=_COMPILED[size])
     return {"return": r.discounted_return, "steps": r.steps, "plan_s": r.plan_s, "passes": r.passes}
 
 

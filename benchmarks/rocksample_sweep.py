@@ -25,22 +25,27 @@ from pathlib import Path
 
 import numpy as np
 
-from objcomp_replay.planning.problems.rocksample_episode import PlannerSettings, run_episode
+from objcomp_replay.planning.ppgi.settings import PPGISettings
+from objcomp_replay.planning.problems.rocksample_episode import (
+    STANDARD_DISCOUNT,
+    RockSampleSettings,
+    run_episode,
+)
 
 OUT = Path(__file__).resolve().parent / "results" / "rocksample_sweep.json"
 FIRST_EVALUATION_SEED = 1000  # ppgi_bench.py evaluates on seeds from here on
 
 
-def parse_setting(text: str) -> tuple[str, PlannerSettings]:
+def parse_setting(text: str) -> tuple[str, RockSampleSettings]:
     parts = [p.strip() for p in text.split(",") if p.strip()]
     h, w, p, it = (int(v) for v in parts[:4])
     flags = set(parts[4:])
     unknown = flags - {"exit", "mdp", "rollout", "cold"}
     if unknown:
         raise SystemExit(f"rocksample_sweep: unknown flag(s) {sorted(unknown)} in {text!r}")
-    return text.strip(), PlannerSettings(horizon=h, width=w, n_particles=p, iterations=it,
-                                         time_budget_s=None, warm_start="cold" not in flags,
-                                         leaf=next((f for f in ("mdp", "exit", "rollout") if f in flags), "none"))
+    ppgi = PPGISettings(horizon=h, width=w, n_particles=p, iterations=it, discount=STANDARD_DISCOUNT)
+    return text.strip(), RockSampleSettings(ppgi, warm_start="cold" not in flags,
+                                            leaf=next((f for f in ("mdp", "exit", "rollout") if f in flags), "none"))
 
 
 def parse_seeds(text: str) -> list[int]:

@@ -17,10 +17,11 @@ import pytest
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
+from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.problems import RockSample, RockSampleConfig
 from objcomp_replay.planning.problems.rocksample_episode import (
     ROCKSAMPLE_7_8,
-    PlannerSettings,
+    RockSampleSettings,
     RockBelief,
     run_episode,
 )
@@ -171,7 +172,7 @@ def test_exact_belief_follows_bayes_and_sampling():
 
 def test_closed_loop_episode_is_deterministic_without_a_budget():
     # correctness only (small settings, no clock): the benchmark runs the real evaluation
-    s = PlannerSettings(horizon=8, width=3, n_particles=60, iterations=3, time_budget_s=None)
+    s = RockSampleSettings(PPGISettings(horizon=8, width=3, n_particles=60, iterations=3, discount=0.95))
     a = run_episode(s, seed=3, max_steps=12)
     b = run_episode(s, seed=3, max_steps=12)
     assert a.actions == b.actions and a.discounted_return == b.discounted_return

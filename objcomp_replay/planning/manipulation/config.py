@@ -12,7 +12,9 @@ from dataclasses import dataclass
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.manipulation.attributes import AttributeParams
+from objcomp_replay.planning.manipulation.grasps import DEFAULT_CELL
 from objcomp_replay.planning.manipulation.gripper import GripperSpec
+from objcomp_replay.planning.manipulation.quality import DEFAULT_LINE_TOLERANCE
 from objcomp_replay.planning.manipulation.success import SuccessParams
 
 
@@ -33,31 +35,31 @@ class PlannerConfig:
     n_particles: int = 300
     iterations: int = 12
     discount: float = 0.9  # < 1: receding-horizon plans otherwise defer sure rewards (benchmarks/planning_model_eval.py)
-    time_budget_s: float | None = None
+    time_budget_s: float | None = PPGISettings.time_budget_s
     # restricted action set: at most this many hypothesis grasps (each with its destinations)
     max_grasps: int = 10
-    # grasp geometry
-    cell: float = 0.004
-    line_tolerance: float = 0.004
+    # grasp geometry (defaults: the grasp and quality modules' own)
+    cell: float = DEFAULT_CELL
+    line_tolerance: float = DEFAULT_LINE_TOLERANCE
     # the hand: defaults are GripperSpec's, the one set the simulated hand is built from too
     max_opening: float = GripperSpec.max_opening
     finger_width: float = GripperSpec.finger_width
     finger_thickness: float = GripperSpec.finger_thickness
     block_z_tolerance: float = GripperSpec.block_z_tolerance
-    # grasp success
-    p_max: float = 0.95
-    occlusion_decay: float = 1.5
-    same_position_tol: float = 0.01
-    same_yaw_tol: float = 0.2
-    same_opening_tol: float = 0.015
-    same_occlusion_tol: float = 0.05
-    # colour attribute and its observation
-    obs_a: float = -0.5
-    obs_b: float = -0.02
-    hidden_part_red: float = 0.7
-    observed_red_threshold: float = 0.5
-    max_readings: int = 3
-    revealed_occlusion: float = 0.5
+    # grasp success: defaults are SuccessParams' (declared and explained there)
+    p_max: float = SuccessParams.p_max
+    occlusion_decay: float = SuccessParams.occlusion_decay
+    same_position_tol: float = SuccessParams.same_position_tol
+    same_yaw_tol: float = SuccessParams.same_yaw_tol
+    same_opening_tol: float = SuccessParams.same_opening_tol
+    same_occlusion_tol: float = SuccessParams.same_occlusion_tol
+    # colour attribute and its observation: defaults are AttributeParams'
+    obs_a: float = AttributeParams.obs_a
+    obs_b: float = AttributeParams.obs_b
+    hidden_part_red: float = AttributeParams.hidden_part_red
+    observed_red_threshold: float = AttributeParams.observed_red_threshold
+    max_readings: int = AttributeParams.max_readings
+    revealed_occlusion: float = AttributeParams.revealed_occlusion
     # an action that cannot apply in a state (nothing revealed to grasp) costs this much, so the
     # solver never prefers it to an equivalent real action
     invalid_action_penalty: float = 0.01

@@ -11,12 +11,14 @@ RockSample(7, 8) (POMCP 20.71, SARSOP ~21.4, DESPOT ~21 at 1 s per step).
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.planning.ppgi import PPGI, PolicyGraph
+from objcomp_replay.planning.ppgi.settings import PPGISettings
 from objcomp_replay.planning.problems.rocksample import (
     MOVES,
     RockSample,
@@ -34,15 +36,17 @@ LEAF_MODELS: dict[str, type[RockSample]] = {"none": RockSample, "rollout": RockS
                                             "exit": RockSampleExitLeaf, "mdp": RockSampleMDPLeaf}
 
 
-@dataclass(frozen=True)
-class PlannerSettings:
-    """PPGI parameters for online RockSample; ``time_budget_s`` per step (None: fixed iterations)."""
+# RockSample's discount in the literature the episodes are compared with (POMCP, DESPOT, SARSOP).
+STANDARD_DISCOUNT = 0.95
 
-    horizon: int = 20
-    width: int = 4
-    n_particles: int = 300
-    iterations: int = 10_000
-    time_budget_s: float | None = 1.0
+
+@dataclass(frozen=True)
+class RockSampleSettings:
+    """How an online RockSample episode plans: PPGI's own settings, held whole in ``ppgi`` (its
+    discount is the episode's too; ``time_budget_s`` is per step, None: fixed iterations), and
+    the two choices only this loop makes. No PPGI default is restated here."""
+
+    ppgi: PPGISettings = field(default_factory=lambda: PPGISettings(discount=STANDARD_DISCOUNT))
     warm_start: bool = True
     # What a plan counts beyond its horizon: nothing ("none"), the solver's generic random
     # rollouts ("rollout", PPGI's rollout_depth), driving east ("exit", RockSampleExitLeaf) or the
@@ -51,6 +55,15 @@ class PlannerSettings:
     # 14.61, exit 15.81; horizon 5 exit 13.21, mdp 17.11; the evaluation's choice is in
     # benchmarks/ppgi_bench.py (RS_SETTINGS).
     leaf: str = "none"
+
+    def solver(self) -> PPGISettings:
+        """The settings the planner is built from: ``ppgi``, without the generic estimate past the
+        horizon when the leaf is "none" (nothing is counted there)."""
+        return replace(self.ppgi, rollout_depth=0) if self.leaf == "none" else self.ppgi
+
+    def with_ppgi(self, **changes: Any) -> RockSampleSettings:
+        """These settings with some PPGI settings changed (e.g. ``time_budget_s``)."""
+        return replace(self, ppgi=replace(self.ppgi, **changes))
 
 
 @dataclass
@@ -96,17 +109,20 @@ class RockBelief:
             self.p_good[rock] = p * like_good / z if z > 0 else p
 
 
-def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfig = ROCKSAMPLE_7_8,
-                discount: float = 0.95, max_steps: int = 100, model: RockSample | None = None) -> EpisodeResult:
+def run_episode(settings: RockSampleSettings, seed: int, *, config: RockSampleConfig = ROCKSAMPLE_7_8,
+                max_steps: int = 100, model: RockSample | None = None) -> EpisodeResult:
     """One episode: the true rocks and all noise depend on ``seed`` only (plans on the budget also
-    depend on the clock). ``model``: one built before (its leaf tables kept across episodes);
-    it must be of the class ``settings.leaf`` names and have ``config``."""
+    depend on the clock). The return is discounted by ``settings.ppgi.discount``, the discount the
+    plans use. ``model``: one built before (its leaf tables kept across episodes); it must be of
+    the class ``settings.leaf`` names and have ``config``."""
     if settings.leaf not in LEAF_MODELS:
         raise InputError(f"leaf must be one of {sorted(LEAF_MODELS)}, got {settings.leaf!r}")
     if model is None:
         model = LEAF_MODELS[settings.leaf](config)
     elif type(model) is not LEAF_MODELS[settings.leaf] or model.config != config:
         raise InputError(f"model must be a {LEAF_MODELS[settings.leaf].__name__} of the episode's config")
+    solver = settings.solver()
+    discount = solver.discount
     if isinstance(model, RockSampleMDPLeaf):
         model.mdp_values(discount)  # the leaf's table: model set-up, not a plan's time
     env = np.random.default_rng([seed, 1])
@@ -117,12 +133,9 @@ def run_episode(settings: PlannerSettings, seed: int, *, config: RockSampleConfi
     res = EpisodeResult(0.0, 0)
     disc = 1.0
     for t in range(max_steps):
-        planner = PPGI(model, horizon=settings.horizon, width=settings.width,
-                       n_particles=settings.n_particles, iterations=settings.iterations,
-                       discount=discount, seed=seed * 1000 + t, time_budget_s=settings.time_budget_s,
-                       **({"rollout_depth": 0} if settings.leaf == "none" else {}))
+        planner = PPGI.from_settings(model, solver, seed=seed * 1000 + t)
         t0 = time.perf_counter()
-        graph = planner.plan(belief.particles(settings.n_particles, agent),
+        graph = planner.plan(belief.particles(solver.n_particles, agent),
                              warm_start=graph if settings.warm_start else None)
         res.plan_s.append(time.perf_counter() - t0)
         res.passes.append(graph.stats.iterations if graph.stats is not None else 0)
