@@ -11,6 +11,7 @@ import pytest
 from scipy import stats
 
 from objcomp_replay.cli import main
+from objcomp_replay.episode_rows import EPISODE_COLUMNS
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.reproduce.experiments import EXPERIMENTS, model_rows
@@ -123,6 +124,15 @@ def test_a_recording_without_ground_truth_draws_its_world_from_the_belief(tmp_pa
     assert r.steps >= 1 and len(r.actions) == r.steps
     rows = model_rows(str(path), ("best-segmentation",), 0, 2, 1)
     assert [row["run"] for row in rows] == [0, 1] and rows[0]["seed"] != rows[1]["seed"]
+    # the model rows are episode rows: the columns of the table simulate wrote for the initial
+    # scene, in its order and of its types, then the model protocol's own
+    sim = pd.read_parquet(out / "initial" / "episodes.parquet")
+    shared = [c for c in sim.columns if not c.startswith("time_")]
+    assert shared == list(EPISODE_COLUMNS)
+    model = pd.DataFrame(rows)
+    assert list(model.columns[:len(shared)]) == shared
+    assert model[shared].dtypes.to_dict() == sim[shared].dtypes.to_dict()
+    assert (model["successes"] + model["failures"] == model["moves"]).all()
 
 
 def test_reproduce_refuses_bad_options(tmp_path, capsys):

@@ -19,13 +19,14 @@ from __future__ import annotations
 
 import sys
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from objcomp_replay.episode_rows import Tally, episode_row
 from objcomp_replay.errors import InputError
 from objcomp_replay.execution import Backend, Job
 
@@ -165,7 +166,13 @@ def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, 
 
 def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
                max_steps: int) -> list[dict]:
-    """Every method's rollouts from one recording's first step (a worker's unit of work)."""
+    """Every method's rollouts from one recording's first step (a worker's unit of work).
+
+    A row is the episodes table's row (``episode_rows.episode_row``, the builder of ``simulate``'s
+    and ``index``'s rows: same columns, same meaning; ``mcap`` and ``rrd`` are empty, a model
+    episode has no recording of its own) followed by the model protocol's columns, ``recording``
+    naming the recording it started from.
+    """
     from objcomp_replay.belief.hallucination import hallucinate
     from objcomp_replay.episode.runner import step_workspace
     from objcomp_replay.planning.manipulation.config import PlannerConfig
@@ -189,12 +196,14 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
         s = int(np.random.SeedSequence([seed, config.scene_index, run]).generate_state(1)[0] >> 1)
         for method in methods:
             r = rollout(scene, method, planner, s, max_steps)
-            rows.append({
-                "episode": f"{Path(path).stem}_model_{method}_r{run}", "recording": Path(path).name,
-                "task": config.task, "suite": config.suite, "scene": config.scene_index,
-                "method": method, "run": run, "seed": s, "reward": r.reward, "steps": r.steps,
+            tally = Tally(reward=r.reward, steps=r.steps, successes=r.successes, failures=r.failures,
+                          occluders_removed=r.occluders_removed)
+            row = episode_row(f"{Path(path).stem}_model_{method}_r{run}",
+                              replace(config, method=method, seed=s), tally,
+                              stop_reason=r.stop_reason, mcap="")
+            rows.append(row | {
+                "recording": Path(path).name, "run": run,
                 "moves": len(r.rewards),  # grasps executed; steps also counts a final stop
-                "stop_reason": r.stop_reason, "occluders_removed": r.occluders_removed,
                 "revealed_grasps": r.revealed_grasps, "filter_misses": r.filter_misses,
                 "actions": " | ".join(r.actions), "truth_source": scene.truth_source,
                 "truth_agreement": truth.agreement if truth else float("nan"),

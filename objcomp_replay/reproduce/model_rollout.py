@@ -70,6 +70,8 @@ class Rollout:
     stop_reason: str = ""
     actions: list[str] = field(default_factory=list)
     rewards: list[float] = field(default_factory=list)
+    successes: int = 0  # moves that moved an object (the model moves one per grasp at most)
+    failures: int = 0  # moves that moved nothing
     occluders_removed: int = 0  # successful moves into the green box
     revealed_grasps: int = 0  # successful grasps of a revealed hidden object
     filter_misses: int = 0  # steps where no particle predicted the real observation
@@ -189,6 +191,8 @@ def rollout(scene: ModelScene, method: str, config: PlannerConfig, seed: int,
         out.rewards.append(r)
         out.steps += 1
         moved = wm.decode_observation(obs)[0]
+        out.successes += int(moved != -1)
+        out.failures += int(moved == -1)
         if moved != -1 and a.destination == "green_box":
             out.occluders_removed += 1
         if a.kind == GRASP_REVEALED and moved != -1:
