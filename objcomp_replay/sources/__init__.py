@@ -8,6 +8,7 @@ from, for the one step loop (``episode.loop.run_loop``).
 ``sources.osd``         the OSD / mOSD PNG frames (real Kinect v1 data with object labels)
 ``sources.outcomes``    outcomes of a recorded session: the sidecar's rows, or none
 ``sources.importer``    a frame source + an outcome source -> an episode MCAP (every import)
+``sources.recorded``    what recorded sources share: no sim state, the walk over indexed frames
 =====================  ======================================================================
 
 Nothing is imported here eagerly: importing a real session must not load the simulator, and the

@@ -31,7 +31,8 @@ import numpy as np
 from objcomp_replay.bags.camera_pose import validate_rigid
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import Frame, Workspace
+from objcomp_replay.sources.recorded import IndexedFrames
+from objcomp_replay.types import Frame
 
 if TYPE_CHECKING:
     from objcomp_replay.sources.importer import ImportResult
@@ -141,8 +142,9 @@ def read_mask(path: Path, shape: tuple[int, int]) -> np.ndarray:
 
 
 @dataclass
-class FolderFrames:
-    """The frames of a PNG folder, in stem order (see the module doc)."""
+class FolderFrames(IndexedFrames):
+    """The frames of a PNG folder, in stem order (see the module doc); ``next_frame`` walks them
+    (``IndexedFrames``)."""
 
     root: Path
     camera: FolderCamera
@@ -150,8 +152,6 @@ class FolderFrames:
     masks_dir: Path | None = None
     dropped: dict[str, int] = field(default_factory=dict)
     all_stems: list[str] = field(default_factory=list)  # every colour image (stamps index these)
-    stage: str = "read"
-    _next: int = 0
 
     @classmethod
     def open(cls, root: Path | str, *, masks: Path | str | None = None,
@@ -245,18 +245,6 @@ class FolderFrames:
                      K=self.camera.K.copy(), T_world_camera=None if self.camera.camera_pose is None
                      else self.camera.camera_pose.copy(), stamp=self.stamp(i), masks=masks)
 
-    def next_frame(self) -> Frame | None:
-        if self._next >= self.n_frames:
-            return None
-        frame = self.load(self._next)
-        self._next += 1
-        return frame
-
-    def state(self) -> np.ndarray | None:
-        return None
-
-    def workspace(self) -> Workspace | None:
-        return None  # from each percept, like every real session (episode.step)
 
 
 def find_outcomes(root: Path) -> Path | None:

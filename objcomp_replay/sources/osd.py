@@ -19,7 +19,8 @@ import numpy as np
 
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import Frame, Workspace
+from objcomp_replay.sources.recorded import IndexedFrames
+from objcomp_replay.types import Frame
 
 #: Kinect v1 intrinsics of the OSD frames (dataset README).
 OSD_K = np.array([[525.0, 0.0, 319.5], [0.0, 525.0, 239.5], [0.0, 0.0, 1.0]])
@@ -67,10 +68,9 @@ def load_osd_parts(directory: str | Path, name: str) -> np.ndarray:
     return raw.astype(np.int32)
 
 
-class OsdFrames:
-    """OSD frames as a frame source: ``names`` in order, one step each (timed as ``read``)."""
-
-    stage = "read"
+class OsdFrames(IndexedFrames):
+    """OSD frames as a frame source: ``names`` in order, one step each (timed as ``read``;
+    ``next_frame`` is ``IndexedFrames``')."""
 
     def __init__(self, directory: str | Path, names: list[str] | None = None, *,
                  part_masks: bool = False) -> None:
@@ -84,7 +84,6 @@ class OsdFrames:
             raise InputError(f"{self.directory}: no OSD frames (<name>_rgb.png, "
                              "_depth_mm.png, _label_obj.png)")
         self.part_masks = part_masks
-        self._next = 0
 
     @property
     def n_frames(self) -> int:
@@ -106,15 +105,3 @@ class OsdFrames:
             frame.masks = load_osd_parts(self.directory, name)
         return frame
 
-    def next_frame(self) -> Frame | None:
-        if self._next >= self.n_frames:
-            return None
-        frame = self.load(self._next)
-        self._next += 1
-        return frame
-
-    def state(self) -> np.ndarray | None:
-        return None
-
-    def workspace(self) -> Workspace | None:
-        return None

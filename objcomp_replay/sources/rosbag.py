@@ -20,10 +20,11 @@ from objcomp_replay.bags.reader import BagSource, bag_kind
 from objcomp_replay.depth_codec import quantise_depth
 from objcomp_replay.errors import InputError
 from objcomp_replay.sources.folder import read_mask
-from objcomp_replay.types import Frame, Workspace
+from objcomp_replay.sources.recorded import RecordedFrames
+from objcomp_replay.types import Frame
 
 
-class BagFrames:
+class BagFrames(RecordedFrames):
     """The planned frames of an open bag (``bags.frames.plan_frames``), in time order."""
 
     stage = "decode"
@@ -66,12 +67,6 @@ class BagFrames:
         if self.masks is not None:
             frame.masks = read_mask(self.masks[self.current.index], frame.shape)
         return frame
-
-    def state(self) -> np.ndarray | None:
-        return None
-
-    def workspace(self) -> Workspace | None:
-        return None  # a real session's workspace comes from each percept (episode.step)
 
 
 class Ros1BagFrames(BagFrames):
