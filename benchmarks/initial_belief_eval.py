@@ -36,7 +36,7 @@ from sklearn.metrics import roc_auc_score
 
 from objcomp_replay.bags.ground_truth import patch_truth, score_belief
 from objcomp_replay.belief import MCMCParams, estimate_belief
-from objcomp_replay.episode.runner import capture
+from objcomp_replay.sources.sim import capture
 from objcomp_replay.perception import perceive
 from objcomp_replay.perception.candidates import groups_of
 from objcomp_replay.perception.config import PerceptionConfig

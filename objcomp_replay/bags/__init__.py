@@ -13,12 +13,11 @@ Public entry points::
 from objcomp_replay.bags.camera_pose import load_camera_pose
 from objcomp_replay.bags.frames import DEFAULT_TOLERANCE_S, BagFrame, FrameTopics, read_frames
 from objcomp_replay.bags.ground_truth import BeliefScore, PatchTruth, patch_truth, score_belief
-from objcomp_replay.bags.importer import (ImportOptions, ImportResult, import_bag, is_real_session,
-                                         real_workspace)
+from objcomp_replay.bags.importer import ImportOptions, ImportResult, import_bag
 from objcomp_replay.bags.reader import BagSource, TopicInfo
 from objcomp_replay.bags.sidecar import SidecarGrasp, load_sidecar
 
 __all__ = ["DEFAULT_TOLERANCE_S", "BagFrame", "BagSource", "BeliefScore", "FrameTopics",
            "ImportOptions", "ImportResult", "PatchTruth", "SidecarGrasp", "TopicInfo",
-           "import_bag", "is_real_session", "load_camera_pose", "load_sidecar", "patch_truth", "read_frames",
-           "real_workspace", "score_belief"]
+           "import_bag", "load_camera_pose", "load_sidecar", "patch_truth", "read_frames",
+           "score_belief"]

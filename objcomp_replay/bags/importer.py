@@ -19,12 +19,10 @@ import numpy as np
 from objcomp_replay.bags.frames import DEFAULT_TOLERANCE_S, FrameTopics, plan_frames
 from objcomp_replay.bags.reader import BagSource
 from objcomp_replay.bags.sidecar import SidecarGrasp, assign_steps
-from objcomp_replay.episode.step import is_real_session, real_workspace
 from objcomp_replay.sources.importer import ImportResult, check_out, import_episode, real_config
 from objcomp_replay.types import EpisodeConfig
 
-__all__ = ["ImportOptions", "ImportResult", "import_bag", "is_real_session", "make_real_config",
-           "real_workspace"]  # is_real_session/real_workspace live in episode.step (re-exported)
+__all__ = ["ImportOptions", "ImportResult", "import_bag", "make_real_config"]
 
 
 @dataclass(frozen=True)

@@ -174,7 +174,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
     naming the recording it started from.
     """
     from objcomp_replay.belief.hallucination import hallucinate
-    from objcomp_replay.episode.runner import step_workspace
+    from objcomp_replay.episode.step import step_workspace
     from objcomp_replay.planning.manipulation.config import PlannerConfig
     from objcomp_replay.replay.reader import EpisodeReader
     from objcomp_replay.reproduce.ground_truth import true_scene
