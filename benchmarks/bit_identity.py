@@ -38,7 +38,13 @@ def record(out: Path, bag: Path | None) -> None:
     for task in ("search", "clearing"):
         _cli("simulate", "--task", task, "--method", "all", "--scenes", "1", "--seed", "0",
              "--max-steps", "3", "--out", str(out / task), "--quiet")
-    episodes = list(SAMPLES) + [out / "search" / "search_pomdp-hallucination_search-v1_000_s0.mcap"]
+    # simulate names an episode after its suite (search-v1 before the suites were split, search-v2
+    # since), so the fresh hallucination episode is found by its method and scene, not its suite
+    fresh = sorted((out / "search").glob("search_pomdp-hallucination_*_000_s0.mcap"))
+    if len(fresh) != 1:
+        raise SystemExit(f"bit_identity: expected one search_pomdp-hallucination_*_000_s0.mcap in "
+                         f"{out / 'search'}, found {len(fresh)}")
+    episodes = list(SAMPLES) + fresh
     if bag is not None:
         imported = out / "bag" / "ros1.mcap"
         _cli("import-bag", str(bag), *TOPICS, "--out", str(imported), "--samples", "400",
