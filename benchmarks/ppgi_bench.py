@@ -30,6 +30,7 @@ machine: read them as rough; CPU seconds are given where they matter.
 from __future__ import annotations
 
 import argparse
+import atexit
 import contextlib
 import dataclasses
 import importlib
@@ -37,6 +38,7 @@ import io
 import json
 import math
 import random
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -108,6 +110,7 @@ def previous_solver() -> PreviousSolver:
     """
     root = Path(__file__).resolve().parents[1]
     tmp = Path(tempfile.mkdtemp(prefix="ppgi_previous_"))
+    atexit.register(shutil.rmtree, tmp, True)  # imported modules stay loaded; the files can go
     pkg = tmp / "_ppgi_previous"
     pkg.mkdir()
     for name, path in PREVIOUS_FILES.items():
