@@ -185,7 +185,12 @@ def test_budget_is_honoured_on_a_slow_model_and_replays_exactly():
     # the recorded pass count re-runs without a clock to the identical graph
     again = planner.fixed(g.stats.iterations, g.stats.pass_share, g.stats.eval_repeats).plan(parts)
     assert graph_signature(again) == graph_signature(g)
-    assert again.value == g.value and again.action_values == g.action_values
+    assert again.action_values == g.action_values
+    # the value is the fresh final estimate when the budget left room for it (almost always);
+    # else the kept one, and the replay's (which has no clock) is then the fresh one
+    assert again.stats.final_evaluated
+    if g.stats.final_evaluated:
+        assert again.value == g.value
     assert not again.stats.stopped_by_budget and again.stats.iterations == g.stats.iterations
 
 

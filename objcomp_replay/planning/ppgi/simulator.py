@@ -18,8 +18,9 @@ random numbers, as the problems in ``planning.problems`` do):
 * ``step(state, action, rng)``: one call per particle.
 
 Every model call is timed (``CallClock``): a plan on a time budget sizes its passes from these
-timings, and a deadline is checked before every call, so no pass outlives the budget by more than
-one model call.
+timings, and a deadline is checked before every call: a call that the timings so far predict to
+end after the deadline is not started, so a pass outlives the budget only by a call's
+misprediction (a machine that slows down mid-plan), not by a whole call.
 """
 
 from __future__ import annotations
@@ -38,6 +39,9 @@ from objcomp_replay.planning.ppgi.code_table import CodeTable
 
 # states per model call of the grouped paths (step_batch / step) while a deadline is set
 _CHUNK = 1024
+# timed calls before a call's cost is predicted from them (CallClock's fit needs a few): until
+# then only a passed deadline stops a call
+_PREDICT_AFTER = 3
 # states between two looks at the clock in the Python loops over states (leaf memo look-ups)
 _LOOKUP_CHUNK = 4096
 
@@ -222,6 +226,19 @@ class Simulator:
         return values
 
     # ------------------------------------------------------------------- steps
+    def _check_time(self, n: int) -> None:
+        """Raise OutOfTime when a model call on ``n`` states, priced by the calls timed so far,
+        would end after the deadline (plainly: when the deadline has passed, before any timing)."""
+        if self.deadline is None:
+            return
+        now = time.perf_counter()
+        if now > self.deadline:
+            raise OutOfTime
+        if self.clock.calls >= _PREDICT_AFTER:
+            per_call, per_step = self.clock.coefficients()
+            if now + per_call + per_step * n > self.deadline:
+                raise OutOfTime
+
     def step(self, S: np.ndarray, acts: np.ndarray, rng: np.random.Generator, intern: bool = True
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Step particle i with action index ``acts[i]``: (next states, obs codes, rewards, terminals).
@@ -233,9 +250,8 @@ class Simulator:
         n = int(acts.size)
         if n == 0:
             return S[:0], np.zeros(0, np.int64), np.zeros(0), np.zeros(0, bool)
-        if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise OutOfTime
         if self.array:  # the model takes per-particle actions: one call, no grouping
+            self._check_time(n)
             self.particle_steps += n
             t_call = time.perf_counter()
             ns, obs, rew, term = self.model.step_array(S, acts, rng)
@@ -256,8 +272,6 @@ class Simulator:
         term = np.empty(n, bool)
         for g in range(bounds.size - 1):
             sel = order[bounds[g]:bounds[g + 1]]
-            if g and self.deadline is not None and time.perf_counter() > self.deadline:
-                raise OutOfTime
             ns, c, r, t = self._step_group(S[sel], int(sa[bounds[g]]), rng, intern)
             NS[sel], codes[sel], rew[sel], term[sel] = ns, c, r, t
         return NS, codes, rew, term
@@ -272,11 +286,10 @@ class Simulator:
             # in order, as every problem here does: Generator draws of n1 then n2 equal one of n1 + n2.
             parts = []
             for lo in range(0, n, _CHUNK):
-                if lo and time.perf_counter() > self.deadline:
-                    raise OutOfTime
                 parts.append(self._step_group(S[lo:lo + _CHUNK], ai, rng, intern))
             return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts]),
                     np.concatenate([q[2] for q in parts]), np.concatenate([q[3] for q in parts]))
+        self._check_time(n)  # before every call (each chunk of a large group is one)
         self.particle_steps += n
         action = self.actions[ai]
         t = time.perf_counter()

@@ -81,6 +81,12 @@ _START_SHARE = 0.25
 # A pass is sized to fit when its predicted time exceeds this share of the time left: the
 # prediction ignores terminations (an upper bound) but prices calls from a few dozen timed ones.
 _FIT_MARGIN = 0.5
+# The time kept free for the final evaluation, as a multiple of the initial one's: the final
+# evaluation's calls are not started when predicted to end past the budget (simulator.py), so a
+# reserve that a loaded machine outgrows leaves the plan with its last (biased) estimate instead
+# of a fresh one (stats.final_evaluated False). 1.2 left 1 of 8 budgeted Tiger plans (test_ppgi_solver's
+# slow model, 0.5 s) without it on a loaded 2-core machine; 1.5 costs a pass 0.3 evaluations.
+_FINAL_RESERVE = 1.5
 # Every value estimate of a budgeted plan is one forward pass (not EVAL_REPEATS) when the
 # estimates at full repeats would take more than this share of the budget.
 _EVAL_SHARE = 0.5
@@ -356,7 +362,7 @@ class PPGI:
             return run.result(self, best_layers, math.nan, {}, stopped=True, setup=False)
         eval_s = time.perf_counter() - t_eval
         # what the final evaluation will cost, kept free at the end of the budget
-        reserve = 1.2 * eval_s
+        reserve = _FINAL_RESERVE * eval_s
         share = self.pass_share
         if share is None:
             share = 1.0 if hard is None else self._fitted_share(sim, best_layers, best_beliefs,

@@ -134,9 +134,9 @@ def run_episode(settings: RockSampleSettings, seed: int, *, config: RockSampleCo
     disc = 1.0
     for t in range(max_steps):
         planner = PPGI.from_settings(model, solver, seed=seed * 1000 + t)
+        particles = belief.particles(solver.n_particles, agent)  # plan_s times plan() alone
         t0 = time.perf_counter()
-        graph = planner.plan(belief.particles(solver.n_particles, agent),
-                             warm_start=graph if settings.warm_start else None)
+        graph = planner.plan(particles, warm_start=graph if settings.warm_start else None)
         res.plan_s.append(time.perf_counter() - t0)
         res.passes.append(graph.stats.iterations if graph.stats is not None else 0)
         action = str(graph.action)
