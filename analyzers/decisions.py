@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from analyzers.rewards import method_order
+from analyzers.order import method_order
 from objcomp_replay.errors import InputError
 
 REQUIRED_CF_COLUMNS = ("step", "method", "action", "value", "stop", "agrees")

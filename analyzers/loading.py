@@ -15,8 +15,8 @@ import pyarrow.parquet as pq
 
 from analyzers.decisions import REQUIRED_CF_COLUMNS
 from analyzers.rewards import REQUIRED_EPISODE_COLUMNS
-from analyzers.timing import step_timing_rows
 from objcomp_replay.errors import InputError
+from objcomp_replay.replay.query import step_timing_rows
 
 EPISODES_TABLE = "episodes.parquet"
 BRANCHES_TABLE = "branches.parquet"

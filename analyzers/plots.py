@@ -18,7 +18,7 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from analyzers.rewards import method_order
+from analyzers.order import method_order
 from objcomp_replay.colours import method_hex
 
 # stages in greens (compute) and purples (simulator, recorder): never a method's colour, which are

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from analyzers.order import method_order
 from objcomp_replay.errors import InputError
 
 REQUIRED_EPISODE_COLUMNS = ("task", "method", "reward")
@@ -25,21 +26,6 @@ def paper_order() -> tuple[str, ...]:
     from objcomp_replay.methods import names
 
     return tuple(names())
-
-
-def method_order(methods: list[str] | pd.Index | np.ndarray) -> list[str]:
-    """The methods present, in the registry's order (``objcomp_replay.methods``: the paper's,
-    simplest first, then plugins by the ``order`` they declare); InputError for a name the
-    registry does not know.
-
-    The order is also the one-sided hypothesis of the paper: each method should beat those before it.
-    """
-    from objcomp_replay.methods import get, names
-
-    present = list(dict.fromkeys(str(m) for m in methods))
-    for m in present:
-        get(m)
-    return [m for m in names() if m in present]
 
 
 def check_episode_table(table: pd.DataFrame) -> None:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from analyzers.rewards import method_order
+from analyzers.order import method_order
 
 
 def scene_columns(table: pd.DataFrame) -> list[str]:

@@ -19,7 +19,8 @@ import pandas as pd
 import scikit_posthocs as sp
 from scipy import stats
 
-from analyzers.rewards import check_episode_table, method_order
+from analyzers.order import method_order
+from analyzers.rewards import check_episode_table
 from analyzers.scenes import scene_groups
 
 

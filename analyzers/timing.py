@@ -1,34 +1,21 @@
 """Running time per step and stage, the data of the paper's fig:running_times.
 
 Episode tables hold only per-episode averages; the per-step picture needs the timings every
-StepRecord carries, so these helpers take records (from a reader) or rows already extracted.
+StepRecord carries; the rows come from ``replay.query.step_timing_rows`` (the query API's
+``timings`` table), these helpers summarise them.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-
 import pandas as pd
 
-from analyzers.rewards import method_order
+from analyzers.order import method_order
 from objcomp_replay.errors import InputError
-from objcomp_replay.types import StepRecord
 
 # The paper splits a step into pre-processing, segmentation, belief and solver; ours are named
 # after the loop's stages. Render/execute/record are the simulator's and the recorder's cost.
 COMPUTE_STAGES = ("perceive", "belief", "decide")
 ALL_STAGES = ("render", "perceive", "belief", "decide", "execute", "record")
-
-
-def step_timing_rows(records: Iterable[StepRecord], *, episode: str, method: str
-                     ) -> list[dict[str, object]]:
-    """Long-form rows (episode, method, step, stage, seconds) of one episode's records."""
-    rows: list[dict[str, object]] = []
-    for rec in records:
-        for stage, seconds in sorted(rec.timings.items()):
-            rows.append({"episode": episode, "method": method, "step": int(rec.step),
-                         "stage": stage, "seconds": float(seconds)})
-    return rows
 
 
 def mean_step_timings(long: pd.DataFrame, stages: tuple[str, ...] = COMPUTE_STAGES

@@ -95,8 +95,9 @@ class Frames:
 
     def __init__(self, learn_dir: Path, cfg) -> None:
         from objcomp_replay.perception import segment_frame
-        from objcomp_replay.perception.osd import load_osd_frame, osd_frame_names
-        from objcomp_replay.perception.training import collect_real_pairs, frame_folds
+        from objcomp_replay.sources.osd import load_osd_frame, osd_frame_names
+        from objcomp_replay.evaluation.training_pairs import collect_real_pairs
+        from objcomp_replay.perception.training import frame_folds
 
         self.names = tuple(osd_frame_names(learn_dir))
         test = [n for n in self.names if n.startswith("test")]

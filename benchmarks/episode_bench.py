@@ -16,7 +16,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from objcomp_replay.episode.runner import make_config, run_episode
+from objcomp_replay.sim.runner import make_config, run_episode
 from objcomp_replay.methods import builtin_names
 
 METHODS = tuple(builtin_names())  # the paper's four

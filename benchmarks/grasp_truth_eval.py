@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from objcomp_replay.bags.ground_truth import patch_truth
+from objcomp_replay.evaluation.labels import patch_truth
 from objcomp_replay.replay.reader import EpisodeReader
 
 OUT = Path(__file__).resolve().parent / "results" / "grasp_truth_eval.json"

@@ -11,7 +11,7 @@ before issue 11). Printed and written to benchmarks/results/initial_belief_eval.
   probability of the most likely one, the entropy of the composition distribution (nats);
 - graph recall: share of truly same-object evaluated patch pairs that lie inside one candidate
   group (a pair split across groups can never be joined by the belief), groups, largest group;
-- belief quality (bags.ground_truth.score_belief): mass on the true composition, pairwise Brier
+- belief quality (evaluation.labels.score_belief): mass on the true composition, pairwise Brier
   of the same-object marginals, whether the most likely composition is the true one, seconds;
 - search-v2 only, hallucination (graph on): per hypothesis, ``hidden_prob`` against whether a
   hidden object (the suite's annotation: < 10 % of its own pixels visible) lies behind it, i.e. at
@@ -34,9 +34,9 @@ from pathlib import Path
 import numpy as np
 from sklearn.metrics import roc_auc_score
 
-from objcomp_replay.bags.ground_truth import patch_truth, score_belief
+from objcomp_replay.evaluation.labels import patch_truth, score_belief
 from objcomp_replay.belief import MCMCParams, estimate_belief
-from objcomp_replay.episode.runner import capture
+from objcomp_replay.sim.sources import capture
 from objcomp_replay.perception import perceive
 from objcomp_replay.perception.candidates import groups_of
 from objcomp_replay.perception.config import PerceptionConfig
@@ -50,7 +50,7 @@ PAPER_ML_PROB = 0.271
 
 
 def _truth_labels(gt_body: np.ndarray) -> np.ndarray:
-    """Ground-truth object labels with 0 = unlabelled, as bags.ground_truth expects."""
+    """Ground-truth object labels with 0 = unlabelled, as evaluation.labels expects."""
     return np.where(gt_body >= 0, gt_body + 1, 0)
 
 

@@ -58,7 +58,7 @@ def _trace(mcap: Path) -> list[tuple]:
 def one_episode(args: tuple) -> dict:
     """The same episode from the stored state and from the perturbed one (a worker's job)."""
     config, um, out = args
-    from objcomp_replay.episode.runner import run_episode
+    from objcomp_replay.sim.runner import run_episode
     from objcomp_replay.sim import load_scene
     from objcomp_replay.sim.settled import stored_scene
 

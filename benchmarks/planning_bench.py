@@ -34,7 +34,7 @@ from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_tab
 from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
 from objcomp_replay.planning.manipulation.synthetic import make_percept, pile
-from objcomp_replay.sim.grasp_trials import planner_grasp_trials
+from objcomp_replay.evaluation.grasp_trials import planner_grasp_trials
 from objcomp_replay.methods import builtin_names
 from objcomp_replay.types import TASKS, Workspace
 

@@ -75,8 +75,8 @@ def shipped_real_settings(cfg):
 
 def fold_models(learn_dir: Path, names: tuple[str, ...], cfg) -> dict[str, object]:
     """Model for each learn frame, trained without that frame's fold."""
-    from objcomp_replay.perception.training import (collect_real_pairs, cross_validated_predictions,
-                                                   frame_folds)
+    from objcomp_replay.evaluation.training_pairs import collect_real_pairs
+    from objcomp_replay.perception.training import cross_validated_predictions, frame_folds
 
     data = collect_real_pairs(learn_dir, names, cfg)
     _, models = cross_validated_predictions(data, shipped_real_settings(cfg), N_FOLDS)
@@ -86,9 +86,9 @@ def fold_models(learn_dir: Path, names: tuple[str, ...], cfg) -> dict[str, objec
 
 def frame_row(percept, seg, belief, labels: np.ndarray) -> tuple[dict, dict]:
     """(figures of one frame, its pairs for pooling)."""
-    from objcomp_replay.bags import patch_truth as bag_truth
-    from objcomp_replay.bags import score_belief
-    from objcomp_replay.bags.ground_truth import evaluated_pairs
+    from objcomp_replay.evaluation.labels import patch_truth as bag_truth
+    from objcomp_replay.evaluation.labels import score_belief
+    from objcomp_replay.evaluation.labels import evaluated_pairs
     from objcomp_replay.perception.metrics import (composition_label_image, expected_osd_scores,
                                                    osd_scores, pair_labels, patch_truth)
 
@@ -165,7 +165,7 @@ def run_set(set_name: str, pipeline: str, frames: list, params, seed: int,
 
 
 def summarise(rows: list[dict], pooled: dict) -> dict:
-    from objcomp_replay.bags.ground_truth import reliability
+    from objcomp_replay.evaluation.labels import reliability
     from objcomp_replay.perception.metrics import probability_quality
 
     def mean(key: str) -> float:

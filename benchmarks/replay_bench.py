@@ -27,7 +27,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from objcomp_replay.episode.runner import make_config, run_episode  # noqa: E402
+from objcomp_replay.sim.runner import make_config, run_episode  # noqa: E402
 from objcomp_replay.replay.counterfactual import counterfactual_episode, step_rows  # noqa: E402
 from objcomp_replay.replay.reader import EpisodeReader  # noqa: E402
 from objcomp_replay.replay.verify import verify_episode  # noqa: E402

@@ -5,7 +5,7 @@ instance, started here with this machine's cores, no dashboard):
   - warm the workers (Ray: start the actors and wait until warm; then one untimed episode per
     worker so imports, pair models and numba kernels are loaded everywhere);
   - episodes per minute: a batch of small episodes (default 4 search episodes, one per method,
-    2 steps, 320x240, MCAP only) through ``episode.batch.run_batch``;
+    2 steps, 320x240, MCAP only) through ``sim.batch.run_batch``;
   - replays per minute: ``verify`` (perception included) of that batch's recordings through
     ``replay.parallel.verify_many``.
 Ray's fixed overhead: ``ray.init`` start-up; actor start-up to warm; per-task latency of an empty
@@ -36,8 +36,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from objcomp_replay.episode.batch import run_batch  # noqa: E402
-from objcomp_replay.episode.runner import make_config, run_episode  # noqa: E402
+from objcomp_replay.sim.batch import run_batch  # noqa: E402
+from objcomp_replay.sim.runner import make_config, run_episode  # noqa: E402
 from objcomp_replay.execution import Job, LocalBackend, run_jobs  # noqa: E402
 from objcomp_replay.execution.ray_backend import RayBackend, import_ray  # noqa: E402
 from objcomp_replay.replay.parallel import episode_paths, verify_many  # noqa: E402

@@ -19,7 +19,7 @@ import numpy as np
 import pybullet as p
 
 from objcomp_replay.sim import CameraConfig, ObjectSpec, SceneSpec, SimWorld, load_suite
-from objcomp_replay.sim.grasping import ground_truth_grasp
+from objcomp_replay.evaluation.grasp_trials import ground_truth_grasp
 
 RESULTS = Path(__file__).resolve().parent / "results"
 

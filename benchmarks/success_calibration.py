@@ -36,7 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from clearing_mechanism import wilson  # noqa: E402
 from grasp_truth_eval import grasp_class  # noqa: E402
 
-from objcomp_replay.bags.ground_truth import patch_truth  # noqa: E402
+from objcomp_replay.evaluation.labels import patch_truth  # noqa: E402
 from objcomp_replay.replay.reader import EpisodeReader  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "results" / "success_calibration.json"

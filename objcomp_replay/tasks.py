@@ -3,7 +3,7 @@ when an episode is over.
 
 This is the one place to change a task's rules: the planner reads ``destinations``
 (``planning.manipulation.pomdp_model``), the simulated loop reads ``reward``, ``over_before_deciding`` and ``finished``
-(``episode.runner``). A leaf module (it imports only
+(``sim.runner``). A leaf module (it imports only
 ``types`` and ``errors``) so every stage may use it. See docs/architecture.md ("Adding a task").
 
 Rewards look at the world after the move, not at the intended destination: an object that was

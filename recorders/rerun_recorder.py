@@ -20,14 +20,13 @@ import numpy as np
 import rerun as rr
 
 from objcomp_replay import types as T
-from objcomp_replay.perception.geometry import backproject
 from objcomp_replay.colours import palette, stable_object_ids
 from objcomp_replay.errors import InputError
 from recorders import rerun_blueprint as bp
 from recorders import rerun_panels as panels
 from recorders.lineage import Lineage, recording_id
 from objcomp_replay.depth_codec import depth_to_mm
-from objcomp_replay.perception.overlay import pixel_centroids
+from objcomp_replay.pixels import backproject, pixel_centroids
 
 APPLICATION_ID = "objcomp-replay"
 CHOSEN_COLOUR = panels.CHOSEN_COLOUR

@@ -252,7 +252,7 @@ SMALL_PLANNER = PlannerConfig(horizon=3, width=3, n_particles=60, iterations=4)
 def record_episode(out_dir: Path, task: str, method: str, *, max_steps: int = 3, scene: int = 0,
                    seed: int = 0, rrd: bool = False) -> Path:
     """Simulate and record one small episode (320x240); returns its MCAP path."""
-    from objcomp_replay.episode.runner import make_config, run_episode
+    from objcomp_replay.sim.runner import make_config, run_episode
 
     config = make_config(task, method, scene, seed, max_steps=max_steps, width=320, height=240,
                          mcmc=SMALL_MCMC, planner=SMALL_PLANNER)

@@ -8,7 +8,8 @@ import pytest
 from scipy import stats
 
 from analyzers.decisions import agreement_matrix, disagreements, finished_early
-from analyzers.rewards import mean_ci, method_order, reward_summary
+from analyzers.order import method_order
+from analyzers.rewards import mean_ci, reward_summary
 from analyzers.significance import kruskal_conover, mann_whitney_one_sided, significance_tests
 from analyzers.timing import mean_step_timings
 from objcomp_replay.errors import InputError

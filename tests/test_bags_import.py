@@ -10,10 +10,11 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from objcomp_replay.bags import (FrameTopics, ImportOptions, import_bag, load_sidecar,
-                                 read_frames, real_workspace)
+from objcomp_replay.bags import FrameTopics, load_sidecar, read_frames
 from objcomp_replay.bags.writer import BagLayout, write_rgbd_bag
 from objcomp_replay.cli import main
+from objcomp_replay.episode.step import real_workspace
+from objcomp_replay.sources.bag_import import ImportOptions, import_bag
 from objcomp_replay.depth_codec import depth_to_mm
 from objcomp_replay.seeding import stage_seed
 
@@ -213,7 +214,7 @@ def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
         shared_data: Path, tmp_path: Path) -> None:
     """Hidden-object probabilities depend on the workspace; a replay must rebuild the same one
     from the recorded percept (``step_workspace``), while the sim default box would differ."""
-    from objcomp_replay.episode.runner import step_workspace
+    from objcomp_replay.episode.step import step_workspace
     from objcomp_replay.replay.verify import verify_record
     from objcomp_replay.types import Workspace
 
@@ -234,6 +235,6 @@ def test_hallucination_on_a_real_session_replays_with_the_recorded_workspace(
 def test_episodes_table_name_is_the_one_simulate_and_compare_use() -> None:
     from analyzers.loading import EPISODES_TABLE as compare_name
     from objcomp_replay.sources.importer import EPISODES_TABLE  # every import writes this table
-    from objcomp_replay.episode.batch import EPISODES_TABLE as simulate_name
+    from objcomp_replay.sim.batch import EPISODES_TABLE as simulate_name
 
     assert EPISODES_TABLE == simulate_name == compare_name

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from objcomp_replay.bags import load_camera_pose, load_sidecar, patch_truth, score_belief
-from objcomp_replay.bags.ground_truth import PatchTruth, canonical
+from objcomp_replay.bags import load_camera_pose, load_sidecar
+from objcomp_replay.evaluation.labels import patch_truth, score_belief
+from objcomp_replay.evaluation.labels import PatchTruth, canonical
 from objcomp_replay.bags.sidecar import MOVED_AUTO, assign_steps
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import Belief
@@ -181,7 +182,7 @@ def test_score_of_a_belief_against_known_truth() -> None:
 
 
 def test_group_scores_and_reliability() -> None:
-    from objcomp_replay.bags.ground_truth import evaluated_pairs, reliability
+    from objcomp_replay.evaluation.labels import evaluated_pairs, reliability
 
     # groups {0,1,2} and {3,4}; truth: {0,1},{2} and {3,4}
     truth = PatchTruth(majority=np.array([4, 4, 2, 7, 7]), share=np.ones(5))

@@ -86,8 +86,8 @@ def test_real_frame_setting_is_the_one_the_model_card_records() -> None:
 def test_imports_record_the_real_frame_scale_where_the_real_model_scores(monkeypatch) -> None:
     from pathlib import Path
 
-    from objcomp_replay.bags import FrameTopics, ImportOptions
-    from objcomp_replay.bags.importer import make_real_config
+    from objcomp_replay.bags import FrameTopics
+    from objcomp_replay.sources.bag_import import ImportOptions, make_real_config
     from objcomp_replay.belief import params as belief_params
 
     # a value other than 1 so that the wiring, not the default, is what the test sees

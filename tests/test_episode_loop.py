@@ -10,8 +10,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from objcomp_replay.episode.batch import run_batch, summarise
-from objcomp_replay.episode.runner import make_config, moved_points, run_episode
+from objcomp_replay.sim.batch import run_batch, summarise
+from objcomp_replay.episode.step import moved_points
+from objcomp_replay.sim.runner import make_config, run_episode
 from objcomp_replay.errors import InputError
 from objcomp_replay.types import Frame, Patch, Percept
 

@@ -43,8 +43,8 @@ def _same_table(written: pd.DataFrame, rebuilt: pd.DataFrame) -> None:
 def test_simulate_table_equals_index_rebuild(tmp_path: Path) -> None:
     from recording_fixtures import SMALL_MCMC, SMALL_PLANNER
 
-    from objcomp_replay.episode.batch import run_batch
-    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.sim.batch import run_batch
+    from objcomp_replay.sim.runner import make_config
     from objcomp_replay.episodes_table import EPISODES_TABLE, read_table
     from objcomp_replay.replay.index import index_folder
 
@@ -63,7 +63,8 @@ def test_simulate_table_equals_index_rebuild(tmp_path: Path) -> None:
 
 
 def test_import_row_equals_index_rebuild(shared_data: Path, tmp_path: Path) -> None:
-    from objcomp_replay.bags import FrameTopics, ImportOptions, import_bag
+    from objcomp_replay.bags import FrameTopics
+    from objcomp_replay.sources.bag_import import ImportOptions, import_bag
     from objcomp_replay.episodes_table import EPISODES_TABLE, read_table
     from objcomp_replay.replay.index import index_folder
 

@@ -16,8 +16,8 @@ import pandas as pd
 import pytest
 
 from objcomp_replay.cli import main
-from objcomp_replay.episode.batch import run_batch
-from objcomp_replay.episode.runner import make_config
+from objcomp_replay.sim.batch import run_batch
+from objcomp_replay.sim.runner import make_config
 from objcomp_replay.execution import Job, LocalBackend, run_jobs
 from objcomp_replay.execution.ray_backend import RayBackend
 from objcomp_replay.methods import names

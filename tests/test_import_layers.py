@@ -20,7 +20,7 @@ def _loaded_after(code: str) -> list[str]:
 
 
 @pytest.mark.parametrize("module", ["objcomp_replay.replay.verify", "objcomp_replay.episode.step",
-                                    "objcomp_replay.bags.importer", "objcomp_replay.tasks",
+                                    "objcomp_replay.sources.bag_import", "objcomp_replay.tasks",
                                     "objcomp_replay.replay.counterfactual",
                                     "objcomp_replay.episode.loop", "objcomp_replay.sources.importer",
                                     "objcomp_replay.sources.folder", "objcomp_replay.sources.rosbag",
@@ -32,7 +32,7 @@ def test_replay_and_import_modules_do_not_import_the_simulator(module: str) -> N
 
 def test_the_live_loop_does_import_the_simulator() -> None:
     """The probe itself works: the sim loop is the one place that needs pybullet."""
-    assert "pybullet" in _loaded_after("import objcomp_replay.episode.runner")
+    assert "pybullet" in _loaded_after("import objcomp_replay.sim.runner")
 
 
 def test_import_bag_and_verify_of_a_real_session_load_no_simulator(shared_data: Path,
@@ -40,7 +40,8 @@ def test_import_bag_and_verify_of_a_real_session_load_no_simulator(shared_data: 
     out = tmp_path / "real.mcap"
     code = f"""
 from pathlib import Path
-from objcomp_replay.bags import FrameTopics, ImportOptions, import_bag
+from objcomp_replay.bags import FrameTopics
+from objcomp_replay.sources.bag_import import ImportOptions, import_bag
 from objcomp_replay.replay.verify import verify_episode
 topics = FrameTopics(rgb="/camera/rgb/image_raw", depth="/camera/depth_registered/image_raw",
                      info="/camera/rgb/camera_info")

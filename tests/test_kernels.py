@@ -66,7 +66,7 @@ def test_a_cold_compile_is_the_compile_stage_not_step_0_and_changes_no_result(tm
     run = """
 import json, sys
 from pathlib import Path
-from objcomp_replay.episode.runner import make_config, run_episode
+from objcomp_replay.sim.runner import make_config, run_episode
 from objcomp_replay.replay.reader import EpisodeReader
 config = make_config("search", "pomdp", 0, 0, suite="search-v1", max_steps=2, width=320,
                      height=240)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from analyzers.rewards import method_order
+from analyzers.order import method_order
 from objcomp_replay.colours import method_colour
 from objcomp_replay.errors import InputError
 from objcomp_replay.methods import Method, builtin_names, decide, get, names

@@ -10,8 +10,8 @@ import pytest
 from objcomp_replay.cli import main
 from objcomp_replay.errors import InputError
 from objcomp_replay.perception.config import PerceptionConfig
-from objcomp_replay.perception.training import (PairDataset, TrainingSettings, collect_sim_pairs,
-                                               load_training_suite)
+from objcomp_replay.evaluation.training_pairs import collect_sim_pairs, load_training_suite
+from objcomp_replay.perception.training import PairDataset, TrainingSettings
 from objcomp_replay.sim import CameraConfig, SimWorld, available_suites
 from objcomp_replay.sim.household_textures import apply_packaging_textures, is_household, packaging_texture
 from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR, make_training_suite

@@ -11,7 +11,7 @@ pytest.importorskip("pybullet")
 
 @pytest.mark.slow
 def test_pca_grasps_lift_objects_and_the_blocking_rule_predicts_failures() -> None:
-    from objcomp_replay.sim.grasp_trials import planner_grasp_trials
+    from objcomp_replay.evaluation.grasp_trials import planner_grasp_trials
 
     out = planner_grasp_trials(2, PlannerConfig())
     feasible, infeasible = out["feasible"], out["infeasible"]

@@ -139,7 +139,7 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
 
 def test_interrupted_episode_is_marked_and_replays_treat_it_as_incomplete(search_episode,
                                                                            tmp_path, capsys):
-    from objcomp_replay.episode.runner import run_episode
+    from objcomp_replay.sim.runner import run_episode
     from objcomp_replay.replay.reader import EpisodeReader
 
     config = EpisodeReader(search_episode).config  # the small settings of the shared recording

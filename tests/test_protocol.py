@@ -15,7 +15,7 @@ from objcomp_replay.perception.boundaries import BoundaryStats
 from objcomp_replay.perception.candidates import candidate_edges, occluder_occluded_pairs
 from objcomp_replay.perception.config import PerceptionConfig
 from objcomp_replay.sim import ObjectSpec, PartSpec, SceneSpec, SimWorld
-from objcomp_replay.tasks import get_task
+from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task
 from objcomp_replay.types import GraspExecution
 
 
@@ -45,12 +45,12 @@ def test_the_end_rule_reads_only_what_the_robot_observes():
 
 
 def test_an_observably_empty_table_ends_the_episode_before_any_decision(tmp_path, monkeypatch):
-    from objcomp_replay.episode import runner
+    from objcomp_replay.sim import runner
 
     monkeypatch.setattr(runner, "load_scene", lambda suite, index: _scene([], "search"))
     config = runner.make_config("search", "max-utility", 0, 0, suite="search-v2", max_steps=3)
     result = runner.run_episode(config, tmp_path, rrd=False)
-    assert result.steps == 0 and result.stop_reason == runner.OBSERVABLY_EMPTY
+    assert result.steps == 0 and result.stop_reason == OBSERVABLY_EMPTY
     assert result.total_reward == 0.0
 
 

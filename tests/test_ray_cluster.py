@@ -35,13 +35,13 @@ from tests.test_execution import _bit_identity, _without_timings
 
 REPO = Path(__file__).resolve().parents[1]
 RAY = Path(sys.executable).with_name("ray")
-CONFIGS = ("from objcomp_replay.episode.runner import make_config\n"
+CONFIGS = ("from objcomp_replay.sim.runner import make_config\n"
            "configs = [make_config('search', m, i, 20 + i, width=320, height=240, max_steps=1)"
            " for i in (0, 1) for m in ('best-segmentation', 'max-utility')]\n")
 DRIVER = CONFIGS + """
 import json, sys
 from pathlib import Path
-from objcomp_replay.episode.batch import run_batch
+from objcomp_replay.sim.batch import run_batch
 from objcomp_replay.execution.ray_backend import RayBackend
 from objcomp_replay.errors import InputError
 
@@ -184,7 +184,7 @@ def _drive(address: str, out: Path, env: dict[str, str]) -> tuple[int, dict]:
 
 
 def test_batch_spreads_over_two_nodes_and_equals_the_local_backend(cluster, tmp_path):
-    from objcomp_replay.episode.batch import run_batch
+    from objcomp_replay.sim.batch import run_batch
 
     address, env, _ = cluster
     code, report = _drive(address, tmp_path / "ray", env)

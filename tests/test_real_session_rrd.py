@@ -15,7 +15,8 @@ import numpy as np
 from rerun.chunk import RrdReader
 from scipy.spatial import cKDTree
 
-from objcomp_replay.bags import FrameTopics, ImportOptions, import_bag, read_frames
+from objcomp_replay.bags import FrameTopics, read_frames
+from objcomp_replay.sources.bag_import import ImportOptions, import_bag
 from objcomp_replay.bags.writer import BagLayout, write_rgbd_bag
 from recorders import rerun_blueprint as bp
 

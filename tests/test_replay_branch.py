@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from objcomp_replay.cli import main
-from objcomp_replay.replay.branch import branch_episode, branch_seed
+from objcomp_replay.sim.branch import branch_episode, branch_seed
 from objcomp_replay.replay.reader import EpisodeReader
 
 

@@ -12,9 +12,9 @@ import rerun as rr
 from rerun.chunk import RrdReader
 
 from objcomp_replay.cli import main
-from objcomp_replay.episode.batch import run_batch
-from objcomp_replay.episode.runner import make_config
-from objcomp_replay.replay.branch import branch_episode
+from objcomp_replay.sim.batch import run_batch
+from objcomp_replay.sim.runner import make_config
+from objcomp_replay.sim.branch import branch_episode
 from objcomp_replay.replay.diff import STAGES, diff_episodes, diff_folders
 from objcomp_replay.replay.reader import EpisodeReader
 from recorders.lineage import read_lineage, recording_id

@@ -7,7 +7,7 @@ import pytest
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.sim import CameraConfig, ObjectSpec, PartSpec, SceneSpec, SimWorld, load_scene, load_suite
-from objcomp_replay.sim.grasping import ground_truth_grasp
+from objcomp_replay.evaluation.grasp_trials import ground_truth_grasp
 from tests.test_sim_scene import backproject
 
 

@@ -11,14 +11,14 @@ import pytest
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.sim import CameraConfig, ObjectSpec, PartSpec, SceneSpec, SimWorld, load_scene
-from objcomp_replay.sim.grasping import ground_truth_grasp
+from objcomp_replay.evaluation.grasp_trials import ground_truth_grasp
 from objcomp_replay.tasks import get_task
 from objcomp_replay.types import GraspExecution
 
 EPISODE = textwrap.dedent('''
     import hashlib
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-    from objcomp_replay.sim.grasping import ground_truth_grasp
+    from objcomp_replay.evaluation.grasp_trials import ground_truth_grasp
 
     def run_episode(suite, index, seed, steps):
         """Hash of frames, snapshots and grasp outcomes of a greedy biggest-object-first episode."""

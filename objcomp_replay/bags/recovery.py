@@ -17,7 +17,7 @@ from a chunk cut in half: its compressed prefix is decompressed as a stream) and
 could not read in ``damage``.
 
 **rosbag2 with MCAP storage** (:class:`McapBagReader`): the bag's ``.mcap`` file walked by the
-episode reader's recovery scan (objcomp_replay/replay/mcap_scan.py), which skips a chunk failing
+episode reader's recovery scan (objcomp_replay/mcap_scan.py), which skips a chunk failing
 its CRC, reads the chunks after it and stops cleanly at a cut; rosbags' MCAP storage reader, like
 the ``mcap`` library's seeking reader, refuses a file without its summary section.
 """
@@ -227,8 +227,8 @@ class McapBagReader(_RecoveredBag):
     cdr = True
 
     def open(self) -> None:
-        from objcomp_replay.replay.mcap_scan import MAGIC as MCAP_MAGIC
-        from objcomp_replay.replay.mcap_scan import McapScan
+        from objcomp_replay.mcap_scan import MAGIC as MCAP_MAGIC
+        from objcomp_replay.mcap_scan import McapScan
 
         path = Path(self.path)
         files = sorted(path.glob("*.mcap")) if path.is_dir() else [path]

@@ -35,8 +35,8 @@ COLUMNS = ["episode", "source_method", "method", "at_step", "run", "branch_rewar
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.errors import RecordingError
     from objcomp_replay.execution import backend_from_args
-    from objcomp_replay.replay.branch import branch_episode
-    from objcomp_replay.replay.parallel import branch_many, episode_paths, print_progress
+    from objcomp_replay.replay.parallel import episode_paths, print_progress
+    from objcomp_replay.sim.branch import branch_episode, branch_many
     from objcomp_replay.methods import get as get_method
 
     get_method(args.method)  # before any work: InputError for a name the registry does not know

@@ -50,8 +50,8 @@ def write_scene_panels(out: Path, n_scenes: int, seed: int = 0, noise: bool = Fa
 
 def run_demo_episodes(out: Path, *, seed: int, max_steps: int, workers: int, noise: bool):
     """One search episode per method on scene 0 of the default search suite, recorded into ``out``."""
-    from objcomp_replay.episode.batch import run_batch, summarise
-    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.sim.batch import run_batch, summarise
+    from objcomp_replay.sim.runner import make_config
     from objcomp_replay.methods import builtin_names
 
     configs = [make_config("search", m, 0, seed, max_steps=max_steps, camera_noise=noise)

@@ -45,8 +45,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from objcomp_replay.bags import (DEFAULT_TOLERANCE_S, FrameTopics, ImportOptions, import_bag,
-                                     load_camera_pose, load_sidecar)
+    from objcomp_replay.bags import DEFAULT_TOLERANCE_S, FrameTopics, load_camera_pose, load_sidecar
+    from objcomp_replay.sources.bag_import import ImportOptions, import_bag
     from objcomp_replay.errors import BagError, InputError
 
     if args.samples is not None and args.samples < 1:

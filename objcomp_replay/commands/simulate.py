@@ -48,7 +48,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def build_configs(args: argparse.Namespace) -> list:
-    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.sim.runner import make_config
     from objcomp_replay.sim import load_suite
 
     from objcomp_replay.methods import names
@@ -93,7 +93,7 @@ def _live_address(args: argparse.Namespace) -> str | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from objcomp_replay.episode.batch import run_batch, summarise
+    from objcomp_replay.sim.batch import run_batch, summarise
     from objcomp_replay.execution import backend_from_args
 
     configs = build_configs(args)

@@ -85,7 +85,7 @@ def real_frame_cross_validation(data, settings, real_suite: int,
     """AUC/Brier/ECE and the reliability table of the real frames' pairs, each predicted by a
     model trained without its frame's fold (folds grouped by frame; simulated scenes, when mixed
     in, are dealt to the folds too and only add training data)."""
-    from objcomp_replay.bags.ground_truth import reliability
+    from objcomp_replay.evaluation.labels import reliability
     from objcomp_replay.perception.metrics import probability_quality
     from objcomp_replay.perception.training import cross_validated_predictions
 
@@ -98,9 +98,9 @@ def real_frame_cross_validation(data, settings, real_suite: int,
 
 def run(args: argparse.Namespace) -> int:
     from objcomp_replay.perception.config import PerceptionConfig
-    from objcomp_replay.perception.training import (TrainingSettings, collect_real_pairs,
-                                                   collect_sim_pairs, concat_datasets,
-                                                   fit_pair_model, load_training_suite,
+    from objcomp_replay.evaluation.training_pairs import (collect_real_pairs, collect_sim_pairs,
+                                                         load_training_suite)
+    from objcomp_replay.perception.training import (TrainingSettings, concat_datasets, fit_pair_model,
                                                    save_pair_model)
 
     from objcomp_replay.sim.scene_spec import is_evaluation_suite

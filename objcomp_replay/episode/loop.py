@@ -6,10 +6,10 @@ decide, believe and decide (``episode.step.run_step``, the sim-free step core), 
 outcome from the outcome source (the simulator executes the grasp; an import reads what the robot
 did from a sidecar, or knows nothing), take the next frame, turn an executed grasp into the
 history that later beliefs are conditioned on, record the step. Before, the simulated loop
-(``episode.runner``) and the bag importer were two copies of this; a PNG folder or a dataset
+(``sim.runner``) and the bag importer were two copies of this; a PNG folder or a dataset
 would have needed a third. Sources live in ``objcomp_replay.sources``.
 
-Nothing here imports the simulator: the sim's sources (``sources.sim``) are the only part that does.
+Nothing here imports the simulator: the sim's sources (``sim.sources``) are the only part that does.
 """
 
 from __future__ import annotations
@@ -31,7 +31,7 @@ STEP_LIMIT = "step limit"  # the stop reason at ``config.max_steps``
 
 
 class FrameSource(Protocol):
-    """Where an episode's frames come from (``sources.sim``, ``sources.rosbag``,
+    """Where an episode's frames come from (``sim.sources``, ``sources.rosbag``,
     ``sources.folder``, ``sources.osd``).
 
     ``next_frame`` is asked once per step, after the previous step's outcome (a simulator renders
@@ -53,7 +53,7 @@ class FrameSource(Protocol):
 
 
 class OutcomeSource(Protocol):
-    """What happened after each decision (``sources.sim.SimOutcomes``,
+    """What happened after each decision (``sim.sources.SimOutcomes``,
     ``sources.outcomes.SidecarOutcomes``, ``sources.outcomes.NoOutcomes``)."""
 
     def outcome(self, step: int, frame: Frame, percept: Percept, belief: Belief,

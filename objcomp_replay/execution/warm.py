@@ -20,9 +20,9 @@ from __future__ import annotations
 import importlib
 import time
 
-WARM_MODULES = ("objcomp_replay.episode.runner", "objcomp_replay.episode.batch",
+WARM_MODULES = ("objcomp_replay.sim.runner", "objcomp_replay.sim.batch",
                 "objcomp_replay.replay.verify", "objcomp_replay.replay.counterfactual",
-                "objcomp_replay.replay.branch", "objcomp_replay.perception.pipeline",
+                "objcomp_replay.sim.branch", "objcomp_replay.perception.pipeline",
                 "recorders")
 
 

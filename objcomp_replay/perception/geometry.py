@@ -12,6 +12,7 @@ import numpy as np
 
 from objcomp_replay.errors import InputError
 from objcomp_replay.perception.config import PerceptionConfig
+from objcomp_replay.pixels import backproject
 
 
 def validate_inputs(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
@@ -44,21 +45,6 @@ def validate_inputs(rgb: np.ndarray, depth_m: np.ndarray, K: np.ndarray,
 def valid_depth_mask(depth: np.ndarray, cfg: PerceptionConfig) -> np.ndarray:
     """Pixels with a usable range reading (0, NaN and out-of-range readings are not)."""
     return (depth > cfg.min_depth) & (depth < cfg.max_depth)
-
-
-def backproject(u: np.ndarray, v: np.ndarray, z: np.ndarray, K: np.ndarray,
-                dtype: type = np.float64) -> np.ndarray:
-    """Pinhole back-projection, the one implementation: pixels (u right, v down) at range z (m)
-    -> camera-frame points (..., 3) in OpenCV axes, x = (u - cx) / fx * z, y = (v - cy) / fy * z.
-
-    ``u``, ``v`` and ``z`` broadcast against each other; the ray factors are computed in
-    ``dtype`` (float32 for whole images, as perception always did).
-    """
-    fx, fy, cx, cy = (dtype(K[0, 0]), dtype(K[1, 1]), dtype(K[0, 2]), dtype(K[1, 2]))
-    x = (np.asarray(u, dtype) - cx) / fx * z
-    y = (np.asarray(v, dtype) - cy) / fy * z
-    x, y, z = np.broadcast_arrays(x, y, z)
-    return np.stack([x, y, z], axis=-1).astype(dtype, copy=False)
 
 
 def point_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:

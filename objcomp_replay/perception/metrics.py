@@ -17,7 +17,7 @@ import numpy as np
 class PatchTruth:
     """Majority ground-truth object of every patch and the share of the patch's pixels it holds
     (the one implementation: pair-model training and evaluation, and belief scoring on labelled
-    real frames, ``bags.ground_truth``).
+    real frames, ``evaluation.labels``).
 
     ``object_of``, ``purity`` and ``evaluated`` are the names the belief scoring reads.
     """

@@ -18,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from objcomp_replay.pixels import pixel_centroids
 from objcomp_replay.types import Belief, Percept
 
 
@@ -26,14 +27,6 @@ def _palette(n: int) -> np.ndarray:
     hue = ((np.arange(n) * 0.618033988749895) % 1.0 * 179).astype(np.uint8)
     hsv = np.stack([hue, np.full(n, 200, np.uint8), np.full(n, 255, np.uint8)], axis=1)
     return cv2.cvtColor(hsv[None], cv2.COLOR_HSV2RGB)[0]
-
-
-def pixel_centroids(labels: np.ndarray, n: int) -> np.ndarray:
-    """(n, 2) mean (u, v) image position of each patch's pixels."""
-    v, u = np.nonzero(labels >= 0)
-    lab = labels[v, u]
-    cnt = np.maximum(np.bincount(lab, minlength=n), 1)
-    return np.stack([np.bincount(lab, u, n) / cnt, np.bincount(lab, v, n) / cnt], axis=1)
 
 
 def _tint(out: np.ndarray, rgb: np.ndarray, labels: np.ndarray, palette: np.ndarray,

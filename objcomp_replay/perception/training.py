@@ -1,6 +1,8 @@
 """Training the pair model on simulated scenes and/or real labelled frames, exporting it as JSON.
 
-Labels come from the simulator's body masks or, on real OSD frames, from ``label_obj``: a patch
+This module holds the data set, the fit and the export; the labelled pairs are collected by
+``evaluation.training_pairs`` (it renders scenes and reads hidden labels, so it sits above the
+pipeline, which never imports it). Labels come from the simulator's body masks or, on real OSD frames, from ``label_obj``: a patch
 belongs to its majority object and a pair is positive when both belong to the same object
 (multi-colour composites make colour alone insufficient, which is the point of the paper). Calibration is cross-fitted by scene (see
 ``fit_pair_model``), so the Platt map is fitted on scores of pairs the trees never saw.
@@ -9,7 +11,6 @@ belongs to its majority object and a pair is positive when both belong to the sa
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -17,11 +18,9 @@ import numpy as np
 from sklearn.ensemble import GradientBoostingClassifier
 from sklearn.linear_model import LogisticRegression
 
-from objcomp_replay.perception.config import PerceptionConfig
-from objcomp_replay.perception.metrics import pair_labels, patch_truth, probability_quality
+from objcomp_replay.perception.metrics import probability_quality
 from objcomp_replay.perception.pair_features import FEATURE_NAMES
 from objcomp_replay.perception.pair_model import FORMAT, VERSION, PairModel, model_from_json
-from objcomp_replay.perception.pipeline import segment_frame
 
 
 @dataclass(frozen=True)
@@ -77,88 +76,6 @@ class PairDataset:
         share = share / share[counts > 0].sum()
         per = np.divide(share * len(self.suite), counts, out=np.zeros_like(share), where=counts > 0)
         return per[self.suite]
-
-
-def load_training_suite(name: str) -> list:
-    """A published suite (``datasets/scenes``) or a training-only one (``datasets/scenes/training``).
-
-    Training-only suites sit in a sub-folder so that nothing iterating the published suites
-    (demo panels, benchmarks, episodes) picks them up.
-    """
-    from objcomp_replay.sim import load_suite
-    from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR
-    from objcomp_replay.sim.scene_spec import SCENES_DIR
-
-    if (SCENES_DIR / f"{name}.json").is_file():
-        return load_suite(name)
-    return load_suite(name, TRAINING_SCENES_DIR)
-
-
-def frame_pairs(frame, cfg: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
-    """(X, y) of the usable in-group pairs of one simulated frame."""
-    seg = segment_frame(frame.rgb, frame.depth, frame.K, frame.T_world_camera, cfg)
-    truth = patch_truth(seg.percept.patch_labels, frame.gt_body, seg.percept.n_patches, -1)
-    y, usable = pair_labels(seg.pairs, truth)
-    return seg.features[usable], y[usable]
-
-
-def collect_sim_pairs(settings: TrainingSettings, cfg: PerceptionConfig,
-                      progress: bool = False) -> PairDataset:
-    """Render the training scenes (noise-free and noisy) and collect their labelled pairs."""
-    from objcomp_replay.seeding import stage_rng
-    from objcomp_replay.sim import CameraConfig, SimWorld
-    from objcomp_replay.sim.household_textures import apply_packaging_textures
-
-    Xs, ys, ss, us = [], [], [], []
-    t0 = time.perf_counter()
-    sid = 0
-    for k_suite, suite in enumerate(settings.suites):
-        specs = load_training_suite(suite)
-        for idx in range(settings.scenes_per_suite):
-            for azimuth, elevation in settings.views:
-                cam = CameraConfig(width=settings.width, height=settings.height, noise=False,
-                                   azimuth_deg=azimuth, elevation_deg=elevation)
-                with SimWorld(specs[idx], camera=cam, seed=settings.seed) as world:
-                    if suite in settings.textured_suites:
-                        apply_packaging_textures(world, stage_rng(settings.seed, idx, f"texture:{suite}"))
-                    for noise in settings.noise_modes:
-                        X, y = frame_pairs(world.render(noise=noise), cfg)
-                        Xs.append(X)
-                        ys.append(y)
-                        ss.append(np.full(len(y), sid))
-                        us.append(np.full(len(y), k_suite))
-            sid += 1
-            if progress:
-                print(f"  {suite} #{idx}: {sum(len(y) for y in ys)} pairs so far", flush=True)
-    return PairDataset(np.concatenate(Xs), np.concatenate(ys), np.concatenate(ss),
-                       {"n_scenes": sid, "collect_s": time.perf_counter() - t0}, np.concatenate(us))
-
-
-def collect_real_pairs(directory: str | Path, names: tuple[str, ...], cfg: PerceptionConfig,
-                       first_scene: int = 0, suite_index: int = 0) -> PairDataset:
-    """Labelled in-group pairs of real OSD frames, one scene id per frame (for splits by frame).
-
-    Frames have no camera pose, so they are segmented as ``perceive`` segments real frames
-    (table estimated; surface patches under ``segmenter="auto"``). The table (label 1) counts as
-    an object of its own and unlabelled pixels (0) as no truth, as in ``bags.ground_truth``.
-    """
-    from objcomp_replay.sources.osd import load_osd_frame
-
-    Xs, ys, ss = [], [], []
-    t0 = time.perf_counter()
-    for k, name in enumerate(names):
-        frame, labels = load_osd_frame(directory, name)
-        seg = segment_frame(frame.rgb, frame.depth, frame.K, None, cfg)
-        truth = patch_truth(seg.percept.patch_labels, labels, seg.percept.n_patches, 0)
-        y, usable = pair_labels(seg.pairs, truth)
-        Xs.append(seg.features[usable])
-        ys.append(y[usable])
-        ss.append(np.full(int(usable.sum()), first_scene + k))
-    X = np.concatenate(Xs) if Xs else np.zeros((0, len(FEATURE_NAMES)))
-    y = np.concatenate(ys) if ys else np.zeros(0, bool)
-    scene = np.concatenate(ss) if ss else np.zeros(0, np.int64)
-    return PairDataset(X, y, scene, {"n_scenes": len(names), "collect_s": time.perf_counter() - t0},
-                       np.full(len(y), suite_index))
 
 
 def concat_datasets(parts: list[PairDataset]) -> PairDataset:

@@ -7,7 +7,7 @@ others still run (``objcomp_replay.execution``: retried once, then reported).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -105,31 +105,3 @@ def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, worker
     return table, results
 
 
-def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path, *,
-                runs: int = 1, workers: int = 1, rrd: bool = False, backend: Backend | None = None,
-                progress: Callable[[int, int, Any, str], None] | None = None
-                ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
-    """Branch every recording at the same step; the tables are merged in the calling process.
-
-    Workers write the branch recordings only (they come home through the execution layer); the
-    shared tables are written once here, so no two processes ever write the same file.
-    """
-    from objcomp_replay.replay.branch import BRANCHES_TABLE, EPISODES_TABLE, merge_table
-
-    results = map_recordings(_branch_no_tables, list(paths), workers=workers, backend=backend,
-                             progress=progress, out_dir=Path(out_dir), at_step=at_step,
-                             method=method, runs=runs, rrd=rrd)
-    tables = [t for _, t, _ in results if t is not None]
-    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
-    if not table.empty:
-        merge_table(Path(out_dir) / BRANCHES_TABLE, table)
-        merge_table(Path(out_dir) / EPISODES_TABLE, table)
-    return table, results
-
-
-def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: Path, runs: int,
-                      rrd: bool) -> pd.DataFrame:
-    from objcomp_replay.replay.branch import branch_episode
-
-    return branch_episode(path, at_step, method, Path(out_dir), runs=runs, rrd=rrd,
-                          write_tables=False)

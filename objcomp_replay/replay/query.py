@@ -88,11 +88,20 @@ def _episode_row(item: tuple[Path, str]) -> dict[str, object]:
             "parent_recording_id": lineage.parent_recording_id if lineage else ""}
 
 
+def step_timing_rows(records: Iterable[StepRecord], *, episode: str, method: str
+                     ) -> list[dict[str, object]]:
+    """Long-form rows (episode, method, step, stage, seconds) of one episode's records."""
+    rows: list[dict[str, object]] = []
+    for rec in records:
+        for stage, seconds in sorted(rec.timings.items()):
+            rows.append({"episode": episode, "method": method, "step": int(rec.step),
+                         "stage": stage, "seconds": float(seconds)})
+    return rows
+
+
 def step_table_rows(rec: StepRecord, episode: str, method: str, cumulative: float
                     ) -> dict[str, list[dict[str, object]]]:
     """The rows one step contributes to each per-step table."""
-    from analyzers.timing import step_timing_rows
-
     b, d, o = rec.belief, rec.decision, rec.outcome
     w = np.asarray(b.weights, dtype=np.float64)
     stats = b.stats if isinstance(b.stats, dict) else {}

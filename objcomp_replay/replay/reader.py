@@ -1,7 +1,7 @@
 """Read an episode MCAP back into the pipeline's dataclasses, robust to crashes and corruption.
 
 The reader never trusts the file's summary section: a recording cut off by a crash has none, and a
-corrupt one may lie. It walks the data section with :mod:`objcomp_replay.replay.mcap_scan`, which
+corrupt one may lie. It walks the data section with :mod:`objcomp_replay.mcap_scan`, which
 skips a chunk failing its CRC and goes on with the later ones, and checks the data-section and
 summary CRCs. Messages are grouped into steps by their log time (step k of the file is written at
 ``(k + 1) * NS_PER_STEP`` ns, see recorders/mcap_recorder.py); a step counts as complete only when
@@ -21,7 +21,7 @@ from mcap_ros2.decoder import DecoderFactory
 
 from objcomp_replay import types as T
 from objcomp_replay.errors import RecordingError, SchemaVersionError, TruncatedRecordingError
-from objcomp_replay.replay.mcap_scan import MAGIC, Damage, McapScan
+from objcomp_replay.mcap_scan import MAGIC, Damage, McapScan
 from recorders.codecs.config import config_from_msg
 from recorders.codecs.decision import outcome_from_msg
 from recorders.episode_messages import step_from_messages

@@ -70,7 +70,7 @@ def episode_configs(exp: Experiment, scenes: range, seed: int, runs: int, method
     """``camera_noise``: Kinect depth and colour noise on the rendered frames (issue 23 item 6;
     the paper's experiments ran on a real sensor); ``pair_model``: perceive with this pair-model
     file instead of the simulated one (None keeps the default). Both are recorded in the config."""
-    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.sim.runner import make_config
 
     return [make_config(exp.task, m, i, seed + i + RUN_SEED_STRIDE * r, suite=exp.suite,
                         max_steps=max_steps or exp.max_steps, camera_noise=camera_noise,
@@ -119,7 +119,7 @@ def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path,
                 ) -> tuple[pd.DataFrame, pd.DataFrame, list[tuple[str, str]]]:
     """Episodes of every method, then every method's decisions on every recorded step (on
     ``backend``; default: ``workers`` local processes). The table gains ``run`` (from the seed)."""
-    from objcomp_replay.episode.batch import run_batch
+    from objcomp_replay.sim.batch import run_batch
     from objcomp_replay.replay.parallel import counterfactual_many
 
     rec = out / "episodes"
@@ -151,7 +151,7 @@ def record_initial_scenes(exp: Experiment, scenes: range, seed: int, out: Path, 
                           pair_model: Path | None = None) -> list[Path]:
     """One-move Best-segmentation recordings of the scenes: their first step is the initial scene
     (frame, ground truth, percept, belief) the model experiment starts from."""
-    from objcomp_replay.episode.batch import run_batch
+    from objcomp_replay.sim.batch import run_batch
 
     phase("1/2: recording the initial scenes", progress)
     configs = episode_configs(exp, scenes, seed, 1, methods=("best-segmentation",), max_steps=1,
@@ -167,7 +167,7 @@ def model_rows(path: str, methods: tuple[str, ...], seed: int, runs: int,
                max_steps: int) -> list[dict]:
     """Every method's rollouts from one recording's first step (a worker's unit of work)."""
     from objcomp_replay.belief.hallucination import hallucinate
-    from objcomp_replay.episode.runner import step_workspace
+    from objcomp_replay.episode.step import step_workspace
     from objcomp_replay.planning.manipulation.config import PlannerConfig
     from objcomp_replay.replay.reader import EpisodeReader
     from objcomp_replay.reproduce.ground_truth import true_scene

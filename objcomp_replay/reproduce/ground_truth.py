@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from objcomp_replay.bags.ground_truth import patch_truth
+from objcomp_replay.evaluation.labels import patch_truth
 from objcomp_replay.reproduce.model_rollout import TrueScene
 from objcomp_replay.types import Belief, EpisodeConfig, StepRecord
 

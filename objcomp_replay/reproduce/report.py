@@ -21,7 +21,8 @@ import pandas as pd
 from analyzers.compare import build_report, format_report
 from analyzers.decisions import agreement_of_choices, finished_early
 from analyzers.plots import new_figure, plot_agreement, plot_rewards, reward_floor, save_figure
-from analyzers.rewards import episode_moves, method_order
+from analyzers.order import method_order
+from analyzers.rewards import episode_moves
 from objcomp_replay.reproduce.registration import (SUBGROUP, hides_fully_red,
                                                    subgroup_interaction, verdict_table)
 

@@ -15,8 +15,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from objcomp_replay.errors import InputError
-from objcomp_replay.types import Frame, GraspExecution
+from objcomp_replay.types import GraspExecution
 
 if TYPE_CHECKING:  # pragma: no cover
     from objcomp_replay.sim.world import SimWorld
@@ -86,24 +85,3 @@ def run_top_down_grasp(world: "SimWorld", position: np.ndarray, yaw: float, open
     return GraspExecution(success=bool(placed), lifted_bodies=sorted(lifted), destination=destination,
                           n_lifted=len(lifted), placed_bodies=sorted(placed),
                           duration_s=world.sim_time - t0)
-
-
-def ground_truth_grasp(frame: Frame, body: int) -> tuple[np.ndarray, float, float]:
-    """The planner's top-down PCA grasp (``planning.manipulation.grasps.top_down_grasp``, the one
-    implementation) computed on one body's true visible points.
-
-    Returns (position, yaw, opening) as the planner's Grasp holds them (world frame, z up; yaw of
-    the closing direction; opening between the contacts). Used to test the gripper on isolated
-    objects and in demos; not by the planner.
-    """
-    from objcomp_replay.planning.manipulation.grasps import top_down_grasp
-    from objcomp_replay.sim.grasp_trials import visible_points
-
-    if frame.gt_body is None or frame.T_world_camera is None:
-        raise InputError("ground_truth_grasp needs a simulated frame with ground truth and a "
-                         "camera pose")
-    sel = (frame.gt_body == body) & (frame.depth > 0)
-    if sel.sum() < 3:
-        raise InputError(f"body {body} is not visible in the frame")
-    grasp = top_down_grasp(visible_points(frame, sel)).grasp
-    return grasp.position, float(grasp.yaw), float(grasp.opening)

@@ -15,7 +15,7 @@ The planner's blocking box (``grasps.blocking_points``: half a finger inside the
 finger thickness outside) is left where it was, deliberately: placing it on the fingers' real
 sweep ([open_margin, open_margin + finger_thickness] outside the contact) changes plans, which
 this change was asked not to do, and whether the box should move is a planning choice to make
-with the blocking rule's own measurement (``sim.grasp_trials``, feasible vs infeasible lift
+with the blocking rule's own measurement (``evaluation.grasp_trials``, feasible vs infeasible lift
 rates) on training suites. Until then the box is a proxy for "a higher neighbour at the contact".
 """
 
@@ -40,7 +40,7 @@ class GripperSpec:
     #: max_opening / 2). 12 mm, the simulator's old constant: with 0 (fingers at the contacts,
     #: where the blocking box would hold them) they land on the object's own top edge. Measured on
     #: clearing-v1 scene 0 (training), planner PCA grasps on every visible body, 9 cm / 12 mm
-    #: hand: 0 m lifts 4 of 15, 0.012 m lifts 10 of 15 (sim.grasp_trials.planner_grasp_trials with
+    #: hand: 0 m lifts 4 of 15, 0.012 m lifts 10 of 15 (evaluation.grasp_trials.planner_grasp_trials with
     #: GripperConfig(hand=GripperSpec(open_margin=m))).
     open_margin: float = 0.012
 

@@ -1,7 +1,7 @@
 """One simulated episode: capture, perceive, believe, decide, grasp, observe, reward, record.
 
 The steps are the one step loop (``episode.loop.run_loop``) fed by the simulator's frame and
-outcome sources (``sources.sim``); this module builds the world and the recorders around it.
+outcome sources (``sim.sources``); this module builds the world and the recorders around it.
 
 Every random stage draws from a seed derived from (episode seed, step, stage) and every stage's
 output goes into the recorders before the next step starts, so a process killed mid-episode still
@@ -21,17 +21,14 @@ import numpy as np
 from objcomp_replay import __version__
 from objcomp_replay.belief import MCMCParams
 from objcomp_replay.episode.loop import loop_summary, run_loop
-from objcomp_replay.episode.step import (  # noqa: F401  (re-exported: the loop's old names)
-    MOVED_DEPTH_CHANGE_M, MOVED_PATCH_SHARE, believe_and_decide, grasp_record, hypothesis_points,
-    moved_points, perceive_frame, record_step, run_step, step_workspace)
 from objcomp_replay.episode_rows import Tally, episode_row
 from objcomp_replay.episode.pair_model_choice import pair_model_record
 from objcomp_replay.errors import InputError
 from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-from objcomp_replay.sources.sim import SimFrames, SimOutcomes, capture  # noqa: F401
-from objcomp_replay.tasks import OBSERVABLY_EMPTY, get_task  # noqa: F401  (re-exported)
+from objcomp_replay.sim.sources import SimFrames, SimOutcomes
+from objcomp_replay.tasks import get_task
 from objcomp_replay.methods import get as get_method
 from objcomp_replay.types import (TASKS, EpisodeConfig, GraspRecord, StepRecord)
 

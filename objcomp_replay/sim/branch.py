@@ -6,13 +6,17 @@ the ``sim_state`` recorded before step STEP, with the grasp history the recorded
 conditioned on, and lets method M run to the end; its recording is a new episode. Because every
 seed derives from (episode seed, step, stage), a branch run 0 with the recorded method continues
 exactly as the recording did, and the outcome difference of another method is its effect.
+
+It runs the simulator, so it lives in ``sim`` (above ``replay``, whose reader and batch mapping it
+uses); ``replay`` itself never imports the simulator.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -20,6 +24,8 @@ from objcomp_replay import __version__
 from objcomp_replay.errors import InputError, RecordingError
 from objcomp_replay.seeding import stage_seed
 from objcomp_replay.methods import get as get_method
+from objcomp_replay.execution import Backend
+from objcomp_replay.replay.parallel import map_recordings
 from objcomp_replay.types import EpisodeConfig, StepRecord
 
 BRANCHES_TABLE = "branches.parquet"
@@ -101,7 +107,7 @@ def branch_episode(path: str | Path, at_step: int, method: str, out_dir: str | P
     parent (``recorders.lineage``) in its MCAP metadata and .rrd properties. ``progress`` is told
     one line per finished run (the CLI prints it; a run takes seconds to minutes).
     """
-    from objcomp_replay.episode.runner import run_episode
+    from objcomp_replay.sim.runner import run_episode
     from recorders.lineage import Lineage
 
     get_method(method)  # InputError for a name the registry does not know
@@ -156,3 +162,29 @@ def merge_table(path: Path, new: pd.DataFrame) -> None:
     from objcomp_replay.episodes_table import merge_table as merge_locked
 
     merge_locked(path, new)
+
+
+def branch_many(paths: Iterable[Path], at_step: int, method: str, out_dir: Path, *,
+                runs: int = 1, workers: int = 1, rrd: bool = False, backend: Backend | None = None,
+                progress: Callable[[int, int, Any, str], None] | None = None
+                ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
+    """Branch every recording at the same step; the tables are merged in the calling process.
+
+    Workers write the branch recordings only (they come home through the execution layer); the
+    shared tables are written once here, so no two processes ever write the same file.
+    """
+    results = map_recordings(_branch_no_tables, list(paths), workers=workers, backend=backend,
+                             progress=progress, out_dir=Path(out_dir), at_step=at_step,
+                             method=method, runs=runs, rrd=rrd)
+    tables = [t for _, t, _ in results if t is not None]
+    table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
+    if not table.empty:
+        merge_table(Path(out_dir) / BRANCHES_TABLE, table)
+        merge_table(Path(out_dir) / EPISODES_TABLE, table)
+    return table, results
+
+
+def _branch_no_tables(path: Path, *, at_step: int, method: str, out_dir: Path, runs: int,
+                      rrd: bool) -> pd.DataFrame:
+    return branch_episode(path, at_step, method, Path(out_dir), runs=runs, rrd=rrd,
+                          write_tables=False)

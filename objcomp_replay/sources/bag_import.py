@@ -6,6 +6,7 @@ import every source shares: every paired frame becomes one decision step, a step
 row gets its Outcome and its grasp joins the history later beliefs are conditioned on, a step
 without one has ``outcome=None`` (a decision point only). This module holds what is particular
 to bags: the options (topics, pairing tolerance) and the episode config (suite ``bag:<name>``).
+Reading the bag itself (topics, pairing, the sidecar) is ``objcomp_replay.bags``, a layer below.
 """
 
 from __future__ import annotations
@@ -19,12 +20,10 @@ import numpy as np
 from objcomp_replay.bags.frames import DEFAULT_TOLERANCE_S, FrameTopics, plan_frames
 from objcomp_replay.bags.reader import BagSource
 from objcomp_replay.bags.sidecar import SidecarGrasp, assign_steps
-from objcomp_replay.episode.step import is_real_session, real_workspace
 from objcomp_replay.sources.importer import ImportResult, check_out, import_episode, real_config
+from objcomp_replay.sources.outcomes import SidecarOutcomes
+from objcomp_replay.sources.rosbag import bag_frames
 from objcomp_replay.types import EpisodeConfig
-
-__all__ = ["ImportOptions", "ImportResult", "import_bag", "is_real_session", "make_real_config",
-           "real_workspace"]  # is_real_session/real_workspace live in episode.step (re-exported)
 
 
 @dataclass(frozen=True)
@@ -72,9 +71,6 @@ def import_bag(bag: Path | str, out: Path | str, options: ImportOptions, *,
     With ``table`` the episode's row goes into ``out``'s folder's episodes table, so ``compare``
     finds it next to simulated episodes.
     """
-    from objcomp_replay.sources.outcomes import SidecarOutcomes  # these import bags: lazily
-    from objcomp_replay.sources.rosbag import bag_frames
-
     bag, out = Path(bag), Path(out)
     check_out(out)
     with BagSource(bag) as source:

@@ -39,7 +39,7 @@ def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path,
                 live: str | None = None) -> dict[str, object]:
     """Job body: run one episode into ``out_dir`` (the worker's staging folder), return its row.
     ``live``: the Rerun viewer address the worker streams the episode to as well."""
-    from objcomp_replay.episode.runner import run_episode
+    from objcomp_replay.sim.runner import run_episode
 
     row = run_episode(config, Path(out_dir), rrd=rrd, live=live).row()  # complete: it ended
     write_row(Path(out_dir), row)  # the episode has ended: its row is safe on disk now
@@ -48,7 +48,7 @@ def episode_row(config: EpisodeConfig, rrd: bool, out_dir: Path,
 
 def episode_jobs(configs: Sequence[EpisodeConfig], out_dir: Path, *, rrd: bool = True,
                  live: str | None = None) -> list[Job]:
-    from objcomp_replay.episode.runner import episode_name
+    from objcomp_replay.sim.runner import episode_name
 
     extra = {"live": live} if live is not None else {}
     return [Job(name=episode_name(c), func=episode_row,
