@@ -31,10 +31,12 @@ $(STAMP): pyproject.toml constraints.txt
 demo: setup
 	$(PY) -m objcomp_replay demo --out demo-output
 
-# lint, types, then the whole test suite (slow tests included): what CI runs (.ci/run)
+# lint, types, the layer contracts ([tool.importlinter] in pyproject.toml), then the whole test
+# suite (slow tests included): what CI runs (.ci/run)
 test: setup
 	$(PY) -m ruff check .
 	$(PY) -m mypy
+	$(VENV)/bin/lint-imports --no-cache
 	$(PY) -m pytest -q
 
 # kept for old habits: the same as `make test`
