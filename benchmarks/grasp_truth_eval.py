@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from objcomp_replay.bags.ground_truth import patch_truth
+from objcomp_replay.evaluation.labels import patch_truth
 from objcomp_replay.replay.reader import EpisodeReader
 from objcomp_replay.types import EpisodeConfig, StepRecord
 

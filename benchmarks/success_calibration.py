@@ -125,13 +125,13 @@ def trial_rows(suite: str, scene: int, *, camera_noise: bool = False, seed: int 
     these are not chosen by a method: they are the grasps a method *could* choose, so parts and
     merges the belief holds unlikely are measured as often as they occur in the action set.
     ``max_trials``: at most this many, the most probable hypotheses first."""
-    from objcomp_replay.bags.ground_truth import patch_truth
-    from objcomp_replay.episode.runner import make_config
+    from objcomp_replay.evaluation.labels import patch_truth
+    from objcomp_replay.sim.runner import make_config
     from objcomp_replay.episode.step import (estimate_step_belief, mcmc_params, perceive_frame,
                                              planner_config, step_seeds, step_workspace)
     from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-    from objcomp_replay.sources.sim import capture
+    from objcomp_replay.sim.sources import capture
 
     if suite.endswith("-v2"):
         raise SystemExit(f"{suite} is an evaluation suite; calibrate on training suites only")

@@ -1,7 +1,7 @@
 """The one schema of an episodes-table row and its one builder.
 
 Every writer of ``DIR/episodes.parquet`` builds its rows here: the simulated loop
-(``episode.runner``), every import (``episode.loop`` through ``sources``), ``index`` rebuilding a
+(``sim.runner``), every import (``episode.loop`` through ``sources``), ``index`` rebuilding a
 folder from its recordings (``replay.index``) and ``branch`` (which adds its own columns after
 these). Before, four writers kept four copies of the column list and drifted
 (``occluders_removed`` existed only in the simulated rows and vanished when ``index`` rebuilt a

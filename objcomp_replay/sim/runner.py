@@ -1,7 +1,7 @@
 """One simulated episode: capture, perceive, believe, decide, grasp, observe, reward, record.
 
 The steps are the one step loop (``episode.loop.run_loop``) fed by the simulator's frame and
-outcome sources (``sources.sim``); this module builds the world and the recorders around it.
+outcome sources (``sim.sources``); this module builds the world and the recorders around it.
 
 Every random stage draws from a seed derived from (episode seed, step, stage) and every stage's
 output goes into the recorders before the next step starts, so a process killed mid-episode still
@@ -27,7 +27,7 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.kernels import ensure_compiled
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-from objcomp_replay.sources.sim import SimFrames, SimOutcomes
+from objcomp_replay.sim.sources import SimFrames, SimOutcomes
 from objcomp_replay.tasks import get_task
 from objcomp_replay.methods import get as get_method
 from objcomp_replay.types import (TASKS, EpisodeConfig, GraspRecord, StepRecord)
