@@ -228,10 +228,12 @@ class PPGI:
     ``seed`` fixes every random number: the same model, particles, parameters and seed give the same
     graph bit for bit. ``discount`` weighs the reward of layer t by ``discount**t``.
 
-    ``time_budget_s`` is a hard promise about wall time: ``plan`` returns within it plus at most
-    one model call plus a few milliseconds of bookkeeping (the stated slack), whatever the horizon,
-    width, particle count and model speed. The clock is checked before every model call; a stage
-    the deadline overtakes is cut and the best graph completed so far is returned:
+    ``time_budget_s`` is a hard promise about wall time: ``plan`` returns within it plus a few
+    milliseconds of bookkeeping and whatever a model call takes beyond what the calls timed so
+    far predict (the stated slack; docs/ppgi-generic.md measures it), whatever the horizon, width,
+    particle count and model speed. The clock is checked before every model call, and a call
+    predicted to end past the deadline is not started; a stage the deadline overtakes is cut and
+    the best graph completed so far is returned:
 
     * an improvement pass that would end after the budget (less the time kept for the final
       evaluation) is discarded (``stats.cut_pass_layers`` says how many of its backward layers
