@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from objcomp_replay.belief import build_belief, condition_on_history
 from objcomp_replay.planning.manipulation.config import PlannerConfig
@@ -26,7 +27,17 @@ def test_a_failed_grasp_lowers_compositions_where_it_was_easy_and_is_not_repeate
     separate = [c for c, hs in enumerate(post.composition_hypotheses)
                 if single in [int(h) for h in hs]]
     assert len(separate) == 1
-    assert prior.weights[separate[0]] == 0.5 and post.weights[separate[0]] < 0.2
+    # Bayes with the history model's own failure probabilities: the grasp fits the single patch
+    # perfectly (success 0.95), the merged hypothesis less well, so the failure is evidence for it
+    model = HistorySuccessModel()
+    merged = prior.hypotheses.index((0, 1))
+    p_single = model(rec, pc.patches[0].points, float(table.occlusion[single]))
+    p_merged = model(rec, np.vstack([pc.patches[0].points, pc.patches[1].points]),
+                     float(table.occlusion[merged]))
+    assert p_single == 0.95 and p_merged < p_single
+    assert prior.weights[separate[0]] == 0.5
+    assert post.weights[separate[0]] == pytest.approx((1 - p_single) / ((1 - p_single) + (1 - p_merged)),
+                                                      rel=1e-12)
     cfg = PlannerConfig(horizon=2, width=2, n_particles=100, iterations=3)
     d = decide("max-utility", post, pc, [rec], "clearing", config=cfg)
     # the failed grasp is not offered again (its success is 0 while the occlusion is unchanged)

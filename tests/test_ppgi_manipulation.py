@@ -3,6 +3,8 @@ made on a time budget is reproduced bit for bit by re-running its recorded pass 
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from test_planning_pomdp import pile
@@ -10,7 +12,7 @@ from test_ppgi_solver import StepOnly
 
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.hypotheses import build_hypothesis_table
-from objcomp_replay.methods import decide
+from objcomp_replay.methods import SolverReplay, decide
 from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.ppgi import PPGI
 
@@ -49,11 +51,31 @@ def test_budgeted_decision_replays_from_its_recorded_pass_count():
     config = PlannerConfig(horizon=3, width=3, n_particles=100, iterations=10_000, time_budget_s=0.3)
     d = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7)
     assert d.info["stopped_by_budget"] and d.info["iterations"] < 10_000
+    # the recorded passes, their share of particles and value repeats, as verify reads them
+    replay = SolverReplay.from_info(json.loads(json.dumps(d.info)))
+    assert replay is not None and replay.iterations == d.info["iterations"]
     again = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7,
-                   solver_iterations=d.info["iterations"])
+                   solver_replay=replay)
     assert not again.info["stopped_by_budget"] and again.info["iterations"] == d.info["iterations"]
+    assert again.info["pass_share"] == d.info["pass_share"]
     assert again.action == d.action and np.array_equal(again.values, d.values, equal_nan=True)
     assert again.value == d.value
+
+
+def test_a_budgeted_plan_sized_to_fit_replays_only_with_its_recorded_share():
+    """A plan whose passes used a share of the particles (sized to fit the budget) re-runs to the
+    same values only when the replay uses that share too: what SolverReplay carries."""
+    pc, belief = pile()
+    config = PlannerConfig(horizon=3, width=3, n_particles=100, iterations=10_000, time_budget_s=0.3)
+    d = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7)
+    replay = SolverReplay.from_info(d.info)
+    assert replay is not None
+    sized = SolverReplay(replay.iterations, 0.5, replay.eval_repeats)
+    a = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7, solver_replay=sized)
+    b = decide("pomdp-hallucination", belief, pc, [], "search", config=config, seed=7, solver_replay=sized)
+    assert a.info["pass_share"] == 0.5 and np.array_equal(a.values, b.values, equal_nan=True)
+    assert SolverReplay.from_info({"iterations": 3}) == SolverReplay(3, 1.0, None)  # older recordings
+    assert SolverReplay.from_info({}) is None
 
 
 def test_a_restricted_action_set_plans_through_the_array_path_as_through_lists():

@@ -108,8 +108,15 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
     for attempt in range(3):
         out = tmp_path / f"killed{attempt}"
         _kill_mid_batch(out)
-        finished = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
-        assert finished == {p.stem for p in out.glob("*.mcap")}  # only whole episodes in place
+        rows = {p.name[:-len(".row.json")] for p in out.glob("*.row.json")}
+        in_place = {p.stem: p for p in out.glob("*.mcap")}
+        # only whole episodes in place: every row has its recording; a recording can reach its
+        # final name a moment before its row is written (a kill in between leaves it without one,
+        # whole, and index rebuilds its row from it), never cut off
+        assert rows <= set(in_place)
+        assert not any(_cut_off(in_place[e]) for e in set(in_place) - rows)
+        assert all(_complete_steps(in_place[e]) for e in set(in_place) - rows)
+        finished = set(in_place)
         staged = list(out.glob(".incoming-*/*.mcap"))
         recordings = finished | {p.stem for p in staged}
         # killed mid-episode: a staged recording that is cut off (one that had just closed but
@@ -118,9 +125,9 @@ def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path,
         if recordings > finished and any(_cut_off(p) for p in staged):
             break
     assert recordings > finished and any(_cut_off(p) for p in staged)
-    # the table already holds every finished episode (merged as each one ended)
+    # the table already holds every episode whose row was written (merged as each one ended)
     table = pd.read_parquet(out / "episodes.parquet")
-    assert set(table["episode"]) == finished
+    assert set(table["episode"]) == rows
     (out / "episodes.parquet").unlink()  # lose the table: the recordings alone rebuild it
     assert main(["index", str(out)]) == 2
     stdout, line = _one_error_line(capsys, "index")

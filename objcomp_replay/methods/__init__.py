@@ -7,10 +7,10 @@ entry-point group ``objcomp_replay.methods`` (entry point name = method name, ob
 a new built-in is one new public module here defining ``METHOD``. See docs/architecture.md.
 """
 
-from objcomp_replay.methods._base import Choice, DecisionInputs, Method
+from objcomp_replay.methods._base import Choice, DecisionInputs, Method, SolverReplay
 from objcomp_replay.methods._decide import decide
 from objcomp_replay.methods._registry import (ENTRY_POINT_GROUP, builtin_names, get, names,
                                               parse_methods)
 
-__all__ = ["Choice", "DecisionInputs", "ENTRY_POINT_GROUP", "Method", "builtin_names", "decide",
+__all__ = ["Choice", "DecisionInputs", "ENTRY_POINT_GROUP", "Method", "SolverReplay", "builtin_names", "decide",
            "get", "names", "parse_methods"]

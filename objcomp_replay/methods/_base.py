@@ -28,6 +28,27 @@ from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.types import Action, Belief, GraspRecord, Percept
 
 
+@dataclass(frozen=True)
+class SolverReplay:
+    """What a budgeted plan recorded of its solver (``decision.info``), so that a replay re-runs
+    exactly those passes without a clock: the passes completed, the share of particles they used
+    and the forward passes per value estimate (``PlanStats``; ``PPGI.fixed``)."""
+
+    iterations: int
+    pass_share: float = 1.0
+    eval_repeats: int | None = None
+
+    @classmethod
+    def from_info(cls, info: dict[str, Any]) -> SolverReplay | None:
+        """From a recorded decision's info; None when it records no solver passes. Recordings made
+        before the share and repeats were recorded replay as before (whole passes, default repeats)."""
+        if info.get("iterations") is None:
+            return None
+        repeats = info.get("eval_repeats")
+        return cls(int(info["iterations"]), float(info.get("pass_share", 1.0)),
+                   None if repeats is None else int(repeats))
+
+
 @dataclass
 class DecisionInputs:
     """What every method decides on at one step (built once by ``methods.decide``).
@@ -48,6 +69,7 @@ class DecisionInputs:
     graspable: list[int]  # hypotheses whose grasp can succeed on something
     info: dict[str, Any] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
+    solver_replay: SolverReplay | None = None  # a replay of a budgeted plan (wins over solver_iterations)
 
 
 @dataclass(frozen=True)

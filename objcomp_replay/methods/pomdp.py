@@ -72,7 +72,10 @@ class PomdpPlanner:
         t = time.perf_counter()
         planner = PPGI.from_settings(model, config.solver(),
                                      seed=sub_seed(inputs.seed, _STREAM_SOLVER))
-        if inputs.solver_iterations is not None:
+        if inputs.solver_replay is not None:
+            r = inputs.solver_replay
+            planner = planner.fixed(r.iterations, r.pass_share, r.eval_repeats)
+        elif inputs.solver_iterations is not None:
             planner = planner.fixed(int(inputs.solver_iterations))
         graph = planner.plan(particles)
         timings["solver"] = time.perf_counter() - t
@@ -94,6 +97,8 @@ class PomdpPlanner:
                      "iterations": int(stats.iterations) if stats else 0,
                      "improvements": int(stats.improvements) if stats else 0,
                      "stopped_by_budget": bool(stats.stopped_by_budget) if stats else False,
+                     "pass_share": float(stats.pass_share) if stats else 1.0,
+                     "eval_repeats": int(stats.eval_repeats) if stats and stats.eval_repeats else None,
                      "particle_steps": int(stats.particle_steps) if stats else 0})
         return Choice(candidates, values, chosen)
 

@@ -20,6 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from objcomp_replay.methods import SolverReplay
 from objcomp_replay.episode.step import (STEP_STAGES, believe_and_decide, perceive_frame,
                                          step_workspace)
 from objcomp_replay.errors import RecordingError
@@ -139,9 +140,9 @@ def verify_record(record: StepRecord, config: EpisodeConfig, *, workspace: Works
         replayed, _ = perceive_frame(record.frame, config, pair_model)
         by_stage.append(("percept", percept_differences(record.percept, replayed, cmp)))
     budgeted = bool(config.planner and config.planner.get("time_budget_s"))
-    iterations = record.decision.info.get("iterations") if budgeted else None
+    solver = SolverReplay.from_info(record.decision.info) if budgeted else None
     belief, decision, _, _ = believe_and_decide(config, record.step, record.percept,
-                                                record.history, workspace, solver_iterations=iterations)
+                                                record.history, workspace, solver_replay=solver)
     by_stage.append(("belief", belief_differences(record.belief, belief, cmp)))
     by_stage.append(("decision", decision_differences(record.decision, decision, cmp)))
     verdict.replay_s = time.perf_counter() - t
