@@ -104,8 +104,12 @@ def main() -> int:
                                  mp_context=multiprocessing.get_context("spawn")) as pool:
             rows = list(pool.map(one_episode, jobs))
     wall = time.perf_counter() - t0
+    out = args.json or Path(__file__).parent / "results" / f"perturbation_{args.experiment}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # the episode pairs first: an hour of physics must survive any fault in the summary below
+    out.with_suffix(".rows.json").write_text(json.dumps(rows, indent=1) + "\n")
     summary = {}
-    for m in exp.methods:
+    for m in exp.method_names():
         mine = [r for r in rows if r["method"] == m]
         changed = sum(r["changed"] for r in mine)
         summary[m] = {"episodes": len(mine), "changed": changed,
@@ -118,8 +122,6 @@ def main() -> int:
               f"{s['reward_changed']:3d} their reward; mean reward {s['mean_reward_base']:.2f} -> "
               f"{s['mean_reward_perturbed']:.2f}")
     print(f"{len(rows)} episode pairs in {wall:.0f} s on {args.workers} workers")
-    out = args.json or Path(__file__).parent / "results" / f"perturbation_{args.experiment}.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"experiment": args.experiment, "scenes": [args.first, args.first + args.scenes],
                                "seed": args.seed, "um": args.um, "wall_s": wall,
                                "summary": summary, "episodes": rows}, indent=1) + "\n")
