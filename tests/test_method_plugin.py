@@ -73,7 +73,7 @@ def test_plugin_object_is_a_method_and_chooses_the_largest_footprint() -> None:
     graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
     for task, dest in (("clearing", "off_table"), ("search", "green_box")):
         inputs = DecisionInputs(belief=belief, percept=pc, history=[], task=task, config=config,
-                                seed=0, solver_iterations=None, table=table, success=success,
+                                seed=0, solver_replay=None, table=table, success=success,
                                 graspable=graspable)
         choice = METHOD.decide(inputs)
         assert isinstance(choice, Choice)

@@ -181,18 +181,16 @@ def step_seeds(config: EpisodeConfig, step: int) -> dict[str, int]:
 
 def believe_and_decide(config: EpisodeConfig, step: int, percept: Percept,
                        history: list[GraspRecord], workspace: Workspace | None = None,
-                       solver_iterations: int | None = None,
                        solver_replay: SolverReplay | None = None,
                        ) -> tuple[Belief, Decision, dict[str, int], dict[str, float]]:
     """The belief and decision stages of one step, from recorded inputs and derived seeds.
 
     Returns (belief, decision, seeds, timings). ``workspace`` defaults to
-    ``step_workspace(config, percept)``. ``solver_iterations``: a replay of a plan made on a
-    time budget passes the recorded ``decision.info["iterations"]``, so the solver re-runs
-    exactly those passes; ``solver_replay`` (``SolverReplay.from_info(decision.info)``) adds the
-    recorded share of particles and value repeats.
+    ``step_workspace(config, percept)``. ``solver_replay``: a replay of a plan made on a time
+    budget passes ``SolverReplay.from_info(decision.info)`` (the recorded passes, their share of
+    particles and value repeats), so the solver re-runs exactly those passes.
     """
-    out = run_step(config, step, percept, history, workspace, solver_iterations, solver_replay)
+    out = run_step(config, step, percept, history, workspace, solver_replay)
     return out.belief, out.decision, out.seeds, out.timings
 
 
@@ -207,17 +205,15 @@ def estimate_step_belief(percept: Percept, history: list[GraspRecord], *, halluc
 
 
 def decide_step(method: str, belief: Belief, percept: Percept, history: list[GraspRecord],
-                config: EpisodeConfig, seed: int, solver_iterations: int | None = None,
-                solver_replay: SolverReplay | None = None) -> Decision:
+                config: EpisodeConfig, seed: int, solver_replay: SolverReplay | None = None) -> Decision:
     """The decision stage: ``method`` on ``belief`` with the episode's task and planner settings
     (the live loop decides with ``config.method``; a counterfactual with any method)."""
     return decide(method, belief, percept, history, config.task, config=planner_config(config),
-                  seed=seed, solver_iterations=solver_iterations, solver_replay=solver_replay)
+                  seed=seed, solver_replay=solver_replay)
 
 
 def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[GraspRecord],
              workspace: Workspace | None = None,
-             solver_iterations: int | None = None,
              solver_replay: SolverReplay | None = None) -> StepOutput:
     """``believe_and_decide`` as one frozen record."""
     if workspace is None:
@@ -232,6 +228,6 @@ def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[G
     timings["belief"] = time.perf_counter() - t
     t = time.perf_counter()
     decision = decide_step(config.method, belief, percept, history, config, seeds["decide"],
-                           solver_iterations, solver_replay)
+                           solver_replay)
     timings["decide"] = time.perf_counter() - t
     return StepOutput(belief=belief, decision=decision, seeds=seeds, timings=timings)

@@ -63,13 +63,12 @@ class DecisionInputs:
     task: str
     config: PlannerConfig
     seed: int
-    solver_iterations: int | None  # a replay's recorded solver passes (None: the config's)
+    solver_replay: SolverReplay | None  # a replay of a budgeted plan: its recorded passes (None: the config's)
     table: HypothesisTable
     success: np.ndarray  # (H, H) table.root_success()
     graspable: list[int]  # hypotheses whose grasp can succeed on something
     info: dict[str, Any] = field(default_factory=dict)
     timings: dict[str, float] = field(default_factory=dict)
-    solver_replay: SolverReplay | None = None  # a replay of a budgeted plan (wins over solver_iterations)
 
 
 @dataclass(frozen=True)

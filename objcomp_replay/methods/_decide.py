@@ -44,14 +44,14 @@ def _decision(method: str, table: HypothesisTable, candidates: list[Action], val
 
 def decide(method: str, belief: Belief, percept: Percept, history: Sequence[GraspRecord],
            task: str, *, config: PlannerConfig = PlannerConfig(), seed: int = 0,
-           solver_iterations: int | None = None, solver_replay: SolverReplay | None = None) -> Decision:
+           solver_replay: SolverReplay | None = None) -> Decision:
     """Choose the next action with the method called ``method`` (``methods.names()``).
 
     With ``config.time_budget_s`` set, the POMDP methods plan until the clock says stop and record
-    the improvement passes that completed in ``info["iterations"]``; a replay passes that number
-    back as ``solver_iterations`` to re-run exactly those passes without a clock; a replay that
-    has the recorded share and repeats too passes ``solver_replay`` (``SolverReplay.from_info``),
-    which is bit for bit also when the passes were sized to fit the budget.
+    the improvement passes that completed in ``info["iterations"]``, with their share of particles
+    and value repeats; a replay passes them back as ``solver_replay``
+    (``SolverReplay.from_info(info)``) to re-run exactly those passes without a clock, bit for bit
+    also when the passes were sized to fit the budget.
     """
     chooser = get(method)
     task_destinations(task)
@@ -72,8 +72,7 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
     info: dict[str, Any] = {"n_hypotheses": table.n_hypotheses, "n_compositions": int(table.weights.size)}
     graspable = [k for k in range(table.n_hypotheses) if success[k].max() > 0]
     inputs = DecisionInputs(belief=belief, percept=percept, history=history, task=task,
-                            config=config, seed=int(seed), solver_iterations=solver_iterations,
-                            solver_replay=solver_replay,
+                            config=config, seed=int(seed), solver_replay=solver_replay,
                             table=table, success=success, graspable=graspable, info=info,
                             timings=timings)
     choice = chooser.decide(inputs)

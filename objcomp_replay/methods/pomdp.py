@@ -75,8 +75,6 @@ class PomdpPlanner:
         if inputs.solver_replay is not None:
             r = inputs.solver_replay
             planner = planner.fixed(r.iterations, r.pass_share, r.eval_repeats)
-        elif inputs.solver_iterations is not None:
-            planner = planner.fixed(int(inputs.solver_iterations))
         graph = planner.plan(particles)
         timings["solver"] = time.perf_counter() - t
         av = graph.action_values
