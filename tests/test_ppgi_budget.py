@@ -8,6 +8,7 @@ bookkeeping on a loaded machine (the solver's own work between two model calls).
 
 from __future__ import annotations
 
+import gc
 import time
 
 import numpy as np
@@ -82,3 +83,49 @@ def test_unbudgeted_plans_use_full_passes():
         Tiger().initial_particles(100, np.random.default_rng(0)))
     assert g.stats.pass_share == 1.0 and g.stats.setup_complete and g.stats.final_evaluated
     assert g.stats.passes == 2 and g.stats.layers_completed == 6 and not g.stats.stopped_by_budget
+
+
+class CollectorWatchingTiger(Tiger):
+    """Tiger that notes, at every model call, whether the cyclic collector is enabled; with
+    ``fail_after`` calls it raises, as a model with a bug would."""
+
+    def __init__(self, fail_after: int | None = None) -> None:
+        super().__init__()
+        self.enabled_at_calls: list[bool] = []
+        self.fail_after = fail_after
+
+    def step_batch(self, states, action, rng):
+        self.enabled_at_calls.append(gc.isenabled())
+        if self.fail_after is not None and len(self.enabled_at_calls) > self.fail_after:
+            raise RuntimeError("model failed")
+        return super().step_batch(states, action, rng)
+
+
+def test_a_budgeted_plan_pauses_the_collector_and_restores_it():
+    """A full collection inside a plan is a pause the deadline checks cannot foresee (0.27 s in
+    the plain RockSample benchmark's one overrun); a budgeted plan runs with the collector
+    paused, a fixed-iteration plan leaves it alone, and either way its state is restored --
+    also when the model raises, and when the caller had it disabled already."""
+    parts = Tiger().initial_particles(100, np.random.default_rng(0))
+    kw = {"horizon": 3, "width": 3, "n_particles": 100, "seed": 0}
+    assert gc.isenabled()
+    budgeted = CollectorWatchingTiger()
+    PPGI(budgeted, iterations=10_000, time_budget_s=0.2, **kw).plan(parts)
+    assert budgeted.enabled_at_calls and not any(budgeted.enabled_at_calls)
+    assert gc.isenabled()
+
+    fixed = CollectorWatchingTiger()
+    PPGI(fixed, iterations=2, **kw).plan(parts)
+    assert fixed.enabled_at_calls and all(fixed.enabled_at_calls)
+
+    failing = CollectorWatchingTiger(fail_after=3)
+    with pytest.raises(RuntimeError, match="model failed"):
+        PPGI(failing, iterations=10_000, time_budget_s=0.2, **kw).plan(parts)
+    assert gc.isenabled()
+
+    gc.disable()
+    try:
+        PPGI(CollectorWatchingTiger(), iterations=10_000, time_budget_s=0.1, **kw).plan(parts)
+        assert not gc.isenabled()  # the caller's choice stands
+    finally:
+        gc.enable()

@@ -45,9 +45,11 @@ The solver knows nothing about manipulation: a model is any object with ``action
 
 from __future__ import annotations
 
+import gc
 import math
 import time
 from collections.abc import Hashable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -90,6 +92,28 @@ _FINAL_RESERVE = 1.5
 # Every value estimate of a budgeted plan is one forward pass (not EVAL_REPEATS) when the
 # estimates at full repeats would take more than this share of the budget.
 _EVAL_SHARE = 0.5
+
+
+@contextmanager
+def collector_paused(pause: bool) -> Iterator[None]:
+    """Pause Python's cyclic garbage collector for a budgeted plan, restoring its state after.
+
+    Why: a full collection is a pause the solver cannot see coming, and in the plain
+    RockSample benchmark (docs/ppgi-generic.md, "Budget") one took 0.27 s inside a 1 s plan: the
+    only plan of 377 over budget + 0.05 s, its own work within the budget. Reference counting still
+    frees everything that is not in a cycle, so a plan's memory stays what it allocates; the
+    cycles it leaves are collected at the caller's next collection, outside the budget. Only a
+    plan with a deadline pauses it (a fixed-iteration plan has no promise to keep), and a plan
+    inside a paused section (nested or another thread's) leaves the collector as it found it.
+    """
+    was_enabled = gc.isenabled()
+    if pause and was_enabled:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if pause and was_enabled:
+            gc.enable()
 
 
 @runtime_checkable
@@ -232,8 +256,10 @@ class PPGI:
     milliseconds of bookkeeping and whatever a model call takes beyond what the calls timed so
     far predict (the stated slack; docs/ppgi-generic.md measures it), whatever the horizon, width,
     particle count and model speed. The clock is checked before every model call, and a call
-    predicted to end past the deadline is not started; a stage the deadline overtakes is cut and
-    the best graph completed so far is returned:
+    predicted to end past the deadline is not started, and Python's cyclic garbage collector is
+    paused until the plan returns (:func:`collector_paused`: a full collection was the measured
+    cause of the overruns); a stage the deadline overtakes is cut and the best graph completed so
+    far is returned:
 
     * an improvement pass that would end after the budget (less the time kept for the final
       evaluation) is discarded (``stats.cut_pass_layers`` says how many of its backward layers
@@ -331,10 +357,11 @@ class PPGI:
         hard = None if self.time_budget_s is None else t0 + self.time_budget_s
         run = _Run(sim=sim, t0=t0, warm=warm_start is not None)
         sim.deadline = hard  # every model call of the plan checks it (OutOfTime)
-        try:
-            return self._plan(run, layers, states, weights, hard)
-        finally:
-            sim.deadline = None
+        with collector_paused(hard is not None):
+            try:
+                return self._plan(run, layers, states, weights, hard)
+            finally:
+                sim.deadline = None
 
     def _plan(self, run: _Run, layers: _Layers, states: np.ndarray, weights: np.ndarray,
               hard: float | None) -> PolicyGraph:
