@@ -28,6 +28,7 @@ Writes benchmarks/results/ppgi_generic_bench.json (or ppgi_generic_train.json).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -47,6 +48,48 @@ DISCOUNT = 0.95
 SLACK_S = 0.05  # the stated slack of the budget (one model call + bookkeeping) when counting overruns
 
 
+class PlanClock:
+    """Wall, this thread's CPU and garbage-collection seconds of each timed ``plan()``.
+
+    Why three clocks: a plan over its budget either did more work than the solver predicted (CPU
+    time past the budget), was paused by the collector (gc seconds), or waited for a core (wall
+    minus CPU): only the first is the solver's fault, and the budget item needs to know which.
+    ``pause_gc`` runs each plan with the collector disabled (restored after), the caller's choice.
+    """
+
+    def __init__(self, pause_gc: bool = False) -> None:
+        self.pause_gc = pause_gc
+        self.wall: list[float] = []
+        self.cpu: list[float] = []
+        self.gc_s: list[float] = []
+        self._gc_start = 0.0
+        self._gc_total = 0.0
+
+    def _on_gc(self, phase: str, info: dict[str, Any]) -> None:
+        if phase == "start":
+            self._gc_start = time.perf_counter()
+        else:
+            self._gc_total += time.perf_counter() - self._gc_start
+
+    def time(self, fn: Any, *args: Any, **kw: Any) -> Any:
+        self._gc_total = 0.0
+        was_enabled = gc.isenabled()
+        gc.callbacks.append(self._on_gc)
+        if self.pause_gc:
+            gc.disable()
+        try:
+            c0, t0 = time.thread_time(), time.perf_counter()
+            out = fn(*args, **kw)
+            self.wall.append(time.perf_counter() - t0)
+            self.cpu.append(time.thread_time() - c0)
+        finally:
+            if was_enabled:
+                gc.enable()
+            gc.callbacks.remove(self._on_gc)
+        self.gc_s.append(self._gc_total)
+        return out
+
+
 def ci95(x: list[float]) -> tuple[float, float]:
     a = np.asarray(x, float)
     if a.size < 2:
@@ -55,8 +98,9 @@ def ci95(x: list[float]) -> tuple[float, float]:
 
 
 def ppgi_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int,
-                       settings: dict[str, int] | None = None) -> dict[str, Any]:
+                       settings: dict[str, int] | None = None, pause_gc: bool = False) -> dict[str, Any]:
     """One episode of PPGI on the plain model; ``settings`` None: PPGI's defaults."""
+    clock = PlanClock(pause_gc)
     model = PlainRockSample(inst)
     env = np.random.default_rng([seed, 1])
     agent = np.random.default_rng([seed, 2])
@@ -64,16 +108,14 @@ def ppgi_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int,
     belief = ExactBelief(model)
     graph: PolicyGraph | None = None
     ret, disc = 0.0, 1.0
-    plan_s, passes, shares = [], [], []
+    passes, shares = [], []
     kw = dict(settings or {})
     n = kw.get("n_particles", PPGI(model).n_particles)
     for t in range(max_steps):
         planner = PPGI(model, discount=DISCOUNT, seed=seed * 1000 + t, time_budget_s=budget,
                        iterations=10_000, **kw)
         particles = belief.particles(n, agent)  # the belief is the caller's: plan() alone is timed
-        t0 = time.perf_counter()
-        graph = planner.plan(particles, warm_start=graph)
-        plan_s.append(time.perf_counter() - t0)
+        graph = clock.time(planner.plan, particles, warm_start=graph)
         assert graph.stats is not None
         passes.append(graph.stats.iterations)
         shares.append(graph.stats.pass_share)
@@ -85,7 +127,8 @@ def ppgi_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int,
             break
         belief.update(action, str(obs))
         graph = graph.advance(obs, use_default=True)
-    return {"return": ret, "steps": len(plan_s), "plan_s": plan_s, "passes": passes, "pass_share": shares}
+    return {"return": ret, "steps": len(clock.wall), "plan_s": clock.wall, "plan_cpu_s": clock.cpu,
+            "plan_gc_s": clock.gc_s, "passes": passes, "pass_share": shares}
 
 
 def pomcp_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int) -> dict[str, Any]:
@@ -139,6 +182,16 @@ def summary(rows: list[dict[str, Any]], budget: float) -> dict[str, Any]:
            "plans": len(plans), "plans_over_budget": int(sum(s > budget + SLACK_S for s in plans)),
            "over_budget_plan_s": sorted(float(s) for s in plans if s > budget + SLACK_S),
            "returns": [r["return"] for r in rows]}
+    if rows and "plan_cpu_s" in rows[0]:
+        cpu = [c for r in rows for c in r["plan_cpu_s"]]
+        gcs = [g for r in rows for g in r["plan_gc_s"]]
+        # every overrun with its three clocks: CPU past budget + slack is the solver's own overrun
+        out["over_budget_clocks"] = [{"wall_s": w, "cpu_s": c, "gc_s": g, "waited_s": w - c}
+                                     for w, c, g in zip(plans, cpu, gcs) if w > budget + SLACK_S]
+        out["plans_cpu_over_budget"] = int(sum(c > budget + SLACK_S for c in cpu))
+        out["plan_cpu_s_max"] = float(np.max(cpu))
+        out["plan_gc_s_max"] = float(np.max(gcs))
+        out["plan_waited_s_max"] = float(np.max(np.subtract(plans, cpu)))
     if rows and "passes" in rows[0]:
         out["passes_per_step"] = float(np.mean([p for r in rows for p in r["passes"]]))
     if rows and "pass_share" in rows[0]:
@@ -150,6 +203,9 @@ def summary(rows: list[dict[str, Any]], budget: float) -> dict[str, Any]:
 
 def line(name: str, s: dict[str, Any]) -> str:
     extra = f", passes/step {s['passes_per_step']:.2f}" if "passes_per_step" in s else ""
+    if "plans_cpu_over_budget" in s:
+        extra += (f"; CPU over budget+{SLACK_S}s: {s['plans_cpu_over_budget']} (max {s['plan_cpu_s_max']:.3f} s), "
+                  f"max gc {s['plan_gc_s_max']:.3f} s, max wait for a core {s['plan_waited_s_max']:.3f} s")
     return (f"  {name:34s} {s['mean_return']:7.2f} +- {s['ci95']:5.2f} (95 %, {s['episodes']} episodes); plan "
             f"{s['plan_s_mean']:.3f} s/step, max {s['plan_s_max']:.3f} s, over budget+{SLACK_S}s: "
             f"{s['plans_over_budget']}/{s['plans']}{extra}")
@@ -160,7 +216,8 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit("ppgi_generic_bench: evaluation seeds start at 1000 (below are training seeds)")
     out: dict[str, Any] = {"budget_s": args.budget, "episodes_requested": args.episodes,
                            "first_seed": args.first_seed,
-                           "max_steps": args.max_steps, "note": "wall-clock budgets on a shared, loaded machine"}
+                           "max_steps": args.max_steps, "pause_gc": args.pause_gc, "ppgi_only": args.ppgi_only,
+                           "note": "wall-clock budgets; plan_cpu_s is the planning thread's CPU time"}
     parts = [p for p in args.parts.split(",") if p]
     for part in parts:
         t_part = time.perf_counter()
@@ -169,14 +226,17 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
             seed = args.first_seed + e
             if part.startswith("plain"):
                 inst = RS_7_8 if part == "plain78" else RS_11_11
-                a = ppgi_plain_episode(inst, seed, args.budget, args.max_steps)
+                a = ppgi_plain_episode(inst, seed, args.budget, args.max_steps, pause_gc=args.pause_gc)
                 rows.setdefault("ppgi", []).append(a)
-                matched = max(args.budget, float(np.mean(a["plan_s"])))
-                b = pomcp_plain_episode(inst, seed, matched, args.max_steps)
-                rows.setdefault("pomcp", []).append(b)
+                versus = ""
+                if not args.ppgi_only:
+                    matched = max(args.budget, float(np.mean(a["plan_s"])))
+                    b = pomcp_plain_episode(inst, seed, matched, args.max_steps)
+                    rows.setdefault("pomcp", []).append(b)
+                    versus = f"  pomcp {b['return']:6.2f} ({b['steps']} steps)"
                 print(f"    {part} seed {seed}: ppgi {a['return']:6.2f} ({a['steps']} steps, "
-                      f"{np.mean(a['passes']):.2f} passes/step, max plan {max(a['plan_s']):.3f} s)  "
-                      f"pomcp {b['return']:6.2f} ({b['steps']} steps)", flush=True)
+                      f"{np.mean(a['passes']):.2f} passes/step, max plan {max(a['plan_s']):.3f} s){versus}",
+                      flush=True)
             else:
                 c = compiled_episode(7 if part == "compiled78" else 11, seed, args.budget, args.max_steps)
                 rows.setdefault("ppgi_compiled_mdp_leaf", []).append(c)
@@ -237,6 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--part-limit-s", type=float, default=float("inf"),
                     help="stop a part after the episode that passes this many seconds")
     ap.add_argument("--out", default=str(RESULTS / "ppgi_generic_bench.json"), help="JSON written")
+    ap.add_argument("--ppgi-only", action="store_true",
+                    help="plain parts: PPGI alone (a budget check; no POMCP, no comparison)")
+    ap.add_argument("--pause-gc", action="store_true",
+                    help="run each PPGI plan with the garbage collector disabled (restored after)")
     ap.add_argument("--train", action="store_true")
     ap.add_argument("--seeds", default="0-3")
     ap.add_argument("--settings", default="5,5,500,10;5,4,100,10")
