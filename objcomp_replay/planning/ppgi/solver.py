@@ -49,7 +49,6 @@ import gc
 import math
 import time
 from collections.abc import Hashable, Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -94,25 +93,31 @@ _FINAL_RESERVE = 1.5
 _EVAL_SHARE = 0.5
 
 
-@contextmanager
-def collector_paused(pause: bool) -> Iterator[None]:
+class collector_paused:  # noqa: N801 -- used as a function: ``with collector_paused(True):``
     """Pause Python's cyclic garbage collector for a budgeted plan, restoring its state after.
 
-    Why: a full collection is a pause the solver cannot see coming, and in the plain
-    RockSample benchmark (docs/ppgi-generic.md, "Budget") one took 0.27 s inside a 1 s plan: the
-    only plan of 377 over budget + 0.05 s, its own work within the budget. Reference counting still
-    frees everything that is not in a cycle, so a plan's memory stays what it allocates; the
-    cycles it leaves are collected at the caller's next collection, outside the budget. Only a
-    plan with a deadline pauses it (a fixed-iteration plan has no promise to keep), and a plan
-    inside a paused section (nested or another thread's) leaves the collector as it found it.
+    Why: a full collection is a pause the solver cannot see coming. In the plain RockSample
+    benchmark (docs/ppgi-generic.md, "Budget") every one of the 11 plans of 1676 over budget
+    + 0.05 s had spent 0.13-0.27 s collecting. Reference counting still frees everything that is
+    not in a cycle, so a plan's memory stays what it allocates; the cycles it leaves are collected
+    after it returns. Only a plan with a deadline pauses it (a fixed-iteration plan has no promise
+    to keep), and a plan inside a paused section (nested or another thread's) leaves the collector
+    as it found it.
+
+    A class, not a generator: re-enabling is the last thing ``__exit__`` does and allocates
+    nothing after it, so the collection the pause deferred runs in the caller, not in the plan
+    (a generator's exit raises StopIteration, an allocation that would start it inside).
     """
-    was_enabled = gc.isenabled()
-    if pause and was_enabled:
-        gc.disable()
-    try:
-        yield
-    finally:
-        if pause and was_enabled:
+
+    def __init__(self, pause: bool) -> None:
+        self._pause = pause and gc.isenabled()
+
+    def __enter__(self) -> None:
+        if self._pause:
+            gc.disable()
+
+    def __exit__(self, *exc: object) -> None:
+        if self._pause:
             gc.enable()
 
 
@@ -346,18 +351,18 @@ class PPGI:
         horizon keeps what was already planned instead of starting from a random graph.
         """
         t0 = time.perf_counter()
-        sim = Simulator(self.model, self.actions, self.rollout_depth)
-        states, weights = self._prepare_particles(particles, sim)
-        if warm_start is not None:
-            if not isinstance(warm_start, PolicyGraph):
-                raise InputError(f"warm_start must be a PolicyGraph, got {type(warm_start).__name__}")
-            layers = self._warm_layers(warm_start, self._rng(_STREAM_INIT))
-        else:
-            layers = self._random_layers(self._rng(_STREAM_INIT))
-        hard = None if self.time_budget_s is None else t0 + self.time_budget_s
-        run = _Run(sim=sim, t0=t0, warm=warm_start is not None)
-        sim.deadline = hard  # every model call of the plan checks it (OutOfTime)
-        with collector_paused(hard is not None):
+        with collector_paused(self.time_budget_s is not None):  # from the clock's start
+            sim = Simulator(self.model, self.actions, self.rollout_depth)
+            states, weights = self._prepare_particles(particles, sim)
+            if warm_start is not None:
+                if not isinstance(warm_start, PolicyGraph):
+                    raise InputError(f"warm_start must be a PolicyGraph, got {type(warm_start).__name__}")
+                layers = self._warm_layers(warm_start, self._rng(_STREAM_INIT))
+            else:
+                layers = self._random_layers(self._rng(_STREAM_INIT))
+            hard = None if self.time_budget_s is None else t0 + self.time_budget_s
+            run = _Run(sim=sim, t0=t0, warm=warm_start is not None)
+            sim.deadline = hard  # every model call of the plan checks it (OutOfTime)
             try:
                 return self._plan(run, layers, states, weights, hard)
             finally:
