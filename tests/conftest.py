@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 from pathlib import Path
 
 import pytest
@@ -11,6 +12,15 @@ import pytest
 # a shared cluster). Ray 2.61 reads this when `ray` is imported (2.60 read it at ray.init), so it
 # is set here, before any test module imports ray; subprocesses inherit it.
 os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+
+# The Ctrl-C tests need SIGINT to reach Python as KeyboardInterrupt, in this process and in the
+# processes it starts. A shell starts a background job (`make test &`, nohup without job control)
+# with SIGINT ignored, an ignored signal stays ignored across exec, and Python then installs no
+# handler: four tests failed that way in a fresh-clone run started in the background. Restoring
+# Python's handler here gives every process the tests start (xdist workers included) the default
+# disposition, as from a terminal.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("OBJCOMP_SHARED_DATA", REPO.parent / "shared" / "data"))
