@@ -262,7 +262,7 @@ class PPGI:
     far predict (the stated slack; docs/ppgi-generic.md measures it), whatever the horizon, width,
     particle count and model speed. The clock is checked before every model call, and a call
     predicted to end past the deadline is not started, and Python's cyclic garbage collector is
-    paused until the plan returns (:func:`collector_paused`: a full collection was the measured
+    paused until the plan returns (:class:`collector_paused`: a full collection was the measured
     cause of the overruns); a stage the deadline overtakes is cut and the best graph completed so
     far is returned:
 
