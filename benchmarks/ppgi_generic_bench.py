@@ -53,12 +53,11 @@ class PlanClock:
 
     Why three clocks: a plan over its budget either did more work than the solver predicted (CPU
     time past the budget), was paused by the collector (gc seconds), or waited for a core (wall
-    minus CPU): only the first is the solver's fault, and the budget item needs to know which.
-    ``pause_gc`` runs each plan with the collector disabled (restored after), the caller's choice.
+    minus CPU): the solver can act on the first two (it pauses the collector in budgeted plans
+    since the overruns were found to be collections), not on the third.
     """
 
-    def __init__(self, pause_gc: bool = False) -> None:
-        self.pause_gc = pause_gc
+    def __init__(self) -> None:
         self.wall: list[float] = []
         self.cpu: list[float] = []
         self.gc_s: list[float] = []
@@ -73,18 +72,13 @@ class PlanClock:
 
     def time(self, fn: Any, *args: Any, **kw: Any) -> Any:
         self._gc_total = 0.0
-        was_enabled = gc.isenabled()
         gc.callbacks.append(self._on_gc)
-        if self.pause_gc:
-            gc.disable()
         try:
             c0, t0 = time.thread_time(), time.perf_counter()
             out = fn(*args, **kw)
             self.wall.append(time.perf_counter() - t0)
             self.cpu.append(time.thread_time() - c0)
         finally:
-            if was_enabled:
-                gc.enable()
             gc.callbacks.remove(self._on_gc)
         self.gc_s.append(self._gc_total)
         return out
@@ -98,9 +92,9 @@ def ci95(x: list[float]) -> tuple[float, float]:
 
 
 def ppgi_plain_episode(inst: Instance, seed: int, budget: float, max_steps: int,
-                       settings: dict[str, int] | None = None, pause_gc: bool = False) -> dict[str, Any]:
+                       settings: dict[str, int] | None = None) -> dict[str, Any]:
     """One episode of PPGI on the plain model; ``settings`` None: PPGI's defaults."""
-    clock = PlanClock(pause_gc)
+    clock = PlanClock()
     model = PlainRockSample(inst)
     env = np.random.default_rng([seed, 1])
     agent = np.random.default_rng([seed, 2])
@@ -216,7 +210,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise SystemExit("ppgi_generic_bench: evaluation seeds start at 1000 (below are training seeds)")
     out: dict[str, Any] = {"budget_s": args.budget, "episodes_requested": args.episodes,
                            "first_seed": args.first_seed,
-                           "max_steps": args.max_steps, "pause_gc": args.pause_gc, "ppgi_only": args.ppgi_only,
+                           "max_steps": args.max_steps, "ppgi_only": args.ppgi_only,
                            "note": "wall-clock budgets; plan_cpu_s is the planning thread's CPU time"}
     parts = [p for p in args.parts.split(",") if p]
     for part in parts:
@@ -226,7 +220,7 @@ def evaluate(args: argparse.Namespace) -> dict[str, Any]:
             seed = args.first_seed + e
             if part.startswith("plain"):
                 inst = RS_7_8 if part == "plain78" else RS_11_11
-                a = ppgi_plain_episode(inst, seed, args.budget, args.max_steps, pause_gc=args.pause_gc)
+                a = ppgi_plain_episode(inst, seed, args.budget, args.max_steps)
                 rows.setdefault("ppgi", []).append(a)
                 versus = ""
                 if not args.ppgi_only:
@@ -299,8 +293,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(RESULTS / "ppgi_generic_bench.json"), help="JSON written")
     ap.add_argument("--ppgi-only", action="store_true",
                     help="plain parts: PPGI alone (a budget check; no POMCP, no comparison)")
-    ap.add_argument("--pause-gc", action="store_true",
-                    help="run each PPGI plan with the garbage collector disabled (restored after)")
     ap.add_argument("--train", action="store_true")
     ap.add_argument("--seeds", default="0-3")
     ap.add_argument("--settings", default="5,5,500,10;5,4,100,10")

@@ -20,10 +20,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from objcomp_replay.methods import SolverReplay
 from objcomp_replay.episode.step import (STEP_STAGES, believe_and_decide, perceive_frame,
                                          step_workspace)
 from objcomp_replay.errors import RecordingError
+from objcomp_replay.methods import SolverReplay
 from objcomp_replay.replay.differences import (VERIFY_RTOL, Comparison, belief_differences,
                                                decision_differences, percept_differences,
                                                value_difference)
