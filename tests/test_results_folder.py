@@ -173,16 +173,23 @@ def test_printed_precision_decides_what_a_number_claims():
     assert _matches(parse_number("120"), 120) and not _matches(parse_number("120"), 121)
 
 
-def test_two_seeds_side_by_side_with_the_registered_replication_rule(run, capsys):
-    """A second real run (the same initial recordings, the registered second seed) beside the
-    first: each folder recomputed, then each finding's two verdicts and its replication label."""
-    from objcomp_replay.reproduce.registration import REPLICATION_SEED, replication
+@pytest.fixture(scope="module")
+def second(run) -> Path:
+    """A second real run (the same initial recordings, the registered second seed)."""
+    from objcomp_replay.reproduce.registration import REPLICATION_SEED
 
     assert main(["reproduce", "--experiment", "search-model", "--scenes", "2", "--recordings",
                  str(run["root"] / "out" / "initial"), "--seed", str(REPLICATION_SEED),
                  "--max-steps", "2", "--out", str(run["root"] / "out2"), "--results",
                  str(run["root"] / "results"), "--quiet"]) == 0
-    second = run["root"] / "results" / f"search-model-cap2-seed{REPLICATION_SEED}"
+    return run["root"] / "results" / f"search-model-cap2-seed{REPLICATION_SEED}"
+
+
+def test_two_seeds_side_by_side_with_the_registered_replication_rule(run, second, capsys):
+    """The second seed's folder beside the first: each folder recomputed, then each finding's
+    two verdicts and its replication label."""
+    from objcomp_replay.reproduce.registration import REPLICATION_SEED, replication
+
     capsys.readouterr()
     assert main(["compare", str(run["folder"]), str(second)]) == 0
     out = capsys.readouterr().out
@@ -204,3 +211,38 @@ def test_several_folders_must_all_be_results_folders(run, capsys):
     assert main(["compare", str(run["folder"]), str(run["root"] / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "only when each is a results folder" in err[0]
+
+
+def test_rendered_tables_are_what_the_page_check_accepts(run, second, tmp_path, capsys,
+                                                         monkeypatch):
+    """compare --markdown prints the tables a page holds: every number of the two folders'
+    method and hypothesis tables and the findings side by side is checked and equal; a changed
+    verdict of one seed is named."""
+    monkeypatch.chdir(run["root"])
+    names = [run["folder"].relative_to(run["root"]), second.relative_to(run["root"])]
+    capsys.readouterr()
+    assert main(["compare", "--markdown", *map(str, names)]) == 0
+    text = capsys.readouterr().out
+    tables = [line for line in text.splitlines() if line.startswith("<!-- results:")]
+    assert len(tables) == 5  # two method tables, two hypothesis tables, one of findings
+    page = tmp_path / "page.md"
+    page.write_text(text)
+    report = check_document(page, run["root"])
+    assert len(report.tables) == 5 and not report.problems, report.problems
+    results = json.loads((run["folder"] / "results.json").read_text())
+    n_hyp = sum(1 for v in results["verdicts"] if v["scenes"])
+    assert report.checked > 2 * (6 * len(results["summary"]) + 7 * n_hyp)
+    finding = text[text.rindex("<!-- results:"):].splitlines()
+    assert finding[1].startswith("| finding | seed 0 | seed 8191 | replication |")
+    first_row = finding[3]
+    verdict = first_row.split("|")[2].strip()
+    other = "**unresolved**" if verdict != "**unresolved**" else "**reproduced**"
+    page.write_text(text.replace(first_row, first_row.replace(verdict, other, 1)))
+    (problem,) = check_document(page, run["root"]).problems
+    assert "seed 0: page says" in problem
+
+
+def test_markdown_refuses_a_folder_of_recordings(run, capsys):
+    assert main(["compare", "--markdown", str(run["root"] / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--markdown renders results folders" in err[0]

@@ -39,6 +39,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="processes reading the recordings for timings")
     p.add_argument("--p-adjust", default="holm", type=opt.one_of(opt.P_ADJUST_METHODS),
                    help="multiple-test correction of the Conover tests (scikit-posthocs names)")
+    p.add_argument("--markdown", action="store_true",
+                   help="results folders: print their tables for a page instead, each preceded "
+                        "by the results marker that makes tests/test_results_docs.py check its "
+                        "numbers (folders named as given, relative to the repository root)")
     p.set_defaults(func=run)
 
 
@@ -52,6 +56,10 @@ def run(args: argparse.Namespace) -> int:
 
     if all(results_folder.is_results_folder(d) for d in args.dir):
         return _recompute(args)
+    if args.markdown:
+        raise InputError("--markdown renders results folders (episodes.csv and results.json), "
+                         f"and {next(d for d in args.dir if not results_folder.is_results_folder(d))} "
+                         "is none")
     if len(args.dir) > 1:
         raise InputError("several folders are compared only when each is a results folder "
                          "(episodes.csv and results.json, no recordings)")
@@ -80,6 +88,14 @@ def _recompute(args: argparse.Namespace) -> int:
     from objcomp_replay.reproduce.results_folder import recompute, replication_table
 
     recs = [recompute(d) for d in args.dir]
+    if args.markdown:
+        from objcomp_replay.reproduce.doc_numbers import render
+
+        print(render(Path.cwd(), [d.as_posix() for d in args.dir], recs), end="")
+        for rec in recs:
+            if not rec.ok:
+                print(f"objcomp-replay compare: {rec.verdict_line()}")
+        return 0 if all(r.ok for r in recs) else 1
     for i, rec in enumerate(recs):
         if i:
             print()
