@@ -83,7 +83,9 @@ class LargestHypothesisFirst:
         if left:
             k = left[largest(model.table, left)]
             return Action("grasp", int(k), destination(model.task, bool(red[k])))
-        revealed = np.mean([v["hidden"] == 2 for v in views], axis=0) > 0.5
+        # describe()'s "hidden" per hypothesis: -1 none, 0 hidden, 1 revealed, 2 moved
+        # (pomdp_model.unpack_codes); only a revealed object can be grasped
+        revealed = np.mean([v["hidden"] == 1 for v in views], axis=0) > 0.5
         if revealed.any():  # the first revealed object still on the table, by its reading
             h = int(np.flatnonzero(revealed)[0])
             hred = bool(np.mean([v["hidden_red"][h] for v in views]) > 0.5)
