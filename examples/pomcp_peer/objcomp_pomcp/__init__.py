@@ -45,7 +45,10 @@ ROLLOUT = "colour"
 # 1895 x 4.30 / 4.65 = 1751 (world 1), mean 2170, rounded. Checked with the fixed count,
 # episodes interleaved (tune --check-time, world 0): 2200 took 1.44 x PPGI's time per decision
 # (4.16 s against 2.90 s); scaled by 1 / 1.44 to 1500, which took 1.04 x (1.90 s against 1.82 s)
-NUM_SIMULATIONS = 1500
+# on the loaded machine of the tuning. The registered time check on the final code (an idle
+# 2-core machine, docs/pomcp-peer.md) gave 1.29 x (0.596 s against 0.463 s per decision),
+# outside [0.8, 1.25]: scaled by 1 / 1.288 to 1165, the one change the registration allows.
+NUM_SIMULATIONS = 1165
 
 _STREAM_PARTICLES = 1  # the same streams as the pomdp method: the same particles from one seed
 _STREAM_SOLVER = 2
