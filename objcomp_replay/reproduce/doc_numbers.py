@@ -368,8 +368,9 @@ def render_folder(rec: Recomputation, name: str) -> list[str]:
         from objcomp_replay.reproduce.results_folder import interaction_verdict
 
         i = rec.interaction
-        lines += ["", f"Registered subgroup ({i.get('subgroup', 'subgroup')}): {i.get('greater')} "
-                      f"\u2212 {i.get('less')} per scene {_signed(float(i.get('mean_in', 'nan')), True)} "
+        lines += ["", f"Registered subgroup ({i.get('subgroup', 'subgroup')}): "
+                      f"{PAGE_NAMES.get(str(i.get('greater')), i.get('greater'))} \u2212 "
+                      f"{PAGE_NAMES.get(str(i.get('less')), i.get('less'))} per scene {_signed(float(i.get('mean_in', 'nan')), True)} "
                       f"inside ({i.get('n_in')} scenes), "
                       f"{_signed(float(i.get('mean_out', 'nan')), True)} outside ({i.get('n_out')}); "
                       f"one-sided permutation p = {_p(float(i.get('p_value', float('nan'))))}: "
