@@ -185,3 +185,23 @@ def test_pomcp_runs_in_simulate_verify_and_reproduce_search_model(site: Path, tm
     mine = [r[r["method"] == NAME].iloc[0] for r in rows]
     assert mine[0]["steps"] >= 1 and mine[0]["actions"] == mine[1]["actions"]
     assert mine[0]["reward"] == mine[1]["reward"]
+
+
+def test_the_registered_comparison_recomputes_from_its_committed_folder(site: Path) -> None:
+    """docs/pomcp-peer.md's marked numbers equal their recomputation from
+    results/pomcp-peer/search-model-seed0 (the plugin installed: the analysis orders methods by
+    the registry), and compare recomputes that folder's results.json exactly."""
+    env = _env(site)
+    folder = ROOT / "results" / "pomcp-peer" / "search-model-seed0"
+    out = _ok(_cli(env, "compare", folder)).stdout
+    assert "verdicts equal results.json" in out
+    check = _ok(subprocess.run(
+        [sys.executable, "-c",
+         "import sys; from pathlib import Path; "
+         "from objcomp_replay.reproduce.doc_numbers import check_document; "
+         f"r = check_document(Path({str(ROOT / 'docs' / 'pomcp-peer.md')!r}), Path({str(ROOT)!r})); "
+         "print(len(r.tables), r.checked); print(chr(10).join(r.problems)); "
+         "sys.exit(1 if r.problems or not r.checked else 0)"],
+        env=env, capture_output=True, text=True, timeout=600))
+    tables, checked = map(int, check.stdout.split()[:2])
+    assert tables == 2 and checked > 20
