@@ -246,3 +246,32 @@ def test_markdown_refuses_a_folder_of_recordings(run, capsys):
     assert main(["compare", "--markdown", str(run["root"] / "out")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--markdown renders results folders" in err[0]
+
+
+def test_a_run_without_registered_hypotheses_renders_its_contrasts_and_the_page_reads_them(
+        run, tmp_path):
+    """A run whose methods no registered hypothesis names (as a peer's comparison, which needs
+    its plugin: here the fixture's run with its hypotheses taken away) prints every paired
+    contrast instead; the page check reads a contrast table; a changed number is named."""
+    from dataclasses import replace
+
+    from objcomp_replay.reproduce.doc_numbers import render_folder
+
+    rec = recompute(run["folder"])
+    name = str(run["folder"].relative_to(run["root"]))
+    lines = render_folder(replace(rec, verdicts=rec.verdicts.iloc[0:0]), name)
+    assert not any(line.startswith("| hypothesis |") for line in lines)
+    (row,) = [line for line in lines if line.startswith("| POMDP > Maximum utility |")]
+    (header,) = [i for i, line in enumerate(lines) if line.startswith("| contrast | scenes |")]
+    assert header < lines.index(row)
+    assert sum(line.startswith("| ") and " > " in line for line in lines) == len(rec.contrasts)
+    page = tmp_path / "page.md"
+    text = "\n".join(lines) + "\n"
+    page.write_text(text)
+    report = check_document(page, run["root"])
+    assert len(report.tables) == 2 and not report.problems, report.problems
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    page.write_text(text.replace(row, row.replace(cells[2], "+9.99 [9.98, 9.99]", 1)))
+    problems = check_document(page, run["root"]).problems
+    assert problems and all("POMDP > Maximum utility mean paired difference [95 % BCa]: page "
+                            "says" in p for p in problems), problems

@@ -19,6 +19,10 @@ first column:
   ``mean reward (95 % CI)`` ("1.07 [0.89, 1.26]"), ``sd``, ``decisions``, ``moves``,
   ``successes / failures``, ``occluders removed``, ``multi-lifts``, ``revealed objects grasped``,
   ``reveals``, ``filter misses``;
+- ``contrast`` (cells "POMDP > pomcp": the greater method, then the other, as the pages or the
+  registry name them): any paired contrast of the run, with the hypothesis columns (its verdict
+  by the registered wording rule); for a run whose methods the registered hypotheses do not
+  name, such as a peer's registered comparison;
 - ``finding`` (cells "H1 ...", "registered subgroup interaction"), marked with one experiment's
   folders of several seeds: columns ``seed <S>`` (that seed's verdict) and ``replication`` (the
   registered replication rule's label, ``results_folder.replication_table``).
@@ -178,10 +182,10 @@ def check_table(table: MarkedTable, lookup: Callable[[str], dict[str, Any] | Non
     """Every cell of one marked table against the recomputed row ``lookup(first cell)``."""
     kind = table.header[0] if table.header else ""
     columns = {"hypothesis": HYPOTHESIS_COLUMNS, "method": METHOD_COLUMNS,
-               "finding": finding_columns(table.header)}.get(kind)
+               "contrast": HYPOTHESIS_COLUMNS, "finding": finding_columns(table.header)}.get(kind)
     if columns is None:
         report.problems.append(f"{where}: a marked table must start with a 'hypothesis', "
-                               f"'method' or 'finding' column, not {kind!r}")
+                               f"'method', 'contrast' or 'finding' column, not {kind!r}")
         return
     unknown = [c for c in table.header[1:] if c not in columns]
     if unknown:
@@ -230,7 +234,21 @@ def _lookups(rec: Recomputation) -> dict[str, Callable[[str], dict[str, Any] | N
     def method(name: str) -> dict[str, Any] | None:
         return methods.get(METHOD_NAMES.get(name.lower(), name))
 
-    return {"hypothesis": hypothesis, "method": method}
+    def contrast(name: str) -> dict[str, Any] | None:
+        greater, _, less = (part.strip() for part in name.partition(">"))
+        key = (METHOD_NAMES.get(greater.lower(), greater), METHOD_NAMES.get(less.lower(), less))
+        return contrasts.get(key)
+
+    contrasts = {(str(r["greater"]), str(r["less"])): {**r, "verdict": _verdict(r)}
+                 for r in rec.contrasts.to_dict(orient="records")}
+    return {"hypothesis": hypothesis, "method": method, "contrast": contrast}
+
+
+def _verdict(contrast: dict[str, Any]) -> str:
+    """A contrast's verdict by the registered wording rule (``analyzers.verdicts``)."""
+    from analyzers.verdicts import verdict
+
+    return verdict(float(contrast["p_holm"]), float(contrast["ci_high"]), int(contrast["scenes"]))
 
 
 def _finding_lookup(recs: list[Recomputation]) -> Callable[[str], dict[str, Any] | None]:
@@ -328,6 +346,16 @@ def _marked(folders: list[str], header: list[str], rows: list[list[str]]) -> lis
             "|" + "---|" * len(header)] + ["| " + " | ".join(r) + " |" for r in rows]
 
 
+def _effect_cells(v: dict[str, Any]) -> list[str]:
+    """The hypothesis columns of one contrast's row, as the pages print them."""
+    return [str(int(v["scenes"])),
+            f"{_signed(float(v['mean_diff']), plus=True)} "
+            f"[{_signed(float(v['ci_low']))}, {_signed(float(v['ci_high']))}]",
+            _signed(float(v["d_z"])), _power(float(v["power"]), float(v["mean_diff"])),
+            _power(float(v["power_holm"]), float(v["mean_diff"])), _p(float(v["p_holm"])),
+            f"**{v['verdict']}**"]
+
+
 def render_folder(rec: Recomputation, name: str) -> list[str]:
     """The method and hypothesis tables of one results folder, marked with ``name``."""
     methods = _lookups(rec)["method"]
@@ -353,17 +381,19 @@ def render_folder(rec: Recomputation, name: str) -> list[str]:
     for v in rec.verdicts.to_dict(orient="records"):
         if not v.get("scenes"):
             continue  # a hypothesis whose methods this run did not hold
-        hyp_rows.append([f"{v['hypothesis']} {v['finding']}", str(int(v["scenes"])),
-                         f"{_signed(float(v['mean_diff']), plus=True)} "
-                         f"[{_signed(float(v['ci_low']))}, {_signed(float(v['ci_high']))}]",
-                         _signed(float(v["d_z"])),
-                         _power(float(v["power"]), float(v["mean_diff"])),
-                         _power(float(v["power_holm"]), float(v["mean_diff"])),
-                         _p(float(v["p_holm"])), f"**{v['verdict']}**"])
+        hyp_rows.append([f"{v['hypothesis']} {v['finding']}", *_effect_cells(v)])
+    columns = ["scenes", "mean paired difference [95 % BCa]", "d_z", "power", "power (Holm level)",
+               "Wilcoxon p (Holm)", "verdict"]
     if hyp_rows:
-        lines += [""] + _marked([name], ["hypothesis", "scenes", "mean paired difference [95 % BCa]",
-                                         "d_z", "power", "power (Holm level)",
-                                         "Wilcoxon p (Holm)", "verdict"], hyp_rows)
+        lines += [""] + _marked([name], ["hypothesis", *columns], hyp_rows)
+    elif not rec.contrasts.empty:  # methods no registered hypothesis names: every contrast
+        contrast = _lookups(rec)["contrast"]
+        rows = []
+        for c in rec.contrasts.to_dict(orient="records"):
+            greater, less = (PAGE_NAMES.get(str(m), str(m)) for m in (c["greater"], c["less"]))
+            v = contrast(f"{c['greater']} > {c['less']}") or c
+            rows.append([f"{greater} > {less}", *_effect_cells(v)])
+        lines += [""] + _marked([name], ["contrast", *columns], rows)
     if rec.interaction:
         from objcomp_replay.reproduce.results_folder import interaction_verdict
 

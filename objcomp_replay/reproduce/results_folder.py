@@ -91,6 +91,7 @@ class Recomputation:
     counts: pd.DataFrame  # per method: totals of successes, failures, occluders, ...
     friedman: pd.DataFrame
     interaction: dict[str, Any]  # the registered subgroup test ({} where it does not apply)
+    contrasts: pd.DataFrame  # every paired contrast of the run (registered or not)
     stored: dict[str, Any]  # results.json as written by the run
     compared: int = 0  # numbers and labels compared with results.json
     mismatches: list[str] = field(default_factory=list)
@@ -164,13 +165,14 @@ def recompute(folder: Path) -> Recomputation:
                         summary=reward_summary(table),
                         verdicts=verdict_table(paired, experiment, task),
                         counts=counts_by_method(table), friedman=paired.friedman_table(),
-                        interaction=inter.__dict__ if inter is not None else {}, stored=stored)
+                        interaction=inter.__dict__ if inter is not None else {},
+                        contrasts=paired.contrast_table(), stored=stored)
     _check(rec, "verdicts", rec.verdicts.to_dict(orient="records"), stored.get("verdicts"),
            key="hypothesis")
     _check(rec, "summary", rec.summary.to_dict(orient="records"), stored.get("summary"),
            key="method")
     _check(rec, "counts", rec.counts.to_dict(orient="records"), stored.get("counts"), key="method")
-    _check(rec, "paired contrasts", paired.contrast_table().to_dict(orient="records"),
+    _check(rec, "paired contrasts", rec.contrasts.to_dict(orient="records"),
            (stored.get("paired") or {}).get("contrasts"), key=("greater", "less"))
     _check(rec, "friedman", rec.friedman.to_dict(orient="records"),
            (stored.get("paired") or {}).get("friedman"), key="task")
