@@ -35,7 +35,11 @@ class PlannerConfig:
     # mean reward 1.75 / 1.75 / 1.58 (+-0.5). With the compiled layer step (issue 14) these cost
     # 0.38 / 0.71 / 0.81 s CPU per decision (before it 0.96 / 2.10 / 2.47 s), so all three now fit
     # the 2 s per decision; the deeper and the wider plan still gain nothing measurable, so the
-    # cheapest stays the default.
+    # cheapest stays the default. Re-checked with the package's own model protocol and the
+    # registry's methods (the benchmark's drifted copy of both is gone), same command, same
+    # piles: 2.67 / 2.17 / 2.08 (standard error 0.63-0.71, 12 episodes each; 0.29 / 0.40 /
+    # 0.57 s CPU per decision on a loaded 2-core machine; 7 / 8 / 7 filter misses): the larger
+    # plans gain nothing, the sizes do not change.
     horizon: int = 4
     width: int = 4
     n_particles: int = 300
