@@ -220,13 +220,24 @@ def check_table(table: MarkedTable, lookup: Callable[[str], dict[str, Any] | Non
                 report.problems.append(f"{where}: {name} {column}: {exc}")
 
 
+def _method_rows(rec: Recomputation) -> dict[str, dict[str, Any]]:
+    """Per method (registry name, in the summary's order): its reward summary and its counts."""
+    counts = {str(r["method"]): r for r in rec.counts.to_dict(orient="records")}
+    return {str(r["method"]): {**counts.get(str(r["method"]), {}), **r}
+            for r in rec.summary.to_dict(orient="records")}
+
+
+def _contrast_rows(rec: Recomputation) -> dict[tuple[str, str], dict[str, Any]]:
+    """Per (greater, less) contrast of the run: its row with its verdict by the wording rule."""
+    return {(str(r["greater"]), str(r["less"])): {**r, "verdict": _verdict(r)}
+            for r in rec.contrasts.to_dict(orient="records")}
+
+
 def _lookups(rec: Recomputation) -> dict[str, Callable[[str], dict[str, Any] | None]]:
     """Row finders of one folder's recomputation, by the first column's kind."""
     hyps = {str(r["hypothesis"]): r for r in rec.verdicts.to_dict(orient="records")}
-    methods: dict[str, dict[str, Any]] = {}
-    counts = {str(r["method"]): r for r in rec.counts.to_dict(orient="records")}
-    for r in rec.summary.to_dict(orient="records"):
-        methods[str(r["method"])] = {**counts.get(str(r["method"]), {}), **r}
+    methods = _method_rows(rec)
+    contrasts = _contrast_rows(rec)
 
     def hypothesis(name: str) -> dict[str, Any] | None:
         return hyps.get(name.split()[0]) if name else None
@@ -239,8 +250,6 @@ def _lookups(rec: Recomputation) -> dict[str, Callable[[str], dict[str, Any] | N
         key = (METHOD_NAMES.get(greater.lower(), greater), METHOD_NAMES.get(less.lower(), less))
         return contrasts.get(key)
 
-    contrasts = {(str(r["greater"]), str(r["less"])): {**r, "verdict": _verdict(r)}
-                 for r in rec.contrasts.to_dict(orient="records")}
     return {"hypothesis": hypothesis, "method": method, "contrast": contrast}
 
 
@@ -358,18 +367,16 @@ def _effect_cells(v: dict[str, Any]) -> list[str]:
 
 def render_folder(rec: Recomputation, name: str) -> list[str]:
     """The method and hypothesis tables of one results folder, marked with ``name``."""
-    methods = _lookups(rec)["method"]
-    summary = rec.summary.to_dict(orient="records")
-    best = max((float(r["reward_mean"]) for r in summary), default=float("nan"))
+    methods = _method_rows(rec)
+    best = max((float(r["reward_mean"]) for r in methods.values()), default=float("nan"))
     counts = {c for c in _COUNT_COLUMNS if METHOD_COLUMNS[c][0] in rec.counts.columns}
     header = ["method", "episodes", "mean reward (95 % CI)", "sd", "decisions", "moves",
               "successes / failures"] + [c for c in _COUNT_COLUMNS if c in counts]
     rows = []
-    for r in summary:
-        row = methods(str(r["method"])) or r
+    for method, row in methods.items():
         mean = f"{float(row['reward_mean']):.2f}"
-        rows.append([PAGE_NAMES.get(str(r["method"]), str(r["method"])), str(row["episodes"]),
-                     (f"**{mean}**" if float(row["reward_mean"]) == best and len(summary) > 1
+        rows.append([PAGE_NAMES.get(method, method), str(row["episodes"]),
+                     (f"**{mean}**" if float(row["reward_mean"]) == best and len(methods) > 1
                       else mean) + f" [{_signed(float(row['reward_ci_low']))}, "
                                    f"{_signed(float(row['reward_ci_high']))}]",
                      f"{float(row['reward_std']):.2f}", f"{float(row['steps_mean']):.2f}",
@@ -387,12 +394,8 @@ def render_folder(rec: Recomputation, name: str) -> list[str]:
     if hyp_rows:
         lines += [""] + _marked([name], ["hypothesis", *columns], hyp_rows)
     elif not rec.contrasts.empty:  # methods no registered hypothesis names: every contrast
-        contrast = _lookups(rec)["contrast"]
-        rows = []
-        for c in rec.contrasts.to_dict(orient="records"):
-            greater, less = (PAGE_NAMES.get(str(m), str(m)) for m in (c["greater"], c["less"]))
-            v = contrast(f"{c['greater']} > {c['less']}") or c
-            rows.append([f"{greater} > {less}", *_effect_cells(v)])
+        rows = [[f"{PAGE_NAMES.get(g, g)} > {PAGE_NAMES.get(le, le)}", *_effect_cells(v)]
+                for (g, le), v in _contrast_rows(rec).items()]
         lines += [""] + _marked([name], ["contrast", *columns], rows)
     if rec.interaction:
         from objcomp_replay.reproduce.results_folder import interaction_verdict
