@@ -213,28 +213,42 @@ def _load_suite_cached(path: str, name: str) -> tuple[SceneSpec, ...]:
         raise InputError(f"scene suite {path} is malformed: {exc}") from exc
 
 
-def load_suite(name: str, scenes_dir: Path | None = None) -> list[SceneSpec]:
-    """All scenes of a suite; an unknown name raises InputError listing the suites there are."""
+def _suite_path(name: str, scenes_dir: Path | None) -> tuple[Path, Path]:
+    """The suite file and folder of ``name``; InputError listing the suites there are."""
     scenes_dir = SCENES_DIR if scenes_dir is None else Path(scenes_dir)
     path = scenes_dir / f"{name}.json"
     if not path.is_file():
         raise InputError(f"unknown scene suite {name!r}; choose from {', '.join(available_suites(scenes_dir)) or '(none)'}")
-    specs = copy.deepcopy(list(_load_suite_cached(str(path), name)))  # callers may edit their copy
+    return path, scenes_dir
+
+
+def _own_copy(spec: SceneSpec, scenes_dir: Path) -> SceneSpec:
+    """A caller's own copy of a cached spec (callers may edit it), with the annotation of the
+    state the world starts from (``sim.settled``) for the shipped suites, not the generator's
+    measurement on the machine that wrote the recipe."""
+    spec = copy.deepcopy(spec)
     if scenes_dir == SCENES_DIR:
-        # the annotation of the state the world starts from (sim.settled), not the generator's
-        # measurement on the machine that wrote the recipe
         from objcomp_replay.sim.settled import stored_scene
 
-        for spec in specs:
-            stored = stored_scene(spec)
-            if stored is not None:
-                spec.annotation = copy.deepcopy(stored.annotation)
-    return specs
+        stored = stored_scene(spec)
+        if stored is not None:
+            spec.annotation = copy.deepcopy(stored.annotation)
+    return spec
+
+
+def load_suite(name: str, scenes_dir: Path | None = None) -> list[SceneSpec]:
+    """All scenes of a suite; an unknown name raises InputError listing the suites there are."""
+    path, folder = _suite_path(name, scenes_dir)
+    return [_own_copy(spec, folder) for spec in _load_suite_cached(str(path), name)]
 
 
 def load_scene(suite: str, index: int, scenes_dir: Path | None = None) -> SceneSpec:
-    """One scene by suite name and index; an index out of range names the valid range."""
-    scenes = load_suite(suite, scenes_dir)
+    """One scene by suite name and index; an index out of range names the valid range.
+
+    Copies and annotates that scene only: an episode loads its scene once per world, and copying
+    the whole suite for it cost about 0.3 s (120 scenes)."""
+    path, folder = _suite_path(suite, scenes_dir)
+    scenes = _load_suite_cached(str(path), suite)
     if not 0 <= int(index) < len(scenes):
         raise InputError(f"scene index {index} out of range for suite {suite!r}; choose 0..{len(scenes) - 1}")
-    return scenes[int(index)]
+    return _own_copy(scenes[int(index)], folder)
