@@ -14,7 +14,8 @@ from objcomp_replay.sim import CameraConfig, SimWorld, load_scene, load_suite
 from objcomp_replay.sim.make_suites import TRAINING_SCENES_DIR, v2_recipe
 from objcomp_replay.sim.scene_spec import EVALUATION_SUITES, SCENES_DIR, is_evaluation_suite
 from objcomp_replay.sim.settled import stored_scene
-from objcomp_replay.sim.visibility import HIDDEN_VISIBLE_SHARE, scene_visibility
+from objcomp_replay.sim.visibility import (HIDDEN_VISIBLE_SHARE, alone_px_bound, hidden_masks,
+                                          object_masks_alone, scene_visibility)
 
 TRAINING_SUITES = ("clearing-v1", "search-v1", "training-v1")
 
@@ -129,10 +130,18 @@ def test_every_evaluation_scene_restores_its_stored_state_and_annotation(name):
             hidden = {n for n, px in visible.items()
                       if (px / ann["alone_px"][n] if ann["alone_px"][n] else 0.0) < HIDDEN_VISIBLE_SHARE}
             assert hidden == set(ann["hidden"]), (name, spec.index)
+            # the bound that lets hidden_masks skip rendering an object alone holds for every object
+            for b in world.object_ids:
+                assert alone_px_bound(world, b) >= ann["alone_px"][names[b]], (name, spec.index, b)
             if spec.index in FULLY_REMEASURED[name]:
                 vis = scene_visibility(world)
                 assert {v.name: v.alone_px for v in vis} == ann["alone_px"], (name, spec.index)
                 assert {v.name for v in vis if v.hidden} == set(ann["hidden"])
+                # the fewer renders of hidden_masks give exactly the full measurement's masks
+                full = object_masks_alone(world, [v.body_id for v in vis if v.hidden])
+                fast = hidden_masks(world)
+                assert list(fast) == list(full), (name, spec.index)
+                assert all(np.array_equal(fast[b], full[b]) for b in full)
 
 
 def test_a_recipe_that_does_not_match_its_stored_state_is_dropped_instead():

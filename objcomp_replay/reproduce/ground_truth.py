@@ -39,7 +39,7 @@ def true_scene(record: StepRecord, config: EpisodeConfig, belief: Belief) -> Tru
     if frame.gt_body is None or record.sim_state is None:
         return None
     from objcomp_replay.sim import CameraConfig, SimWorld, load_scene
-    from objcomp_replay.sim.visibility import hidden_behind, object_masks_alone, scene_visibility
+    from objcomp_replay.sim.visibility import hidden_behind, hidden_masks
 
     percept = record.percept
     gt = np.where(frame.gt_body >= 0, frame.gt_body + 1, 0)
@@ -50,8 +50,8 @@ def true_scene(record: StepRecord, config: EpisodeConfig, belief: Belief) -> Tru
     with SimWorld(load_scene(config.suite, config.scene_index), camera=camera,
                   seed=config.seed) as world:
         world.restore_snapshot(record.sim_state)
-        hidden = [v.body_id for v in scene_visibility(world) if v.hidden]
-        masks = object_masks_alone(world, hidden)
+        masks = hidden_masks(world)
+        hidden = list(masks)
         red_of = {b: info.fully_red for b, info in world.objects.items()}
     H = len(belief.hypotheses)
     fully_red = np.zeros(H, bool)

@@ -9,6 +9,7 @@ can be scored against it (benchmarks/hallucination_eval.py).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -67,6 +68,54 @@ def scene_visibility(world: SimWorld) -> list[ObjectVisibility]:
                                     visible_px=int(np.count_nonzero(seen == b)),
                                     alone_px=int(np.count_nonzero(alone[b]))))
     return out
+
+
+#: metres added on every side of an object's axis-aligned box before projecting it, and pixels
+#: added on every side of the projected box: slack so that the box surely holds every pixel the
+#: object covers rendered alone (objects are boxes and cylinders whose visual shape lies inside
+#: their collision box; the margins cover the cylinder's tessellation and pixel rounding)
+BOUND_MARGIN_M = 0.01
+BOUND_MARGIN_PX = 2
+
+
+def alone_px_bound(world: SimWorld, body: int) -> int:
+    """An upper bound on the pixels ``body`` covers rendered alone: the pixel box of its
+    (widened) axis-aligned box's eight corners, projected with the camera's intrinsics; the whole
+    image when a corner lies behind the near plane."""
+    cam = world.camera
+    lo, hi = world.body_aabb(body)
+    lo, hi = lo - BOUND_MARGIN_M, hi + BOUND_MARGIN_M
+    corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                        for z in (lo[2], hi[2])])
+    in_cam = (np.linalg.inv(cam.T_world_camera()) @ corners.T)[:3]
+    if np.any(in_cam[2] <= cam.near):
+        return cam.width * cam.height
+    uv = (cam.K @ in_cam)[:2] / in_cam[2]
+    w = math.ceil(uv[0].max()) - math.floor(uv[0].min()) + 1 + 2 * BOUND_MARGIN_PX
+    h = math.ceil(uv[1].max()) - math.floor(uv[1].min()) + 1 + 2 * BOUND_MARGIN_PX
+    return min(cam.width * cam.height, w * h)
+
+
+def hidden_masks(world: SimWorld) -> dict[int, np.ndarray]:
+    """Each hidden object of the world's current state (``ObjectVisibility.hidden``) with its mask
+    rendered alone, in object order: what ``scene_visibility`` then ``object_masks_alone`` of its
+    hidden objects give, with fewer renders.
+
+    Why: the model experiment needs only which objects are hidden and where they lie, and
+    rendering every object alone (twice for the hidden ones) was a third of its time. An object
+    whose visible pixels are at least HIDDEN_VISIBLE_SHARE of ``alone_px_bound`` cannot be hidden
+    (its share is at least that), so it is not rendered alone; the others are, exactly as
+    ``scene_visibility`` renders them, and the same rule decides.
+    """
+    seen = world.render(noise=False).gt_body
+    visible = {b: int(np.count_nonzero(seen == b)) for b in world.object_ids}
+    unsure = [b for b in world.object_ids
+              if visible[b] <= HIDDEN_VISIBLE_SHARE * alone_px_bound(world, b)]
+    masks = object_masks_alone(world, unsure)
+    info = world.objects
+    return {b: m for b, m in masks.items()
+            if ObjectVisibility(body_id=b, name=info[b].name, fully_red=info[b].fully_red,
+                                visible_px=visible[b], alone_px=int(np.count_nonzero(m))).hidden}
 
 
 def visibility_annotation(vis: list[ObjectVisibility]) -> dict:
