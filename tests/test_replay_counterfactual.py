@@ -56,6 +56,26 @@ def test_executed_planning_method_reproduces_executed_actions(clearing_episode):
     assert_executed_rows_match(table, clearing_episode)
 
 
+def test_reusing_the_executed_decision_changes_no_row(clearing_episode):
+    """reproduce takes the executed method's decisions from recordings it has just made: the
+    table is the one deciding again gives (wall time aside), the executed row's time is the
+    recorded decide stage's, and the other methods still decide."""
+    methods = ["pomdp", "best-segmentation"]
+    decided = counterfactual_episode(clearing_episode, methods).table
+    reused = counterfactual_episode(clearing_episode, methods, reuse_executed=True).table
+    cols = [c for c in decided.columns if c != "decide_s"]
+    pd.testing.assert_frame_equal(decided[cols], reused[cols])
+    assert_executed_rows_match(reused, clearing_episode)
+    records = {r.step: r for r in EpisodeReader(clearing_episode).steps()}
+    own = reused[reused["method"] == "pomdp"]
+    assert [records[s].timings["decide"] for s in own["step"]] == own["decide_s"].tolist()
+    # a re-sampled belief is another belief: its rows are decided, never taken from the recording
+    resampled = counterfactual_episode(clearing_episode, ["pomdp"], resample={"n_samples": 50},
+                                       reuse_executed=True).table
+    assert (resampled["belief_source"] == "resampled").all()
+    assert not set(resampled["decide_s"]) & {r.timings["decide"] for r in records.values()}
+
+
 def test_counterfactual_is_deterministic(search_episode, search_table):
     methods = ["max-utility", "pomdp-hallucination"]  # a greedy and a sampling planner
     again = counterfactual_episode(search_episode, methods).table

@@ -90,8 +90,17 @@ def decide_counterfactual(method: str, belief: Belief, record: StepRecord, confi
 def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str], *,
               episode: str = "", resample: dict[str, Any] | None = None,
               workspace: Workspace | None = None,
-              pair_model: Path | None = None) -> list[dict[str, object]]:
+              pair_model: Path | None = None,
+              reuse_executed: bool = False) -> list[dict[str, object]]:
     """The table rows of one recorded step: one per method.
+
+    ``reuse_executed``: the executed method's row takes the recorded decision instead of deciding
+    again, for recordings this very code has just made (``reproduce``'s physics experiments):
+    deciding again with the same inputs and seed gives the identical decision (``verify`` holds
+    every recording to that), so re-deciding only re-checks the recording, at the cost of one
+    decision per step. Off by default: a recording from other code may decide differently now,
+    and the counterfactual of such a recording is today's code's decision. Its ``decide_s`` is
+    the recorded decide stage's.
 
     ``pair_model`` (with ``resample``): the recorded frame is perceived again with that model,
     and the belief re-sampled from its pair probabilities (the segmentation, and so the patch
@@ -118,9 +127,13 @@ def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str],
     executed_key = action_key(executed.action, record.belief)
     reward = record.outcome.reward if record.outcome is not None else float("nan")
     rows = []
+    reusable = reuse_executed and resample is None and pair_model is None
     for method in methods:
         belief, origin = source.get(method)
-        decision, seconds = decide_counterfactual(method, belief, record, config)
+        if reusable and method == config.method and origin == "recorded":
+            decision, seconds = executed, float(record.timings.get("decide", float("nan")))
+        else:
+            decision, seconds = decide_counterfactual(method, belief, record, config)
         keys = [action_key(a, belief) for a in decision.candidates]
         key = action_key(decision.action, belief)
         values = np.asarray(decision.values, dtype=np.float64)
@@ -154,8 +167,10 @@ class CounterfactualResult:
 def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
                            resample: dict[str, Any] | None = None, workspace: Workspace | None = None,
                            on_step: Callable[[StepRecord, list[dict[str, object]]], None] | None = None,
-                           pair_model: Path | None = None) -> CounterfactualResult:
-    """Every complete step of a recording, every method: the counterfactual table.
+                           pair_model: Path | None = None,
+                           reuse_executed: bool = False) -> CounterfactualResult:
+    """Every complete step of a recording, every method: the counterfactual table
+    (``reuse_executed``: see ``step_rows``).
 
     A cut or corrupt tail leaves the complete steps in the table and the reader's error in
     ``read_error`` (the caller decides whether that is fatal).
@@ -172,7 +187,8 @@ def counterfactual_episode(path: str | Path, methods: Sequence[str], *,
     try:
         for record in reader.steps():
             step = step_rows(record, config, methods, episode=episode, resample=resample,
-                             workspace=workspace, pair_model=pair_model)
+                             workspace=workspace, pair_model=pair_model,
+                             reuse_executed=reuse_executed)
             rows.extend(step)
             steps += 1
             if on_step is not None:

@@ -92,14 +92,16 @@ def verify_many(paths: Sequence[Path], *, workers: int = 1, perception: bool = T
 def counterfactual_many(paths: Sequence[Path], methods: Sequence[str], *, workers: int = 1,
                         resample: dict[str, Any] | None = None, backend: Backend | None = None,
                         progress: Callable[[int, int, Any, str], None] | None = None,
-                        pair_model: Path | None = None
+                        pair_model: Path | None = None, reuse_executed: bool = False
                         ) -> tuple[pd.DataFrame, list[tuple[Path, Any, str]]]:
-    """One table over many recordings (rows keep their ``episode``), and each recording's result."""
+    """One table over many recordings (rows keep their ``episode``), and each recording's result
+    (``reuse_executed``: ``counterfactual.step_rows``)."""
     from objcomp_replay.replay.counterfactual import counterfactual_episode
 
     results = map_recordings(counterfactual_episode, paths, workers=workers, backend=backend,
                              progress=progress,
-                             methods=list(methods), resample=resample, pair_model=pair_model)
+                             methods=list(methods), resample=resample, pair_model=pair_model,
+                             reuse_executed=reuse_executed)
     tables = [r.table for _, r, _ in results if r is not None and not r.table.empty]
     table = pd.concat(tables, ignore_index=True) if tables else pd.DataFrame()
     return table, results

@@ -137,8 +137,10 @@ def run_physics(exp: Experiment, scenes: range, seed: int, runs: int, out: Path,
         phase("2/2: every method's decision at every recorded step (counterfactual)", progress)
         update, close = progress_bar(len(paths), "recording", progress)
         try:
+            # the recordings were made by this code a moment ago: the executed method's
+            # decisions are taken from them, not decided a second time
             cf, _ = counterfactual_many(paths, exp.method_names(), workers=workers,
-                                        backend=backend, progress=update)
+                                        backend=backend, progress=update, reuse_executed=True)
         finally:
             close()
     return table, cf, result.errors
