@@ -21,7 +21,7 @@ import numpy as np
 
 from objcomp_replay.belief import MCMCParams, estimate_belief
 from objcomp_replay.belief.occlusion import hypothesis_occlusion
-from objcomp_replay.methods import SolverReplay, decide
+from objcomp_replay.methods import SharedTables, SolverReplay, decide
 from objcomp_replay.methods import get as get_method
 from objcomp_replay.planning.manipulation.config import PlannerConfig
 from objcomp_replay.planning.manipulation.success import HistorySuccessModel, SuccessParams
@@ -207,11 +207,13 @@ def estimate_step_belief(percept: Percept, history: list[GraspRecord], *, halluc
 
 
 def decide_step(method: str, belief: Belief, percept: Percept, history: list[GraspRecord],
-                config: EpisodeConfig, seed: int, solver_replay: SolverReplay | None = None) -> Decision:
+                config: EpisodeConfig, seed: int, solver_replay: SolverReplay | None = None,
+                shared: SharedTables | None = None) -> Decision:
     """The decision stage: ``method`` on ``belief`` with the episode's task and planner settings
-    (the live loop decides with ``config.method``; a counterfactual with any method)."""
+    (the live loop decides with ``config.method``; a counterfactual with any method, sharing
+    the step's tables between methods through ``shared``)."""
     return decide(method, belief, percept, history, config.task, config=planner_config(config),
-                  seed=seed, solver_replay=solver_replay)
+                  seed=seed, solver_replay=solver_replay, shared=shared)
 
 
 def run_step(config: EpisodeConfig, step: int, percept: Percept, history: list[GraspRecord],

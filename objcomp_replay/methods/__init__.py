@@ -10,9 +10,9 @@ docs/architecture.md.
 """
 
 from objcomp_replay.methods._base import Choice, DecisionInputs, Method, SolverReplay
-from objcomp_replay.methods._decide import decide
+from objcomp_replay.methods._decide import SharedTables, decide
 from objcomp_replay.methods._registry import (ENTRY_POINT_GROUP, builtin_names, get, listing,
                                               names, ordered, parse_methods)
 
-__all__ = ["Choice", "DecisionInputs", "ENTRY_POINT_GROUP", "Method", "SolverReplay", "builtin_names", "decide",
-           "get", "listing", "names", "ordered", "parse_methods"]
+__all__ = ["Choice", "DecisionInputs", "ENTRY_POINT_GROUP", "Method", "SharedTables", "SolverReplay",
+           "builtin_names", "decide", "get", "listing", "names", "ordered", "parse_methods"]

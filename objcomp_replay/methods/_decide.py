@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,16 +43,42 @@ def _decision(method: str, table: HypothesisTable, candidates: list[Action], val
                     info=info, hypothesis_grasps=grasps)
 
 
+@dataclass
+class SharedTables:
+    """Hypothesis tables built once for every method that decides on the same inputs at a step.
+
+    Why: a counterfactual step decides with every method on one recorded belief, and each
+    decision built the same table again (about 0.05 s per decision on a search scene). The table
+    is a function of the percept, belief, history and planner settings, and no method writes to
+    it, so the methods share it; inputs are matched by identity (the very objects), the settings
+    by equality.
+    """
+
+    _built: list[tuple[Percept, Belief, Sequence[GraspRecord], PlannerConfig, HypothesisTable]] = \
+        field(default_factory=list)
+
+    def table(self, percept: Percept, belief: Belief, history: Sequence[GraspRecord],
+              config: PlannerConfig) -> HypothesisTable:
+        for p, b, h, c, t in self._built:
+            if p is percept and b is belief and h is history and c == config:
+                return t
+        table = build_hypothesis_table(percept, belief, history, config)
+        self._built.append((percept, belief, history, config, table))
+        return table
+
+
 def decide(method: str, belief: Belief, percept: Percept, history: Sequence[GraspRecord],
            task: str, *, config: PlannerConfig = PlannerConfig(), seed: int = 0,
-           solver_replay: SolverReplay | None = None) -> Decision:
+           solver_replay: SolverReplay | None = None, shared: SharedTables | None = None
+           ) -> Decision:
     """Choose the next action with the method called ``method`` (``methods.names()``).
 
     With ``config.time_budget_s`` set, the POMDP methods plan until the clock says stop and record
     the improvement passes that completed in ``info["iterations"]``, with their share of particles
     and value repeats; a replay passes them back as ``solver_replay``
     (``SolverReplay.from_info(info)``) to re-run exactly those passes without a clock, bit for bit
-    also when the passes were sized to fit the budget.
+    also when the passes were sized to fit the budget. ``shared``: tables built by an earlier
+    decision on the same inputs are used again (``SharedTables``).
     """
     chooser = get(method)
     task_destinations(task)
@@ -62,7 +89,8 @@ def decide(method: str, belief: Belief, percept: Percept, history: Sequence[Gras
                          f"{len(belief.weights)} weights / {len(belief.composition_hypotheses)} member lists")
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
-    table = build_hypothesis_table(percept, belief, history, config)
+    table = (shared.table(percept, belief, history, config) if shared is not None
+             else build_hypothesis_table(percept, belief, history, config))
     if table.n_hypotheses == 0 or table.weights.size == 0:  # nothing on the table to act on
         timings["total"] = time.perf_counter() - t0
         return _decision(method, table, [Action.stop()], np.zeros(1), 0, seed, timings,

@@ -23,6 +23,7 @@ import pandas as pd
 
 from objcomp_replay.errors import InputError, RecordingError
 from objcomp_replay.seeding import stage_seed
+from objcomp_replay.methods import SharedTables
 from objcomp_replay.methods import get as get_method
 from objcomp_replay.types import (Action, Belief, Decision, EpisodeConfig, StepRecord,
                                   Workspace)
@@ -76,14 +77,16 @@ class BeliefSource:
                                     success=planner_config(self.config).success())
 
 
-def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig
-                          ) -> tuple[Decision, float]:
-    """One method's decision at a recorded step, with the live loop's decide seed and planner."""
+def decide_counterfactual(method: str, belief: Belief, record: StepRecord, config: EpisodeConfig,
+                          shared: SharedTables | None = None) -> tuple[Decision, float]:
+    """One method's decision at a recorded step, with the live loop's decide seed and planner
+    (``shared``: the step's tables, built once for all its methods)."""
     from objcomp_replay.episode.step import decide_step
 
     seed = stage_seed(config.seed, record.step, "decide")
     t = time.perf_counter()
-    decision = decide_step(method, belief, record.percept, record.history, config, seed)
+    decision = decide_step(method, belief, record.percept, record.history, config, seed,
+                           shared=shared)
     return decision, time.perf_counter() - t
 
 
@@ -128,12 +131,13 @@ def step_rows(record: StepRecord, config: EpisodeConfig, methods: Sequence[str],
     reward = record.outcome.reward if record.outcome is not None else float("nan")
     rows = []
     reusable = reuse_executed and resample is None and pair_model is None
+    shared = SharedTables()  # one table per belief for every method of this step
     for method in methods:
         belief, origin = source.get(method)
         if reusable and method == config.method and origin == "recorded":
             decision, seconds = executed, float(record.timings.get("decide", float("nan")))
         else:
-            decision, seconds = decide_counterfactual(method, belief, record, config)
+            decision, seconds = decide_counterfactual(method, belief, record, config, shared)
         keys = [action_key(a, belief) for a in decision.candidates]
         key = action_key(decision.action, belief)
         values = np.asarray(decision.values, dtype=np.float64)
