@@ -11,8 +11,9 @@ each tree and their ratio (this tree / base), the median over ``--repeats``. The
 
 both on 2 workers. The trees must agree: every run's ``episodes.csv`` is compared with the
 base's, provenance and wall-clock columns aside (``git_*``, package versions, ``cpu``,
-``time_*_s``), and the counterfactual table likewise (``decide_s`` aside); a difference is
-printed and makes the exit status 1. Each tree's numba kernels are compiled into its cache
+``time_*_s``), and the counterfactual table likewise (``decide_s`` aside), and this tree's
+episodes against the committed registered run at seed 0 (``results/<workload>-seed0``, the
+episodes both hold); a difference is printed and makes the exit status 1. Each tree's numba kernels are compiled into its cache
 before the first timed run. Writes ``benchmarks/results/loop_speed.json``.
 
     .venv/bin/python benchmarks/loop_speed.py [--base REV] [--scenes 4] [--repeats 1]
@@ -78,6 +79,22 @@ def _differences(base: Path, new: Path) -> list[str]:
     return out
 
 
+def _against_committed(workload: str, run: Path) -> tuple[int, int, str] | None:
+    """This tree's episodes against the committed registered run of the workload at seed 0
+    (``results/<workload>-seed0/episodes.csv``), row by row for the episodes both hold; None
+    when no such folder is committed."""
+    committed = ROOT / "results" / f"{workload}-seed0" / "episodes.csv"
+    if not committed.is_file():
+        return None
+    ours = _table(run / "episodes.csv").set_index("episode")
+    theirs = _table(committed).set_index("episode")
+    common = ours.index.intersection(theirs.index)
+    cols = [c for c in ours.columns if c in theirs.columns and c not in ("mcap", "rrd")]
+    same = sum(ours.loc[e, cols].equals(theirs.loc[e, cols]) for e in common)
+    return same, len(common), (f"{same} of {len(common)} episodes identical to "
+                               f"results/{workload}-seed0 (of {len(ours)} run)")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--base", default="HEAD~1", help="git revision to compare with (default HEAD~1)")
@@ -102,6 +119,7 @@ def main() -> int:
     trees = {"base": base_tree, "this": ROOT}
     times: dict[str, dict[str, list[float]]] = {w: {"base": [], "this": []} for w in workloads}
     problems: list[str] = []
+    committed: dict[str, str] = {}
     try:
         for name, tree in trees.items():
             subprocess.run([sys.executable, "-m", "objcomp_replay.kernels"], env=_env(tree), cwd=tree,
@@ -115,6 +133,12 @@ def main() -> int:
                     times[w][name].append(_run(trees[name], w, args.scenes, outs[name]))
                     print(f"{w:15s} {name:4s} run {r}: {times[w][name][-1]:7.1f} s", flush=True)
                 problems += [f"{w}: {d}" for d in _differences(outs["base"], outs["this"])]
+                found = _against_committed(w, outs["this"])
+                if found is not None:
+                    same, common, committed[w] = found
+                    print(f"{w:15s} {committed[w]}", flush=True)
+                    if same != common:
+                        problems.append(f"{w}: {committed[w]}")
     finally:
         subprocess.run(["git", "worktree", "remove", "--force", str(base_tree)], cwd=ROOT,
                        capture_output=True)
@@ -131,7 +155,8 @@ def main() -> int:
     OUT.write_text(json.dumps({"base": base_rev, "commit": head, "dirty": dirty,
                                "scenes": args.scenes, "repeats": args.repeats,
                                "load_average": os.getloadavg(), "workloads": rows,
-                               "identical": not problems, "differences": problems}, indent=2) + "\n")
+                               "identical": not problems, "differences": problems,
+                               "against_committed": committed}, indent=2) + "\n")
     print(f"wrote {OUT.relative_to(ROOT)}")
     return 0 if not problems else 1
 
