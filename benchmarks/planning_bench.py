@@ -103,7 +103,7 @@ def main() -> None:
                  "max_cpu_s": max(r["cpu_seconds"] for r in sel)}
         line = (f"{method:20s} wall median {med:5.2f} s max {entry['max_s']:5.2f} s | cpu median "
                 f"{cpu:5.2f} s max {entry['max_cpu_s']:5.2f} s")
-        if method.startswith("pomdp"):
+        if any(r["particle_steps"] for r in sel):  # a planning method (its solver reports steps)
             steps = sum(r["particle_steps"] for r in sel)
             solver = sum(r["timings"].get("solver", 0.0) for r in sel)
             ratios = [r["action_set_ratio"] for r in sel]
