@@ -21,7 +21,8 @@ from objcomp_replay.errors import InputError
 from objcomp_replay.methods._base import DecisionInputs, SolverReplay
 from objcomp_replay.methods._registry import get
 from objcomp_replay.planning.manipulation.config import PlannerConfig
-from objcomp_replay.planning.manipulation.hypotheses import HypothesisTable, build_hypothesis_table
+from objcomp_replay.planning.manipulation.hypotheses import (HypothesisTable, build_hypothesis_table,
+                                                             same_table_beliefs)
 from objcomp_replay.planning.manipulation.pomdp_model import task_destinations
 from objcomp_replay.types import Action, Belief, Decision, GraspRecord, Percept
 
@@ -50,8 +51,9 @@ class SharedTables:
     Why: a counterfactual step decides with every method on one recorded belief, and each
     decision built the same table again (about 0.05 s per decision on a search scene). The table
     is a function of the percept, belief, history and planner settings, and no method writes to
-    it, so the methods share it; inputs are matched by identity (the very objects), the settings
-    by equality.
+    it, so the methods share it; percept and history are matched by identity (the very objects),
+    the settings by equality, the belief by what the builder reads of it
+    (``same_table_beliefs``: a hallucinating method's belief shares the plain one's table).
     """
 
     _built: list[tuple[Percept, Belief, Sequence[GraspRecord], PlannerConfig, HypothesisTable]] = \
@@ -60,7 +62,7 @@ class SharedTables:
     def table(self, percept: Percept, belief: Belief, history: Sequence[GraspRecord],
               config: PlannerConfig) -> HypothesisTable:
         for p, b, h, c, t in self._built:
-            if p is percept and b is belief and h is history and c == config:
+            if p is percept and h is history and c == config and same_table_beliefs(b, belief):
                 return t
         table = build_hypothesis_table(percept, belief, history, config)
         self._built.append((percept, belief, history, config, table))

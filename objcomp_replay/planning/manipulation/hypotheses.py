@@ -167,3 +167,18 @@ def build_hypothesis_table(percept: Percept, belief: Belief, history: Sequence[G
                            p_red=p_red, quality=quality, feasible=feasible, blockers=blockers,
                            repeat=repeat, hyp_prob=np.asarray(belief.hypothesis_prob, np.float64),
                            membership=membership, weights=w, success_params=success)
+
+
+def same_table_beliefs(a: Belief, b: Belief) -> bool:
+    """Whether ``build_hypothesis_table`` reads the same from both beliefs (with one percept,
+    history and config it then builds the same table): hypotheses, compositions, weights and
+    hypothesis marginals. A belief with hidden-object probabilities added to another's samples
+    (hallucination) is the same here; keep this in step with what the builder reads."""
+    if a is b:
+        return True
+    return (a.hypotheses == b.hypotheses and a.labels.shape == b.labels.shape
+            and np.array_equal(a.weights, b.weights)
+            and np.array_equal(a.hypothesis_prob, b.hypothesis_prob)
+            and len(a.composition_hypotheses) == len(b.composition_hypotheses)
+            and all(np.array_equal(x, y) for x, y in zip(a.composition_hypotheses,
+                                                        b.composition_hypotheses)))
