@@ -86,6 +86,7 @@ def _assert_same_batch(a: Path, b: Path) -> None:
     assert not list(b.glob(".incoming-*")) and not list(b.glob(".*.tmp*"))  # nothing half-written
 
 
+@pytest.mark.slow
 def test_batch_identical_on_ray_with_files_shipped_home(ray_session, local_batch, tmp_path):
     out = tmp_path / "ray"
     with RayBackend(workers=2, ship_files=True) as backend:  # as if workers had no shared disk
@@ -96,6 +97,7 @@ def test_batch_identical_on_ray_with_files_shipped_home(ray_session, local_batch
     _assert_same_batch(local_batch, out)
 
 
+@pytest.mark.slow
 def test_batch_identical_on_two_local_workers(local_batch, tmp_path):
     out = tmp_path / "local2"
     with LocalBackend(2) as backend:
@@ -104,6 +106,7 @@ def test_batch_identical_on_two_local_workers(local_batch, tmp_path):
     _assert_same_batch(local_batch, out)
 
 
+@pytest.mark.slow
 def test_folder_counterfactual_verify_and_branch_on_ray(ray_session, local_batch, tmp_path, capsys):
     folder = tmp_path / "recordings"
     folder.mkdir()
@@ -190,18 +193,21 @@ def _check_failure_rule(by_name: dict, lines: list[str], tmp_path: Path) -> None
     assert all("\n" not in line for line in lines)
 
 
+@pytest.mark.slow
 def test_failed_job_and_lost_worker_are_retried_once_on_ray(ray_session, tmp_path):
     with RayBackend(workers=2, ship_files=True) as backend:
         by_name, lines = _run_failure_jobs(backend, tmp_path)
     _check_failure_rule(by_name, lines, tmp_path)
 
 
+@pytest.mark.slow
 def test_failed_job_and_lost_worker_are_retried_once_in_the_pool(tmp_path):
     with LocalBackend(2) as backend:
         by_name, lines = _run_failure_jobs(backend, tmp_path)
     _check_failure_rule(by_name, lines, tmp_path)
 
 
+@pytest.mark.slow
 def test_missing_ray_is_one_line_with_the_install_command(tmp_path):
     code = ("import sys; sys.modules['ray'] = None\n"  # as on a machine without the extra
             "from objcomp_replay.cli import main\n"

@@ -20,6 +20,10 @@ import pytest
 from objcomp_replay.execution.jobs import STAGING_PREFIX
 from recorders.topics import TOPIC_STEP_END, TOPIC_SUMMARY
 
+# each test drives a real simulate process to its first recorded step and then Ctrl-C's it
+# (10-40 s each); the quick loop keeps the in-process interrupt of tests/test_promises.py
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 STEPS_BEFORE_CTRL_C = 1  # early, so the episode is surely still running when Ctrl-C comes
 

@@ -45,6 +45,7 @@ def _one_error_line(capsys, command: str) -> tuple[str, str]:
     return cap.out, err[0]
 
 
+@pytest.mark.slow
 def test_concurrent_and_successive_simulate_runs_keep_every_row(tmp_path):
     out = tmp_path / "shared"
     runs = [_simulate(out, "--first", "0"), _simulate(out, "--first", "1")]
@@ -102,6 +103,7 @@ def _kill_mid_batch(out: Path) -> None:
         proc.wait(timeout=60)
 
 
+@pytest.mark.slow
 def test_sigkill_mid_batch_keeps_finished_rows_and_index_recovers_them(tmp_path, capsys):
     # The episode in progress can still end (its last step, or its method stopping) between the
     # check and the kill; then nothing is cut off and the batch is killed again from scratch.

@@ -33,6 +33,9 @@ import pytest
 
 from tests.test_execution import _bit_identity, _without_timings
 
+# a two-node Ray cluster in its own network namespace: a minute of start-up and tear-down
+pytestmark = pytest.mark.slow
+
 REPO = Path(__file__).resolve().parents[1]
 RAY = Path(sys.executable).with_name("ray")
 CONFIGS = ("from objcomp_replay.sim.runner import make_config\n"

@@ -73,6 +73,7 @@ def test_a_cut_recording_gives_its_complete_steps_and_is_named(folder: Path) -> 
     assert any(p.startswith("cut.mcap") for p in recs.problems)
 
 
+@pytest.mark.slow
 def test_two_workers_give_the_same_tables(folder: Path) -> None:
     one, two = Recordings(folder, workers=1), Recordings(folder, workers=2)
     for name in COLUMNS:
