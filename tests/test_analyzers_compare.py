@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pandas as pd
+import pytest
 from matplotlib.image import imread
 
 from analyzers.compare import build_report, compare_directory
@@ -21,6 +22,7 @@ def write_folder(root):
     return table
 
 
+@pytest.mark.slow
 def test_compare_directory_finds_tables_by_content(tmp_path):
     table = write_folder(tmp_path)
     rep = compare_directory(tmp_path, timings=False)
@@ -31,6 +33,7 @@ def test_compare_directory_finds_tables_by_content(tmp_path):
     assert rep.mean_timings is None
 
 
+@pytest.mark.slow
 def test_compare_cli_prints_tables_and_writes_plot(tmp_path, capsys):
     write_folder(tmp_path)
     fig = tmp_path / "fig" / "compare.png"
@@ -56,6 +59,7 @@ def test_compare_cli_missing_folder_is_one_line(tmp_path, capsys):
     assert "no episodes.parquet" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_report_with_timings_builds_three_panel_figure():
     long = pd.DataFrame([{"episode": "e", "method": "pomdp", "step": s, "stage": st,
                           "seconds": 0.1 * (s + 1)} for s in range(3)
@@ -78,6 +82,7 @@ def test_compare_on_sample_episode_reads_step_timings(tmp_path, capsys):
     assert fig.stat().st_size > 10_000
 
 
+@pytest.mark.slow
 def test_compare_prints_the_model_protocols_counts_per_method(tmp_path, capsys):
     """Model-protocol rows carry reveals, revealed grasps and filter misses: compare totals them
     per task and method (paper order); physics rows have none, and no such table is printed."""

@@ -70,6 +70,7 @@ def timings() -> pd.DataFrame:
                          for k, st in enumerate(("perceive", "belief", "decide"))])
 
 
+@pytest.mark.slow
 def test_compare_figure_with_all_panels_and_a_zero_reward(tmp_path, timings) -> None:
     episodes = episodes_table()
     episodes.loc[episodes.method == "best-segmentation", "reward"] = 0.0  # zero-height bars
@@ -82,11 +83,13 @@ def test_compare_figure_with_all_panels_and_a_zero_reward(tmp_path, timings) -> 
     assert set(METHODS) <= titles  # one running-time panel per method, titled with it
 
 
+@pytest.mark.slow
 def test_compare_figure_rewards_only(tmp_path) -> None:
     fig = build_report(episodes_table(), pd.DataFrame()).figure()
     assert_legible(fig, tmp_path, "compare_rewards")
 
 
+@pytest.mark.slow
 def test_notebook_step_figure_one_action_per_position(tmp_path) -> None:
     episode = min(SAMPLES.glob("*.mcap"))
     table = pd.read_parquet(episode.with_suffix(".counterfactual.parquet"))

@@ -25,6 +25,7 @@ def _python(code: str, *, env: dict[str, str] | None = None, timeout: float = 90
                           env=full, timeout=timeout, cwd=REPO)
 
 
+@pytest.mark.slow
 def test_a_real_step_after_the_warm_up_compiles_nothing_new():
     """The synthetic warm-up gives every kernel the signatures a recorded step needs: belief
     re-sampled (with and without hallucination, with the recorded grasp history) and every

@@ -26,6 +26,7 @@ def test_notebook_is_committed_without_outputs():
     assert code and all(not c.outputs and c.execution_count is None for c in code)
 
 
+@pytest.mark.slow
 def test_notebook_executes_on_sample_episode(tmp_path, monkeypatch):
     if not sorted(SAMPLES.glob("*.mcap")):
         pytest.fail("no sample episode in datasets/episodes/ (see its README)")

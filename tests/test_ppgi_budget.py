@@ -56,6 +56,7 @@ def test_plan_returns_within_budget_plus_one_model_call(settings, model_kw, budg
     assert g.action in model.actions()  # always an action, even when nothing could be valued
 
 
+@pytest.mark.slow
 def test_a_pass_too_large_for_the_budget_is_sized_to_fit():
     """Per-state cost (a sleep): at full size the root's valuation and one pass need about twice
     the budget; the plan shrinks its passes' particles (``pass_share`` < 1) and still ends within

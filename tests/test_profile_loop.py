@@ -21,6 +21,7 @@ def report(tmp_path_factory) -> dict:
     return json.loads((out / "profile_loop.json").read_text())
 
 
+@pytest.mark.slow
 def test_the_stage_set_is_complete_and_the_shares_add_up_to_one(report):
     stages = report["stages"]
     assert tuple(stages) == STAGES
@@ -36,6 +37,7 @@ def test_the_stage_set_is_complete_and_the_shares_add_up_to_one(report):
     assert inside <= report["phase_wall_s"]["episodes"] * 1.001
 
 
+@pytest.mark.slow
 def test_the_fixed_set_is_training_suites_every_method_and_both_tasks(report):
     assert set(report["settings"]["suites"].values()) == {"search-v1", "clearing-v1"}
     eps = report["episodes"]
@@ -50,6 +52,7 @@ def test_the_fixed_set_is_training_suites_every_method_and_both_tasks(report):
     assert report["git_commit"] and "numpy" in report["packages"]
 
 
+@pytest.mark.slow
 def test_function_shares_are_of_the_profiled_total_and_ranked(report):
     functions = report["functions"]
     assert set(functions) == {"all", *PHASES}
@@ -72,6 +75,7 @@ def test_function_shares_are_of_the_profiled_total_and_ranked(report):
     assert not any(n.startswith("/") for n in names)  # package paths, not machine paths
 
 
+@pytest.mark.slow
 def test_the_recorded_decisions_are_broken_down_by_the_methods_own_timings(report):
     parts = {(r["task"], r["method"]): r for r in report["decision_parts"]}
     assert set(parts) == {(t, m) for t in SUITES for m in ("best-segmentation", "pomdp")}

@@ -129,6 +129,7 @@ def test_the_verdict_table_reads_the_holm_p_not_the_raw_one():
 
 
 
+@pytest.mark.slow
 def test_reproduce_clearing_on_two_scenes(tmp_path):
     out = tmp_path / "clearing"
     assert main(["reproduce", "--experiment", "clearing", "--scenes", "2", "--first", "3",
@@ -145,6 +146,7 @@ def test_reproduce_clearing_on_two_scenes(tmp_path):
     assert len(list((out / "episodes").glob("*.mcap"))) == 4
 
 
+@pytest.mark.slow
 def test_reproduce_search_model_on_two_scenes_is_deterministic(tmp_path):
     out = tmp_path / "model"
     args = ["reproduce", "--experiment", "search-model", "--scenes", "2", "--max-steps", "2",
@@ -187,6 +189,7 @@ def test_reproduce_search_model_on_two_scenes_is_deterministic(tmp_path):
     pd.testing.assert_frame_equal(table[cols], pd.read_csv(again / "episodes.csv")[cols])
 
 
+@pytest.mark.slow
 def test_a_recording_without_ground_truth_draws_its_world_from_the_belief(tmp_path):
     out = tmp_path / "model"
     assert main(["reproduce", "--experiment", "search-model", "--scenes", "1", "--first", "5",
@@ -253,6 +256,7 @@ def test_reproduce_refuses_a_bad_pair_model_and_world_options_with_recordings(tm
     assert not (tmp_path / "o" / "episodes").exists()
 
 
+@pytest.mark.slow
 def test_reproduce_with_camera_noise_and_the_real_pair_model_records_and_uses_them(tmp_path):
     """Issue 23 item 6: the options reach the episodes (recorded in their config) and perception
     really scored the frames with the given model (re-perceiving the recorded frame with it gives

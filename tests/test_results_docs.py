@@ -14,6 +14,7 @@ REPO = Path(__file__).resolve().parents[1]
 DOC = REPO / "docs" / "reproduction.md"
 
 
+@pytest.mark.slow
 def test_reproduction_numbers_equal_their_recomputation():
     tables = marked_tables(DOC.read_text())
     if not tables:

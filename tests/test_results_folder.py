@@ -185,6 +185,7 @@ def second(run) -> Path:
     return run["root"] / "results" / f"search-model-cap2-seed{REPLICATION_SEED}"
 
 
+@pytest.mark.slow
 def test_two_seeds_side_by_side_with_the_registered_replication_rule(run, second, capsys):
     """The second seed's folder beside the first: each folder recomputed, then each finding's
     two verdicts and its replication label."""
@@ -213,6 +214,7 @@ def test_several_folders_must_all_be_results_folders(run, capsys):
     assert len(err) == 1 and "only when each is a results folder" in err[0]
 
 
+@pytest.mark.slow
 def test_rendered_tables_are_what_the_page_check_accepts(run, second, tmp_path, capsys,
                                                          monkeypatch):
     """compare --markdown prints the tables a page holds: every number of the two folders'

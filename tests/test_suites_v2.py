@@ -103,6 +103,7 @@ def _readback(world: SimWorld) -> np.ndarray:
 FULLY_REMEASURED = {"search-v2": (0, 2, 22, 23, 27, 29, 69, 72, 81), "clearing-v2": (0, 1)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", EVALUATION_SUITES)
 def test_every_evaluation_scene_restores_its_stored_state_and_annotation(name):
     """A scene is its settled state: every scene of every evaluation suite starts from the stored
@@ -143,6 +144,7 @@ def test_a_recipe_that_does_not_match_its_stored_state_is_dropped_instead():
         assert not world.restored
 
 
+@pytest.mark.slow
 def test_a_v2_pile_is_the_same_for_every_episode_seed_and_matches_its_annotation():
     spec = load_scene("search-v2", 1)
     poses = []
