@@ -233,6 +233,7 @@ sys.meta_path.insert(0, _NoLibusb())
 '''
 
 
+@pytest.mark.slow
 def test_a_missing_system_library_is_one_line_before_any_work(tmp_path):
     site = tmp_path / "site"
     site.mkdir()

@@ -129,9 +129,10 @@ def test_bad_options_are_rejected_before_any_work() -> None:
 
 
 @pytest.mark.parametrize("argv, needle", [
-    (["--task", "search", "--method", "pomdp", "--scenes", "0", "--out", "x"], "--scenes"),
-    (["--task", "search", "--method", "pomdp", "--scenes", "1", "--first", "9999", "--out", "x"],
-     "outside suite"),
+    pytest.param(["--task", "search", "--method", "pomdp", "--scenes", "0", "--out", "x"],
+                 "--scenes", marks=pytest.mark.slow),
+    pytest.param(["--task", "search", "--method", "pomdp", "--scenes", "1", "--first", "9999",
+                  "--out", "x"], "outside suite", marks=pytest.mark.slow),
     (["--task", "cooking", "--method", "pomdp", "--out", "x"], "invalid choice"),
 ])
 def test_simulate_cli_errors_are_one_line(argv: list[str], needle: str, tmp_path: Path) -> None:

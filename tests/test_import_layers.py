@@ -19,13 +19,24 @@ def _loaded_after(code: str) -> list[str]:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-@pytest.mark.parametrize("module", ["objcomp_replay.replay.verify", "objcomp_replay.episode.step",
-                                    "objcomp_replay.sources.bag_import", "objcomp_replay.tasks",
-                                    "objcomp_replay.replay.counterfactual",
-                                    "objcomp_replay.episode.loop", "objcomp_replay.sources.importer",
-                                    "objcomp_replay.sources.folder", "objcomp_replay.sources.rosbag",
-                                    "objcomp_replay.sources.osd", "objcomp_replay.sources.outcomes",
-                                    "objcomp_replay.perception.segmenters"])
+# each case is a fresh interpreter importing the module (2-4 s): the quick loop (`make
+# test-quick`) keeps the step core; lint-imports checks the same layers statically
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize("module", [
+    pytest.param("objcomp_replay.replay.verify", marks=SLOW),
+    "objcomp_replay.episode.step",
+    pytest.param("objcomp_replay.sources.bag_import", marks=SLOW),
+    pytest.param("objcomp_replay.tasks", marks=SLOW),
+    pytest.param("objcomp_replay.replay.counterfactual", marks=SLOW),
+    pytest.param("objcomp_replay.episode.loop", marks=SLOW),
+    pytest.param("objcomp_replay.sources.importer", marks=SLOW),
+    pytest.param("objcomp_replay.sources.folder", marks=SLOW),
+    pytest.param("objcomp_replay.sources.rosbag", marks=SLOW),
+    pytest.param("objcomp_replay.sources.osd", marks=SLOW),
+    pytest.param("objcomp_replay.sources.outcomes", marks=SLOW),
+    pytest.param("objcomp_replay.perception.segmenters", marks=SLOW)])
 def test_replay_and_import_modules_do_not_import_the_simulator(module: str) -> None:
     assert _loaded_after(f"import {module}") == []
 
@@ -35,6 +46,7 @@ def test_the_live_loop_does_import_the_simulator() -> None:
     assert "pybullet" in _loaded_after("import objcomp_replay.sim.runner")
 
 
+@pytest.mark.slow
 def test_import_bag_and_verify_of_a_real_session_load_no_simulator(shared_data: Path,
                                                                    tmp_path: Path) -> None:
     out = tmp_path / "real.mcap"

@@ -83,6 +83,7 @@ def _rows(path: Path) -> tuple[Counter, int, int]:
     return rows, len(recordings), len(reader.blueprints())
 
 
+@pytest.mark.slow
 @pytest.mark.filterwarnings("ignore:RRD file has no footer")
 def test_simulate_streams_every_episode_to_a_running_viewer(server, tmp_path: Path) -> None:
     port, saved, proc = server

@@ -119,6 +119,7 @@ def test_plugin_runs_in_simulate_verify_counterfactual_branch_reproduce_and_comp
     assert bare.stderr.count("\n") == 1 and f"unknown method {NAME!r}" in bare.stderr
 
 
+@pytest.mark.slow
 def test_unknown_method_is_one_line_and_exit_2_everywhere(tmp_path: Path) -> None:
     env = _env()
     data = ROOT / "tests" / "data" / "schema_v1_search_episode.mcap"

@@ -112,6 +112,7 @@ def env(site: Path) -> dict[str, str]:
     return _env(site)
 
 
+@pytest.mark.slow
 def test_the_listing_shows_every_plugin_with_its_origin_and_the_broken_one_why(
         env: dict[str, str]) -> None:
     result = _cli(env, "plugins")

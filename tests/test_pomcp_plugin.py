@@ -29,6 +29,9 @@ from objcomp_replay.planning.manipulation.pomdp_model import ManipulationPOMDP
 from objcomp_replay.planning.manipulation.synthetic import BoxPatch, make_belief, make_percept
 from objcomp_replay.types import Action
 
+# every test needs the example plugin pip-installed into a folder first (the module fixture)
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 PLUGIN = ROOT / "examples" / "pomcp_peer"
 NAME = "pomcp"

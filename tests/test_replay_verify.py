@@ -148,6 +148,7 @@ def test_sample_episode_still_verifies():
         assert result.ok, result.summary_line()
 
 
+@pytest.mark.slow
 def test_the_sample_episode_on_another_cpu_is_identical_within_tolerance_and_not_bit_for_bit():
     """What a colleague's machine sees: the sample recorded on one x86-64 CPU re-computes with
     floats equal in every discrete output and in all but the last digits. verify accepts it and

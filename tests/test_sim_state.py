@@ -43,6 +43,7 @@ exec(EPISODE, namespace)
 run_episode = namespace["run_episode"]
 
 
+@pytest.mark.slow
 def test_same_scene_and_seed_is_bit_identical_in_a_fresh_process():
     script = EPISODE + "\nprint(run_episode('search-v1', 2, 7, 2))\n"
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300)
