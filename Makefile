@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed
 SYSTEM_PACKAGES := libusb-1.0-0 libgl1 libgomp1 iproute2
 export MPLBACKEND := Agg
 
-.PHONY: setup system-packages demo test test-all bench lock clean
+.PHONY: setup system-packages demo test test-quick test-all bench lock clean
 
 setup: system-packages $(STAMP)
 
@@ -40,6 +40,19 @@ test: setup
 	$(PY) -m mypy
 	$(VENV)/bin/lint-imports --no-cache
 	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
+
+# the quick local loop: the same lint, types and layer contracts, then the tests not marked
+# `slow` (912 of the 999), on every core, one file per worker. It leaves out the real-Ray and
+# two-worker pool runs, the two-node Ray cluster, the real Ctrl-C of a running simulate, the
+# restore of every evaluation scene, the notebook, the plugin installs, the profiler, all but one
+# reproduce run, the compare reports on synthetic tables and most CLIs in a fresh interpreter;
+# `make test` runs them all. 1 min 42 s on an idle two-core machine (mypy's cache warm; a cold
+# cache adds 30 s once); on a busy one 2-3.5 min.
+test-quick: setup
+	$(PY) -m ruff check .
+	$(PY) -m mypy
+	$(VENV)/bin/lint-imports --no-cache
+	$(PY) -m pytest -q -n auto --dist loadfile -m 'not slow' --durations=10
 
 # kept for old habits: the same as `make test`
 test-all: test
