@@ -145,6 +145,23 @@ def test_every_evaluation_scene_restores_its_stored_state_and_annotation(name):
                 assert all(np.array_equal(fast[b], full[b]) for b in full)
 
 
+def test_hidden_masks_render_fewer_and_give_the_full_measurements_masks():
+    """The model experiment's hidden objects (``hidden_masks``, which skips rendering alone the
+    objects its bound proves visible) are the stored annotation's, with exactly the masks that
+    rendering every object alone gives, in fewer renders (the quick loop's check; the slow test
+    above holds the bound on every evaluation scene)."""
+    spec = load_scene("search-v2", 0)  # three hidden objects
+    with SimWorld(spec, camera=CameraConfig(), seed=0) as world:
+        names = {b: world.objects[b].name for b in world.object_ids}
+        before = world.n_renders
+        fast = hidden_masks(world)
+        renders = world.n_renders - before
+        full = object_masks_alone(world, [v.body_id for v in scene_visibility(world) if v.hidden])
+    assert {names[b] for b in fast} == set(spec.annotation["hidden"])
+    assert list(fast) == list(full) and all(np.array_equal(fast[b], full[b]) for b in full)
+    assert renders < 1 + len(world.object_ids)
+
+
 def test_a_recipe_that_does_not_match_its_stored_state_is_dropped_instead():
     spec = load_scene("search-v2", 3)
     spec.drop_radius = spec.drop_radius + 0.01  # an edited recipe is another scene
