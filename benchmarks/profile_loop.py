@@ -7,7 +7,8 @@ process (no worker pool, so the profiler sees every call), a fixed set of TRAINI
    method, at most ``--max-steps`` moves, at 640x480, episode seed ``--seed + scene`` (the
    seeds ``simulate`` derives); no Rerun file (``reproduce`` writes none by default);
 2. counterfactual: every built-in method's decision at every recorded step of those recordings
-   (``counterfactual_episode``, what ``reproduce``'s agreement phase runs per recording);
+   (``counterfactual_episode`` with ``reuse_executed``, what ``reproduce``'s agreement phase runs
+   per recording: the executed method's decisions are taken from the recording just made);
 3. model protocol: the search-model experiment's unit of work (``reproduce.experiments.
    model_rows``, one run, at most ``--model-steps`` moves) from the first step of the first
    ``--model-recordings`` search-v1 Best-segmentation recordings (their first step is the
@@ -126,7 +127,7 @@ def run_counterfactual(paths: list[Path], methods: tuple[str, ...]) -> list[dict
 
     out = []
     for path in paths:
-        result = counterfactual_episode(path, methods)
+        result = counterfactual_episode(path, methods, reuse_executed=True)
         if result.read_error is not None:
             raise SystemExit(f"profile_loop: {path.name}: {result.read_error}")
         for method, group in result.table.groupby("method"):
