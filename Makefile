@@ -42,7 +42,7 @@ test: setup
 	$(PY) -m pytest -q -n auto --dist loadfile --durations=25
 
 # the quick local loop: the same lint, types and layer contracts, then the tests not marked
-# `slow` (912 of the 999), on every core, one file per worker. It leaves out the real-Ray and
+# `slow` (917 of the 1004), on every core, one file per worker. It leaves out the real-Ray and
 # two-worker pool runs, the two-node Ray cluster, the real Ctrl-C of a running simulate, the
 # restore of every evaluation scene, the notebook, the plugin installs, the profiler, all but one
 # reproduce run, the compare reports on synthetic tables and most CLIs in a fresh interpreter;
